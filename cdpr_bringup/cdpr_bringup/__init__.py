@@ -1,0 +1,1 @@
+"""Robot and parameter YAML, launch files, scenarios, the cell runner, rosbag record/replay/offline analysis, rerun views and the paper's figures."""

@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>cdpr_control</name>
+  <version>0.1.0</version>
+  <description>CDPR robot model (IGM/IGEM with swivel pulleys and elasticity), trajectory, inverse dynamics, OSQP tension distribution and computed-torque joint PID; the controller node.</description>
+  <maintainer email="dev@cdpr-cell.invalid">CDPR collision cell developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>cdpr_msgs_py</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-osqp-pip</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
