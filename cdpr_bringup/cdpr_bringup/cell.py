@@ -1,0 +1,215 @@
+"""``cdpr sim`` / ``ros2 run cdpr_bringup cell``: run the simulated CRAFT cell for one scenario.
+
+Every node runs as its own process (``cell_graph.cell_nodes``) in a ROS domain of its own with
+discovery on localhost. The runner waits until all nodes are up, activates the hardware bridge
+(a lifecycle node), shows progress in simulated time, and stops everything cleanly at the end,
+on Ctrl-C, or when a node dies (then it exits 1 and names the node with its last log lines).
+The output directory receives ``events.jsonl``, ``bag/``, ``run.rrd``, ``figures/``, the
+parameter file used and one log per node (``logs/``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import sys
+import time
+from pathlib import Path
+
+from cdpr_msgs_py.isolation import isolate_ros_environment
+from cdpr_msgs_py.paths import resolve_named, share_dir
+from cdpr_msgs_py.scenario import load_scenario
+from cdpr_msgs_py.yaml_fields import ConfigError
+
+from cdpr_bringup.cell_graph import cell_nodes, write_params_file
+from cdpr_bringup.processes import NodeDiedError, ProcessGroup, resolve_executable
+
+NAMESPACE = 'cdpr'
+#: outputs of a previous run in the same directory that a new run replaces
+RUN_OUTPUTS = ('events.jsonl', 'bag', 'run.rrd', 'figures', 'logs', 'params.yaml',
+               'scenario.yaml', 'summary.txt')
+STALL_TIMEOUT_S = 60.0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``sim`` subcommand."""
+    parser = subparsers.add_parser(
+        'sim', help='run the simulated cell for a scenario',
+        description='Run the simulated CRAFT cell (mock hardware, controller, monitor, arbiter, '
+                    'recorder) for one scenario; write events, bag, .rrd and figures to --out.')
+    add_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments shared by ``cdpr sim`` and the ``cell`` executable."""
+    parser.add_argument('--scenario', required=True,
+                        help='scenario name (e.g. demo, fig8_minor_s1) or path to a YAML file')
+    parser.add_argument('--out', required=True, type=Path, help='output directory')
+    parser.add_argument('--realtime', action='store_true',
+                        help='tick at 1 kHz wall-clock instead of lockstep (default: lockstep)')
+    parser.add_argument('--robot', default='craft', help='robot name or YAML (default: craft)')
+    parser.add_argument('--hardware', default=None,
+                        help='mock-hardware YAML (default: cdpr_hw_bridge config)')
+    parser.add_argument('--no-figures', action='store_true', help='skip figures/')
+    parser.add_argument('--no-rrd', action='store_true', help='skip run.rrd')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run one scenario; return 0 on success, 1 when a node died, 2 on bad input, 130 on ^C."""
+    try:
+        scenario_path = resolve_named('scenario', args.scenario)
+        scenario = load_scenario(scenario_path)
+        robot_path = resolve_named('robot', args.robot)
+        hardware_path = (Path(args.hardware) if args.hardware else
+                         share_dir('cdpr_hw_bridge') / 'config' / 'mock_hardware.yaml')
+        if not hardware_path.is_file():
+            raise ConfigError(f'--hardware: no such file {hardware_path}')
+    except (ConfigError, FileNotFoundError) as error:
+        print(f'cdpr sim: {error}', file=sys.stderr)
+        return 2
+    out: Path = args.out
+    _prepare_out_dir(out, scenario_path)
+    env = dict(os.environ)
+    domain = isolate_ros_environment(env)
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    nodes = cell_nodes(out / 'scenario.yaml', robot_path, hardware_path, out,
+                       time_mode='realtime' if args.realtime else 'lockstep',
+                       management=scenario.management)
+    params = write_params_file(out / 'params.yaml', nodes)
+    print(f'cdpr sim: scenario {scenario_path.name} ({scenario.duration:.1f} s), '
+          f'ROS_DOMAIN_ID={domain}, output {out}', file=sys.stderr)
+    code = _run_graph(nodes, params, env, out, scenario.duration)
+    if code != 0:
+        return code
+    return _post_process(out, args)
+
+
+def _prepare_out_dir(out: Path, scenario_path: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    for name in RUN_OUTPUTS:
+        target = out / name
+        if target.is_dir():
+            shutil.rmtree(target)
+        elif target.exists():
+            target.unlink()
+    shutil.copyfile(scenario_path, out / 'scenario.yaml')
+
+
+def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: float) -> int:
+    from cdpr_bringup.graph_watch import GraphTimeout, GraphWatcher
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+    from rosgraph_msgs.msg import Clock
+    from rclpy.qos import qos_profile_sensor_data
+
+    group = ProcessGroup(out / 'logs', env)
+    previous = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    latest = {'t': -1.0}
+    try:
+        for spec in nodes:
+            argv = [resolve_executable(spec.package, spec.executable), '--ros-args',
+                    '-r', f'__ns:=/{NAMESPACE}', '-r', f'__node:={spec.name}',
+                    '--params-file', str(params)]
+            group.start(spec.name, argv)
+        with GraphWatcher('cdpr_cell_runner') as watcher:
+            watcher.wait_for_nodes([f'/{NAMESPACE}/{s.name}' for s in nodes], timeout=60,
+                                   check=group.check_alive)
+            watcher.collect('/clock', Clock, qos_profile_sensor_data,
+                            callback=lambda m: latest.update(t=m.clock.sec + m.clock.nanosec * 1e-9))
+            for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+                request = ChangeState.Request()
+                request.transition.id = transition
+                response = watcher.call(ChangeState, f'/{NAMESPACE}/hw_bridge/change_state',
+                                        request, timeout=30, check=group.check_alive)
+                if not response.success:
+                    raise NodeDiedError('hw_bridge', -1, group.children['hw_bridge'].tail())
+            _follow_progress(watcher, group, latest, duration)
+        return 0
+    except NodeDiedError as error:
+        print(f'\ncdpr sim: {error}', file=sys.stderr)
+        return 1
+    except GraphTimeout as error:
+        print(f'\ncdpr sim: {error}; node logs are in {out / "logs"}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('\ncdpr sim: interrupted, stopping the cell', file=sys.stderr)
+        return 130
+    finally:
+        codes = group.stop()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+        if bad:
+            print(f'cdpr sim: nodes exited uncleanly: {bad}', file=sys.stderr)
+
+
+def _follow_progress(watcher, group: ProcessGroup, latest: dict, duration: float) -> None:
+    """Spin until simulated time reaches ``duration``; raise when a node dies or time stalls."""
+    last_t, last_change = -1.0, time.monotonic()
+    interactive = sys.stderr.isatty()
+    next_print = 0.0
+    while latest['t'] < duration - 1e-9:
+        watcher.spin_for(0.05)
+        group.check_alive()
+        now = time.monotonic()
+        if latest['t'] > last_t:
+            last_t, last_change = latest['t'], now
+        elif now - last_change > STALL_TIMEOUT_S:
+            from cdpr_bringup.graph_watch import GraphTimeout
+            raise GraphTimeout(f'simulated time (stuck at {last_t:.3f} s)')
+        if now >= next_print:
+            _print_progress(max(last_t, 0.0), duration, interactive)
+            next_print = now + (0.2 if interactive else 5.0)
+    _print_progress(duration, duration, interactive)
+    print(file=sys.stderr)
+
+
+def _print_progress(t: float, duration: float, interactive: bool) -> None:
+    width = 40
+    done = int(width * min(1.0, t / duration)) if duration > 0 else width
+    bar = '#' * done + '-' * (width - done)
+    end = '\r' if interactive else '\n'
+    print(f'  [{bar}] {t:6.2f} / {duration:.2f} s sim time', end=end, file=sys.stderr,
+          flush=True)
+
+
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def _post_process(out: Path, args: argparse.Namespace) -> int:
+    from cdpr_bringup.cli import main as cdpr
+    from cdpr_msgs_py.events import read_events
+
+    bag = out / 'bag'
+    if not (bag / 'metadata.yaml').is_file():
+        print(f'cdpr sim: the recorder wrote no bag in {bag}', file=sys.stderr)
+        return 1
+    if not args.no_rrd and cdpr(['view', str(bag), '--save', str(out / 'run.rrd')]) != 0:
+        return 1
+    if not args.no_figures and cdpr(['figures', str(out), '--out', str(out / 'figures')]) != 0:
+        return 1
+    events = read_events(out / 'events.jsonl') if (out / 'events.jsonl').exists() else []
+    print(f'\ncdpr sim: done — {len(events)} events', file=sys.stderr)
+    for event in events:
+        fields = {k: v for k, v in event.items() if k not in ('t', 'event', 'g', 'dtau')}
+        print(f'  t={event["t"]:8.3f} s  {event["event"]:20s} {fields}', file=sys.stderr)
+    print(f'  events : {out / "events.jsonl"}\n'
+          f'  bag    : {bag}   (ros2 bag info {bag})\n'
+          f'  rerun  : {out / "run.rrd"}   (open with: .venv/bin/rerun {out / "run.rrd"})\n'
+          f'  figures: {out / "figures"}', file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ros2 run cdpr_bringup cell --scenario NAME --out DIR``."""
+    parser = argparse.ArgumentParser(prog='cell', description=run.__doc__)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

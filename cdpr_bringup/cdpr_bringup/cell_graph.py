@@ -1,0 +1,71 @@
+"""The one description of the simulated cell's node graph.
+
+Both the cell runner (``cdpr sim``, no ROS install needed) and ``launch/cell.launch.py`` (for
+users with ``ros2 launch``) build the graph from :func:`cell_nodes`, so the two can never run
+different nodes or parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from cdpr_msgs_py.names import DEFAULT_NAMESPACE
+from cdpr_msgs_py.paths import share_dir
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the cell: where it comes from and its run-specific parameters."""
+
+    package: str
+    executable: str
+    name: str
+    parameters: dict = field(default_factory=dict)
+
+
+def default_params_file() -> Path:
+    """The shipped parameter file (``cdpr_bringup/config/params.yaml``)."""
+    return share_dir('cdpr_bringup') / 'config' / 'params.yaml'
+
+
+def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_dir: Path | None,
+               time_mode: str = 'lockstep', management: str = 'auto',
+               record: bool = True) -> list[NodeSpec]:
+    """Nodes of one cell run; ``out_dir`` receives events.jsonl and bag/ (None: nothing saved)."""
+    events = str(out_dir / 'events.jsonl') if out_dir is not None else ''
+    sim_time = {'use_sim_time': True}
+    nodes = [
+        NodeSpec('cdpr_hw_bridge', 'hw_bridge', 'hw_bridge', {
+            'backend': 'sim', 'time_mode': time_mode, 'robot_file': str(robot_file),
+            'hardware_file': str(hardware_file), 'scenario_file': str(scenario_file)}),
+        NodeSpec('cdpr_control', 'controller', 'controller', {
+            **sim_time, 'robot_file': str(robot_file), 'scenario_file': str(scenario_file)}),
+        NodeSpec('cdpr_collision', 'monitor', 'monitor', {
+            **sim_time, 'robot_file': str(robot_file), 'events_file': events}),
+        NodeSpec('cdpr_collision', 'arbiter', 'arbiter', {
+            **sim_time, 'robot_file': str(robot_file), 'events_file': events,
+            'management_mode': management}),
+    ]
+    if record and out_dir is not None:
+        nodes.append(NodeSpec('cdpr_bringup', 'recorder', 'recorder', {
+            **sim_time, 'bag_dir': str(out_dir / 'bag')}))
+    return nodes
+
+
+def write_params_file(path: Path, nodes: list[NodeSpec], defaults: Path | None = None,
+                      namespace: str = DEFAULT_NAMESPACE) -> Path:
+    """Write one ``--params-file`` YAML: the shipped defaults overlaid with the run's values."""
+    defaults = default_params_file() if defaults is None else defaults
+    merged: dict = yaml.safe_load(defaults.read_text()) or {}
+    for spec in nodes:
+        key = f'/{namespace}/{spec.name}'
+        block = merged.setdefault(key, {}).setdefault('ros__parameters', {})
+        block.update(merged.get(f'/**/{spec.name}', {}).get('ros__parameters', {}))
+        block.update(spec.parameters)
+    for spec in nodes:
+        merged.pop(f'/**/{spec.name}', None)
+    path.write_text(yaml.safe_dump(merged, sort_keys=True))
+    return path

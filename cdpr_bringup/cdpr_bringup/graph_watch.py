@@ -1,0 +1,97 @@
+"""Watch a running ROS graph from outside it: wait for nodes, collect topics, call services.
+
+A ``GraphWatcher`` owns its own rclpy Context and node, so the cell runner and the whole-graph
+tests can observe the graph without touching the default context. Every wait is a condition with
+a timeout (never a bare sleep); while waiting it spins the watcher's executor and, when given, a
+``check`` callable (e.g. ``ProcessGroup.check_alive``) that raises when a node died.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile
+
+
+class GraphTimeout(TimeoutError):
+    """A condition on the graph did not hold within its timeout."""
+
+
+class GraphWatcher:
+    """An observer node in its own Context (domain from ROS_DOMAIN_ID)."""
+
+    def __init__(self, name: str = 'cdpr_graph_watcher'):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._messages: dict[str, list[Any]] = {}
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+    def __enter__(self) -> GraphWatcher:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def spin_for(self, seconds: float) -> None:
+        """Process callbacks for up to ``seconds`` (returns early when nothing is pending)."""
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def wait_until(self, predicate: Callable[[], bool], timeout: float, what: str,
+                   check: Callable[[], None] | None = None) -> None:
+        """Spin until ``predicate()`` holds; raise GraphTimeout naming ``what`` after timeout."""
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if check is not None:
+                check()
+            if time.monotonic() > deadline:
+                raise GraphTimeout(f'timed out after {timeout:.0f} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def node_names(self) -> set[str]:
+        """Fully qualified names of the nodes currently in the graph."""
+        return {f'{ns.rstrip("/")}/{name}'
+                for name, ns in self.node.get_node_names_and_namespaces()}
+
+    def wait_for_nodes(self, names: list[str], timeout: float = 30.0,
+                       check: Callable[[], None] | None = None) -> None:
+        """Wait until every fully qualified node name in ``names`` is in the graph."""
+        wanted = set(names)
+        self.wait_until(lambda: wanted <= self.node_names(), timeout,
+                        f'nodes {sorted(wanted - self.node_names())}', check)
+
+    def collect(self, topic: str, msg_type: type, qos: QoSProfile | int = 10,
+                callback: Callable[[Any], None] | None = None) -> list[Any]:
+        """Subscribe ``topic`` and return the list its messages are appended to."""
+        store = self._messages.setdefault(topic, [])
+
+        def on_message(msg: Any) -> None:
+            store.append(msg)
+            if callback is not None:
+                callback(msg)
+
+        self.node.create_subscription(msg_type, topic, on_message, qos)
+        return store
+
+    def call(self, srv_type: type, name: str, request: Any, timeout: float = 10.0,
+             check: Callable[[], None] | None = None) -> Any:
+        """Call service ``name`` and return its response (GraphTimeout when it never answers)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            self.wait_until(client.service_is_ready, timeout, f'service {name}', check)
+            future = client.call_async(request)
+            self.wait_until(future.done, timeout, f'the answer of {name}', check)
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
