@@ -1,0 +1,147 @@
+"""Inverse geometric model of the CDPR with swivel pulleys (no rclpy).
+
+Conventions (docs/ARCHITECTURE.md section 1): `p` [m] and `R` map `platform` to `world`;
+`R = Rz(yaw) @ Ry(pitch) @ Rx(roll)`; the cable unit vector `u_i` points from the platform
+anchor towards the point where cable i leaves its swivel pulley; wrench matrix column
+`[u_i; (R b_i) x u_i]` (moments about the platform origin, in `world`), so `l_dot = -W.T @ v`.
+
+Swivel pulley model: the pulley of radius `r` turns about the axis through the exit point
+`A_i` (unit `a_i`, pointing from `A_i` towards the winch side). The pulley plane contains the
+axis and the anchor; the pulley touches the axis at `A_i`, so its centre is `C = A + r e` with
+`e` the unit vector from the axis towards the anchor, perpendicular to the axis. The cable
+runs along the axis into `A_i`, wraps the pulley by the angle `beta` and leaves it at the
+tangent point `L_i`, then runs straight to the anchor. Length `l = r beta + |B - L|`.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+_TINY = 1e-12
+
+
+class CableGeometry(NamedTuple):
+    """Cable geometry at one platform pose; arrays 0-based over the 8 cables."""
+
+    lengths: np.ndarray        # (8,) [m] path length from exit point A_i to anchor B_i
+    unit: np.ndarray           # (3, 8) unit vectors from the anchor towards the leave point
+    wrench: np.ndarray         # (6, 8) wrench matrix W (world frame)
+    anchors_world: np.ndarray  # (8, 3) [m] anchors B_i in `world`
+    leave_points: np.ndarray   # (8, 3) [m] points where the cables leave the pulleys
+    wrap_angles: np.ndarray    # (8,) [rad] wrap angle of each cable on its pulley
+
+
+def rotation_rpy(rpy) -> np.ndarray:
+    """Rotation matrix `Rz(yaw) @ Ry(pitch) @ Rx(roll)` from `rpy = [roll, pitch, yaw]` [rad]."""
+    roll, pitch, yaw = (float(x) for x in rpy)
+    cr, sr = np.cos(roll), np.sin(roll)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def rpy_from_rotation(rotation) -> np.ndarray:
+    """Roll-pitch-yaw [rad] of a rotation matrix (pitch in [-pi/2, pi/2]); inverse of rotation_rpy."""
+    m = np.asarray(rotation, dtype=float)
+    pitch = np.arcsin(np.clip(-m[2, 0], -1.0, 1.0))
+    if abs(m[2, 0]) > 1.0 - 1e-12:
+        # Gimbal lock: only roll - yaw (or roll + yaw) is defined; put it all in yaw.
+        return np.array([0.0, pitch, np.arctan2(-m[0, 1], m[1, 1])])
+    return np.array([np.arctan2(m[2, 1], m[2, 2]), pitch, np.arctan2(m[1, 0], m[0, 0])])
+
+
+def angular_velocity_map(rpy) -> np.ndarray:
+    """Matrix E with `omega = E @ rpy_dot` (omega in `world`, rad/s) for R = Rz Ry Rx."""
+    _, pitch, yaw = rpy
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    return np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
+
+
+def angular_velocity_map_rate(rpy, rpy_dot) -> np.ndarray:
+    """Time derivative of angular_velocity_map: `omega_dot = E @ rpy_ddot + E_dot @ rpy_dot`."""
+    _, pitch, yaw = rpy
+    _, pitch_dot, yaw_dot = rpy_dot
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    return np.array([
+        [-sy * cp * yaw_dot - cy * sp * pitch_dot, -cy * yaw_dot, 0.0],
+        [cy * cp * yaw_dot - sy * sp * pitch_dot, -sy * yaw_dot, 0.0],
+        [-cp * pitch_dot, 0.0, 0.0],
+    ])
+
+
+def quaternion_from_rotation(rotation) -> np.ndarray:
+    """Unit quaternion [x, y, z, w] (w >= 0) of a rotation matrix."""
+    m = np.asarray(rotation, dtype=float)
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0.0:
+        s = 2.0 * np.sqrt(trace + 1.0)
+        q = np.array([(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s,
+                      (m[1, 0] - m[0, 1]) / s, 0.25 * s])
+    else:
+        i = int(np.argmax([m[0, 0], m[1, 1], m[2, 2]]))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
+        q = np.empty(4)
+        q[i] = 0.25 * s
+        q[j] = (m[j, i] + m[i, j]) / s
+        q[k] = (m[k, i] + m[i, k]) / s
+        q[3] = (m[k, j] - m[j, k]) / s
+    q /= np.linalg.norm(q)
+    return -q if q[3] < 0.0 else q
+
+
+def rotation_from_quaternion(quaternion) -> np.ndarray:
+    """Rotation matrix of a quaternion [x, y, z, w] (normalised here; must be non-zero)."""
+    x, y, z, w = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def cable_geometry(robot, position, rotation) -> CableGeometry:
+    """Swivel-pulley IGM at pose (`position` (3,) [m], `rotation` (3, 3)), all 8 cables at once.
+
+    `robot` is a `cdpr_control.robot.RobotParams`. A pulley radius of 0 gives point anchors:
+    `l = |A - B|`, `u = (A - B) / l`.
+    """
+    radius = robot.pulley_radius
+    axis = robot.pulley_axis                      # (8, 3)
+    exits = robot.exit_points                     # (8, 3)
+    anchors_world = robot.anchors @ rotation.T
+    moment_arms = anchors_world                   # R b_i, (8, 3)
+    anchors_world = anchors_world + position
+    d = anchors_world - exits                     # exit point -> anchor
+    along = (d * axis).sum(axis=1)                # component along the axis (towards winch)
+    perp = d - along[:, None] * axis
+    perp_norm = np.sqrt((perp * perp).sum(axis=1))
+    e = perp / np.maximum(perp_norm, _TINY)[:, None]
+    # Pulley-plane coordinates of the anchor relative to the pulley centre:
+    # h along e, w along -axis (away from the winch side).
+    h = perp_norm - radius
+    w = -along
+    dist_sq = h * h + w * w
+    free = np.sqrt(dist_sq - radius * radius)     # straight segment leave point -> anchor
+    # Leave point at angle phi on the pulley (from e towards -axis): phi = psi + alpha with
+    # psi the anchor's direction from the centre and cos(alpha) = r / dist (tangency).
+    cos_phi = (h * radius - w * free) / dist_sq
+    sin_phi = (w * radius + h * free) / dist_sq
+    wrap = np.pi - np.arctan2(sin_phi, cos_phi)
+    lengths = radius * wrap + free
+    leave = exits + (radius * (1.0 + cos_phi))[:, None] * e - (radius * sin_phi)[:, None] * axis
+    unit_rows = -sin_phi[:, None] * e - cos_phi[:, None] * axis   # (8, 3), anchor -> leave
+    wrench = np.empty((6, 8))
+    wrench[:3] = unit_rows.T
+    ux, uy, uz = wrench[0], wrench[1], wrench[2]
+    rx, ry, rz = moment_arms.T
+    wrench[3] = ry * uz - rz * uy
+    wrench[4] = rz * ux - rx * uz
+    wrench[5] = rx * uy - ry * ux
+    return CableGeometry(lengths, wrench[:3], wrench, anchors_world, leave, wrap)
