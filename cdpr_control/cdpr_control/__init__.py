@@ -1,1 +1,4 @@
-"""CDPR robot model (IGM/IGEM with swivel pulleys and elasticity), trajectory, inverse dynamics, OSQP tension distribution and computed-torque joint PID; the controller node."""
+"""CDPR robot model (IGM/IGEM with swivel pulleys and elasticity), trajectory, inverse dynamics.
+
+Also the OSQP tension distribution, the computed-torque joint PID and the controller node.
+"""

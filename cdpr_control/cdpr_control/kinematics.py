@@ -45,7 +45,7 @@ def rotation_rpy(rpy) -> np.ndarray:
 
 
 def rpy_from_rotation(rotation) -> np.ndarray:
-    """Roll-pitch-yaw [rad] of a rotation matrix (pitch in [-pi/2, pi/2]); inverse of rotation_rpy."""
+    """Roll-pitch-yaw [rad] of a rotation (pitch in [-pi/2, pi/2]); inverse of rotation_rpy."""
     m = np.asarray(rotation, dtype=float)
     pitch = np.arcsin(np.clip(-m[2, 0], -1.0, 1.0))
     if abs(m[2, 0]) > 1.0 - 1e-12:

@@ -47,7 +47,7 @@ class RobotParams:
     torque_limit: np.ndarray       # (8,) [N m] at the drum
 
     def __post_init__(self):
-        """Coerce to read-only float arrays, check shapes and physics (ConfigError names the field)."""
+        """Coerce to read-only float arrays; check shapes and physics (errors name the field)."""
         shapes = {name: (NUM_CABLES, 3) for name in _PER_CABLE_VECTORS}
         shapes.update({name: (NUM_CABLES,) for name in _PER_CABLE_SCALARS})
         shapes.update({name: (3,) for name in _VECTORS3})
