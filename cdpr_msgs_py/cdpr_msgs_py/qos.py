@@ -1,0 +1,47 @@
+"""One QoS profile per stream of the cell (DESIGN §4, ARCHITECTURE §3).
+
+Every 1 kHz stream is RELIABLE, KEEP_LAST 50, VOLATILE so nothing is lost in lockstep; the
+management command is RELIABLE KEEP_LAST 50; the collision state is latched (TRANSIENT_LOCAL,
+depth 1) so a late subscriber sees the current state; /diagnostics is RELIABLE KEEP_LAST 10.
+The /clock publisher is RELIABLE KEEP_LAST 50, which the BEST_EFFORT clock subscription of
+rclpy's time source accepts.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from cdpr_msgs_py import names
+
+STREAM_DEPTH = 50
+
+
+def _profile(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+
+#: 1 kHz measurement / command streams
+STREAM = _profile(STREAM_DEPTH)
+#: the management command (arbiter -> controller), must not be silently dropped
+COMMAND = _profile(STREAM_DEPTH)
+#: latched collision state
+STATE = _profile(1, DurabilityPolicy.TRANSIENT_LOCAL)
+#: /diagnostics
+DIAGNOSTICS = _profile(10)
+#: /clock published by the bridge
+CLOCK = _profile(STREAM_DEPTH)
+
+PROFILES = {
+    names.QOS_STREAM: STREAM,
+    names.QOS_COMMAND: COMMAND,
+    names.QOS_STATE: STATE,
+    names.QOS_DIAGNOSTICS: DIAGNOSTICS,
+    names.QOS_CLOCK: CLOCK,
+}
+
+
+def qos_for(topic_name: str) -> QoSProfile:
+    """Return the profile of ``topic_name`` (relative, or absolute in any namespace).
+
+    Raises KeyError for a topic not in :data:`cdpr_msgs_py.names.TOPICS`.
+    """
+    return PROFILES[names.topic_spec(topic_name).qos]
