@@ -1,0 +1,92 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from cdpr_collision.identification import g_values, identify
+from cdpr_collision.synthetic import contact_residuals
+
+NONE = np.zeros(8, dtype=bool)
+
+
+def test_g_matches_the_loop_form_of_eq16(geometry, rng):
+    dtau = rng.normal(0, 5, 8)
+    expected = [np.linalg.norm(sum(geometry.unit[:, i] * dtau[i] for i in range(8) if i != x))
+                - abs(dtau[x]) for x in range(8)]
+    np.testing.assert_allclose(g_values(geometry.unit, dtau), expected, atol=1e-12)
+
+
+def test_g_is_zero_for_the_cable_that_balances_the_others(geometry):
+    dtau = np.zeros(8)
+    dtau[[1, 4]] = [3.0, 2.0]
+    dtau[6] = np.linalg.norm(geometry.unit[:, [1, 4]] @ dtau[[1, 4]])
+    assert g_values(geometry.unit, dtau)[6] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_single_intersection_is_high_confidence():
+    dtau = np.array([0, 0, 0, 7.0, 0, 0, 0, 9.0])
+    g = np.array([5, 5, 5, 0.1, 5, 5, 3.0, 4.5])
+    result = identify(dtau, g, NONE)
+    assert (result.cable, result.cable_max_dtau, result.confidence) == (3, 7, 'high')
+
+
+def test_tie_takes_the_smaller_abs_g_even_when_g_is_negative():
+    dtau = np.array([0, 0, 0, 7.0, 0, 0, 0, 9.0])
+    g = np.array([5, 5, 5, 0.4, 5, 5, 5, -0.3])
+    result = identify(dtau, g, NONE)
+    assert (result.cable, result.confidence) == (7, 'medium')
+
+
+def test_empty_intersection_widens_to_three():
+    dtau = np.array([8.0, 7.0, 6.0, 0, 0, 0, 0, 0])
+    g = np.array([5, 5, 0.5, 5, 0.1, 0.2, 5, 5])
+    result = identify(dtau, g, NONE)
+    assert (result.cable, result.confidence) == (2, 'low')
+
+
+def test_empty_after_widening_takes_smallest_abs_g_with_positive_dtau():
+    dtau = np.array([8.0, 7.0, 6.0, 1.0, -2.0, -2.0, -2.0, 0])
+    g = np.array([5, 5, 5, 0.9, 0.1, 0.2, 0.3, 5])
+    result = identify(dtau, g, NONE)
+    assert (result.cable, result.confidence) == (3, 'low')
+
+
+def test_managed_cables_are_left_out_of_both_sets():
+    dtau = np.array([0, 0, 0, 7.0, 0, 0, 6.0, 30.0])
+    g = np.array([5, 5, 5, 0.1, 5, 5, 0.3, 0.0])
+    excluded = np.zeros(8, dtype=bool)
+    excluded[7] = True
+    result = identify(dtau, g, excluded)
+    assert (result.cable, result.cable_max_dtau, result.confidence) == (3, 3, 'medium')
+
+
+def test_all_excluded_is_an_error():
+    with pytest.raises(ValueError, match='excluded'):
+        identify(np.zeros(8), np.zeros(8), np.ones(8, dtype=bool))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-50, 50), min_size=8, max_size=8),
+       st.lists(st.floats(-50, 50), min_size=8, max_size=8),
+       st.lists(st.booleans(), min_size=8, max_size=8))
+def test_answer_is_never_a_managed_cable(dtau, g, excluded):
+    excluded = np.array(excluded)
+    if excluded.all():
+        return
+    result = identify(np.array(dtau), np.array(g), excluded)
+    assert not excluded[result.cable] and not excluded[result.cable_max_dtau]
+
+
+def test_composite_beats_max_dtau_on_synthetic_contacts(robot, pose, geometry, rng):
+    tau_d = np.full(8, 15.0)
+    hits_composite = hits_max = 0
+    trials = 200
+    for _ in range(trials):
+        cable = int(rng.integers(8))
+        dtau = contact_residuals(geometry, pose[0], robot.es, tau_d, cable,
+                                 rng.uniform(0.02, 0.06), rng.uniform(0.2, 0.8),
+                                 rng.normal(size=3), rng.uniform(6.0, 15.0), 0.0, rng)
+        result = identify(dtau, g_values(geometry.unit, dtau), NONE)
+        hits_composite += result.cable == cable
+        hits_max += result.cable_max_dtau == cable
+    assert hits_composite / trials > 0.9
+    assert hits_composite > hits_max
