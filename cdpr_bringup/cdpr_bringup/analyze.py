@@ -1,0 +1,311 @@
+"""Offline analysis of a bag (DESIGN §8): rerun the collision monitor on recorded ticks.
+
+``cdpr analyze BAG --robot FILE --out DIR`` reads ``cables/measured`` (tau_m [N]),
+``cables/desired`` (tau_d [N]) and ``platform/desired_pose`` (p_d [m], R_d, world), pairs them
+by ``header.stamp``, computes the desired cable unit vectors U_d, runs
+``cdpr_collision.monitor_core.CollisionMonitor`` tick by tick and writes ``events.jsonl``,
+``summary.json`` and ``summary.txt`` into DIR (each atomically). Event times ``t`` [s] are the
+tick stamps (sim time since the run started).
+
+Exit codes: 0 done, 1 unreadable / empty bag or missing topics, 2 usage, 3 the bag is damaged
+(the analysis of what could be read is still written).
+"""
+
+from dataclasses import dataclass, field
+import json
+import os
+from pathlib import Path
+import sys
+
+import numpy as np
+
+from cdpr_bringup import bag_io
+from cdpr_collision.monitor_core import CollisionMonitor
+from cdpr_control.kinematics import cable_geometry
+from cdpr_control.robot import load_robot
+from cdpr_msgs_py import names
+
+EXIT_OK, EXIT_ERROR, EXIT_DAMAGED = 0, 1, 3
+INPUT_TOPICS = (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE)
+PHASE_CODES = {'idle': 0, 'detected': 1, 'managing': 2, 'ended': 3, 'recovering': 4}
+
+
+class AnalysisError(Exception):
+    """The bag cannot be analysed (missing topic, no common tick); message says why."""
+
+
+@dataclass
+class Ticks:
+    """Inputs paired by stamp: t (N,) [s], tau_m, tau_d (N, 8) [N], p_d (N, 3) [m],
+    R_d (N, 3, 3)."""
+
+    t: np.ndarray
+    tau_m: np.ndarray
+    tau_d: np.ndarray
+    p_d: np.ndarray
+    rotation_d: np.ndarray
+
+
+@dataclass
+class Analysis:
+    """Monitor output over all ticks: dtau, g (N, 8) [N], f_eq (N, 3) [N], phase codes (N,)."""
+
+    ticks: Ticks
+    dtau: np.ndarray
+    g: np.ndarray
+    f_eq: np.ndarray
+    phase: np.ndarray
+    events: list
+    collisions: list = field(default_factory=list)
+    damage: str = ''
+
+
+def rotations_from_quaternions(quat: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotation matrices of (N, 4) quaternions (x, y, z, w), normalised here."""
+    norm = np.linalg.norm(quat, axis=1)
+    if not (np.isfinite(norm).all() and (norm > 0.0).all()):
+        raise AnalysisError('platform/desired_pose: orientation is zero or not finite')
+    x, y, z, w = (quat / norm[:, None]).T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], axis=1)
+
+
+def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    unique, index = np.unique(stamps, return_index=True)
+    return unique, index
+
+
+def pair_ticks(measured: bag_io.JointArrays, desired: bag_io.JointArrays,
+               pose: bag_io.PoseArrays) -> Ticks:
+    """Keep the stamps present on all three streams (first message of a repeated stamp)."""
+    (sm, im), (sd, id_), (sp, ip) = (_first_of_each(a.stamps_ns)
+                                     for a in (measured, desired, pose))
+    common = np.intersect1d(np.intersect1d(sm, sd, assume_unique=True), sp, assume_unique=True)
+    if common.size == 0:
+        raise AnalysisError('no tick stamp is common to cables/measured, cables/desired and '
+                            'platform/desired_pose')
+    pick = [index[np.searchsorted(stamps, common)]
+            for stamps, index in ((sm, im), (sd, id_), (sp, ip))]
+    tau_m = measured.effort[pick[0]]
+    tau_d = desired.effort[pick[1]]
+    for label, value in (('cables/measured.effort', tau_m), ('cables/desired.effort', tau_d)):
+        if value.shape[1] != names.N_CABLES:
+            raise AnalysisError(f'{label}: expected {names.N_CABLES} tensions, '
+                                f'got {value.shape[1]}')
+    p_d = pose.position[pick[2]]
+    return Ticks(common * 1e-9, tau_m, tau_d, p_d, rotations_from_quaternions(
+        pose.quaternion[pick[2]]))
+
+
+def unit_vectors(robot, ticks: Ticks) -> np.ndarray:
+    """(N, 3, 8) desired cable unit vectors (world), one IGM call per tick."""
+    out = np.empty((len(ticks.t), 3, names.N_CABLES))
+    for k in range(len(ticks.t)):
+        out[k] = cable_geometry(robot, ticks.p_d[k], ticks.rotation_d[k]).unit
+    return out
+
+
+def finite_mask(ticks: Ticks) -> np.ndarray:
+    """Ticks whose inputs are all finite (NaN / inf ticks are dropped, never passed on)."""
+    return (np.isfinite(ticks.tau_m).all(1) & np.isfinite(ticks.tau_d).all(1)
+            & np.isfinite(ticks.p_d).all(1) & np.isfinite(ticks.rotation_d).all((1, 2)))
+
+
+def run_monitor(robot, ticks: Ticks, progress=None) -> Analysis:
+    """Run the monitor over every tick; ``progress(done, total)`` is called now and then."""
+    unit = unit_vectors(robot, ticks)
+    monitor = CollisionMonitor(robot)
+    n = len(ticks.t)
+    dtau, g = np.empty((n, names.N_CABLES)), np.empty((n, names.N_CABLES))
+    f_eq, phase = np.empty((n, 3)), np.empty(n, dtype=np.int8)
+    events = []
+    report_every = max(1, n // 100)
+    for k in range(n):
+        out = monitor.step(float(ticks.t[k]), ticks.tau_m[k], ticks.tau_d[k], unit[k])
+        dtau[k], g[k], f_eq[k] = out.dtau, out.g, out.f_eq
+        phase[k] = PHASE_CODES.get(out.state.phase, -1)
+        events.extend(out.events)
+        if progress is not None and (k % report_every == 0 or k == n - 1):
+            progress(k + 1, n)
+    return Analysis(ticks, dtau, g, f_eq, phase, events, collisions(events))
+
+
+def collisions(events: list) -> list[dict]:
+    """One row per identified collision, from the monitor's events."""
+    rows: list[dict] = []
+    detected = None
+    for event in events:
+        kind = event['event']
+        if kind == 'collision_detected':
+            detected = event
+        elif kind == 'cable_identified':
+            rows.append({
+                'cable': event['cable'], 'cable_max_dtau': event.get('cable_max_dtau'),
+                'confidence': event.get('confidence', ''), 'severity': 'unknown',
+                'f_eq_n': None, 'dtau_max_n': detected.get('dtau_max') if detected else None,
+                't_detected': detected['t'] if detected else event['t'],
+                't_identified': event['t'], 't_classified': None, 't_ended': None})
+            detected = None
+        elif kind in ('classified', 'reclassified', 'collision_ended'):
+            row = next((r for r in reversed(rows) if r['cable'] == event.get('cable')), None)
+            if row is None:
+                continue
+            if kind == 'collision_ended':
+                row['t_ended'] = event['t']
+            else:
+                row['severity'] = event['severity']
+                row['f_eq_n'] = event.get('f_eq')
+                row['t_classified'] = row['t_classified'] or event['t']
+    return rows
+
+
+def analyze_bag(bag: str | os.PathLike, robot, namespace: str = names.DEFAULT_NAMESPACE,
+                progress=None, warn=None) -> Analysis:
+    """Read the three input topics of ``bag`` and run the monitor over them.
+
+    A damaged bag is analysed up to the damage; ``Analysis.damage`` then says what happened.
+    Raises ``bag_io.BagError`` (unreadable / empty) or :class:`AnalysisError`.
+    """
+    reader = bag_io.open_bag(bag, warn=warn)
+    topics = [names.full_name(t, namespace) for t in INPUT_TOPICS]
+    raws, damage = bag_io.read_topics_raw(reader, topics)
+    missing = [t for t in topics if not raws[t]]
+    if missing:
+        found = ', '.join(sorted(reader.info.topics)) or 'none'
+        prefix = f'{damage}; ' if damage else ''
+        raise AnalysisError(f'{prefix}{Path(bag)}: no message on {", ".join(missing)} '
+                            f'(topics in the bag: {found})')
+    measured = bag_io.joint_arrays(raws[topics[0]], topics[0])
+    desired = bag_io.joint_arrays(raws[topics[1]], topics[1])
+    pose = bag_io.pose_arrays(raws[topics[2]], topics[2])
+    ticks = pair_ticks(measured, desired, pose)
+    keep = finite_mask(ticks)
+    if not keep.all():
+        if warn:
+            warn(f'{Path(bag)}: {int((~keep).sum())} ticks with non-finite values dropped')
+        ticks = Ticks(*(getattr(ticks, f)[keep] for f in
+                        ('t', 'tau_m', 'tau_d', 'p_d', 'rotation_d')))
+    analysis = run_monitor(robot, ticks, progress)
+    analysis.damage = str(damage) if damage else ''
+    return analysis
+
+
+def summary(analysis: Analysis, bag: str) -> dict:
+    """Machine-readable summary of an analysis."""
+    t = analysis.ticks.t
+    return {
+        'bag': str(bag), 'ticks': int(len(t)),
+        't_start_s': float(t[0]), 't_end_s': float(t[-1]),
+        'max_abs_dtau_n': float(np.abs(analysis.dtau).max()),
+        'max_f_eq_n': float(np.linalg.norm(analysis.f_eq, axis=1).max()),
+        'collisions': analysis.collisions, 'events': len(analysis.events),
+        'damaged': bool(analysis.damage), 'damage': analysis.damage,
+    }
+
+
+def summary_text(report: dict) -> str:
+    """Human-readable summary table."""
+    lines = [f"bag: {report['bag']}",
+             f"ticks: {report['ticks']} ({report['t_start_s']:.3f} s .. "
+             f"{report['t_end_s']:.3f} s)",
+             f"max |dtau|: {report['max_abs_dtau_n']:.2f} N   max |f_eq|: "
+             f"{report['max_f_eq_n']:.2f} N"]
+    if report['damaged']:
+        lines.append(f"DAMAGED BAG, analysed up to the damage: {report['damage']}")
+    header = (f"{'#':>2} {'cable':>5} {'max-dtau':>8} {'severity':>8} {'f_eq [N]':>8} "
+              f"{'detected [s]':>12} {'classified [s]':>14} {'ended [s]':>10}")
+    lines += ['', f"collisions: {len(report['collisions'])}", header]
+
+    def cell(value, width, fmt='.3f'):
+        return f'{value:>{width}{fmt}}' if isinstance(value, (int, float)) else f'{"-":>{width}}'
+
+    for number, row in enumerate(report['collisions'], start=1):
+        lines.append(f"{number:>2} {row['cable']:>5} {cell(row['cable_max_dtau'], 8, 'd')} "
+                     f"{row['severity']:>8} {cell(row['f_eq_n'], 8, '.2f')} "
+                     f"{cell(row['t_detected'], 12)} {cell(row['t_classified'], 14)} "
+                     f"{cell(row['t_ended'], 10)}")
+    return '\n'.join(lines) + '\n'
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename."""
+    tmp = path.with_name(f'.{path.name}.tmp')
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_outputs(analysis: Analysis, bag: str, out: Path) -> dict:
+    """Write events.jsonl, summary.json, summary.txt and residuals.npz into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    report = summary(analysis, bag)
+    write_atomic(out / 'events.jsonl',
+                 ''.join(json.dumps(event) + '\n' for event in analysis.events))
+    write_atomic(out / 'summary.json', json.dumps(report, indent=2) + '\n')
+    write_atomic(out / 'summary.txt', summary_text(report))
+    tmp = out / '.residuals.tmp.npz'
+    np.savez_compressed(tmp, t=analysis.ticks.t, dtau=analysis.dtau, g=analysis.g,
+                        f_eq=analysis.f_eq, phase=analysis.phase, tau_m=analysis.ticks.tau_m,
+                        tau_d=analysis.ticks.tau_d)
+    os.replace(tmp, out / 'residuals.npz')
+    return report
+
+
+class ProgressBar:
+    """A one-line progress bar on a stream (stderr)."""
+
+    def __init__(self, stream=sys.stderr, width: int = 40) -> None:
+        self.stream, self.width, self._last = stream, width, -1
+
+    def __call__(self, done: int, total: int) -> None:
+        percent = 100 * done // total
+        if percent == self._last:
+            return
+        self._last = percent
+        filled = self.width * done // total
+        self.stream.write(f"\ranalyze [{'#' * filled}{'.' * (self.width - filled)}] "
+                          f'{percent:3d}% {done}/{total} ticks')
+        if done == total:
+            self.stream.write('\n')
+        self.stream.flush()
+
+
+def register(subparsers) -> None:
+    """Add the ``analyze`` subcommand."""
+    parser = subparsers.add_parser('analyze', help='rerun detection offline on a bag',
+                                   description=__doc__.split('\n\n')[0])
+    parser.add_argument('bag', help='rosbag2 directory (or .mcap / .db3 file)')
+    parser.add_argument('--robot', required=True, help='robot YAML (e.g. config/craft.yaml)')
+    parser.add_argument('--out', required=True, help='output directory')
+    parser.add_argument('--namespace', default=names.DEFAULT_NAMESPACE,
+                        help='namespace of the recorded topics (default: %(default)s)')
+    parser.add_argument('--progress', action='store_true',
+                        help='show the progress bar even when stderr is not a terminal')
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Run ``cdpr analyze``; returns the exit code."""
+    def warn(message):
+        print(f'cdpr analyze: warning: {message}', file=sys.stderr)
+
+    try:
+        robot = load_robot(args.robot)
+    except Exception as err:  # the loader's typed ConfigError / OSError, reported as one line
+        print(f'cdpr analyze: robot {args.robot}: {err}', file=sys.stderr)
+        return EXIT_ERROR
+    progress = ProgressBar() if (args.progress or sys.stderr.isatty()) else None
+    try:
+        analysis = analyze_bag(args.bag, robot, args.namespace, progress, warn)
+    except (bag_io.BagError, AnalysisError) as err:
+        print(f'cdpr analyze: {err}', file=sys.stderr)
+        return EXIT_ERROR
+    report = write_outputs(analysis, args.bag, Path(args.out))
+    sys.stdout.write(summary_text(report))
+    if analysis.damage:
+        print(f'cdpr analyze: {analysis.damage}', file=sys.stderr)
+        return EXIT_DAMAGED
+    return EXIT_OK
+

@@ -1,0 +1,149 @@
+"""Offline-analysis benchmark on a synthetic 1 kHz bag, and the synthetic bag itself.
+
+``synthesize_bag`` writes ``cables/measured``, ``cables/desired`` and
+``platform/desired_pose`` for a platform swaying around the initial pose, with tau_d = 30 N
+on every cable and, optionally, one hand push on a cable: the collided cable's tension rises
+by ``force`` [N] (rise/fall ramps) along its real, pushed-aside direction (0.3 rad off u_cd),
+and the other cables take up the opposite force (least norm): the signature of eq. (16)
+(g(c) = 0) with |f_eq| = force.
+``run()`` times ``analyze.analyze_bag`` on a 60 s bag and returns the figures.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+import tempfile
+import time
+
+import numpy as np
+
+from cdpr_bringup import analyze, bag_io
+from cdpr_control.kinematics import cable_geometry, quaternion_from_rotation, rotation_rpy
+from cdpr_control.robot import load_robot
+from cdpr_msgs_py import names
+
+ROBOT_YAML = Path(__file__).resolve().parents[1] / 'config' / 'craft.yaml'
+TAU_D_N = 30.0
+
+
+@dataclass(frozen=True)
+class Push:
+    """A synthetic hand push: cable 1..8, start and duration [s], peak force [N], ramp [s]."""
+
+    cable: int = 8
+    start_s: float = 2.0
+    duration_s: float = 3.0
+    force_n: float = 12.0
+    rise_s: float = 0.2
+
+    def profile(self, t: np.ndarray) -> np.ndarray:
+        """Force [N] at times t [s] (trapezoid)."""
+        up = np.clip((t - self.start_s) / self.rise_s, 0.0, 1.0)
+        down = np.clip((self.start_s + self.duration_s - t) / self.rise_s, 0.0, 1.0)
+        return self.force_n * np.minimum(up, down)
+
+
+def _deflected(unit: np.ndarray, angle_rad: float = 0.3) -> np.ndarray:
+    """Direction of a cable pushed aside by ``angle_rad`` (in the horizontal-ish plane)."""
+    side = np.cross(unit, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    return np.cos(angle_rad) * unit + np.sin(angle_rad) * side
+
+
+def synthetic_ticks(robot, duration_s: float, push: Push | None, noise_n: float = 0.2,
+                    seed: int = 1):
+    """Return t (N,) [s], tau_m, tau_d (N, 8) [N], p_d (N, 3) [m], R_d (N, 3, 3).
+
+    ``noise_n`` [N] is the standard deviation of the tension sensor noise.
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(round(duration_s * 1000))) * 1e-3
+    sway = np.stack([0.05 * np.sin(0.5 * t), 0.04 * np.sin(0.3 * t), 0.02 * np.sin(0.2 * t)], 1)
+    p_d = robot.initial_position + sway
+    rotation = rotation_rpy(robot.initial_rpy)
+    tau_d = np.full((len(t), names.N_CABLES), TAU_D_N)
+    tau_m = tau_d + rng.normal(0.0, noise_n, tau_d.shape)
+    if push is not None:
+        c = names.cable_index(push.cable)
+        force = push.profile(t)
+        for k in np.flatnonzero(force):
+            unit = cable_geometry(robot, p_d[k], rotation).unit
+            pushed = _deflected(unit[:, c])
+            others = np.delete(np.arange(names.N_CABLES), c)
+            share = np.linalg.pinv(unit[:, others]) @ (-pushed * force[k])
+            tau_m[k, c] += force[k]
+            tau_m[k, others] += share
+    return t, tau_m, tau_d, p_d, np.broadcast_to(rotation, (len(t), 3, 3))
+
+
+def synthesize_bag(path, duration_s: float = 8.0, push: Push | None = Push(),
+                   robot=None, storage: str = 'mcap', namespace: str = names.DEFAULT_NAMESPACE,
+                   noise_n: float = 0.2):
+    """Write a synthetic bag at ``path``; returns the ticks written (see synthetic_ticks)."""
+    robot = robot or load_robot(ROBOT_YAML)
+    ticks = synthetic_ticks(robot, duration_s, push, noise_n)
+    t, tau_m, tau_d, p_d, rotation = ticks
+    store = bag_io.typestore()
+    types = store.types
+    header = types['std_msgs/msg/Header']
+    stamp_type = types['builtin_interfaces/msg/Time']
+    joint_state, pose_type = types[names.JOINT_STATE], types[names.POSE_STAMPED]
+    quat = quaternion_from_rotation(rotation[0])
+    orientation = types['geometry_msgs/msg/Quaternion'](x=quat[0], y=quat[1], z=quat[2],
+                                                         w=quat[3])
+    topics = {key: names.full_name(key, namespace) for key in analyze.INPUT_TOPICS}
+    zeros = np.zeros(names.N_CABLES)
+    with bag_io.BagWriter(path, storage=storage, custom_data={'source': 'synthetic'}) as bag:
+        for key, msgtype in ((names.CABLES_MEASURED, names.JOINT_STATE),
+                             (names.CABLES_DESIRED, names.JOINT_STATE),
+                             (names.DESIRED_POSE, names.POSE_STAMPED)):
+            bag.add_topic(topics[key], msgtype, bag_io.make_qos(depth=50))
+        for k, stamp_ns in enumerate(np.round(t * 1e9).astype(np.int64)):
+            head = header(stamp=stamp_type(sec=int(stamp_ns // 1_000_000_000),
+                                           nanosec=int(stamp_ns % 1_000_000_000)),
+                          frame_id='world')
+            for key, effort in ((names.CABLES_MEASURED, tau_m[k]),
+                                (names.CABLES_DESIRED, tau_d[k])):
+                msg = joint_state(header=head, name=list(names.CABLE_NAMES), position=zeros,
+                                  velocity=zeros, effort=effort)
+                bag.write(topics[key], stamp_ns, bag_io.serialize(msg, names.JOINT_STATE, store))
+            point = types['geometry_msgs/msg/Point'](x=p_d[k, 0], y=p_d[k, 1], z=p_d[k, 2])
+            msg = pose_type(header=head, pose=types['geometry_msgs/msg/Pose'](
+                position=point, orientation=orientation))
+            bag.write(topics[names.DESIRED_POSE], stamp_ns,
+                      bag_io.serialize(msg, names.POSE_STAMPED, store))
+    return ticks
+
+
+def run(duration_s: float = 60.0) -> dict:
+    """Time the offline analysis of a synthetic ``duration_s`` bag; returns the figures."""
+    robot = load_robot(ROBOT_YAML)
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / 'bench'
+        synthesize_bag(bag, duration_s, Push(cable=8, start_s=10.0), robot)
+        start = time.perf_counter()
+        analysis = analyze.analyze_bag(bag, robot)
+        total = time.perf_counter() - start
+    ticks = analysis.ticks
+    start = time.perf_counter()
+    analyze.unit_vectors(robot, ticks)
+    geometry = time.perf_counter() - start
+    start = time.perf_counter()
+    unit = cable_geometry(robot, ticks.p_d[0], ticks.rotation_d[0]).unit
+    monitor = analyze.CollisionMonitor(robot)
+    for k in range(len(ticks.t)):
+        monitor.step(float(ticks.t[k]), ticks.tau_m[k], ticks.tau_d[k], unit)
+    monitor_s = time.perf_counter() - start
+    return {
+        'bag_duration_s': duration_s,
+        'ticks': int(len(ticks.t)),
+        'offline_analysis_s': round(total, 3),
+        'offline_analysis_realtime_factor': round(duration_s / total, 1),
+        'igm_per_tick_us': round(geometry / len(ticks.t) * 1e6, 2),
+        'monitor_step_per_tick_us': round(monitor_s / len(ticks.t) * 1e6, 2),
+        'read_and_decode_s': round(max(total - geometry - monitor_s, 0.0), 3),
+        'collisions_found': [row['cable'] for row in analysis.collisions],
+    }
+
+
+if __name__ == '__main__':
+    print(run())

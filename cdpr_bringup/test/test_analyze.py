@@ -1,0 +1,121 @@
+"""Offline analysis: synthetic bags in, events and summaries out; damaged / wrong bags."""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cdpr_bringup import analyze, bench_analysis
+from cdpr_control.robot import load_robot
+
+FIXTURES = Path(__file__).resolve().parents[2] / '..' / 'shared' / 'fixtures' / 'rosbag2'
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return load_robot(bench_analysis.ROBOT_YAML)
+
+
+@pytest.fixture(scope='module')
+def push_bag(tmp_path_factory):
+    bag = tmp_path_factory.mktemp('bags') / 'push'
+    bench_analysis.synthesize_bag(bag, 8.0, bench_analysis.Push(cable=8, force_n=12.0),
+                                  noise_n=0.02)
+    return bag
+
+
+def args(bag, out, robot_yaml=bench_analysis.ROBOT_YAML):
+    return argparse.Namespace(bag=str(bag), robot=str(robot_yaml), out=str(out),
+                              namespace='cdpr', progress=False)
+
+
+def test_push_on_cable_8_is_found_classified_and_ended(push_bag, tmp_path, capsys):
+    assert analyze.run(args(push_bag, tmp_path)) == analyze.EXIT_OK
+    events = [json.loads(line) for line in (tmp_path / 'events.jsonl').read_text().splitlines()]
+    kinds = [e['event'] for e in events]
+    assert kinds[0] == 'collision_detected' and 2.0 < events[0]['t'] < 2.3
+    report = json.loads((tmp_path / 'summary.json').read_text())
+    assert report['ticks'] == 8000 and not report['damaged']
+    [row] = report['collisions']
+    assert row['cable'] == 8 and row['cable_max_dtau'] == 8 and row['severity'] == 'severe'
+    assert 5.0 < row['t_ended'] < 7.0
+    assert 'severe' in (tmp_path / 'summary.txt').read_text()
+    assert 'collisions: 1' in capsys.readouterr().out
+    residuals = np.load(tmp_path / 'residuals.npz')
+    assert residuals['dtau'].shape == (8000, 8)
+    assert np.linalg.norm(residuals['f_eq'], axis=1).max() == pytest.approx(12.0, abs=0.5)
+
+
+def test_quiet_bag_gives_no_event(tmp_path, robot):
+    bag = tmp_path / 'quiet'
+    bench_analysis.synthesize_bag(bag, 2.0, None, robot)
+    result = analyze.analyze_bag(bag, robot)
+    assert result.events == [] and result.collisions == []
+    assert (result.phase == 0).all()
+
+
+def test_pairing_by_stamp_drops_unmatched_ticks(robot):
+    t, tau_m, tau_d, p_d, rotation = bench_analysis.synthetic_ticks(robot, 0.01, None)
+    stamps = np.round(t * 1e9).astype(np.int64)
+    names = tuple(f'cable_{i}' for i in range(1, 9))
+    empty = np.zeros((len(t), 0))
+    measured = analyze.bag_io.JointArrays(stamps, names, empty, empty, tau_m)
+    desired = analyze.bag_io.JointArrays(stamps[2:], names, empty, empty, tau_d[2:])
+    quat = np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1))
+    pose = analyze.bag_io.PoseArrays(stamps[::-1], p_d[::-1], quat)
+    ticks = analyze.pair_ticks(measured, desired, pose)
+    np.testing.assert_array_equal(ticks.t, t[2:])
+    np.testing.assert_array_equal(ticks.p_d, p_d[2:])
+    np.testing.assert_array_equal(ticks.tau_d, tau_d[2:])
+
+
+def test_truncated_bag_exit_3_with_partial_analysis(push_bag, tmp_path):
+    bag = tmp_path / 'cut'
+    bag.mkdir()
+    storage = next(push_bag.glob('*.mcap'))
+    (bag / storage.name).write_bytes(storage.read_bytes()[: storage.stat().st_size // 2])
+    (bag / 'metadata.yaml').write_text((push_bag / 'metadata.yaml').read_text())
+    out = tmp_path / 'out'
+    assert analyze.run(args(bag, out)) == analyze.EXIT_DAMAGED
+    report = json.loads((out / 'summary.json').read_text())
+    assert report['damaged'] and 'truncated' in report['damage']
+    assert 1000 < report['ticks'] < 8000
+    assert not list(out.glob('.*tmp*'))
+
+
+def test_bag_without_cdpr_topics_is_refused(tmp_path, capsys):
+    assert analyze.run(args(FIXTURES / 'sqlite3_talker_v4', tmp_path)) == analyze.EXIT_ERROR
+    err = capsys.readouterr().err
+    assert 'no message on /cdpr/cables/measured' in err and err.count('\n') == 1
+
+
+@pytest.mark.parametrize('name, word', [('sqlite3_empty_bag', 'empty'),
+                                        ('sqlite3_wrong_serialization_format', 'wrong_format')])
+def test_fixture_errors_are_one_line(tmp_path, capsys, name, word):
+    assert analyze.run(args(FIXTURES / name, tmp_path)) == analyze.EXIT_ERROR
+    err = capsys.readouterr().err
+    assert word in err and err.count('\n') == 1
+
+
+def test_bad_robot_file(tmp_path, push_bag, capsys):
+    bad = tmp_path / 'robot.yaml'
+    bad.write_text('cables: 3\n')
+    assert analyze.run(args(push_bag, tmp_path, bad)) == analyze.EXIT_ERROR
+    assert 'robot' in capsys.readouterr().err
+
+
+def test_progress_bar_reaches_100_percent():
+    import io
+    stream = io.StringIO()
+    bar = analyze.ProgressBar(stream)
+    for done in range(1, 201):
+        bar(done, 200)
+    assert stream.getvalue().endswith('100% 200/200 ticks\n')
+
+
+def test_bench_returns_figures():
+    figures = bench_analysis.run(duration_s=2.0)
+    assert figures['ticks'] == 2000
+    assert figures['offline_analysis_realtime_factor'] > 0
