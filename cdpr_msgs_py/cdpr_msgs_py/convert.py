@@ -1,0 +1,402 @@
+"""Validated converters between standard messages and NumPy (1 kHz hot path: kept lean).
+
+Every malformed message raises a :class:`MessageError` subclass whose text names the field,
+topic-agnostic (the node adds the topic): ``effort: expected 8 values, got 7``,
+``position[3] (cable_4) is NaN``. Nothing non-finite is ever passed on. Stamps are integer
+nanoseconds; poses are (p (3,) [m], R (3, 3)) in the message's frame (``world`` by default);
+twists are ``[p_dot (3) [m/s], omega (3) [rad/s]]``.
+"""
+
+import array
+import math
+import operator
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+from sensor_msgs.msg import JointState
+
+NS_PER_S = 1_000_000_000
+JOINT_STATE_FIELDS = ('position', 'velocity', 'effort')
+#: largest accepted deviation of a quaternion's norm from 1
+QUATERNION_NORM_TOLERANCE = 1e-3
+#: largest accepted entry of |R^T R - I| for a rotation matrix
+ROTATION_TOLERANCE = 1e-6
+_INT32_MIN, _INT32_MAX = -2 ** 31, 2 ** 31 - 1
+
+
+class MessageError(ValueError):
+    """A message (or an array to put in one) is malformed; ``field`` names where."""
+
+    def __init__(self, field: str, text: str):
+        self.field = field
+        super().__init__(text)
+
+
+class WrongLengthError(MessageError):
+    """An array field has the wrong number of values."""
+
+
+class NonFiniteError(MessageError):
+    """A value is NaN or infinite."""
+
+
+class UnknownNameError(MessageError):
+    """A joint name is not one of the expected names."""
+
+
+class MissingNameError(MessageError):
+    """An expected joint name is absent."""
+
+
+class DuplicateNameError(MessageError):
+    """A joint name appears twice."""
+
+
+class OutOfRangeError(MessageError):
+    """A value is outside its valid range."""
+
+
+class QuaternionError(MessageError):
+    """A quaternion is zero or not of unit norm, or a matrix is not a rotation."""
+
+
+class LayoutError(MessageError):
+    """A multi-array layout or a diagnostic status does not match the documented one."""
+
+
+def _non_finite_text(value: float) -> str:
+    return 'NaN' if math.isnan(value) else ('inf' if value > 0 else '-inf')
+
+
+def _raise_if_not_finite(field: str, values, labels) -> None:
+    """Raise NonFiniteError for the first non-finite entry (sum overflow alone is fine)."""
+    for index, value in enumerate(values):
+        if not math.isfinite(value):
+            label = f' ({labels[index]})' if labels is not None and index < len(labels) else ''
+            raise NonFiniteError(field, f'{field}[{index}]{label} is {_non_finite_text(value)}')
+
+
+def _check_scalars(field: str, **components) -> None:
+    for name, value in components.items():
+        if not math.isfinite(value):
+            raise NonFiniteError(f'{field}.{name}',
+                                 f'{field}.{name} is {_non_finite_text(value)}')
+
+
+def _vector(values, field: str, length: int, labels=None) -> np.ndarray:
+    """Return ``values`` as a finite float64 (length,) array or raise naming ``field``."""
+    try:
+        vector = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise MessageError(field, f'{field}: expected {length} numbers, got {values!r}') \
+            from None
+    if vector.shape != (length,):
+        got = vector.shape[0] if vector.ndim == 1 else f'shape {vector.shape}'
+        raise WrongLengthError(field, f'{field}: expected {length} values, got {got}')
+    if not math.isfinite(vector.sum()):
+        _raise_if_not_finite(field, vector.tolist(), labels)
+    return vector
+
+
+def _to_double_array(vector: np.ndarray) -> array.array:
+    buffer = array.array('d')
+    buffer.frombytes(vector.tobytes())
+    return buffer
+
+
+# --- stamps ---
+
+def stamp_to_ns(stamp) -> int:
+    """Return a builtin_interfaces/Time as integer nanoseconds."""
+    if stamp.nanosec >= NS_PER_S:
+        raise OutOfRangeError('stamp.nanosec',
+                              f'stamp.nanosec: expected < 1e9, got {stamp.nanosec}')
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def ns_to_stamp(ns: int, msg_stamp=None) -> Time:
+    """Write integer nanoseconds into ``msg_stamp`` (a new Time if None) and return it."""
+    try:
+        ns = operator.index(ns)
+    except TypeError:
+        raise TypeError(f'stamp_ns: expected an integer number of nanoseconds, got {ns!r}') \
+            from None
+    sec, nanosec = divmod(ns, NS_PER_S)
+    if not _INT32_MIN <= sec <= _INT32_MAX:
+        raise OutOfRangeError('stamp.sec', f'stamp.sec: {sec} does not fit in int32')
+    stamp = Time() if msg_stamp is None else msg_stamp
+    stamp.sec = sec
+    stamp.nanosec = nanosec
+    return stamp
+
+
+# --- JointState ---
+
+def _name_order(message_names, names: tuple) -> np.ndarray | None:
+    """Return None when the names come in ``names`` order, else the reordering index."""
+    if len(message_names) == len(names) and tuple(message_names) == names:
+        return None
+    if len(message_names) == 0:
+        raise WrongLengthError('name', f'name: expected {len(names)} names, got 0')
+    wanted = set(names)
+    seen = {}
+    for index, name in enumerate(message_names):
+        if name in seen:
+            raise DuplicateNameError(
+                'name', f'name[{index}]: duplicate {name!r} (also name[{seen[name]}])')
+        if name not in wanted:
+            raise UnknownNameError(
+                'name', f'name[{index}]: unknown joint {name!r} '
+                        f'(expected {names[0]}..{names[-1]})')
+        seen[name] = index
+    missing = [name for name in names if name not in seen]
+    if missing:
+        raise MissingNameError('name', f'name: missing {", ".join(missing)}')
+    return np.array([seen[name] for name in names], dtype=np.intp)
+
+
+def joint_state_to_arrays(msg: JointState, names, fields=JOINT_STATE_FIELDS,
+                          optional=()) -> dict:
+    """Return {field: (n,) float64 array in ``names`` order} from a JointState.
+
+    Names may come in any order (reordered). A field listed in ``optional`` may be empty
+    (-> None); any other wrong length, unknown / missing / duplicate name or non-finite value
+    raises a :class:`MessageError` subclass.
+    """
+    names = tuple(names)
+    order = _name_order(msg.name, names)
+    count = len(names)
+    arrays = {}
+    for field in fields:
+        if field not in JOINT_STATE_FIELDS:
+            raise ValueError(f'fields: {field!r} is not a JointState array field')
+        values = getattr(msg, field)
+        if len(values) != count:
+            if not values and field in optional:
+                arrays[field] = None
+                continue
+            raise WrongLengthError(field, f'{field}: expected {count} values, got {len(values)}')
+        if not math.isfinite(sum(values)):
+            _raise_if_not_finite(field, values, msg.name)
+        vector = np.array(values, dtype=np.float64)
+        arrays[field] = vector if order is None else vector[order]
+    return arrays
+
+
+def arrays_to_joint_state(stamp_ns: int, names, position=None, velocity=None, effort=None,
+                          msg: JointState | None = None) -> JointState:
+    """Fill ``msg`` (a new JointState if None) with the stamp, names and finite arrays.
+
+    A field given as None is left empty; every other must have one value per name.
+    """
+    msg = JointState() if msg is None else msg
+    names = tuple(names)
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.name = list(names)
+    count = len(names)
+    for field, values in (('position', position), ('velocity', velocity), ('effort', effort)):
+        if values is None:
+            setattr(msg, field, array.array('d'))
+        else:
+            setattr(msg, field, _to_double_array(_vector(values, field, count, names)))
+    return msg
+
+
+# --- PoseStamped ---
+
+def quaternion_to_matrix(x: float, y: float, z: float, w: float,
+                         field: str = 'orientation') -> np.ndarray:
+    """Return R (3, 3) of a quaternion whose norm is within 1e-3 of 1 (normalised first)."""
+    _check_scalars(field, x=x, y=y, z=z, w=w)
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if norm == 0.0:
+        raise QuaternionError(field, f'{field}: zero quaternion')
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise QuaternionError(field, f'{field}: quaternion norm {norm:.6g} is not 1 '
+                                     f'(tolerance {QUATERNION_NORM_TOLERANCE:g})')
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return np.array([
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quaternion(rotation, field: str = 'R') -> tuple[float, float, float, float]:
+    """Return (x, y, z, w) with w >= 0 of a rotation matrix (checked orthonormal, det +1)."""
+    matrix = np.asarray(rotation, dtype=np.float64)
+    if matrix.shape != (3, 3):
+        raise WrongLengthError(field, f'{field}: expected shape (3, 3), got {matrix.shape}')
+    entries = matrix.ravel().tolist()
+    if not math.isfinite(sum(entries)):
+        _raise_if_not_finite(field, entries, None)
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = entries
+    error = max(abs(m00 * m00 + m10 * m10 + m20 * m20 - 1.0),
+                abs(m01 * m01 + m11 * m11 + m21 * m21 - 1.0),
+                abs(m02 * m02 + m12 * m12 + m22 * m22 - 1.0),
+                abs(m00 * m01 + m10 * m11 + m20 * m21),
+                abs(m00 * m02 + m10 * m12 + m20 * m22),
+                abs(m01 * m02 + m11 * m12 + m21 * m22))
+    determinant = (m00 * (m11 * m22 - m12 * m21) - m01 * (m10 * m22 - m12 * m20)
+                   + m02 * (m10 * m21 - m11 * m20))
+    if error > ROTATION_TOLERANCE or determinant < 0.0:
+        raise QuaternionError(field, f'{field}: not a rotation matrix '
+                                     f'(|R^T R - I| = {error:.3g}, det = {determinant:.6g})')
+    trace = m00 + m11 + m22
+    if trace > 0.0:
+        s = 2.0 * math.sqrt(trace + 1.0)
+        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
+    if w < 0.0:
+        x, y, z, w = -x, -y, -z, -w
+    return x, y, z, w
+
+
+def pose_to_arrays(msg) -> tuple[np.ndarray, np.ndarray]:
+    """Return (p (3,) [m], R (3, 3)) of a PoseStamped (or Pose)."""
+    pose = getattr(msg, 'pose', msg)
+    position, orientation = pose.position, pose.orientation
+    x, y, z = position.x, position.y, position.z
+    if not math.isfinite(x + y + z):
+        _check_scalars('pose.position', x=x, y=y, z=z)
+    rotation = quaternion_to_matrix(orientation.x, orientation.y, orientation.z,
+                                    orientation.w, 'pose.orientation')
+    return np.array((x, y, z)), rotation
+
+
+def arrays_to_pose(stamp_ns: int, p, R, frame_id: str = 'world',
+                   msg: PoseStamped | None = None) -> PoseStamped:
+    """Fill ``msg`` (a new PoseStamped if None) with p (3,) [m] and rotation R (3, 3)."""
+    msg = PoseStamped() if msg is None else msg
+    px, py, pz = _vector(p, 'p', 3).tolist()
+    x, y, z, w = matrix_to_quaternion(R)
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.header.frame_id = frame_id
+    position, orientation = msg.pose.position, msg.pose.orientation
+    position.x, position.y, position.z = px, py, pz
+    orientation.x, orientation.y, orientation.z, orientation.w = x, y, z, w
+    return msg
+
+
+# --- TwistStamped, WrenchStamped, PointStamped ---
+
+def _xyz(vector3, field: str) -> tuple[float, float, float]:
+    x, y, z = vector3.x, vector3.y, vector3.z
+    if not math.isfinite(x + y + z):
+        _check_scalars(field, x=x, y=y, z=z)
+    return x, y, z
+
+
+def _set_xyz(vector3, values) -> None:
+    vector3.x, vector3.y, vector3.z = values
+
+
+def twist_to_array(msg) -> np.ndarray:
+    """Return v = [p_dot (3) [m/s], omega (3) [rad/s]] of a TwistStamped (or Twist)."""
+    twist = getattr(msg, 'twist', msg)
+    return np.array(_xyz(twist.linear, 'twist.linear') + _xyz(twist.angular, 'twist.angular'))
+
+
+def array_to_twist(stamp_ns: int, v, frame_id: str = 'world',
+                   msg: TwistStamped | None = None) -> TwistStamped:
+    """Fill ``msg`` (a new TwistStamped if None) with v (6,) = [p_dot, omega]."""
+    msg = TwistStamped() if msg is None else msg
+    values = _vector(v, 'v', 6).tolist()
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.header.frame_id = frame_id
+    _set_xyz(msg.twist.linear, values[:3])
+    _set_xyz(msg.twist.angular, values[3:])
+    return msg
+
+
+def wrench_to_arrays(msg) -> tuple[np.ndarray, np.ndarray]:
+    """Return (force (3,) [N], torque (3,) [N m]) of a WrenchStamped (or Wrench)."""
+    wrench = getattr(msg, 'wrench', msg)
+    return (np.array(_xyz(wrench.force, 'wrench.force')),
+            np.array(_xyz(wrench.torque, 'wrench.torque')))
+
+
+def arrays_to_wrench(stamp_ns: int, force, torque, frame_id: str = 'world',
+                     msg: WrenchStamped | None = None) -> WrenchStamped:
+    """Fill ``msg`` (a new WrenchStamped if None) with force (3,) [N] and torque (3,) [N m]."""
+    msg = WrenchStamped() if msg is None else msg
+    force_values = _vector(force, 'force', 3).tolist()
+    torque_values = _vector(torque, 'torque', 3).tolist()
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.header.frame_id = frame_id
+    _set_xyz(msg.wrench.force, force_values)
+    _set_xyz(msg.wrench.torque, torque_values)
+    return msg
+
+
+def point_to_array(msg) -> np.ndarray:
+    """Return the (3,) point [m] of a PointStamped (or Point)."""
+    point = getattr(msg, 'point', msg)
+    return np.array(_xyz(point, 'point'))
+
+
+def array_to_point(stamp_ns: int, p, frame_id: str = 'world',
+                   msg: PointStamped | None = None) -> PointStamped:
+    """Fill ``msg`` (a new PointStamped if None) with the point p (3,) [m]."""
+    msg = PointStamped() if msg is None else msg
+    values = _vector(p, 'p', 3).tolist()
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.header.frame_id = frame_id
+    _set_xyz(msg.point, values)
+    return msg
+
+
+# --- benchmark ---
+
+def _round_trip_us(round_trip, iterations: int) -> float:
+    start = time.perf_counter_ns()
+    for _ in range(iterations):
+        round_trip()
+    return (time.perf_counter_ns() - start) / iterations / 1000.0
+
+
+def benchmark_converters(iterations: int = 2000) -> dict:
+    """Return the mean round-trip time [us] of each converter (array -> message -> array)."""
+    names = tuple(f'cable_{number}' for number in range(1, 9))
+    values = np.linspace(0.5, 4.0, 8)
+    joint_state = JointState()
+    shuffled = JointState(name=list(reversed(names)), position=values.tolist(),
+                          velocity=values.tolist(), effort=values.tolist())
+    pose, twist, wrench = PoseStamped(), TwistStamped(), WrenchStamped()
+    rotation = quaternion_to_matrix(0.1, -0.2, 0.3, 0.927)
+    p, v = np.array([0.1, 0.2, 0.3]), np.arange(6.0)
+
+    def joint_state_round_trip():
+        arrays_to_joint_state(1, names, values, values, values, msg=joint_state)
+        joint_state_to_arrays(joint_state, names)
+
+    def pose_round_trip():
+        arrays_to_pose(1, p, rotation, msg=pose)
+        pose_to_arrays(pose)
+
+    def twist_round_trip():
+        array_to_twist(1, v, msg=twist)
+        twist_to_array(twist)
+
+    def wrench_round_trip():
+        arrays_to_wrench(1, p, p, msg=wrench)
+        wrench_to_arrays(wrench)
+
+    return {
+        'joint_state_round_trip_us': _round_trip_us(joint_state_round_trip, iterations),
+        'joint_state_reordered_read_us': _round_trip_us(
+            lambda: joint_state_to_arrays(shuffled, names), iterations),
+        'pose_round_trip_us': _round_trip_us(pose_round_trip, iterations),
+        'twist_round_trip_us': _round_trip_us(twist_round_trip, iterations),
+        'wrench_round_trip_us': _round_trip_us(wrench_round_trip, iterations),
+    }

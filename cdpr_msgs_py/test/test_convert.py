@@ -1,0 +1,220 @@
+"""Message <-> NumPy converters: round trips, reordering, and a typed error per malformation."""
+
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+from sensor_msgs.msg import JointState
+
+from cdpr_msgs_py import convert as cv
+from cdpr_msgs_py.names import CABLE_NAMES, WINCH_NAMES
+
+finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
+vector8 = hnp.arrays(np.float64, 8, elements=finite)
+stamps = st.integers(min_value=-2 ** 31 * cv.NS_PER_S, max_value=(2 ** 31 - 1) * cv.NS_PER_S)
+
+
+def quaternions():
+    return hnp.arrays(np.float64, 4, elements=st.floats(-1, 1)).filter(
+        lambda q: np.linalg.norm(q) > 0.1).map(lambda q: q / np.linalg.norm(q))
+
+
+def good_joint_state(names=CABLE_NAMES):
+    values = [float(i) for i in range(len(names))]
+    return JointState(name=list(names), position=values, velocity=values, effort=values)
+
+
+@given(stamps)
+def test_stamp_round_trip(ns):
+    assert cv.stamp_to_ns(cv.ns_to_stamp(ns)) == ns
+
+
+def test_stamp_refuses_float_and_overflow():
+    with pytest.raises(TypeError, match='stamp_ns'):
+        cv.ns_to_stamp(1.5)
+    with pytest.raises(cv.OutOfRangeError, match='int32'):
+        cv.ns_to_stamp(2 ** 31 * cv.NS_PER_S)
+    stamp = cv.ns_to_stamp(0)
+    stamp.nanosec = cv.NS_PER_S
+    with pytest.raises(cv.OutOfRangeError, match='stamp.nanosec'):
+        cv.stamp_to_ns(stamp)
+
+
+@given(stamps, vector8, vector8, vector8)
+def test_joint_state_round_trip(ns, position, velocity, effort):
+    msg = cv.arrays_to_joint_state(ns, CABLE_NAMES, position, velocity, effort)
+    assert cv.stamp_to_ns(msg.header.stamp) == ns
+    arrays = cv.joint_state_to_arrays(msg, CABLE_NAMES)
+    for field, expected in (('position', position), ('velocity', velocity), ('effort', effort)):
+        assert arrays[field].dtype == np.float64
+        assert np.array_equal(arrays[field], expected)
+
+
+@given(vector8, st.permutations(range(8)))
+def test_shuffled_names_are_reordered(values, order):
+    msg = JointState(name=[CABLE_NAMES[i] for i in order], effort=[float(values[i]) for i in order])
+    arrays = cv.joint_state_to_arrays(msg, CABLE_NAMES, fields=('effort',))
+    assert np.array_equal(arrays['effort'], values)
+
+
+def test_message_reused_and_optional_fields():
+    msg = JointState()
+    effort = np.arange(8.0)
+    assert cv.arrays_to_joint_state(5, WINCH_NAMES, effort=effort, msg=msg) is msg
+    assert len(msg.position) == 0 and list(msg.name) == list(WINCH_NAMES)
+    arrays = cv.joint_state_to_arrays(msg, WINCH_NAMES, optional=('position', 'velocity'))
+    assert arrays['position'] is None and arrays['velocity'] is None
+    assert np.array_equal(arrays['effort'], effort)
+    with pytest.raises(cv.WrongLengthError, match='^position: expected 8 values, got 0$'):
+        cv.joint_state_to_arrays(msg, WINCH_NAMES)
+
+
+def _malformed(change):
+    msg = good_joint_state()
+    change(msg)
+    return msg
+
+
+@pytest.mark.parametrize('change, error, match', [
+    (lambda m: setattr(m, 'effort', m.effort[:7]), cv.WrongLengthError,
+     r'^effort: expected 8 values, got 7$'),
+    (lambda m: m.position.__setitem__(3, math.nan), cv.NonFiniteError,
+     r'^position\[3\] \(cable_4\) is NaN$'),
+    (lambda m: m.velocity.__setitem__(0, -math.inf), cv.NonFiniteError,
+     r'^velocity\[0\] \(cable_1\) is -inf$'),
+    (lambda m: m.name.__setitem__(2, 'cable_9'), cv.UnknownNameError,
+     r"^name\[2\]: unknown joint 'cable_9'"),
+    (lambda m: m.name.__setitem__(2, 'cable_1'), cv.DuplicateNameError,
+     r"^name\[2\]: duplicate 'cable_1' \(also name\[0\]\)"),
+    (lambda m: setattr(m, 'name', m.name[:7]), cv.MissingNameError, r'^name: missing cable_8$'),
+    (lambda m: setattr(m, 'name', []), cv.WrongLengthError, r'^name: expected 8 names, got 0'),
+])
+def test_malformed_joint_state_raises_typed_error(change, error, match):
+    with pytest.raises(error, match=match) as raised:
+        cv.joint_state_to_arrays(_malformed(change), CABLE_NAMES)
+    assert isinstance(raised.value, cv.MessageError)
+
+
+@pytest.mark.parametrize('field', ['position', 'velocity', 'effort'])
+def test_nan_from_any_position_is_refused(field):
+    for index in range(8):
+        msg = good_joint_state()
+        getattr(msg, field)[index] = math.nan
+        with pytest.raises(cv.NonFiniteError, match=rf'^{field}\[{index}\]'):
+            cv.joint_state_to_arrays(msg, CABLE_NAMES)
+
+
+def test_large_finite_values_whose_sum_overflows_are_accepted():
+    msg = JointState(name=list(CABLE_NAMES), effort=[1.7e308] * 8)
+    assert cv.joint_state_to_arrays(msg, CABLE_NAMES, fields=('effort',))['effort'][0] == 1.7e308
+
+
+def test_writing_refuses_bad_arrays():
+    with pytest.raises(cv.WrongLengthError, match='^effort: expected 8 values, got 7$'):
+        cv.arrays_to_joint_state(0, CABLE_NAMES, effort=np.zeros(7))
+    with pytest.raises(cv.NonFiniteError, match=r'^position\[5\] \(cable_6\) is NaN$'):
+        bad = np.zeros(8)
+        bad[5] = math.nan
+        cv.arrays_to_joint_state(0, CABLE_NAMES, position=bad)
+    with pytest.raises(cv.MessageError, match='^velocity: expected 8 numbers'):
+        cv.arrays_to_joint_state(0, CABLE_NAMES, velocity=['a'] * 8)
+    with pytest.raises(ValueError, match='fields'):
+        cv.joint_state_to_arrays(good_joint_state(), CABLE_NAMES, fields=('name',))
+
+
+@settings(max_examples=200)
+@given(stamps, hnp.arrays(np.float64, 3, elements=finite), quaternions())
+def test_pose_round_trip(ns, p, q):
+    R = cv.quaternion_to_matrix(*q)
+    msg = cv.arrays_to_pose(ns, p, R)
+    assert isinstance(msg, PoseStamped) and msg.header.frame_id == 'world'
+    p_back, R_back = cv.pose_to_arrays(msg)
+    assert np.array_equal(p_back, p)
+    np.testing.assert_allclose(R_back, R, atol=1e-12)
+    assert np.allclose(R_back.T @ R_back, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R_back) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize('quaternion, error, match', [
+    ((0, 0, 0, 0), cv.QuaternionError, 'zero quaternion'),
+    ((0, 0, 0, 1.01), cv.QuaternionError, 'norm 1.01 is not 1'),
+    ((0, 0, math.nan, 1), cv.NonFiniteError, r'^pose\.orientation\.z is NaN'),
+])
+def test_bad_quaternion(quaternion, error, match):
+    msg = PoseStamped()
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in quaternion)
+    with pytest.raises(error, match=match):
+        cv.pose_to_arrays(msg)
+
+
+def test_slightly_non_unit_quaternion_is_normalised():
+    msg = PoseStamped()
+    msg.pose.orientation.w = 1.0005
+    _, R = cv.pose_to_arrays(msg)
+    assert np.array_equal(R, np.eye(3))
+
+
+def test_pose_position_nan_and_bad_matrix():
+    msg = PoseStamped()
+    msg.pose.orientation.w = 1.0
+    msg.pose.position.y = math.inf
+    with pytest.raises(cv.NonFiniteError, match=r'^pose\.position\.y is inf'):
+        cv.pose_to_arrays(msg)
+    with pytest.raises(cv.QuaternionError, match='^R: not a rotation matrix'):
+        cv.arrays_to_pose(0, np.zeros(3), np.diag([1.0, 1.0, -1.0]))
+    with pytest.raises(cv.QuaternionError, match='^R: not a rotation matrix'):
+        cv.arrays_to_pose(0, np.zeros(3), 2 * np.eye(3))
+    with pytest.raises(cv.WrongLengthError, match=r'^R: expected shape \(3, 3\)'):
+        cv.arrays_to_pose(0, np.zeros(3), np.eye(2))
+    with pytest.raises(cv.WrongLengthError, match='^p: expected 3 values, got 2'):
+        cv.arrays_to_pose(0, np.zeros(2), np.eye(3))
+
+
+@given(stamps, hnp.arrays(np.float64, 6, elements=finite))
+def test_twist_round_trip(ns, v):
+    msg = cv.array_to_twist(ns, v)
+    assert isinstance(msg, TwistStamped) and cv.stamp_to_ns(msg.header.stamp) == ns
+    assert np.array_equal(cv.twist_to_array(msg), v)
+
+
+@given(hnp.arrays(np.float64, 3, elements=finite), hnp.arrays(np.float64, 3, elements=finite))
+def test_wrench_round_trip(force, torque):
+    msg = cv.arrays_to_wrench(3, force, torque, frame_id='platform')
+    assert isinstance(msg, WrenchStamped) and msg.header.frame_id == 'platform'
+    force_back, torque_back = cv.wrench_to_arrays(msg)
+    assert np.array_equal(force_back, force) and np.array_equal(torque_back, torque)
+
+
+@given(hnp.arrays(np.float64, 3, elements=finite))
+def test_point_round_trip(p):
+    msg = cv.array_to_point(7, p)
+    assert isinstance(msg, PointStamped)
+    assert np.array_equal(cv.point_to_array(msg), p)
+
+
+def test_non_finite_twist_wrench_point_refused():
+    twist = TwistStamped()
+    twist.twist.angular.x = math.nan
+    with pytest.raises(cv.NonFiniteError, match=r'^twist\.angular\.x is NaN'):
+        cv.twist_to_array(twist)
+    wrench = WrenchStamped()
+    wrench.wrench.force.z = math.inf
+    with pytest.raises(cv.NonFiniteError, match=r'^wrench\.force\.z is inf'):
+        cv.wrench_to_arrays(wrench)
+    point = PointStamped()
+    point.point.x = math.nan
+    with pytest.raises(cv.NonFiniteError, match=r'^point\.x is NaN'):
+        cv.point_to_array(point)
+    with pytest.raises(cv.NonFiniteError, match=r'^v\[4\] is NaN'):
+        cv.array_to_twist(0, [0, 0, 0, 0, math.nan, 0])
+
+
+def test_benchmark_returns_figures():
+    figures = cv.benchmark_converters(iterations=50)
+    assert set(figures) >= {'joint_state_round_trip_us', 'pose_round_trip_us'}
+    assert all(value > 0 for value in figures.values())
