@@ -1,0 +1,106 @@
+"""Tests of the OSQP tension distribution (eq. (5)-(6))."""
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from cdpr_control.dynamics import InverseDynamics
+from cdpr_control.kinematics import cable_geometry, rotation_rpy
+from cdpr_control.tension import TdaStatus, TensionDistributor
+
+
+@pytest.fixture
+def static_case(robot):
+    rot = rotation_rpy(robot.initial_rpy)
+    geo = cable_geometry(robot, robot.initial_position, rot)
+    w_ext = InverseDynamics(robot).required_wrench(rot, np.zeros(6), np.zeros(6))
+    return geo.wrench, w_ext
+
+
+def test_static_hold_is_minimum_norm_and_exact(robot, static_case):
+    wrench, w_ext = static_case
+    np.testing.assert_allclose(w_ext, [0, 0, 98.1, 0, 0, 0])
+    result = TensionDistributor(robot).distribute(wrench, w_ext)
+    assert result.status == TdaStatus.OK
+    np.testing.assert_allclose(wrench @ result.tensions, w_ext, atol=1e-9)
+    np.testing.assert_allclose(result.tensions, np.linalg.pinv(wrench) @ w_ext, atol=1e-9)
+    np.testing.assert_allclose(result.kernel.T @ result.kernel, np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(wrench @ result.kernel, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('cable, ceiling', [(7, 1.0), (7, 12.0), (3, 8.0), (0, 3.0)])
+def test_lowered_ceiling_matches_reference_qp(robot, static_case, cable, ceiling):
+    wrench, w_ext = static_case
+    tau_max = np.full(8, 100.0)
+    tau_max[cable] = ceiling
+    result = TensionDistributor(robot).distribute(wrench, w_ext, tau_max=tau_max)
+    assert result.status == TdaStatus.OK
+    np.testing.assert_allclose(wrench @ result.tensions, w_ext, atol=1e-9)
+    assert np.all(result.tensions >= 1.0 - 1e-6) and np.all(result.tensions <= tau_max + 1e-6)
+    # Reference: eq. (5) solved by SLSQP on tau directly.
+    constraints = [{'type': 'eq', 'fun': lambda t: wrench @ t - w_ext}]
+    reference = minimize(lambda t: t @ t, np.full(8, 20.0), jac=lambda t: 2 * t,
+                         bounds=list(zip(np.ones(8), tau_max)), constraints=constraints,
+                         method='SLSQP', options={'ftol': 1e-12, 'maxiter': 500})
+    np.testing.assert_allclose(result.tensions, reference.x, atol=1e-4)
+
+
+def test_single_infeasible_ceiling_exceeded_by_the_minimum(robot, static_case):
+    """At the initial pose cable 4 cannot go below 5.92 N (LP) with the others in [1, 100] N."""
+    wrench, w_ext = static_case
+    tau_max = np.full(8, 100.0)
+    tau_max[3] = 1.0
+    result = TensionDistributor(robot).distribute(wrench, w_ext, tau_max=tau_max)
+    assert result.status == TdaStatus.RELAXED
+    np.testing.assert_allclose(wrench @ result.tensions, w_ext, atol=1e-9)
+    others = np.delete(result.tensions, 3)
+    assert np.all(others >= 1.0 - 1e-6) and np.all(others <= 100.0 + 1e-6)
+    np.testing.assert_allclose(result.tensions[3], 5.9215, atol=2e-3)
+    np.testing.assert_allclose(result.max_violation, result.tensions[3] - 1.0, atol=1e-9)
+
+
+def test_infeasible_ceilings_keep_wrench_and_flag(robot, static_case):
+    wrench, w_ext = static_case
+    tau_max = np.full(8, 100.0)
+    tau_max[[1, 5]] = 1.0
+    tau_max[[2, 6]] = 2.0    # too few cables left to hold 98 N
+    tau_min = np.ones(8)
+    distributor = TensionDistributor(robot)
+    result = distributor.distribute(wrench, w_ext, tau_min=tau_min, tau_max=tau_max)
+    assert result.status == TdaStatus.RELAXED
+    assert result.max_violation > 1e-3
+    np.testing.assert_allclose(wrench @ result.tensions, w_ext, atol=1e-9)
+    assert np.all(np.isfinite(result.tensions))
+    # Floors and lowered ceilings are weighted heaviest: less excess there than unweighted.
+    excess = np.maximum(result.tensions - tau_max, 0.0)
+    deficit = np.maximum(tau_min - result.tensions, 0.0)
+    any_other = TensionDistributor(robot, priority_weight=1.0).distribute(
+        wrench, w_ext, tau_min=tau_min, tau_max=tau_max)
+    other_excess = np.maximum(any_other.tensions - tau_max, 0.0)
+    other_deficit = np.maximum(tau_min - any_other.tensions, 0.0)
+    assert (excess[[1, 2, 5, 6]].sum() + deficit.sum()
+            <= other_excess[[1, 2, 5, 6]].sum() + other_deficit.sum() + 1e-6)
+
+
+def test_non_finite_input_falls_back_without_nan(robot, static_case):
+    wrench, w_ext = static_case
+    distributor = TensionDistributor(robot)
+    good = distributor.distribute(wrench, w_ext)
+    bad = distributor.distribute(wrench, np.full(6, np.nan))
+    assert bad.status == TdaStatus.FALLBACK
+    np.testing.assert_allclose(bad.tensions, good.tensions)
+    singular = distributor.distribute(np.zeros((6, 8)), w_ext)
+    assert singular.status == TdaStatus.FALLBACK and np.all(np.isfinite(singular.tensions))
+
+
+def test_kernel_basis_continuous_under_sign_flips(robot, static_case):
+    """SVD may return the kernel with any sign / rotation; the distributor aligns it."""
+    wrench, w_ext = static_case
+    distributor = TensionDistributor(robot)
+    first = distributor.distribute(wrench, w_ext).kernel.copy()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        # Same W, perturbed slightly: the basis must stay close to the previous one.
+        perturbed = wrench + 1e-4 * rng.normal(size=wrench.shape)
+        kernel = distributor.distribute(perturbed, w_ext).kernel
+        assert np.linalg.norm(kernel - first) < 1e-2
