@@ -35,4 +35,4 @@ class EndDetector:
             return False
         if self._below_since is None:
             self._below_since = t
-        return t - self._below_since >= self.hold_s
+        return t - self._below_since >= self.hold_s - 1e-9   # float tick times

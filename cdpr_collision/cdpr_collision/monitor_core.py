@@ -1,0 +1,245 @@
+"""Collision monitor core (no rclpy): detect, identify, classify and detect the end.
+
+One `step` per 1 kHz tick. Each collision has its own record, so a sequence (cable 8, then 4,
+then 7) and overlapping collisions on two cables are followed separately. A record lives
+through the phases `detected` (until classified), `managing` (classified, contact ongoing),
+`ended` (the tick the end is detected) and `recovering` (for `recovery_time_s`, while the
+arbiter ramps back; its cable stays excluded from new detections), then it is retired.
+The reported state follows the record that changed last (`focus`), which is what the arbiter
+acts on through the verdict.
+
+Second collisions (beyond the paper): a contact on one cable moves the residuals of the others
+too, often above T_h (paper Fig. 5). While a collision is active the rule therefore runs on
+delta_tau minus a baseline: the running maximum of max(delta_tau, 0) over the first
+`secondary_holdoff_s` after each identification (no new detection in that time). A second
+collision is detected once a cable's residual exceeds that pattern by T_h. The baseline is
+cleared when no collision is active.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cdpr_collision.classification import EndDetector, equivalent_force
+from cdpr_collision.detection import Detector
+from cdpr_collision.identification import g_values, identify
+
+NUM_CABLES = 8
+TIME_EPS_S = 1e-9    # ticks are float seconds: windows end at the tick within this
+
+
+@dataclass(frozen=True)
+class MonitorParams:
+    """Monitor parameters; thresholds [N], durations [s]."""
+
+    detection_threshold_n: float = 5.0
+    detection_samples: int = 1
+    identification_window_s: float = 0.0
+    severe_threshold_n: float = 10.0
+    classification_window_s: float = 0.2
+    end_threshold_n: float = 5.0
+    end_hold_s: float = 1.0
+    recovery_time_s: float = 5.0
+    secondary_holdoff_s: float = 0.3
+
+    def __post_init__(self):
+        for name in ('identification_window_s', 'classification_window_s', 'end_hold_s',
+                     'recovery_time_s', 'secondary_holdoff_s'):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
+        if not self.severe_threshold_n > 0.0:
+            raise ValueError(f'severe_threshold_n: expected > 0, got {self.severe_threshold_n}')
+
+
+@dataclass(frozen=True)
+class MonitorState:
+    """Collision state of the focus record; cables 1..8 (0 = none), times [s] (None = unset)."""
+
+    phase: str = 'idle'                 # idle | detected | managing | ended | recovering
+    cable: int = 0
+    cable_max_dtau: int = 0
+    severity: str = 'none'              # none | unknown | minor | severe
+    confidence: str = ''
+    t_detected: float | None = None
+    t_ended: float | None = None
+
+
+IDLE = MonitorState()
+
+
+@dataclass
+class MonitorOutput:
+    """One tick: residuals dtau (8,), g (8,), f_eq (3,) [N], state, events (dicts)."""
+
+    dtau: np.ndarray
+    g: np.ndarray
+    f_eq: np.ndarray
+    state: MonitorState
+    events: list = field(default_factory=list)
+
+
+@dataclass
+class _Collision:
+    """Bookkeeping of one collision; cable 0-based (-1 until identified)."""
+
+    t_detected: float
+    cable_max_dtau: int
+    cable: int = -1
+    confidence: str = ''
+    phase: str = 'detected'
+    severity: str = 'unknown'
+    t_identified: float = 0.0
+    t_ended: float | None = None
+    f_eq_peak: float = 0.0
+    t_changed: float = 0.0
+    dtau_sum: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
+    g_sum: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
+    samples: int = 0
+
+    def state(self) -> MonitorState:
+        return MonitorState(self.phase, self.cable + 1, self.cable_max_dtau + 1, self.severity,
+                            self.confidence, self.t_detected, self.t_ended)
+
+
+def _event(t: float, name: str, **fields) -> dict:
+    return {'t': round(float(t), 6), 'event': name, **fields}
+
+
+class CollisionMonitor:
+    """Eq. (8)-(17) and the end rule over a stream of ticks.
+
+    `robot` is kept for the API shared with the arbiter; the monitor only needs the desired
+    unit vectors, given per tick.
+    """
+
+    def __init__(self, robot=None, params: MonitorParams | None = None):
+        self.robot = robot
+        self.params = params or MonitorParams()
+        self._detector = Detector(self.params.detection_threshold_n,
+                                  self.params.detection_samples)
+        self._end = EndDetector(self.params.end_threshold_n, self.params.end_hold_s)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every collision."""
+        self._records: list[_Collision] = []
+        self._pending: _Collision | None = None
+        self._detector.reset()
+        self._state = IDLE
+        self._baseline = np.zeros(NUM_CABLES)
+        self._holdoff_until = -np.inf
+
+    @property
+    def state(self) -> MonitorState:
+        """The current collision state."""
+        return self._state
+
+    def _mask(self, phases: tuple) -> np.ndarray:
+        mask = np.zeros(NUM_CABLES, dtype=bool)
+        for record in self._records:
+            if record.phase in phases:
+                mask[record.cable] = True
+        return mask
+
+    def step(self, t: float, tau_m: np.ndarray, tau_d: np.ndarray,
+             unit_d: np.ndarray) -> MonitorOutput:
+        """One tick: t [s], tau_m, tau_d (8,) [N], unit_d (3, 8) desired unit vectors (world)."""
+        if np.shape(tau_m) != (NUM_CABLES,) or np.shape(tau_d) != (NUM_CABLES,):
+            raise ValueError(f'tau_m/tau_d: expected 8 numbers each, got shapes '
+                             f'{np.shape(tau_m)} and {np.shape(tau_d)}')
+        dtau = np.subtract(tau_m, tau_d)
+        if not np.isfinite(dtau).all():
+            raise ValueError(f'tau_m/tau_d: expected finite numbers, got delta_tau {dtau}')
+        if np.shape(unit_d) != (3, NUM_CABLES) or not np.isfinite(unit_d).all():
+            raise ValueError('unit_d: expected a finite (3, 8) array')
+        g = g_values(unit_d, dtau)
+        events: list = []
+        self._retire(t)
+        self._detect_and_identify(t, dtau, g, events)
+        f_eq = equivalent_force(unit_d, dtau, self._mask(('detected', 'managing')))
+        f_eq_norm = float(np.sqrt(f_eq @ f_eq))
+        self._classify(t, f_eq_norm, events)
+        self._detect_end(t, f_eq_norm, events)
+        if self._records:
+            self._state = max(self._records, key=lambda r: r.t_changed).state()
+        elif self._pending is not None:
+            self._state = MonitorState('detected', 0, self._pending.cable_max_dtau + 1,
+                                       'unknown', '', self._pending.t_detected)
+        else:
+            self._state = IDLE
+        return MonitorOutput(dtau, g, f_eq, self._state, events)
+
+    def _retire(self, t: float) -> None:
+        for record in self._records:
+            if record.phase == 'ended':
+                record.phase = 'recovering'
+        self._records = [r for r in self._records if r.phase != 'recovering'
+                         or t < r.t_ended + self.params.recovery_time_s - TIME_EPS_S]
+
+    def _detect_and_identify(self, t, dtau, g, events) -> None:
+        excluded = self._mask(('detected', 'managing', 'ended', 'recovering'))
+        if not any(r.phase in ('detected', 'managing') for r in self._records):
+            self._baseline[:] = 0.0
+        elif t < self._holdoff_until - TIME_EPS_S:
+            np.maximum(self._baseline, dtau, out=self._baseline)
+            return
+        if self._pending is None:
+            cable = self._detector.update(dtau - self._baseline, excluded)
+            if cable is None:
+                return
+            self._pending = _Collision(t_detected=t, cable_max_dtau=cable, t_changed=t)
+            events.append(_event(t, 'collision_detected', cable_max_dtau=cable + 1,
+                                 dtau_max=round(float(dtau[cable]), 4)))
+        pending = self._pending
+        pending.dtau_sum += dtau
+        pending.g_sum += g
+        pending.samples += 1
+        if t - pending.t_detected < self.params.identification_window_s - TIME_EPS_S:
+            return
+        mean_dtau = pending.dtau_sum / pending.samples
+        mean_g = pending.g_sum / pending.samples
+        result = identify(mean_dtau, mean_g, excluded)
+        pending.cable = result.cable
+        pending.cable_max_dtau = result.cable_max_dtau
+        pending.confidence = result.confidence
+        pending.t_identified = pending.t_changed = t
+        self._records.append(pending)
+        self._pending = None
+        self._end.restart(t)
+        self._holdoff_until = t + self.params.secondary_holdoff_s
+        np.maximum(self._baseline, dtau, out=self._baseline)
+        events.append(_event(t, 'cable_identified', cable=result.cable + 1,
+                             cable_max_dtau=result.cable_max_dtau + 1,
+                             confidence=result.confidence,
+                             g=np.round(mean_g, 4).tolist(), dtau=np.round(mean_dtau, 4).tolist()))
+
+    def _classify(self, t, f_eq_norm, events) -> None:
+        threshold = self.params.severe_threshold_n
+        for record in self._records:
+            if record.phase == 'detected':
+                record.f_eq_peak = max(record.f_eq_peak, f_eq_norm)
+                if t - record.t_identified >= self.params.classification_window_s - TIME_EPS_S:
+                    record.severity = 'severe' if record.f_eq_peak > threshold else 'minor'
+                    record.phase = 'managing'
+                    record.t_changed = t
+                    events.append(_event(t, 'classified', cable=record.cable + 1,
+                                         severity=record.severity,
+                                         f_eq=round(record.f_eq_peak, 4)))
+            elif (record.phase == 'managing' and record.severity == 'minor'
+                  and f_eq_norm > threshold):
+                record.severity = 'severe'
+                record.t_changed = t
+                events.append(_event(t, 'reclassified', cable=record.cable + 1,
+                                     severity='severe', f_eq=round(f_eq_norm, 4)))
+
+    def _detect_end(self, t, f_eq_norm, events) -> None:
+        active = [r for r in self._records if r.phase in ('detected', 'managing')]
+        if not active or not self._end.update(t, f_eq_norm):
+            return
+        for record in active:
+            if record.phase == 'detected':
+                record.severity = 'severe' if record.f_eq_peak > self.params.severe_threshold_n \
+                    else 'minor'
+            record.phase = 'ended'
+            record.t_ended = record.t_changed = t
+            events.append(_event(t, 'collision_ended', cable=record.cable + 1))

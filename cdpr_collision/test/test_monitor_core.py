@@ -1,0 +1,115 @@
+import numpy as np
+import pytest
+
+from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
+from cdpr_collision.synthetic import contact_residuals
+
+TAU_D = np.full(8, 15.0)
+DT = 0.001
+
+
+def _contact(robot, pose, geometry, cable, rise=10.0):
+    return contact_residuals(geometry, pose[0], robot.es, TAU_D, cable, 0.04, 0.5,
+                             np.array([0.3, 1.0, 0.2]), rise, 0.0, np.random.default_rng(0))
+
+
+def _run(monitor, geometry, schedule, t0, duration):
+    """Step the monitor over [t0, t0 + duration) with dtau = schedule(t); collect events."""
+    events, states = [], []
+    for k in range(int(round(duration / DT))):
+        t = t0 + k * DT
+        out = monitor.step(t, TAU_D + schedule(t), TAU_D, geometry.unit)
+        events += out.events
+        states.append(out.state)
+    return events, states
+
+
+def _names(events):
+    return [(e['event'], e.get('cable', e.get('cable_max_dtau'))) for e in events]
+
+
+def test_quiet_input_stays_idle(geometry):
+    monitor = CollisionMonitor(None, MonitorParams())
+    events, states = _run(monitor, geometry, lambda t: np.full(8, 1.0), 0.0, 0.5)
+    assert events == [] and {s.phase for s in states} == {'idle'}
+
+
+def test_single_collision_life_cycle(robot, pose, geometry):
+    contact = _contact(robot, pose, geometry, 7)
+    monitor = CollisionMonitor(robot, MonitorParams())
+    events, states = _run(monitor, geometry,
+                          lambda t: contact if 1.0 <= t < 3.0 else np.zeros(8), 0.0, 10.0)
+    names = [e['event'] for e in events]
+    assert names == ['collision_detected', 'cable_identified', 'classified', 'collision_ended']
+    detected, identified, classified, ended = events
+    assert detected['t'] == pytest.approx(1.0) and identified['cable'] == 8
+    assert classified['t'] == pytest.approx(1.2)
+    assert classified['severity'] == ('severe' if classified['f_eq'] > 10 else 'minor')
+    assert ended['t'] == pytest.approx(4.0, abs=2e-3)
+    phases = [s.phase for s in states]
+    assert phases[999] == 'idle' and phases[1000] == 'detected' and phases[1300] == 'managing'
+    assert phases[4000] == 'ended' and phases[4001] == 'recovering' and phases[-1] == 'idle'
+    assert states[1300].cable == 8 and states[4001].t_ended == pytest.approx(4.0, abs=2e-3)
+
+
+def test_minor_collision_is_reclassified_severe_later(robot, pose, geometry):
+    weak = _contact(robot, pose, geometry, 3, rise=8.0)
+    strong = _contact(robot, pose, geometry, 3, rise=40.0)
+    monitor = CollisionMonitor(robot, MonitorParams(severe_threshold_n=10.0))
+    f_weak = np.linalg.norm(geometry.unit[:, np.arange(8) != 3] @ weak[np.arange(8) != 3])
+    f_strong = np.linalg.norm(geometry.unit[:, np.arange(8) != 3] @ strong[np.arange(8) != 3])
+    assert f_weak < 10.0 < f_strong
+    events, states = _run(monitor, geometry,
+                          lambda t: weak if t < 1.0 else strong, 0.0, 1.5)
+    names = _names(events)
+    assert ('classified', 4) in names and ('reclassified', 4) in names
+    assert events[2]['severity'] == 'minor' and states[-1].severity == 'severe'
+
+
+def test_sequence_of_three_collisions(robot, pose, geometry):
+    monitor = CollisionMonitor(robot, MonitorParams())
+    contacts = {7: _contact(robot, pose, geometry, 7), 3: _contact(robot, pose, geometry, 3),
+                6: _contact(robot, pose, geometry, 6)}
+    schedule = {7: (1.0, 2.0), 3: (10.0, 11.0), 6: (20.0, 21.0)}
+
+    def dtau(t):
+        for cable, (start, stop) in schedule.items():
+            if start <= t < stop:
+                return contacts[cable]
+        return np.zeros(8)
+    events, _ = _run(monitor, geometry, dtau, 0.0, 30.0)
+    identified = [e['cable'] for e in events if e['event'] == 'cable_identified']
+    ended = [e['cable'] for e in events if e['event'] == 'collision_ended']
+    assert identified == [8, 4, 7] and ended == [8, 4, 7]
+
+
+def test_second_collision_on_another_cable_while_the_first_is_managed(robot, pose, geometry):
+    monitor = CollisionMonitor(robot, MonitorParams())
+    first = _contact(robot, pose, geometry, 7)
+    second = _contact(robot, pose, geometry, 0)
+    events, states = _run(monitor, geometry,
+                          lambda t: first + (second if t >= 1.0 else 0.0), 0.0, 1.5)
+    identified = [e['cable'] for e in events if e['event'] == 'cable_identified']
+    assert identified == [8, 1]
+    assert states[-1].cable == identified[1]
+
+
+def test_identification_window_averages_before_answering(robot, pose, geometry):
+    contact = _contact(robot, pose, geometry, 7)
+    monitor = CollisionMonitor(robot, MonitorParams(identification_window_s=0.05))
+    events, states = _run(monitor, geometry, lambda t: contact if t >= 0.1 else np.zeros(8),
+                          0.0, 0.3)
+    detected, identified = events[0], events[1]
+    assert identified['t'] - detected['t'] == pytest.approx(0.05, abs=1.5e-3)
+    assert states[120].phase == 'detected' and states[120].cable == 0
+
+
+@pytest.mark.parametrize('tau_m', [np.full(7, 1.0), np.array([np.nan] + [1.0] * 7)])
+def test_bad_input_is_refused(geometry, tau_m):
+    with pytest.raises(ValueError, match='tau_m'):
+        CollisionMonitor().step(0.0, tau_m, np.zeros(8), geometry.unit)
+
+
+def test_bad_parameters_name_the_field():
+    with pytest.raises(ValueError, match='classification_window_s'):
+        MonitorParams(classification_window_s=-1.0)
