@@ -1,0 +1,290 @@
+"""Embedded physics of the mock CRAFT hardware: `CraftSimulator` (pure Python/NumPy, no rclpy).
+
+The "true" robot is the nominal one with the model errors of the mock-hardware config
+(`mock_hardware.true_robot`), evaluated with the controller's own model code
+(`cdpr_control.kinematics.cable_geometry`), plus an unmodelled payload (a communication cable
+hanging from the platform whose carried weight grows with the platform's distance from its feed
+point). State: platform pose (p [m], R) and twist v = [p_dot, omega] in `world`, drum angles
+q [rad] and rates.
+
+One `step(torque)` advances one tick `dt` (1 ms) in `substeps` semi-implicit (symplectic Euler)
+substeps: cable tensions from the current lengths, drum update (`winch.WinchBank`), platform
+velocity from Newton-Euler, then positions with the new velocity. The exact swivel-pulley
+geometry (and the contact geometry) is evaluated once per tick; inside the tick cable lengths
+advance with `l_dot = -W.T v` (second-order error ~ (v dt)^2 / l < 1e-8 m) and W is held.
+Cable tension `ES (l - l_u) / l_u + damping`, never negative, 0 when slack.
+"""
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import minimize
+
+from cdpr_control.kinematics import cable_geometry, rotation_rpy
+from cdpr_hw_bridge.contact import (
+    active_contact, contact_geometry, depth_for_force, push_normal)
+from cdpr_hw_bridge.mock_hardware import true_robot
+from cdpr_hw_bridge.sensors import Dynamometers, Encoders
+from cdpr_hw_bridge.winch import WinchBank
+
+
+class SimMeasurement(NamedTuple):
+    """What the mock hardware reports at one tick (arrays over cables 1..8, 0-based)."""
+
+    t: float                    # [s] sim time of the tick
+    stamp_ns: int               # [ns] tick stamp, k * dt
+    q: np.ndarray               # (8,) [rad] encoder-quantised drum angles
+    q_dot: np.ndarray           # (8,) [rad/s] filtered encoder rate
+    applied_torque: np.ndarray  # (8,) [N m] saturated motor torque applied during the tick
+    cable_lengths: np.ndarray   # (8,) [m] unstretched length estimate L0 - r_d q (nominal model)
+    tension_measured: np.ndarray  # (8,) [N] dynamometer readings (noisy)
+    tension_true: np.ndarray    # (8,) [N] true cable tensions
+    p: np.ndarray               # (3,) [m] true platform position, `world`
+    R: np.ndarray               # (3, 3) true platform orientation
+    twist: np.ndarray           # (6,) true [p_dot, omega], `world`
+    contact_cable: int          # 1..8, or 0 when no hand touches a cable
+    contact_force: np.ndarray   # (3,) [N] force of the hand on the cable, `world`
+    contact_point: np.ndarray   # (3,) [m] contact point (zeros when no contact)
+
+
+def _skew(x) -> np.ndarray:
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+def _cross(a, b) -> np.ndarray:
+    """Cross product of two 3-vectors (cheaper than np.cross for one pair)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _rotation_from_vector(theta) -> np.ndarray:
+    """Rotation matrix of the rotation vector `theta` [rad] (Rodrigues)."""
+    angle = math.sqrt(theta @ theta)
+    if angle < 1e-15:
+        return np.eye(3)
+    k = _skew(theta / angle)
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def equilibrium_tensions(wrench, load, tension_min, tension_max) -> np.ndarray:
+    """Least-norm tensions (8,) [N] with `wrench @ tau = -load` inside [tension_min, tension_max].
+
+    `load` (6,) is the external wrench on the platform (gravity, payload). Solved over the
+    2-D kernel: tau = W^+ (-load) + N lambda.
+    """
+    particular = np.linalg.lstsq(wrench, -load, rcond=None)[0]
+    kernel = np.linalg.svd(wrench)[2][6:].T
+    lower, upper = tension_min - particular, tension_max - particular
+    result = minimize(
+        lambda lam: float(np.sum((particular + kernel @ lam) ** 2)),
+        np.zeros(kernel.shape[1]),
+        jac=lambda lam: 2.0 * kernel.T @ (particular + kernel @ lam),
+        constraints=[{'type': 'ineq', 'fun': lambda lam: kernel @ lam - lower,
+                      'jac': lambda lam: kernel},
+                     {'type': 'ineq', 'fun': lambda lam: upper - kernel @ lam,
+                      'jac': lambda lam: -kernel}],
+        method='SLSQP', options={'ftol': 1e-14, 'maxiter': 200})
+    tension = particular + kernel @ result.x
+    if not result.success or np.any(tension < tension_min - 1e-6):
+        raise ValueError('start pose: no tension distribution within the bounds holds it')
+    return tension
+
+
+class CraftSimulator:
+    """The simulated CRAFT cell: true robot, drums, sensors and scripted human contacts."""
+
+    def __init__(self, nominal_robot, hardware_config, scenario, seed=None, dt=1e-3,
+                 start_pose=None):
+        """Build the true robot and reset.
+
+        `scenario`: a `cdpr_msgs_py.scenario.Scenario` (its `collisions` are injected);
+        `seed`: noise seed (default `scenario.seed`); `dt` [s]: tick; `start_pose`: (p (3,),
+        R (3, 3)) of the trajectory start, default the robot's initial pose.
+        """
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f'dt: must be a positive number of seconds, got {dt}')
+        self.nominal = nominal_robot
+        self.config = hardware_config
+        self.robot = true_robot(nominal_robot, hardware_config)
+        self.contacts = tuple(scenario.collisions)
+        for index, contact in enumerate(self.contacts):
+            if not 1 <= contact.cable <= self.robot.num_cables:
+                raise ValueError(f'collisions.{index}.cable: expected 1..8, got {contact.cable}')
+        self.seed = scenario.seed if seed is None else seed
+        self.dt = float(dt)
+        if start_pose is None:
+            start_pose = (nominal_robot.initial_position,
+                          rotation_rpy(nominal_robot.initial_rpy))
+        self.start_position = np.array(start_pose[0], dtype=float)
+        self.start_rotation = np.array(start_pose[1], dtype=float)
+        self._es = np.array(self.robot.es)
+        self._zero_length = np.array(self.robot.zero_angle_length)
+        self._drum = np.array(self.robot.drum_radius)
+        self._anchors = np.array(self.robot.anchors)
+        self._feed = np.array(hardware_config.payload_feed_point_m)
+        self._attach = np.array(hardware_config.payload_attach_point_m)
+        self.reset()
+
+    # --- state -----------------------------------------------------------------------------
+    def reset(self) -> SimMeasurement:
+        """Platform at rest at the start pose, drums at the angles that hold it; tick 0."""
+        self.rng = np.random.default_rng(self.seed)
+        self.tick = 0
+        self.p = self.start_position.copy()
+        self.R = self.start_rotation.copy()
+        self.v = np.zeros(6)
+        geometry = cable_geometry(self.robot, self.p, self.R)
+        load = self._static_load()
+        tension = equilibrium_tensions(geometry.wrench, load, self.robot.tension_min,
+                                       self.robot.tension_max)
+        unstretched = geometry.lengths / (1.0 + tension / self._es)
+        self.winches = WinchBank(self.robot, self.config)
+        self.winches.angle = (self._zero_length - unstretched) / self._drum
+        self.encoders = Encoders(self.config.encoder_counts_per_rev,
+                                 self.config.velocity_filter_hz, self.dt)
+        self.encoders.reset(self.winches.angle)
+        self.dynamometers = Dynamometers(self.rng, self.config.dynamometer_noise_std_n,
+                                         self.config.dynamometer_bias_std_n)
+        self.tension = tension
+        self.applied = np.zeros(self.robot.num_cables)
+        self._depth = 0.0
+        self._contact_index = -1
+        self._contact = (0, np.zeros(3), np.zeros(3))
+        return self._measure()
+
+    @property
+    def t(self) -> float:
+        """Sim time [s] of the current tick."""
+        return self.tick * self.dt
+
+    def _static_load(self) -> np.ndarray:
+        """External wrench (6,) on the platform about its origin: gravity + payload, `world`."""
+        robot = self.robot
+        com = self.R @ robot.center_of_mass
+        weight = robot.mass * robot.gravity
+        attach = self.R @ self._attach
+        offset = self._feed - (self.p + attach)
+        hanging = math.sqrt(offset @ offset)
+        payload = (self.config.payload_linear_density_kg_per_m
+                   * self.config.payload_carried_fraction * hanging) * robot.gravity
+        load = np.empty(6)
+        load[:3] = weight + payload
+        load[3:] = _cross(com, weight) + _cross(attach, payload)
+        return load
+
+    # --- one tick ---------------------------------------------------------------------------
+    def step(self, torque) -> SimMeasurement:
+        """Apply motor `torque` (8,) [N m] (saturated) for one tick; the next tick's measurement."""
+        torque = np.asarray(torque, dtype=float)
+        if torque.shape != (self.robot.num_cables,):
+            raise ValueError(f'torque: expected 8 values, got shape {torque.shape}')
+        if not np.all(np.isfinite(torque)):
+            raise ValueError(f'torque: non-finite value at cable {int(np.argmin(np.isfinite(torque))) + 1}')
+        self.applied = self.winches.saturate(torque)
+        lengths, wrench, contact = self._tick_geometry()
+        self._integrate(lengths, wrench)
+        self.tick += 1
+        if contact is not None:
+            cable, geom = contact
+            force = -self.tension[cable] * geom.unit_sum
+            self._contact = (cable + 1, force, geom.point)
+        else:
+            self._contact = (0, np.zeros(3), np.zeros(3))
+        return self._measure()
+
+    def _tick_geometry(self):
+        """Exact lengths (8,) and wrench (6, 8) at the tick start, with the hand's push."""
+        geometry = cable_geometry(self.robot, self.p, self.R)
+        lengths = geometry.lengths.copy()
+        wrench = geometry.wrench.copy()
+        index, level = active_contact(self.contacts, self.t)
+        if index != self._contact_index:
+            self._contact_index, self._depth = index, 0.0
+        if index < 0 or level <= 0.0:
+            return lengths, wrench, None
+        contact = self.contacts[index]
+        c = contact.cable - 1
+        anchor, leave = geometry.anchors_world[c], geometry.leave_points[c]
+        normal = push_normal(anchor, leave, np.asarray(contact.direction, dtype=float))
+        free_length = float(np.linalg.norm(leave - anchor))
+        max_depth = self.config.max_depth_fraction * free_length
+        if contact.depth is not None:
+            depth = min(level * contact.depth, max_depth)
+        else:
+            unstretched = self._zero_length[c] - self._drum[c] * self.winches.angle[c]
+            depth = depth_for_force(
+                level * contact.force, free_length, contact.position,
+                float(lengths[c] - unstretched), float(self._es[c] / unstretched),
+                self._depth, self.config.force_mode_iterations, max_depth)
+        self._depth = depth
+        geom = contact_geometry(anchor, leave, contact.position, normal, depth)
+        lengths[c] += geom.extra_length
+        wrench[:3, c] = geom.unit_platform
+        wrench[3:, c] = _cross(anchor - self.p, geom.unit_platform)
+        return lengths, wrench, (c, geom)
+
+    def _mass_matrix(self):
+        """Inverse 6x6 mass matrix and bias wrench (6,) about the platform origin, `world`."""
+        robot = self.robot
+        com = self.R @ robot.center_of_mass
+        com_skew = _skew(com)
+        inertia = self.R @ robot.inertia @ self.R.T - robot.mass * com_skew @ com_skew
+        mass = np.zeros((6, 6))
+        mass[:3, :3] = robot.mass * np.eye(3)
+        mass[:3, 3:] = -robot.mass * com_skew
+        mass[3:, :3] = robot.mass * com_skew
+        mass[3:, 3:] = inertia
+        omega = self.v[3:]
+        bias = np.empty(6)
+        bias[:3] = robot.mass * _cross(omega, _cross(omega, com))
+        bias[3:] = _cross(omega, inertia @ omega)
+        return np.linalg.inv(mass), bias
+
+    def _integrate(self, lengths, wrench) -> None:
+        """`substeps` symplectic-Euler substeps of platform, cables and drums over one tick."""
+        substeps = self.config.substeps
+        h = self.dt / substeps
+        inverse_mass, bias = self._mass_matrix()
+        drive_wrench = self._static_load() - bias
+        accel_per_tension = inverse_mass @ wrench          # (6, 8)
+        free_accel = inverse_mass @ drive_wrench           # (6,)
+        wrench_t = wrench.T
+        es, zero_length, drum = self._es, self._zero_length, self._drum
+        beta = self.config.cable_damping_s
+        winches = self.winches
+        v = self.v
+        length = lengths
+        theta = np.zeros(3)
+        position = self.p
+        for _ in range(substeps):
+            unstretched = zero_length - drum * winches.angle
+            stretch = length - unstretched
+            stretch_rate = drum * winches.rate - wrench_t @ v
+            tension = es * (stretch + beta * stretch_rate) / unstretched
+            tension = np.where(stretch > 0.0, np.maximum(tension, 0.0), 0.0)
+            winches.substep(self.applied, tension, h)
+            v = v + h * (accel_per_tension @ tension + free_accel)
+            length = length - h * (wrench_t @ v)
+            position = position + h * v[:3]
+            theta = theta + h * v[3:]
+        unstretched = zero_length - drum * winches.angle
+        self.tension = np.maximum(es * (length - unstretched) / unstretched, 0.0)
+        self.v = v
+        self.p = position
+        self.R = _rotation_from_vector(theta) @ self.R
+
+    # --- sensors ----------------------------------------------------------------------------
+    def _measure(self) -> SimMeasurement:
+        q, q_dot = self.encoders.read(self.winches.angle) if self.tick else (
+            self.encoders.last_angle.copy(), np.zeros(self.robot.num_cables))
+        cable, force, point = self._contact
+        return SimMeasurement(
+            t=self.t, stamp_ns=self.tick * round(self.dt * 1e9), q=q, q_dot=q_dot,
+            applied_torque=self.applied.copy(),
+            cable_lengths=self.nominal.zero_angle_length - self.nominal.drum_radius * q,
+            tension_measured=self.dynamometers.read(self.tension),
+            tension_true=self.tension.copy(), p=self.p.copy(), R=self.R.copy(),
+            twist=self.v.copy(), contact_cable=cable, contact_force=force.copy(),
+            contact_point=point.copy())
