@@ -1,0 +1,201 @@
+"""Recorder node (``cdpr record``, node ``recorder``): every cell topic into one rosbag2 bag.
+
+Subscribes each topic of ``cdpr_msgs_py.names.TOPICS`` (relative names, resolved in the
+node's namespace) with ``raw=True``: the serialised CDR bytes go straight into the bag through
+``bag_io.BagWriter``, nothing is deserialised on the 1 kHz path. Bag stamps are the receive
+time from the node clock [ns] (``use_sim_time`` honoured). Subscriptions are RELIABLE with a
+deep KEEP_LAST queue (``queue_depth``) so a short stall loses nothing; the latched collision
+state is subscribed TRANSIENT_LOCAL. On SIGINT / SIGTERM the node drains what is still queued,
+closes the bag cleanly and writes ``recording_summary.json`` (per topic: type, received,
+written) into the bag directory; the same counts are logged.
+"""
+
+import argparse
+from datetime import datetime, timezone
+import json
+import os
+from pathlib import Path
+import signal
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from cdpr_bringup import bag_io
+from cdpr_msgs_py import names
+from cdpr_msgs_py.qos import qos_for
+
+SUMMARY_FILE = 'recording_summary.json'
+QUEUE_DEPTH = 1000
+DRAIN_QUIET_S = 0.2
+DRAIN_LIMIT_S = 3.0
+
+
+def default_output() -> str:
+    """``recordings/cdpr_<UTC date-time>`` in the working directory."""
+    return f"recordings/cdpr_{datetime.now(timezone.utc).strftime('%Y%m%d_%H%M%S')}"
+
+
+def bag_qos(profile: QoSProfile) -> bag_io.Qos:
+    """The offered QoS of a cell stream, as written in the bag metadata."""
+    return bag_io.make_qos(
+        reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
+        transient_local=profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+        depth=profile.depth, keep_all=profile.history == HistoryPolicy.KEEP_ALL)
+
+
+def subscription_qos(profile: QoSProfile, depth: int) -> QoSProfile:
+    """Reader QoS compatible with ``profile`` but with a deeper queue (latched stays latched)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(depth, profile.depth),
+                      reliability=profile.reliability, durability=profile.durability)
+
+
+class RecorderNode(Node):
+    """Record the cell topics; ``counts()`` gives received / written per topic."""
+
+    def __init__(self, output: str, storage: str = 'mcap', **kwargs) -> None:
+        super().__init__('recorder', **kwargs)
+        self.declare_parameter('queue_depth', QUEUE_DEPTH)
+        depth = int(self.get_parameter('queue_depth').value)
+        if depth < 1:
+            raise ValueError(f'queue_depth: expected >= 1, got {depth}')
+        self.writer = bag_io.BagWriter(output, storage=storage,
+                                       custom_data={'recorder': 'cdpr_bringup.recorder_node'})
+        self.writer.open()
+        self.received: dict[str, int] = {}
+        self.types: dict[str, str] = {}
+        self._raw_subscriptions = []
+        for spec in names.TOPICS:
+            full = self.resolve_topic_name(spec.name)
+            profile = qos_for(spec.name)
+            self.writer.add_topic(full, spec.type, bag_qos(profile))
+            self.received[full] = 0
+            self.types[full] = spec.type
+            self._raw_subscriptions.append(self.create_subscription(
+                names.message_class(spec.type), spec.name, self._make_callback(full),
+                subscription_qos(profile, depth), raw=True))
+        self.get_logger().info(f'recording {len(self.received)} topics into {output} '
+                               f'({storage})')
+
+    def _make_callback(self, topic: str):
+        clock, write, received = self.get_clock(), self.writer.write, self.received
+
+        def on_message(raw: bytes) -> None:
+            received[topic] += 1
+            write(topic, clock.now().nanoseconds, raw)
+        return on_message
+
+    def total_received(self) -> int:
+        """Messages received on all topics so far."""
+        return sum(self.received.values())
+
+    def counts(self) -> dict[str, dict]:
+        """Per topic: type, received, written."""
+        return {topic: {'type': self.types[topic], 'received': self.received[topic],
+                        'written': self.writer.counts[topic]} for topic in self.received}
+
+    def finish(self) -> dict:
+        """Close the bag, write and log the summary; returns it."""
+        self.writer.close()
+        summary = {'bag': str(self.writer.path), 'storage': self.writer.storage,
+                   'topics': self.counts(),
+                   'lost': sum(c['received'] - c['written'] for c in self.counts().values())}
+        tmp = self.writer.path / f'.{SUMMARY_FILE}.tmp'
+        tmp.write_text(json.dumps(summary, indent=2) + '\n')
+        os.replace(tmp, self.writer.path / SUMMARY_FILE)
+        for topic, count in summary['topics'].items():
+            if count['received']:
+                self.get_logger().info(f"{topic}: received {count['received']}, "
+                                       f"written {count['written']}")
+        self.get_logger().info(f"bag closed: {self.writer.path} "
+                               f"({sum(self.writer.counts.values())} messages)")
+        return summary
+
+
+def drain(executor, node: RecorderNode) -> None:
+    """Take what is still queued: spin until no message arrived for ``DRAIN_QUIET_S``."""
+    deadline = time.monotonic() + DRAIN_LIMIT_S
+    quiet_since, seen = time.monotonic(), node.total_received()
+    while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET_S:
+        executor.spin_once(timeout_sec=0.02)
+        if node.total_received() != seen:
+            quiet_since, seen = time.monotonic(), node.total_received()
+
+
+def record(output: str, storage: str, namespace: str, duration_s: float | None,
+           ros_args: list[str] | None = None) -> int:
+    """Run the recorder until SIGINT / SIGTERM (or ``duration_s`` of wall time); exit code."""
+    stop = []
+    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        node = RecorderNode(output, storage, namespace=namespace)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        end = None if duration_s is None else time.monotonic() + duration_s
+        while not stop and (end is None or time.monotonic() < end):
+            executor.spin_once(timeout_sec=0.1)
+        drain(executor, node)
+        summary = node.finish()
+        return 0 if summary['lost'] == 0 else 1
+    except (bag_io.BagError, ValueError) as err:
+        print(f'cdpr record: {err}', file=sys.stderr)
+        return 1
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def register(subparsers) -> None:
+    """Add the ``record`` subcommand."""
+    parser = subparsers.add_parser('record', help='record every cell topic into a bag',
+                                   description=__doc__.split('\n\n')[0])
+    add_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments shared by ``cdpr record`` and the ``recorder`` console script."""
+    parser.add_argument('--output', '-o', default=None,
+                        help='bag directory to create (default: recordings/cdpr_<date-time>)')
+    parser.add_argument('--storage', choices=sorted(bag_io.STORAGES), default='mcap')
+    parser.add_argument('--namespace', default=names.DEFAULT_NAMESPACE,
+                        help='namespace of the cell (default: %(default)s)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='stop after this many seconds of wall time (default: until '
+                             'SIGINT / SIGTERM)')
+
+
+def run(args) -> int:
+    """Run ``cdpr record``; returns the exit code."""
+    output = args.output or default_output()
+    if Path(output).exists():
+        print(f'cdpr record: {output} exists already, not overwriting', file=sys.stderr)
+        return 1
+    return record(output, args.storage, args.namespace, args.duration)
+
+
+def main(args=None) -> int:
+    """Console script ``recorder`` (ROS arguments after ``--ros-args`` are passed on)."""
+    argv = sys.argv[1:] if args is None else list(args)
+    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
+    own = argv[:len(argv) - len(ros_args)]
+    parser = argparse.ArgumentParser(prog='recorder', description=__doc__.split('\n\n')[0])
+    add_arguments(parser)
+    parsed = parser.parse_args(own)
+    output = parsed.output or default_output()
+    return record(output, parsed.storage, parsed.namespace, parsed.duration,
+                  ['recorder', *ros_args])
+
+
+if __name__ == '__main__':
+    sys.exit(main())

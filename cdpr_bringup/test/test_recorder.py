@@ -1,0 +1,127 @@
+"""Recorder: a 1 kHz publisher in another process, every message in the bag, per topic."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cdpr_bringup import bag_io, recorder_node
+from cdpr_msgs_py.isolation import isolate_ros_environment
+
+PUBLISHER = r'''
+import sys
+import rclpy
+from rclpy.node import Node
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import JointState
+from cdpr_msgs_py.qos import STREAM
+
+count = int(sys.argv[1])
+rclpy.init()
+node = Node('fake_cell', namespace='cdpr')
+pubs = [node.create_publisher(JointState, 'cables/measured', STREAM),
+        node.create_publisher(JointState, 'cables/desired', STREAM),
+        node.create_publisher(PoseStamped, 'platform/desired_pose', STREAM)]
+while any(p.get_subscription_count() == 0 for p in pubs):
+    rclpy.spin_once(node, timeout_sec=0.05)
+sent = [0]
+def tick():
+    if sent[0] >= count:
+        return
+    k = sent[0]
+    js = JointState(name=[f'cable_{i}' for i in range(1, 9)], effort=[float(k)] * 8)
+    js.header.stamp.sec, js.header.stamp.nanosec = k // 1000, (k % 1000) * 1000000
+    pubs[0].publish(js)
+    pubs[1].publish(js)
+    pose = PoseStamped()
+    pose.header = js.header
+    pubs[2].publish(pose)
+    sent[0] += 1
+node.create_timer(0.001, tick)
+while sent[0] < count:
+    rclpy.spin_once(node, timeout_sec=0.1)
+for p in pubs:
+    p.wait_for_all_acked()
+print('SENT', sent[0], flush=True)
+node.destroy_node()
+rclpy.try_shutdown()
+'''
+
+
+def wait_for(predicate, timeout_s, what):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f'timed out waiting for {what}')
+
+
+@pytest.mark.timeout(60)
+def test_every_message_of_a_1khz_publisher_is_recorded(tmp_path):
+    env = dict(os.environ)
+    isolate_ros_environment(env)
+    bag = tmp_path / 'rec'
+    recorder = subprocess.Popen(
+        [sys.executable, '-m', 'cdpr_bringup.recorder_node', '--output', str(bag)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        count = 3000
+        publisher = subprocess.run([sys.executable, '-c', PUBLISHER, str(count)], env=env,
+                                   capture_output=True, text=True, timeout=40)
+        assert f'SENT {count}' in publisher.stdout, publisher.stderr
+        recorder.send_signal(signal.SIGINT)
+        output, _ = recorder.communicate(timeout=20)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+    assert recorder.returncode == 0, output
+    summary = json.loads((bag / recorder_node.SUMMARY_FILE).read_text())
+    recorded = {t: c for t, c in summary['topics'].items() if c['received']}
+    assert recorded == {
+        topic: {'type': msgtype, 'received': count, 'written': count}
+        for topic, msgtype in (('/cdpr/cables/measured', 'sensor_msgs/msg/JointState'),
+                               ('/cdpr/cables/desired', 'sensor_msgs/msg/JointState'),
+                               ('/cdpr/platform/desired_pose',
+                                'geometry_msgs/msg/PoseStamped'))}
+    assert 'received 3000, written 3000' in output
+    reader = bag_io.open_bag(bag)
+    assert reader.info.counts['/cdpr/cables/measured'] == count
+    raws, damage = bag_io.read_topics_raw(reader, ['/cdpr/cables/measured'])
+    assert damage is None
+    efforts = bag_io.joint_arrays(raws['/cdpr/cables/measured']).effort[:, 0]
+    assert sorted(efforts) == list(range(count))
+    assert bag_io.metadata(bag)['ros_distro'] == 'jazzy'
+
+
+def test_sigterm_with_nothing_received_closes_an_empty_bag(tmp_path):
+    env = dict(os.environ)
+    isolate_ros_environment(env)
+    bag = tmp_path / 'rec'
+    recorder = subprocess.Popen(
+        [sys.executable, '-m', 'cdpr_bringup.recorder_node', '--output', str(bag)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        wait_for(lambda: (bag / 'metadata.yaml').exists() or any(bag.glob('*.mcap')), 20,
+                 'the bag to be created')
+        recorder.send_signal(signal.SIGTERM)
+        output, _ = recorder.communicate(timeout=20)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+    assert recorder.returncode == 0, output
+    with pytest.raises(bag_io.EmptyBagError):
+        bag_io.open_bag(bag)
+    assert 'bag closed' in output
+
+
+def test_existing_output_is_refused(tmp_path, capsys):
+    import argparse
+    args = argparse.Namespace(output=str(tmp_path), storage='mcap', namespace='cdpr',
+                              duration=None)
+    assert recorder_node.run(args) == 1
+    assert 'exists already' in capsys.readouterr().err
