@@ -1,0 +1,149 @@
+"""Multi-phase fifth-order polynomial platform trajectory (no rclpy).
+
+Each phase moves position `p` [m] (`world`) and roll-pitch-yaw `rpy` [rad] from the previous
+waypoint to its own with `x(t) = x_a + (x_b - x_a) s(tau)`, `s = 10 tau^3 - 15 tau^4 + 6 tau^5`,
+`tau = (t - t_a) / T`: zero velocity and acceleration at both ends. The twist is
+`v = [p_dot, omega]` with `omega = E(rpy) rpy_dot` in `world` (docs/ARCHITECTURE.md section 1).
+"""
+
+import bisect
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from cdpr_control.dynamics import InverseDynamics
+from cdpr_control.kinematics import (
+    angular_velocity_map, angular_velocity_map_rate, cable_geometry, rotation_rpy)
+from cdpr_control.tension import TdaStatus, TensionDistributor
+from cdpr_msgs_py.yaml_fields import (
+    ConfigError, get_list, get_mapping, get_number, get_vector, load_yaml_mapping,
+    reject_unknown_keys, to_mapping)
+
+CONFIG_DIR = Path(__file__).resolve().parents[1] / 'config'
+FEASIBILITY_STEP_S = 0.05
+
+
+class TrajectorySample(NamedTuple):
+    """Desired platform state at one time."""
+
+    position: np.ndarray    # (3,) [m] world
+    rotation: np.ndarray    # (3, 3)
+    rpy: np.ndarray         # (3,) [rad]
+    twist: np.ndarray       # (6,) [m/s, rad/s] world
+    twist_rate: np.ndarray  # (6,) [m/s^2, rad/s^2] world
+
+
+def resolve_trajectory_path(name_or_path) -> Path:
+    """Path of a trajectory given as a YAML path or a name in cdpr_control's config folder."""
+    path = Path(name_or_path)
+    if path.suffix in ('.yaml', '.yml') or path.exists():
+        return path
+    candidates = [CONFIG_DIR / f'{name_or_path}.yaml']
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = Path(get_package_share_directory('cdpr_control'))
+        candidates.append(share / 'config' / f'{name_or_path}.yaml')
+    except (ImportError, LookupError, OSError):
+        pass   # not in an ament install: the source tree's config folder only
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise ConfigError('trajectory', f'no trajectory named {name_or_path!r} '
+                                    f'(looked for {", ".join(map(str, candidates))})')
+
+
+class Trajectory:
+    """Piecewise quintic trajectory; `sample(t)` for any t (clamped, or wrapped with loop)."""
+
+    def __init__(self, waypoints, durations, loop=False):
+        """waypoints (n+1, 6) [m, rad] rows [p, rpy]; durations (n,) [s] > 0."""
+        self._waypoints = np.array(waypoints, dtype=float)
+        self._durations = np.array(durations, dtype=float)
+        if self._waypoints.shape != (len(self._durations) + 1, 6) or len(self._durations) < 1:
+            raise ConfigError('phases', 'need n >= 1 durations and n + 1 waypoints of 6 numbers')
+        if np.any(self._durations <= 0.0) or not np.all(np.isfinite(self._waypoints)):
+            raise ConfigError('phases', 'durations must be > 0 and waypoints finite')
+        self._starts = np.r_[0.0, np.cumsum(self._durations)]
+        self._start_list = self._starts[:-1].tolist()
+        self._steps = np.diff(self._waypoints, axis=0)
+        self.duration = float(self._starts[-1])
+        self.loop = bool(loop)
+
+    @classmethod
+    def load(cls, name_or_path, robot, loop=False, check_step=FEASIBILITY_STEP_S):
+        """Load a trajectory YAML and check it wrench-feasible for `robot`.
+
+        Every waypoint and a sampling every `check_step` [s] must admit tensions in
+        [tension_min, tension_max] with `W tau = w_ext`; otherwise a ConfigError names the
+        first infeasible waypoint (`phases.<k>` or `start`) or time.
+        """
+        doc = load_yaml_mapping(resolve_trajectory_path(name_or_path))
+        reject_unknown_keys(doc, ('start', 'phases', 'description'))
+        start = get_mapping(doc, 'start')
+        reject_unknown_keys(start, ('position_m', 'rpy_rad'), 'start')
+        waypoints = [np.r_[get_vector(start, 'position_m', 'start', 3),
+                           get_vector(start, 'rpy_rad', 'start', 3)]]
+        durations = []
+        for index, item in enumerate(get_list(doc, 'phases', min_length=1)):
+            path = f'phases.{index}'
+            phase = to_mapping(item, path)
+            reject_unknown_keys(phase, ('duration_s', 'position_m', 'rpy_rad'), path)
+            durations.append(get_number(phase, 'duration_s', path, min_exclusive=0.0))
+            waypoints.append(np.r_[get_vector(phase, 'position_m', path, 3),
+                                   get_vector(phase, 'rpy_rad', path, 3)])
+        trajectory = cls(waypoints, durations, loop=loop)
+        trajectory.check_feasible(robot, check_step)
+        return trajectory
+
+    def check_feasible(self, robot, step=FEASIBILITY_STEP_S):
+        """Raise ConfigError at the first waypoint or sample time with no feasible tensions."""
+        distributor = TensionDistributor(robot)
+        dynamics = InverseDynamics(robot)
+        bounds = f'[{robot.tension_min.min():g}, {robot.tension_max.max():g}] N'
+
+        def violation(t):
+            sample = self.sample(t)
+            geometry = cable_geometry(robot, sample.position, sample.rotation)
+            w_ext = dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
+            result = distributor.distribute(geometry.wrench, w_ext)
+            return None if result.status == TdaStatus.OK else result.max_violation
+
+        for index, t in enumerate(self._starts):
+            excess = violation(t)
+            if excess is not None:
+                field = 'start' if index == 0 else f'phases.{index - 1}'
+                raise ConfigError(field, f'waypoint not wrench-feasible with tensions in '
+                                         f'{bounds} (t = {t:.3f} s, excess {excess:.3g} N)')
+        for t in np.arange(0.0, self.duration, step):
+            excess = violation(t)
+            if excess is not None:
+                raise ConfigError('phases', f'not wrench-feasible with tensions in {bounds} '
+                                            f'at t = {t:.3f} s (excess {excess:.3g} N)')
+
+    def sample(self, t) -> TrajectorySample:
+        """Desired p, R, rpy, twist, twist rate at time t [s] (clamped past the ends / wrapped)."""
+        t = float(t)
+        if self.loop:
+            t %= self.duration
+        t = min(max(t, 0.0), self.duration)
+        phase = min(bisect.bisect_right(self._start_list, t) - 1, len(self._durations) - 1)
+        length = self._durations[phase]
+        tau = (t - self._starts[phase]) / length
+        tau2 = tau * tau
+        s = tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2)
+        s_dot = tau2 * (30.0 - 60.0 * tau + 30.0 * tau2) / length
+        s_ddot = tau * (60.0 - 180.0 * tau + 120.0 * tau2) / (length * length)
+        step = self._steps[phase]
+        pose = self._waypoints[phase] + s * step
+        rpy = pose[3:]
+        rpy_dot = s_dot * step[3:]
+        e_map = angular_velocity_map(rpy)
+        twist = np.empty(6)
+        twist[:3] = s_dot * step[:3]
+        twist[3:] = e_map @ rpy_dot
+        twist_rate = np.empty(6)
+        twist_rate[:3] = s_ddot * step[:3]
+        twist_rate[3:] = (e_map @ (s_ddot * step[3:])
+                          + angular_velocity_map_rate(rpy, rpy_dot) @ rpy_dot)
+        return TrajectorySample(pose[:3], rotation_rpy(rpy), rpy, twist, twist_rate)
