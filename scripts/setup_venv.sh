@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Create or refresh .venv/ (Python 3.12) with the pinned stack and our five packages (editable).
 # Idempotent: when requirements.lock and the package manifests are unchanged, it returns at once.
-# Usage: scripts/setup_venv.sh [--relock]
+# Usage: scripts/setup_venv.sh [--relock | --which-python]
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$repo/.venv"
@@ -27,6 +27,10 @@ stamp_of() {
 }
 
 cd "$repo"
+if [ "${1:-}" = "--which-python" ]; then
+  find_python
+  exit 0
+fi
 if [ "${1:-}" = "--relock" ]; then
   # Resolve requirements.in afresh and pin every distribution pip would install.
   "$(find_python)" -m venv "$repo/.venv-relock"
