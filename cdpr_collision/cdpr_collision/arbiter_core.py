@@ -1,0 +1,243 @@
+"""Collision management core (no rclpy): Strategy 1 / 2 state machine per managed cable.
+
+Per managed cable three values move along ramps s(t) (`ramps.smoothstep_quintic`):
+the tension ceiling tau_max,c [N], the joint-feedback factor on Gamma_c [0..1] and the
+desired-angle shift delta_q_c [rad].
+- Strategy 1 (paper V-A): ceiling nominal -> tau_min (or floor + margin, see below) and factor
+  1 -> 0 over `management_time_s`.
+- Strategy 2 (paper V-B, eq. 19): as Strategy 1 for the ceiling, plus
+  delta_q_c = -(alpha tau_m,c l_u,c / ES) / r_d (tau_m,c and l_u,c taken when management of the
+  cable starts, i.e. at identification), ramped over the same duration; the factor goes to
+  `strategy2_feedback_factor` (default 1: the position loop must stay active, otherwise the
+  q_d shift has no effect on the motor).
+- Recovery (paper VI): once the monitor reports the end, every value ramps back to nominal
+  over `recovery_time_s`, then the cable is idle (`recovered`).
+Beyond the paper: release feasibility (LP) limits the ceiling to the least feasible tension +
+margin and is re-checked along the trajectory; escalation to Strategy 2 when Strategy 1 did not
+bring the measured tension down; a severe (re)classification under `auto` switches to
+Strategy 2.
+Modes: auto (minor -> 1, severe -> 2) | off | strategy1 | strategy2.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdpr_collision.feasibility import least_feasible_tension
+from cdpr_collision.ramps import Ramp
+from cdpr_control.dynamics import InverseDynamics
+from cdpr_control.kinematics import cable_geometry
+from cdpr_msgs_py.management import ManagementCommand
+
+MODES = ('auto', 'off', 'strategy1', 'strategy2')
+ACTIVE_PHASES = ('detected', 'managing')
+END_PHASES = ('ended', 'recovering')
+
+
+@dataclass(frozen=True)
+class ArbiterParams:
+    """Arbiter parameters; durations [s], tensions [N]."""
+
+    mode: str = 'auto'
+    management_time_s: float = 5.0
+    recovery_time_s: float = 5.0
+    alpha: float = 1.5
+    strategy2_feedback_factor: float = 1.0
+    release_margin_n: float = 1.0
+    feasibility_period_s: float = 0.1
+    escalation_min_drop_n: float = 2.0
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f'mode: expected one of {MODES}, got {self.mode!r}')
+        for name in ('management_time_s', 'recovery_time_s', 'alpha', 'release_margin_n',
+                     'feasibility_period_s'):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
+        if not 0.0 <= self.strategy2_feedback_factor <= 1.0:
+            raise ValueError('strategy2_feedback_factor: expected in [0, 1], '
+                             f'got {self.strategy2_feedback_factor}')
+
+
+@dataclass
+class _Managed:
+    """State of one managed cable (0-based)."""
+
+    cable: int
+    strategy: int
+    phase: str              # managing | recovering
+    t_start: float
+    tau_m_start: float
+    l_u_start: float
+    ceiling: Ramp
+    feedback: Ramp
+    delta_q: Ramp
+    floor: float            # [N] the ceiling is never commanded below this
+    limited: bool = False
+    t_checked: float = -np.inf
+    escalation_checked: bool = False
+
+
+def _event(t: float, name: str, **fields) -> dict:
+    return {'t': round(float(t), 6), 'event': name, **fields}
+
+
+class Arbiter:
+    """Turns the monitor verdict into one management command per tick."""
+
+    def __init__(self, robot, params: ArbiterParams | None = None):
+        self.robot = robot
+        self.params = params or ArbiterParams()
+        self.tau_min = np.asarray(robot.tension_min, dtype=float)
+        self.tau_max = np.asarray(robot.tension_max, dtype=float)
+        self._dynamics = InverseDynamics(robot)
+        self._zero_twist = np.zeros(6)
+        self.enabled = True
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to nominal; forget every managed cable."""
+        self._managed: dict[int, _Managed] = {}
+
+    def set_enabled(self, enabled: bool) -> None:
+        """Enable or disable management; disabling drops back to the nominal command."""
+        self.enabled = bool(enabled)
+        if not self.enabled:
+            self.reset()
+
+    @property
+    def managed(self) -> dict:
+        """Managed cables 1..8 -> (phase, strategy)."""
+        return {c + 1: (m.phase, m.strategy) for c, m in self._managed.items()}
+
+    def step(self, t: float, verdict, tau_m: np.ndarray, l_u: np.ndarray,
+             position_d: np.ndarray, rotation_d: np.ndarray, stamp_ns: int | None = None) -> tuple:
+        """One tick -> (ManagementCommand, events).
+
+        t [s]; verdict: the monitor state (`phase`, `cable` 1..8 or 0, `severity`);
+        tau_m (8,) [N]; l_u (8,) [m] unstretched lengths; desired pose p_d (3,) [m], R_d (3, 3);
+        stamp_ns: the tick answered (default round(t * 1e9)).
+        """
+        events: list = []
+        stamp_ns = round(t * 1e9) if stamp_ns is None else stamp_ns
+        if not self.enabled or self.params.mode == 'off' or not self._managed and (
+                verdict.phase not in ACTIVE_PHASES or verdict.cable == 0):
+            return ManagementCommand.nominal(stamp_ns, self.tau_max), events
+        if verdict.phase in ACTIVE_PHASES and verdict.cable > 0:
+            self._on_collision(t, verdict.cable - 1, verdict.severity, tau_m, l_u,
+                               position_d, rotation_d, events)
+        elif verdict.phase in END_PHASES:
+            self._on_end(t, events)
+        for managed in list(self._managed.values()):
+            self._advance(t, managed, tau_m, position_d, rotation_d, events)
+        return self._command(t, stamp_ns), events
+
+    def _on_collision(self, t, cable, severity, tau_m, l_u, position_d, rotation_d, events):
+        managed = self._managed.get(cable)
+        wants_s2 = (self.params.mode == 'strategy2'
+                    or (self.params.mode == 'auto' and severity == 'severe'))
+        if managed is None or managed.phase == 'recovering':
+            self._start(t, cable, 2 if wants_s2 else 1, tau_m, l_u, position_d, rotation_d,
+                        events)
+        elif wants_s2 and managed.strategy == 1:
+            self._to_strategy2(t, managed, events, 'strategy_changed', reason='severe')
+
+    def _start(self, t, cable, strategy, tau_m, l_u, position_d, rotation_d, events):
+        current = self._managed.get(cable)
+        ceiling = current.ceiling.value(t) if current else self.tau_max[cable]
+        feedback = current.feedback.value(t) if current else 1.0
+        delta_q = current.delta_q.value(t) if current else 0.0
+        duration = self.params.management_time_s
+        managed = _Managed(
+            cable=cable, strategy=1, phase='managing', t_start=t,
+            tau_m_start=float(tau_m[cable]), l_u_start=float(l_u[cable]),
+            ceiling=Ramp(ceiling, self.tau_min[cable], t, duration),
+            feedback=Ramp(feedback, 0.0, t, duration), delta_q=Ramp(delta_q, delta_q, t, 0.0),
+            floor=self.tau_min[cable])
+        self._managed[cable] = managed
+        self._check_feasibility(t, managed, position_d, rotation_d, events)
+        events.append(_event(t, 'management_started', cable=cable + 1, strategy=strategy,
+                             tau_max_target=round(max(self.tau_min[cable], managed.floor), 4)))
+        if strategy == 2:
+            self._to_strategy2(t, managed, events, None)
+
+    def _to_strategy2(self, t, managed, events, event_name, **fields):
+        """Add the eq. (19) pay-out ramp and move the factor to strategy2_feedback_factor."""
+        c = managed.cable
+        pay_out = self.params.alpha * managed.tau_m_start * managed.l_u_start / self.robot.es[c]
+        target = -pay_out / self.robot.drum_radius[c]
+        duration = self.params.management_time_s
+        managed.strategy = 2
+        managed.delta_q = Ramp(managed.delta_q.value(t), target, t, duration)
+        managed.feedback = Ramp(managed.feedback.value(t), self.params.strategy2_feedback_factor,
+                                t, duration)
+        if event_name:
+            events.append(_event(t, event_name, cable=c + 1, strategy=2,
+                                 delta_q_target=round(target, 6), **fields))
+
+    def _on_end(self, t, events):
+        duration = self.params.recovery_time_s
+        for managed in self._managed.values():
+            if managed.phase != 'managing':
+                continue
+            managed.phase = 'recovering'
+            managed.ceiling = Ramp(max(managed.ceiling.value(t), managed.floor),
+                                   self.tau_max[managed.cable], t, duration)
+            managed.feedback = Ramp(managed.feedback.value(t), 1.0, t, duration)
+            managed.delta_q = Ramp(managed.delta_q.value(t), 0.0, t, duration)
+            managed.floor = self.tau_min[managed.cable]
+            events.append(_event(t, 'recovery_started', cable=managed.cable + 1))
+
+    def _advance(self, t, managed, tau_m, position_d, rotation_d, events):
+        c = managed.cable
+        if managed.phase == 'recovering':
+            if managed.ceiling.done(t) and managed.feedback.done(t) and managed.delta_q.done(t):
+                del self._managed[c]
+                events.append(_event(t, 'recovered', cable=c + 1))
+            return
+        if t - managed.t_checked >= self.params.feasibility_period_s:
+            self._check_feasibility(t, managed, position_d, rotation_d, events)
+        if (managed.strategy == 1 and self.params.mode == 'auto'
+                and not managed.escalation_checked and managed.ceiling.done(t)):
+            managed.escalation_checked = True
+            drop = managed.tau_m_start - float(tau_m[c])
+            if drop < self.params.escalation_min_drop_n:
+                self._to_strategy2(t, managed, events, 'escalated', tension_drop_n=round(drop, 4))
+
+    def _check_feasibility(self, t, managed, position_d, rotation_d, events):
+        """LP at the desired pose; other managed cables bounded by their current ceilings.
+
+        Quasi-static: w_ext is eq. (4) at the desired pose with v_d = v_dot_d = 0 (the arbiter
+        does not see the desired twist); the LP is re-run every feasibility_period_s.
+        """
+        c = managed.cable
+        managed.t_checked = t
+        upper = self.tau_max.copy()
+        for other in self._managed.values():
+            if other.cable != c:
+                upper[other.cable] = max(other.ceiling.value(t), other.floor)
+        wrench = cable_geometry(self.robot, position_d, rotation_d).wrench
+        w_ext = self._dynamics.required_wrench(rotation_d, self._zero_twist, self._zero_twist)
+        least = least_feasible_tension(wrench, w_ext, c, self.tau_min, upper)
+        limited = least is None or least > self.tau_min[c] + 1e-6
+        if least is None:
+            floor = max(managed.ceiling.value(t), managed.floor)
+        elif limited:
+            floor = least + self.params.release_margin_n
+        else:
+            floor = self.tau_min[c]
+        if limited and not managed.limited:
+            events.append(_event(t, 'release_limited', cable=c + 1, floor_n=round(floor, 4),
+                                 least_feasible_n=None if least is None else round(least, 4)))
+        managed.floor = floor
+        managed.limited = limited
+
+    def _command(self, t, stamp_ns) -> ManagementCommand:
+        tau_max = self.tau_max.copy()
+        feedback = np.ones(8)
+        delta_q = np.zeros(8)
+        for c, managed in self._managed.items():
+            tau_max[c] = max(managed.ceiling.value(t), managed.floor)
+            feedback[c] = managed.feedback.value(t)
+            delta_q[c] = managed.delta_q.value(t)
+        return ManagementCommand(stamp_ns, delta_q, feedback, tau_max)

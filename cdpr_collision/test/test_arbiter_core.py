@@ -1,0 +1,149 @@
+import numpy as np
+import pytest
+
+from cdpr_collision.arbiter_core import Arbiter, ArbiterParams
+from cdpr_collision.monitor_core import MonitorState
+
+IDLE = MonitorState()
+TAU_M = np.full(8, 20.0)
+L_U = np.full(8, 3.2)
+DT = 0.01
+
+
+def managing(cable, severity='minor'):
+    return MonitorState('managing', cable, cable, severity)
+
+
+ENDED = MonitorState('ended', 8, 8, 'minor')
+
+
+def _run(arbiter, pose, verdict_at, t0, t1, tau_m_at=lambda t: TAU_M):
+    commands, events = [], []
+    for t in np.arange(t0, t1, DT):
+        command, new = arbiter.step(t, verdict_at(t), tau_m_at(t), L_U, *pose)
+        commands.append((t, command))
+        events += new
+    return commands, events
+
+
+def _at(commands, t):
+    return min(commands, key=lambda item: abs(item[0] - t))[1]
+
+
+def test_idle_is_nominal_with_the_answered_stamp(robot, pose):
+    command, events = Arbiter(robot).step(0.25, IDLE, TAU_M, L_U, *pose)
+    assert events == [] and command.is_nominal(robot.tension_max)
+    assert command.stamp_ns == 250_000_000
+
+
+def test_strategy1_ramps_ceiling_and_feedback_over_five_seconds(robot, pose):
+    arbiter = Arbiter(robot, ArbiterParams(escalation_min_drop_n=-1e9))
+    commands, events = _run(arbiter, pose, lambda t: managing(8) if t >= 1.0 else IDLE, 0, 7)
+    assert [e['event'] for e in events] == ['management_started']
+    assert events[0]['strategy'] == 1 and events[0]['cable'] == 8
+    mid, end = _at(commands, 3.5), _at(commands, 6.5)
+    assert mid.tau_max[7] == pytest.approx(50.5, abs=0.5)
+    assert mid.feedback_factor[7] == pytest.approx(0.5, abs=0.01)
+    assert end.tau_max[7] == pytest.approx(1.0) and end.feedback_factor[7] == 0.0
+    assert not end.delta_q.any()
+    others = np.arange(8) != 7
+    assert np.all(end.tau_max[others] == 100.0) and np.all(end.feedback_factor[others] == 1.0)
+    ceilings = [c.tau_max[7] for _, c in commands]
+    assert np.all(np.diff(ceilings) <= 1e-9)
+
+
+def test_strategy2_pays_out_eq19_and_keeps_feedback(robot, pose):
+    arbiter = Arbiter(robot)
+    commands, events = _run(arbiter, pose,
+                            lambda t: managing(8, 'severe') if t >= 1.0 else IDLE, 0, 7)
+    assert events[0]['strategy'] == 2
+    expected = -(1.5 * 20.0 * 3.2 / robot.es[7]) / robot.drum_radius[7]
+    end = _at(commands, 6.5)
+    assert end.delta_q[7] == pytest.approx(expected)
+    assert end.feedback_factor[7] == 1.0 and end.tau_max[7] == pytest.approx(1.0)
+    assert _at(commands, 3.5).delta_q[7] == pytest.approx(expected / 2, rel=0.02)
+
+
+def test_end_recovers_to_nominal(robot, pose):
+    arbiter = Arbiter(robot)
+
+    def verdict(t):
+        return managing(8, 'severe') if t < 7.0 else ENDED
+    commands, events = _run(arbiter, pose, verdict, 1.0, 13.0)
+    names = [e['event'] for e in events]
+    assert names == ['management_started', 'recovery_started', 'recovered']
+    assert events[2]['t'] == pytest.approx(12.0, abs=DT)
+    assert _at(commands, 9.5).tau_max[7] == pytest.approx(50.5, abs=1.0)
+    assert _at(commands, 12.5).is_nominal(robot.tension_max)
+    assert arbiter.managed == {}
+
+
+def test_infeasible_release_is_limited_to_floor_plus_margin(robot, pose):
+    arbiter = Arbiter(robot, ArbiterParams(escalation_min_drop_n=-1e9))
+    commands, events = _run(arbiter, pose, lambda t: managing(4), 0.0, 6.0)
+    limited = [e for e in events if e['event'] == 'release_limited']
+    assert len(limited) == 1 and limited[0]['cable'] == 4
+    floor = limited[0]['floor_n']
+    assert floor == pytest.approx(limited[0]['least_feasible_n'] + 1.0)
+    assert 3.0 < floor < 12.0
+    assert min(c.tau_max[3] for _, c in commands) == pytest.approx(floor, abs=1e-3)
+
+
+def test_escalation_when_strategy1_did_not_bring_the_tension_down(robot, pose):
+    arbiter = Arbiter(robot, ArbiterParams(escalation_min_drop_n=2.0))
+    _, events = _run(arbiter, pose, lambda t: managing(8), 0.0, 6.0)
+    escalated = [e for e in events if e['event'] == 'escalated']
+    assert len(escalated) == 1 and escalated[0]['t'] == pytest.approx(5.0, abs=DT)
+    assert arbiter.managed == {8: ('managing', 2)}
+
+
+def test_no_escalation_when_the_tension_dropped(robot, pose):
+    arbiter = Arbiter(robot, ArbiterParams(escalation_min_drop_n=2.0))
+    _, events = _run(arbiter, pose, lambda t: managing(8), 0.0, 6.0,
+                     tau_m_at=lambda t: TAU_M - 2.0 * t)
+    assert 'escalated' not in [e['event'] for e in events]
+    assert arbiter.managed == {8: ('managing', 1)}
+
+
+def test_severe_reclassification_switches_to_strategy2(robot, pose):
+    arbiter = Arbiter(robot)
+    commands, events = _run(arbiter, pose,
+                            lambda t: managing(8, 'minor' if t < 1.0 else 'severe'), 0.0, 2.0)
+    assert [e['event'] for e in events] == ['management_started', 'strategy_changed']
+    assert _at(commands, 1.9).delta_q[7] < 0.0
+
+
+def test_second_cable_gets_its_own_state_machine(robot, pose):
+    arbiter = Arbiter(robot, ArbiterParams(escalation_min_drop_n=-1e9))
+    commands, events = _run(arbiter, pose,
+                            lambda t: managing(8) if t < 2.0 else managing(2, 'severe'), 0, 8)
+    started = [(e['cable'], e['strategy']) for e in events if e['event'] == 'management_started']
+    assert started == [(8, 1), (2, 2)]
+    end = _at(commands, 7.9)
+    assert end.tau_max[7] == pytest.approx(1.0) and end.delta_q[1] < 0.0
+    assert arbiter.managed == {8: ('managing', 1), 2: ('managing', 2)}
+
+
+@pytest.mark.parametrize('mode, strategy', [('strategy1', 1), ('strategy2', 2)])
+def test_forced_modes(robot, pose, mode, strategy):
+    arbiter = Arbiter(robot, ArbiterParams(mode=mode))
+    _, events = _run(arbiter, pose, lambda t: managing(8, 'severe' if mode == 'strategy1'
+                                                       else 'minor'), 0.0, 6.0)
+    assert events[0]['strategy'] == strategy
+    assert 'escalated' not in [e['event'] for e in events]
+
+
+def test_mode_off_and_disabled_stay_nominal(robot, pose):
+    off = Arbiter(robot, ArbiterParams(mode='off'))
+    commands, events = _run(off, pose, lambda t: managing(8, 'severe'), 0.0, 1.0)
+    assert events == [] and all(c.is_nominal(robot.tension_max) for _, c in commands)
+    arbiter = Arbiter(robot)
+    _run(arbiter, pose, lambda t: managing(8), 0.0, 1.0)
+    arbiter.set_enabled(False)
+    command, _ = arbiter.step(1.0, managing(8), TAU_M, L_U, *pose)
+    assert command.is_nominal(robot.tension_max) and arbiter.managed == {}
+
+
+def test_bad_mode_is_refused():
+    with pytest.raises(ValueError, match='mode'):
+        ArbiterParams(mode='panic')
