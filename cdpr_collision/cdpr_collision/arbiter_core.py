@@ -27,6 +27,7 @@ from cdpr_collision.feasibility import least_feasible_tension
 from cdpr_collision.ramps import Ramp
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import cable_geometry
+from cdpr_msgs_py.collision_state import Phase, Severity
 from cdpr_msgs_py.management import ManagementCommand
 
 MODES = ('auto', 'off', 'strategy1', 'strategy2')
@@ -114,19 +115,21 @@ class Arbiter:
              position_d: np.ndarray, rotation_d: np.ndarray, stamp_ns: int | None = None) -> tuple:
         """One tick -> (ManagementCommand, events).
 
-        t [s]; verdict: the monitor state (`phase`, `cable` 1..8 or 0, `severity`);
+        t [s]; verdict: anything with `phase`, `cable` (1..8, 0 = none) and `severity`, as
+        labels or `Phase` / `Severity` members (a `MonitorState` or a decoded `Residuals`);
         tau_m (8,) [N]; l_u (8,) [m] unstretched lengths; desired pose p_d (3,) [m], R_d (3, 3);
         stamp_ns: the tick answered (default round(t * 1e9)).
         """
         events: list = []
         stamp_ns = round(t * 1e9) if stamp_ns is None else stamp_ns
+        phase = Phase.parse(verdict.phase).label
         if not self.enabled or self.params.mode == 'off' or not self._managed and (
-                verdict.phase not in ACTIVE_PHASES or verdict.cable == 0):
+                phase not in ACTIVE_PHASES or verdict.cable == 0):
             return ManagementCommand.nominal(stamp_ns, self.tau_max), events
-        if verdict.phase in ACTIVE_PHASES and verdict.cable > 0:
-            self._on_collision(t, verdict.cable - 1, verdict.severity, tau_m, l_u,
-                               position_d, rotation_d, events)
-        elif verdict.phase in END_PHASES:
+        if phase in ACTIVE_PHASES and verdict.cable > 0:
+            self._on_collision(t, verdict.cable - 1, Severity.parse(verdict.severity).label,
+                               tau_m, l_u, position_d, rotation_d, events)
+        elif phase in END_PHASES:
             self._on_end(t, events)
         for managed in list(self._managed.values()):
             self._advance(t, managed, tau_m, position_d, rotation_d, events)

@@ -58,7 +58,7 @@ class MonitorState:
     phase: str = 'idle'                 # idle | detected | managing | ended | recovering
     cable: int = 0
     cable_max_dtau: int = 0
-    severity: str = 'none'              # none | unknown | minor | severe
+    severity: str = 'none'              # none (not classified yet) | minor | severe
     confidence: str = ''
     t_detected: float | None = None
     t_ended: float | None = None
@@ -87,7 +87,7 @@ class _Collision:
     cable: int = -1
     confidence: str = ''
     phase: str = 'detected'
-    severity: str = 'unknown'
+    severity: str = 'none'
     t_identified: float = 0.0
     t_ended: float | None = None
     f_eq_peak: float = 0.0
@@ -164,7 +164,7 @@ class CollisionMonitor:
             self._state = max(self._records, key=lambda r: r.t_changed).state()
         elif self._pending is not None:
             self._state = MonitorState('detected', 0, self._pending.cable_max_dtau + 1,
-                                       'unknown', '', self._pending.t_detected)
+                                       'none', '', self._pending.t_detected)
         else:
             self._state = IDLE
         return MonitorOutput(dtau, g, f_eq, self._state, events)
