@@ -1,0 +1,90 @@
+"""Computed-torque joint PID of the winches, eq. (1), (3), (7) (no rclpy).
+
+Eq. (1) `e_ddot + Kd e_dot + Kp e + Ki int(e) = 0` with `e = q_d - q` gives
+`q_ddot_cmd = q_ddot_d + Kd (q_dot_d - q_dot) + Kp (q_d - q) + Ki int(q_d - q) dt`
+(the paper's eq. (2) prints the error signs flipped, which diverges; docs/ARCHITECTURE.md).
+Eq. (3): `Gamma_c = I_m q_ddot_cmd + f_s sign(q_dot_d) + f_v q_dot_d` [N m]. Eq. (7):
+`Gamma = sat(r_d tau_d + k_fb Gamma_c)` at +-torque_limit, with `k_fb` the per-cable feedback
+factor of the management command (Strategy 1). Anti-windup: the integral does not grow while
+the output is saturated in the error's direction, its increment is scaled by `k_fb` (frozen
+while the loop is faded out) and `Ki I_m int(e)` is bounded by the torque limit.
+"""
+
+import dataclasses
+from typing import NamedTuple
+
+import numpy as np
+
+from cdpr_msgs_py.yaml_fields import ConfigError
+
+# Default: triple real pole at -60 rad/s (about 10 Hz), critically damped.
+_DEFAULT_POLE = 60.0
+
+
+@dataclasses.dataclass(frozen=True)
+class JointGains:
+    """PID gains on the winch angle: kp [1/s^2], kd [1/s], ki [1/s^3] (all >= 0)."""
+
+    kp: float = 3.0 * _DEFAULT_POLE ** 2
+    kd: float = 3.0 * _DEFAULT_POLE
+    ki: float = _DEFAULT_POLE ** 3
+
+    def __post_init__(self):
+        """Refuse negative or non-finite gains (ConfigError naming the gain)."""
+        for name in ('kp', 'kd', 'ki'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not np.isfinite(value) or value < 0.0:
+                raise ConfigError(f'gains.{name}', f'must be a finite number >= 0, got {value}')
+            object.__setattr__(self, name, float(value))
+
+    @classmethod
+    def critically_damped(cls, pole_rad_s: float) -> 'JointGains':
+        """Gains placing the three closed-loop poles of eq. (1) at -pole_rad_s [rad/s]."""
+        return cls(kp=3.0 * pole_rad_s ** 2, kd=3.0 * pole_rad_s, ki=pole_rad_s ** 3)
+
+
+class JointCommand(NamedTuple):
+    """Winch torque [N m] (8,), PID torque Gamma_c [N m] (8,), saturated mask (8,)."""
+
+    torque: np.ndarray
+    gamma_c: np.ndarray
+    saturated: np.ndarray
+
+
+class JointController:
+    """Eq. (1), (3), (7) for the 8 winches, integral state kept between ticks of `dt` [s]."""
+
+    def __init__(self, robot, gains: JointGains = JointGains(), dt: float = 1e-3):
+        """Keep the motor model of `robot` (inertia, friction, drum radius, torque limit)."""
+        if not (np.isfinite(dt) and dt > 0.0):
+            raise ConfigError('dt', f'must be > 0 s, got {dt}')
+        self.gains = gains
+        self.dt = float(dt)
+        self._inertia = np.array(robot.motor_inertia)
+        self._coulomb = np.array(robot.coulomb_friction)
+        self._viscous = np.array(robot.viscous_friction)
+        self._drum = np.array(robot.drum_radius)
+        self._limit = np.array(robot.torque_limit)
+        self._integral_bound = (self._limit / np.maximum(self._inertia * gains.ki, 1e-12))
+        self._integral = np.zeros(robot.num_cables)
+
+    def reset(self):
+        """Zero the integral (bumpless start)."""
+        self._integral[:] = 0.0
+
+    def step(self, q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, feedback_factor) -> JointCommand:
+        """Torque for desired angles [rad], rates [rad/s], accelerations [rad/s^2], tau_d [N]."""
+        gains = self.gains
+        error = q_d - q
+        increment = error * (self.dt * feedback_factor)
+        integral = np.clip(self._integral + increment, -self._integral_bound,
+                           self._integral_bound)
+        q_ddot_cmd = (q_ddot_d + gains.kd * (q_dot_d - q_dot) + gains.kp * error
+                      + gains.ki * integral)
+        gamma_c = (self._inertia * q_ddot_cmd + self._coulomb * np.sign(q_dot_d)
+                   + self._viscous * q_dot_d)
+        raw = self._drum * tau_d + feedback_factor * gamma_c
+        saturated = np.abs(raw) > self._limit
+        winding_up = saturated & (np.sign(raw) == np.sign(error))
+        self._integral = np.where(winding_up, self._integral, integral)
+        return JointCommand(np.clip(raw, -self._limit, self._limit), gamma_c, saturated)
