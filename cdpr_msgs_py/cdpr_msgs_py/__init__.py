@@ -1,1 +1,1 @@
-"""Topic names, QoS profiles, numbering, validated message/NumPy converters and the scenario and event formats of the CDPR collision cell."""
+"""Names, QoS, validated message/NumPy converters, scenario and event formats of the cell."""

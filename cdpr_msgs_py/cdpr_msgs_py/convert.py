@@ -85,7 +85,7 @@ def _check_scalars(field: str, **components) -> None:
                                  f'{field}.{name} is {_non_finite_text(value)}')
 
 
-def _vector(values, field: str, length: int, labels=None) -> np.ndarray:
+def checked_vector(values, field: str, length: int, labels=None) -> np.ndarray:
     """Return ``values`` as a finite float64 (length,) array or raise naming ``field``."""
     try:
         vector = np.asarray(values, dtype=np.float64)
@@ -200,7 +200,7 @@ def arrays_to_joint_state(stamp_ns: int, names, position=None, velocity=None, ef
         if values is None:
             setattr(msg, field, array.array('d'))
         else:
-            setattr(msg, field, _to_double_array(_vector(values, field, count, names)))
+            setattr(msg, field, _to_double_array(checked_vector(values, field, count, names)))
     return msg
 
 
@@ -278,7 +278,7 @@ def arrays_to_pose(stamp_ns: int, p, R, frame_id: str = 'world',
                    msg: PoseStamped | None = None) -> PoseStamped:
     """Fill ``msg`` (a new PoseStamped if None) with p (3,) [m] and rotation R (3, 3)."""
     msg = PoseStamped() if msg is None else msg
-    px, py, pz = _vector(p, 'p', 3).tolist()
+    px, py, pz = checked_vector(p, 'p', 3).tolist()
     x, y, z, w = matrix_to_quaternion(R)
     ns_to_stamp(stamp_ns, msg.header.stamp)
     msg.header.frame_id = frame_id
@@ -311,7 +311,7 @@ def array_to_twist(stamp_ns: int, v, frame_id: str = 'world',
                    msg: TwistStamped | None = None) -> TwistStamped:
     """Fill ``msg`` (a new TwistStamped if None) with v (6,) = [p_dot, omega]."""
     msg = TwistStamped() if msg is None else msg
-    values = _vector(v, 'v', 6).tolist()
+    values = checked_vector(v, 'v', 6).tolist()
     ns_to_stamp(stamp_ns, msg.header.stamp)
     msg.header.frame_id = frame_id
     _set_xyz(msg.twist.linear, values[:3])
@@ -330,8 +330,8 @@ def arrays_to_wrench(stamp_ns: int, force, torque, frame_id: str = 'world',
                      msg: WrenchStamped | None = None) -> WrenchStamped:
     """Fill ``msg`` (a new WrenchStamped if None) with force (3,) [N] and torque (3,) [N m]."""
     msg = WrenchStamped() if msg is None else msg
-    force_values = _vector(force, 'force', 3).tolist()
-    torque_values = _vector(torque, 'torque', 3).tolist()
+    force_values = checked_vector(force, 'force', 3).tolist()
+    torque_values = checked_vector(torque, 'torque', 3).tolist()
     ns_to_stamp(stamp_ns, msg.header.stamp)
     msg.header.frame_id = frame_id
     _set_xyz(msg.wrench.force, force_values)
@@ -349,7 +349,7 @@ def array_to_point(stamp_ns: int, p, frame_id: str = 'world',
                    msg: PointStamped | None = None) -> PointStamped:
     """Fill ``msg`` (a new PointStamped if None) with the point p (3,) [m]."""
     msg = PointStamped() if msg is None else msg
-    values = _vector(p, 'p', 3).tolist()
+    values = checked_vector(p, 'p', 3).tolist()
     ns_to_stamp(stamp_ns, msg.header.stamp)
     msg.header.frame_id = frame_id
     _set_xyz(msg.point, values)

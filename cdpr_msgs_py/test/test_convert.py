@@ -56,7 +56,8 @@ def test_joint_state_round_trip(ns, position, velocity, effort):
 
 @given(vector8, st.permutations(range(8)))
 def test_shuffled_names_are_reordered(values, order):
-    msg = JointState(name=[CABLE_NAMES[i] for i in order], effort=[float(values[i]) for i in order])
+    msg = JointState(name=[CABLE_NAMES[i] for i in order],
+                     effort=[float(values[i]) for i in order])
     arrays = cv.joint_state_to_arrays(msg, CABLE_NAMES, fields=('effort',))
     assert np.array_equal(arrays['effort'], values)
 

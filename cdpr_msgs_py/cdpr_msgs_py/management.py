@@ -1,0 +1,113 @@
+"""The management command (arbiter -> controller), one per tick, as a sensor_msgs/JointState.
+
+Layout (ARCHITECTURE §1): names ``cable_1..cable_8``; ``position`` = delta_q_d [rad] added to
+the desired winch angle (negative pays cable out); ``velocity`` = joint-feedback factor [0..1]
+applied to the PID output Gamma_c; ``effort`` = tension ceiling tau_max [N] (> 0);
+``header.stamp`` = stamp of the tick it answers.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from cdpr_msgs_py.convert import (
+    OutOfRangeError, checked_vector, arrays_to_joint_state, joint_state_to_arrays, stamp_to_ns)
+from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
+
+
+def _check_factor(factor: np.ndarray, field: str) -> None:
+    if factor.min() >= 0.0 and factor.max() <= 1.0:
+        return
+    bad = np.flatnonzero((factor < 0.0) | (factor > 1.0))
+    if bad.size:
+        index = int(bad[0])
+        raise OutOfRangeError(field, f'{field}[{index}] ({CABLE_NAMES[index]}): feedback factor '
+                                     f'{factor[index]:g} not in [0, 1]')
+
+
+def _check_tau_max(tau_max: np.ndarray, field: str) -> None:
+    if tau_max.min() > 0.0:
+        return
+    bad = np.flatnonzero(tau_max <= 0.0)
+    if bad.size:
+        index = int(bad[0])
+        raise OutOfRangeError(field, f'{field}[{index}] ({CABLE_NAMES[index]}): tau_max '
+                                     f'{tau_max[index]:g} N must be > 0')
+
+
+def _frozen(vector: np.ndarray) -> np.ndarray:
+    vector = vector.copy()
+    vector.setflags(write=False)
+    return vector
+
+
+@dataclass(frozen=True, eq=False)
+class ManagementCommand:
+    """Per-cable management of one tick (arrays (8,), read-only).
+
+    ``delta_q`` [rad] winch-angle shift, ``feedback_factor`` [0..1] on Gamma_c, ``tau_max`` [N]
+    tension ceiling (> 0); ``stamp_ns`` the tick answered [ns].
+    """
+
+    stamp_ns: int
+    delta_q: np.ndarray
+    feedback_factor: np.ndarray
+    tau_max: np.ndarray
+
+    def __post_init__(self):
+        if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, (int, np.integer)):
+            raise TypeError(f'stamp_ns: expected integer nanoseconds, got {self.stamp_ns!r}')
+        object.__setattr__(self, 'stamp_ns', int(self.stamp_ns))
+        delta_q = checked_vector(self.delta_q, 'delta_q', N_CABLES, CABLE_NAMES)
+        factor = checked_vector(self.feedback_factor, 'feedback_factor', N_CABLES, CABLE_NAMES)
+        tau_max = checked_vector(self.tau_max, 'tau_max', N_CABLES, CABLE_NAMES)
+        _check_factor(factor, 'feedback_factor')
+        _check_tau_max(tau_max, 'tau_max')
+        object.__setattr__(self, 'delta_q', _frozen(delta_q))
+        object.__setattr__(self, 'feedback_factor', _frozen(factor))
+        object.__setattr__(self, 'tau_max', _frozen(tau_max))
+
+    @classmethod
+    def nominal(cls, stamp_ns: int, tau_max) -> 'ManagementCommand':
+        """Return the nominal command: no shift, full feedback, ceiling ``tau_max`` [N].
+
+        ``tau_max`` is a scalar or (8,) array (the robot's tau_max).
+        """
+        ceiling = np.broadcast_to(np.asarray(tau_max, dtype=np.float64), (N_CABLES,))
+        return cls(stamp_ns, np.zeros(N_CABLES), np.ones(N_CABLES), ceiling)
+
+    def is_nominal(self, tau_max) -> bool:
+        """Return True when this is the nominal command for ceiling ``tau_max`` [N]."""
+        return (not self.delta_q.any() and bool(np.all(self.feedback_factor == 1.0))
+                and bool(np.all(self.tau_max == tau_max)))
+
+    def to_msg(self, msg: JointState | None = None) -> JointState:
+        """Fill ``msg`` (a new JointState if None) with this command."""
+        return arrays_to_joint_state(self.stamp_ns, CABLE_NAMES, position=self.delta_q,
+                                     velocity=self.feedback_factor, effort=self.tau_max,
+                                     msg=msg)
+
+    @classmethod
+    def from_msg(cls, msg: JointState) -> 'ManagementCommand':
+        """Decode and validate a management JointState (MessageError subclasses on bad input)."""
+        arrays = joint_state_to_arrays(msg, CABLE_NAMES)
+        _check_factor(arrays['velocity'], 'velocity')
+        _check_tau_max(arrays['effort'], 'effort')
+        command = object.__new__(cls)  # fields validated above: skip the re-validation
+        object.__setattr__(command, 'stamp_ns', stamp_to_ns(msg.header.stamp))
+        for field, key in (('delta_q', 'position'), ('feedback_factor', 'velocity'),
+                           ('tau_max', 'effort')):
+            arrays[key].setflags(write=False)
+            object.__setattr__(command, field, arrays[key])
+        return command
+
+    def __eq__(self, other):
+        if not isinstance(other, ManagementCommand):
+            return NotImplemented
+        return (self.stamp_ns == other.stamp_ns
+                and np.array_equal(self.delta_q, other.delta_q)
+                and np.array_equal(self.feedback_factor, other.feedback_factor)
+                and np.array_equal(self.tau_max, other.tau_max))
+
+    __hash__ = None

@@ -1,0 +1,161 @@
+"""The monitor's per-tick residuals and verdict as a labelled std_msgs/Float64MultiArray.
+
+Layout (ARCHITECTURE §1): the data is the concatenation of labelled segments, in this order,
+each a ``MultiArrayDimension(label, size, stride=size)``, ``data_offset = 0``:
+``dtau`` (8) [N] = tau_m - tau_d, ``g`` (8) [N] eq. (16), ``f_eq`` (3) [N] eq. (17) in world,
+``stamp`` (2: sec, nanosec of the tick; exact in float64), ``verdict`` (4: phase code, cable
+1..8 or 0, severity code, strategy 0/1/2). The layout is checked on decode.
+"""
+
+import array
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from cdpr_msgs_py.collision_state import Phase, Severity, check_cable, check_strategy
+from cdpr_msgs_py.convert import (
+    NS_PER_S, LayoutError, NonFiniteError, OutOfRangeError, WrongLengthError, checked_vector,
+    ns_to_stamp)
+from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
+
+#: (label, size) of each segment, in wire order
+LAYOUT = (('dtau', N_CABLES), ('g', N_CABLES), ('f_eq', 3), ('stamp', 2), ('verdict', 4))
+DATA_LENGTH = sum(size for _, size in LAYOUT)
+VERDICT_FIELDS = ('phase_code', 'cable', 'severity_code', 'strategy')
+_CODES_START = DATA_LENGTH - 6  # stamp (2) + verdict (4)
+_DATA_LABELS = tuple(f'{label}[{index}]' for label, size in LAYOUT for index in range(size))
+_PHASE_CODES = frozenset(int(member) for member in Phase)
+_SEVERITY_CODES = frozenset(int(member) for member in Severity)
+
+
+def _frozen(vector: np.ndarray) -> np.ndarray:
+    vector = vector.copy()
+    vector.setflags(write=False)
+    return vector
+
+
+@dataclass(frozen=True, eq=False)
+class Residuals:
+    """Residuals of one tick: dtau (8,) [N], g (8,) [N], f_eq (3,) [N] and the verdict codes."""
+
+    stamp_ns: int
+    dtau: np.ndarray
+    g: np.ndarray
+    f_eq: np.ndarray
+    phase_code: int = int(Phase.IDLE)
+    cable: int = 0
+    severity_code: int = int(Severity.NONE)
+    strategy: int = 0
+
+    def __post_init__(self):
+        if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, (int, np.integer)):
+            raise TypeError(f'stamp_ns: expected integer nanoseconds, got {self.stamp_ns!r}')
+        object.__setattr__(self, 'stamp_ns', int(self.stamp_ns))
+        object.__setattr__(self, 'dtau', _frozen(checked_vector(self.dtau, 'dtau', N_CABLES,
+                                                                CABLE_NAMES)))
+        object.__setattr__(self, 'g', _frozen(checked_vector(self.g, 'g', N_CABLES,
+                                                             CABLE_NAMES)))
+        object.__setattr__(self, 'f_eq', _frozen(checked_vector(self.f_eq, 'f_eq', 3)))
+        _check_verdict(self.phase_code, self.cable, self.severity_code, self.strategy, '')
+        for field in VERDICT_FIELDS:
+            object.__setattr__(self, field, int(getattr(self, field)))
+
+    @property
+    def phase(self) -> Phase:
+        """The phase as a :class:`Phase`."""
+        return Phase(self.phase_code)
+
+    @property
+    def severity(self) -> Severity:
+        """The severity as a :class:`Severity`."""
+        return Severity(self.severity_code)
+
+    def to_msg(self, msg: Float64MultiArray | None = None) -> Float64MultiArray:
+        """Fill ``msg`` (a new Float64MultiArray if None) with the labelled layout and data."""
+        msg = Float64MultiArray() if msg is None else msg
+        dims = msg.layout.dim
+        if len(dims) != len(LAYOUT) or any(
+                dim.label != label or dim.size != size or dim.stride != size
+                for dim, (label, size) in zip(dims, LAYOUT)):
+            msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=size)
+                              for label, size in LAYOUT]
+        msg.layout.data_offset = 0
+        sec, nanosec = divmod(self.stamp_ns, NS_PER_S)
+        data = array.array('d')
+        data.frombytes(self.dtau.tobytes())
+        data.frombytes(self.g.tobytes())
+        data.frombytes(self.f_eq.tobytes())
+        data.extend((float(sec), float(nanosec), float(self.phase_code), float(self.cable),
+                     float(self.severity_code), float(self.strategy)))
+        msg.data = data
+        return msg
+
+    @classmethod
+    def from_msg(cls, msg: Float64MultiArray) -> 'Residuals':
+        """Decode and validate (layout, finiteness, codes); MessageError subclasses if bad."""
+        check_layout(msg)
+        values = msg.data
+        if not math.isfinite(sum(values)):
+            for index, value in enumerate(values):
+                if not math.isfinite(value):
+                    raise NonFiniteError('data', f'data[{index}] ({_DATA_LABELS[index]}) '
+                                                 f'is {value}')
+        codes = values[_CODES_START:].tolist()
+        for offset, code in enumerate(codes):
+            if not code.is_integer():
+                index = _CODES_START + offset
+                raise OutOfRangeError('data', f'data[{index}] ({_DATA_LABELS[index]}): '
+                                              f'expected an integer, got {code!r}')
+        sec, nanosec, phase, cable, severity, strategy = (int(code) for code in codes)
+        if not 0 <= nanosec < NS_PER_S:
+            raise OutOfRangeError('data', f'data[{_CODES_START + 1}] (stamp[1]): nanosec '
+                                          f'{nanosec} not in [0, 1e9)')
+        stamp_ns = sec * NS_PER_S + nanosec
+        ns_to_stamp(stamp_ns)
+        _check_verdict(phase, cable, severity, strategy)
+        data = np.array(values, dtype=np.float64)
+        data.setflags(write=False)
+        residuals = object.__new__(cls)  # fields validated above: skip the re-validation
+        for field, value in (('stamp_ns', stamp_ns), ('dtau', data[0:8]), ('g', data[8:16]),
+                             ('f_eq', data[16:19]), ('phase_code', phase), ('cable', cable),
+                             ('severity_code', severity), ('strategy', strategy)):
+            object.__setattr__(residuals, field, value)
+        return residuals
+
+
+def _check_verdict(phase_code, cable, severity_code, strategy, prefix: str = 'verdict.'):
+    if isinstance(phase_code, bool) or phase_code not in _PHASE_CODES:
+        raise OutOfRangeError(f'{prefix}phase_code', f'{prefix}phase_code: expected one of '
+                                                     f'{sorted(_PHASE_CODES)}, '
+                                                     f'got {phase_code!r}')
+    if isinstance(severity_code, bool) or severity_code not in _SEVERITY_CODES:
+        raise OutOfRangeError(f'{prefix}severity_code', f'{prefix}severity_code: expected one '
+                                                        f'of {sorted(_SEVERITY_CODES)}, '
+                                                        f'got {severity_code!r}')
+    check_cable(cable, f'{prefix}cable')
+    check_strategy(strategy, f'{prefix}strategy')
+
+
+def check_layout(msg: Float64MultiArray) -> None:
+    """Raise LayoutError / WrongLengthError unless ``msg`` has the documented layout."""
+    dims = msg.layout.dim
+    if len(dims) != len(LAYOUT):
+        raise LayoutError('layout.dim', f'layout.dim: expected {len(LAYOUT)} dimensions '
+                                        f'({", ".join(label for label, _ in LAYOUT)}), '
+                                        f'got {len(dims)}')
+    for index, (dim, (label, size)) in enumerate(zip(dims, LAYOUT)):
+        field = f'layout.dim[{index}]'
+        if dim.label != label:
+            raise LayoutError(f'{field}.label',
+                              f'{field}.label: expected {label!r}, got {dim.label!r}')
+        if dim.size != size or dim.stride != size:
+            raise LayoutError(f'{field}.size', f'{field} ({label}): expected size and stride '
+                                               f'{size}, got {dim.size} and {dim.stride}')
+    if msg.layout.data_offset != 0:
+        raise LayoutError('layout.data_offset',
+                          f'layout.data_offset: expected 0, got {msg.layout.data_offset}')
+    if len(msg.data) != DATA_LENGTH:
+        raise WrongLengthError('data', f'data: expected {DATA_LENGTH} values, '
+                                       f'got {len(msg.data)}')
