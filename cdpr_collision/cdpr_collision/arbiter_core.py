@@ -93,8 +93,21 @@ class Arbiter:
         self.tau_max = np.asarray(robot.tension_max, dtype=float)
         self._dynamics = InverseDynamics(robot)
         self._zero_twist = np.zeros(6)
+        self._nominal = ManagementCommand.nominal(0, self.tau_max)
         self.enabled = True
         self.reset()
+
+    def _nominal_at(self, stamp_ns: int) -> ManagementCommand:
+        """The nominal command at a stamp, sharing the validated read-only nominal arrays.
+
+        The hot idle path: building a ManagementCommand re-validates its three arrays (~10 us),
+        which the arrays of `self._nominal` have already passed.
+        """
+        command = object.__new__(ManagementCommand)
+        object.__setattr__(command, 'stamp_ns', int(stamp_ns))
+        for name in ('delta_q', 'feedback_factor', 'tau_max'):
+            object.__setattr__(command, name, getattr(self._nominal, name))
+        return command
 
     def reset(self) -> None:
         """Back to nominal; forget every managed cable."""
@@ -122,10 +135,10 @@ class Arbiter:
         """
         events: list = []
         stamp_ns = round(t * 1e9) if stamp_ns is None else stamp_ns
+        if not self._managed and verdict.cable == 0 or not self.enabled \
+                or self.params.mode == 'off':
+            return self._nominal_at(stamp_ns), events
         phase = Phase.parse(verdict.phase).label
-        if not self.enabled or self.params.mode == 'off' or not self._managed and (
-                phase not in ACTIVE_PHASES or verdict.cable == 0):
-            return ManagementCommand.nominal(stamp_ns, self.tau_max), events
         if phase in ACTIVE_PHASES and verdict.cable > 0:
             self._on_collision(t, verdict.cable - 1, Severity.parse(verdict.severity).label,
                                tau_m, l_u, position_d, rotation_d, events)

@@ -16,6 +16,7 @@ collision is detected once a cable's residual exceeds that pattern by T_h. The b
 cleared when no collision is active.
 """
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -147,17 +148,23 @@ class CollisionMonitor:
         if np.shape(tau_m) != (NUM_CABLES,) or np.shape(tau_d) != (NUM_CABLES,):
             raise ValueError(f'tau_m/tau_d: expected 8 numbers each, got shapes '
                              f'{np.shape(tau_m)} and {np.shape(tau_d)}')
+        if np.shape(unit_d) != (3, NUM_CABLES):
+            raise ValueError(f'unit_d: expected shape (3, 8), got {np.shape(unit_d)}')
         dtau = np.subtract(tau_m, tau_d)
-        if not np.isfinite(dtau).all():
-            raise ValueError(f'tau_m/tau_d: expected finite numbers, got delta_tau {dtau}')
-        if np.shape(unit_d) != (3, NUM_CABLES) or not np.isfinite(unit_d).all():
-            raise ValueError('unit_d: expected a finite (3, 8) array')
         g = g_values(unit_d, dtau)
+        if not math.isfinite(g.sum()):     # NaN / inf in tau_m, tau_d or unit_d reach g
+            field = 'unit_d' if math.isfinite(dtau.sum()) else 'tau_m/tau_d'
+            raise ValueError(f'{field}: expected finite numbers')
+        if (not self._records and self._pending is None
+                and dtau.max() <= self.params.detection_threshold_n):
+            self._detector.reset()      # fast path: nothing on record, nothing above T_h
+            self._state = IDLE
+            return MonitorOutput(dtau, g, unit_d @ dtau, IDLE, [])
         events: list = []
         self._retire(t)
         self._detect_and_identify(t, dtau, g, events)
         f_eq = equivalent_force(unit_d, dtau, self._mask(('detected', 'managing')))
-        f_eq_norm = float(np.sqrt(f_eq @ f_eq))
+        f_eq_norm = math.sqrt(f_eq @ f_eq)
         self._classify(t, f_eq_norm, events)
         self._detect_end(t, f_eq_norm, events)
         if self._records:
