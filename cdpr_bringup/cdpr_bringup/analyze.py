@@ -309,3 +309,66 @@ def run(args) -> int:
         return EXIT_DAMAGED
     return EXIT_OK
 
+
+
+@dataclass
+class RunData:
+    """Everything the figures and the viewer show, as arrays (t in [s] of sim time).
+
+    ``management``: t (M,), delta_q (M, 8) [rad], factor (M, 8) [0..1], tau_max (M, 8) [N];
+    ``contact``: t (K,), force (K, 3) [N] of the simulated hand; empty arrays when not recorded.
+    """
+
+    analysis: Analysis
+    events: list
+    management: dict
+    contact: dict
+    source: str
+
+
+def find_bag(path: Path) -> Path | None:
+    """``path`` itself when it is a bag, else the first bag directory inside it."""
+    if (path / 'metadata.yaml').exists() or path.suffix in ('.mcap', '.db3'):
+        return path
+    return next((p.parent for p in sorted(path.glob('*/metadata.yaml'))), None)
+
+
+def _optional_arrays(reader, namespace: str) -> tuple[dict, dict]:
+    topics = [names.full_name(names.MANAGEMENT_COMMAND, namespace),
+              names.full_name(names.SIM_CONTACT, namespace)]
+    raws, _ = bag_io.read_topics_raw(reader, [t for t in topics if t in reader.info.topics])
+    management, contact = {}, {}
+    if raws.get(topics[0]):
+        cmd = bag_io.joint_arrays(raws[topics[0]], topics[0])
+        management = {'t': cmd.stamps_ns * 1e-9, 'delta_q': cmd.position,
+                      'factor': cmd.velocity, 'tau_max': cmd.effort}
+    if raws.get(topics[1]):
+        contact = bag_io.wrench_arrays(raws[topics[1]], topics[1])
+    return management, contact
+
+
+def load_run(path: str | os.PathLike, robot, namespace: str = names.DEFAULT_NAMESPACE,
+             warn=None) -> RunData:
+    """Load a bag or a run directory (a bag inside, ``events.jsonl`` beside it).
+
+    The residuals are recomputed from the bag by :func:`analyze_bag`; the run's own
+    ``events.jsonl`` (when present) is preferred to the recomputed events.
+    """
+    path = Path(path)
+    bag = find_bag(path)
+    if bag is None:
+        raise AnalysisError(f'{path}: neither a bag nor a run directory holding one')
+    analysis = analyze_bag(bag, robot, namespace, warn=warn)
+    events = analysis.events
+    events_file = path / 'events.jsonl' if path.is_dir() else None
+    if events_file is not None and events_file.exists() and bag != path:
+        events = [json.loads(line) for line in events_file.read_text().splitlines()
+                  if line.strip()]
+    management, contact = _optional_arrays(bag_io.open_bag(bag, warn=warn), namespace)
+    return RunData(analysis, events, management, contact, str(path))
+
+
+def collided_cable(data: RunData) -> int:
+    """Cable 1..8 of the first identified collision, 0 when none."""
+    rows = collisions(data.events) or data.analysis.collisions
+    return rows[0]['cable'] if rows else 0

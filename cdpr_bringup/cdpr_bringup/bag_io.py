@@ -558,6 +558,20 @@ def pose_arrays(raws: Sequence[bytes], topic: str = 'PoseStamped') -> PoseArrays
     return PoseArrays(_stamps(block), values[:, :3].copy(), values[:, 3:].copy())
 
 
+def wrench_arrays(raws: Sequence[bytes], topic: str = 'WrenchStamped') -> dict:
+    """Raw WrenchStamped messages -> {'t': (N,) [s], 'force': (N, 3) [N], 'torque': (N, 3)}."""
+    if not raws:
+        raise EmptyBagError(f'{topic}: no message')
+    _check_little_endian(raws, topic)
+    block = _stack(raws)
+    end = _header_end(raws[0])
+    if block is None or not (block[:, 4 + 8:4 + end] == block[0, 4 + 8:4 + end]).all():
+        raise BagError(f'{topic}: messages do not share one layout (frame id changes)')
+    values = _f64(block, 4 + _align(end, 8), 6)
+    return {'t': _stamps(block) * 1e-9, 'force': values[:, :3].copy(),
+            'torque': values[:, 3:].copy()}
+
+
 def read_topics_raw(reader: BagReader, topics: Sequence[str]
                     ) -> tuple[dict[str, list[bytes]], BagCorruptError | None]:
     """Collect the raw messages of ``topics``; returns them and the damage error, if any."""

@@ -77,8 +77,13 @@ def synthetic_ticks(robot, duration_s: float, push: Push | None, noise_n: float 
 
 def synthesize_bag(path, duration_s: float = 8.0, push: Push | None = Push(),
                    robot=None, storage: str = 'mcap', namespace: str = names.DEFAULT_NAMESPACE,
-                   noise_n: float = 0.2):
-    """Write a synthetic bag at ``path``; returns the ticks written (see synthetic_ticks)."""
+                   noise_n: float = 0.2, extras: bool = False):
+    """Write a synthetic bag at ``path``; returns the ticks written (see synthetic_ticks).
+
+    ``extras`` adds ``management/command`` (a Strategy-1-like 5 s ramp of the pushed cable's
+    tau_max to tau_min and of its feedback factor to 0, from the push start) and
+    ``sim/contact`` (the hand force), for the figures and the viewer.
+    """
     robot = robot or load_robot(ROBOT_YAML)
     ticks = synthetic_ticks(robot, duration_s, push, noise_n)
     t, tau_m, tau_d, p_d, rotation = ticks
@@ -97,6 +102,8 @@ def synthesize_bag(path, duration_s: float = 8.0, push: Push | None = Push(),
                              (names.CABLES_DESIRED, names.JOINT_STATE),
                              (names.DESIRED_POSE, names.POSE_STAMPED)):
             bag.add_topic(topics[key], msgtype, bag_io.make_qos(depth=50))
+        if extras:
+            extra = _Extras(bag, store, robot, t, push, namespace)
         for k, stamp_ns in enumerate(np.round(t * 1e9).astype(np.int64)):
             head = header(stamp=stamp_type(sec=int(stamp_ns // 1_000_000_000),
                                            nanosec=int(stamp_ns % 1_000_000_000)),
@@ -111,7 +118,45 @@ def synthesize_bag(path, duration_s: float = 8.0, push: Push | None = Push(),
                 position=point, orientation=orientation))
             bag.write(topics[names.DESIRED_POSE], stamp_ns,
                       bag_io.serialize(msg, names.POSE_STAMPED, store))
+            if extras:
+                extra.write(k, stamp_ns, head)
     return ticks
+
+
+class _Extras:
+    """Synthetic management command and hand force topics of ``synthesize_bag``."""
+
+    def __init__(self, bag, store, robot, t, push: Push | None, namespace: str) -> None:
+        self.bag, self.store, self.types = bag, store, store.types
+        self.command_topic = names.full_name(names.MANAGEMENT_COMMAND, namespace)
+        self.contact_topic = names.full_name(names.SIM_CONTACT, namespace)
+        bag.add_topic(self.command_topic, names.JOINT_STATE, bag_io.make_qos(depth=50))
+        bag.add_topic(self.contact_topic, names.WRENCH_STAMPED, bag_io.make_qos(depth=50))
+        n = len(t)
+        self.tau_max = np.tile(robot.tension_max, (n, 1))
+        self.factor = np.ones((n, names.N_CABLES))
+        self.force = np.zeros(n)
+        if push is not None:
+            c = names.cable_index(push.cable)
+            ramp = np.clip((t - push.start_s) / 5.0, 0.0, 1.0)
+            low = robot.tension_min[c]
+            self.tau_max[:, c] = robot.tension_max[c] + (low - robot.tension_max[c]) * ramp
+            self.factor[:, c] = 1.0 - ramp
+            self.force = push.profile(t)
+
+    def write(self, k: int, stamp_ns: int, head) -> None:
+        types = self.types
+        msg = types[names.JOINT_STATE](header=head, name=list(names.CABLE_NAMES),
+                                       position=np.zeros(names.N_CABLES),
+                                       velocity=self.factor[k], effort=self.tau_max[k])
+        self.bag.write(self.command_topic, stamp_ns,
+                       bag_io.serialize(msg, names.JOINT_STATE, self.store))
+        vector = types['geometry_msgs/msg/Vector3']
+        wrench = types['geometry_msgs/msg/Wrench'](force=vector(x=0.0, y=self.force[k], z=0.0),
+                                                   torque=vector(x=0.0, y=0.0, z=0.0))
+        msg = types[names.WRENCH_STAMPED](header=head, wrench=wrench)
+        self.bag.write(self.contact_topic, stamp_ns,
+                       bag_io.serialize(msg, names.WRENCH_STAMPED, self.store))
 
 
 def run(duration_s: float = 60.0) -> dict:
