@@ -28,6 +28,7 @@ from cdpr_collision.ramps import Ramp
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import cable_geometry
 from cdpr_msgs_py.collision_state import Phase, Severity
+from cdpr_msgs_py.events import make_event
 from cdpr_msgs_py.management import ManagementCommand
 
 MODES = ('auto', 'off', 'strategy1', 'strategy2')
@@ -77,10 +78,6 @@ class _Managed:
     limited: bool = False
     t_checked: float = -np.inf
     escalation_checked: bool = False
-
-
-def _event(t: float, name: str, **fields) -> dict:
-    return {'t': round(float(t), 6), 'event': name, **fields}
 
 
 class Arbiter:
@@ -156,7 +153,7 @@ class Arbiter:
             self._start(t, cable, 2 if wants_s2 else 1, tau_m, l_u, position_d, rotation_d,
                         events)
         elif wants_s2 and managed.strategy == 1:
-            self._to_strategy2(t, managed, events, 'strategy_changed', reason='severe')
+            self._to_strategy2(t, managed, events, reason='severe')
 
     def _start(self, t, cable, strategy, tau_m, l_u, position_d, rotation_d, events):
         current = self._managed.get(cable)
@@ -172,24 +169,28 @@ class Arbiter:
             floor=self.tau_min[cable])
         self._managed[cable] = managed
         self._check_feasibility(t, managed, position_d, rotation_d, events)
-        events.append(_event(t, 'management_started', cable=cable + 1, strategy=strategy,
+        events.append(make_event('management_started', t, cable=cable + 1, strategy=strategy,
                              tau_max_target=round(max(self.tau_min[cable], managed.floor), 4)))
         if strategy == 2:
-            self._to_strategy2(t, managed, events, None)
+            self._to_strategy2(t, managed, events, reason=None)
 
-    def _to_strategy2(self, t, managed, events, event_name, **fields):
-        """Add the eq. (19) pay-out ramp and move the factor to strategy2_feedback_factor."""
+    def _to_strategy2(self, t, managed, events, reason, **fields):
+        """Add the eq. (19) pay-out ramp and move the factor to strategy2_feedback_factor.
+
+        `reason` None: Strategy 2 from the start (no event); else an `escalated` event.
+        """
         c = managed.cable
         pay_out = self.params.alpha * managed.tau_m_start * managed.l_u_start / self.robot.es[c]
         target = -pay_out / self.robot.drum_radius[c]
         duration = self.params.management_time_s
-        managed.strategy = 2
+        from_strategy, managed.strategy = managed.strategy, 2
         managed.delta_q = Ramp(managed.delta_q.value(t), target, t, duration)
         managed.feedback = Ramp(managed.feedback.value(t), self.params.strategy2_feedback_factor,
                                 t, duration)
-        if event_name:
-            events.append(_event(t, event_name, cable=c + 1, strategy=2,
-                                 delta_q_target=round(target, 6), **fields))
+        if reason:
+            events.append(make_event('escalated', t, cable=c + 1, from_strategy=from_strategy,
+                                     to_strategy=2, reason=reason,
+                                     delta_q_target=round(target, 6), **fields))
 
     def _on_end(self, t, events):
         duration = self.params.recovery_time_s
@@ -202,14 +203,13 @@ class Arbiter:
             managed.feedback = Ramp(managed.feedback.value(t), 1.0, t, duration)
             managed.delta_q = Ramp(managed.delta_q.value(t), 0.0, t, duration)
             managed.floor = self.tau_min[managed.cable]
-            events.append(_event(t, 'recovery_started', cable=managed.cable + 1))
 
     def _advance(self, t, managed, tau_m, position_d, rotation_d, events):
         c = managed.cable
         if managed.phase == 'recovering':
             if managed.ceiling.done(t) and managed.feedback.done(t) and managed.delta_q.done(t):
                 del self._managed[c]
-                events.append(_event(t, 'recovered', cable=c + 1))
+                events.append(make_event('recovered', t, cable=c + 1))
             return
         if t - managed.t_checked >= self.params.feasibility_period_s:
             self._check_feasibility(t, managed, position_d, rotation_d, events)
@@ -218,7 +218,8 @@ class Arbiter:
             managed.escalation_checked = True
             drop = managed.tau_m_start - float(tau_m[c])
             if drop < self.params.escalation_min_drop_n:
-                self._to_strategy2(t, managed, events, 'escalated', tension_drop_n=round(drop, 4))
+                self._to_strategy2(t, managed, events, reason='no_tension_drop',
+                                   tension_drop_n=round(drop, 4))
 
     def _check_feasibility(self, t, managed, position_d, rotation_d, events):
         """LP at the desired pose; other managed cables bounded by their current ceilings.
@@ -243,8 +244,9 @@ class Arbiter:
         else:
             floor = self.tau_min[c]
         if limited and not managed.limited:
-            events.append(_event(t, 'release_limited', cable=c + 1, floor_n=round(floor, 4),
-                                 least_feasible_n=None if least is None else round(least, 4)))
+            events.append(make_event('release_limited', t, cable=c + 1,
+                                     tau_floor=round(floor, 4), feasible=least is not None,
+                                     least_feasible_n=None if least is None else round(least, 4)))
         managed.floor = floor
         managed.limited = limited
 

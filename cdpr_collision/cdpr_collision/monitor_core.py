@@ -9,11 +9,12 @@ The reported state follows the record that changed last (`focus`), which is what
 acts on through the verdict.
 
 Second collisions (beyond the paper): a contact on one cable moves the residuals of the others
-too, often above T_h (paper Fig. 5). While a collision is active the rule therefore runs on
-delta_tau minus a baseline: the running maximum of max(delta_tau, 0) over the first
-`secondary_holdoff_s` after each identification (no new detection in that time). A second
-collision is detected once a cable's residual exceeds that pattern by T_h. The baseline is
-cleared when no collision is active.
+too, often above T_h (paper Fig. 5). Each record therefore learns its pattern: the running
+maximum of max(delta_tau, 0) over the first `secondary_holdoff_s` after its identification (no
+new detection in that time). While collisions are active the rule runs on delta_tau minus the
+largest active pattern, each scaled by max(1, delta_tau_c / pattern_c) of its own cable c (a
+deepening push scales its pattern). A second collision is detected once a cable's residual
+exceeds that by T_h.
 """
 
 import math
@@ -24,6 +25,7 @@ import numpy as np
 from cdpr_collision.classification import EndDetector, equivalent_force
 from cdpr_collision.detection import Detector
 from cdpr_collision.identification import g_values, identify
+from cdpr_msgs_py.events import make_event
 
 NUM_CABLES = 8
 TIME_EPS_S = 1e-9    # ticks are float seconds: windows end at the tick within this
@@ -93,6 +95,7 @@ class _Collision:
     t_ended: float | None = None
     f_eq_peak: float = 0.0
     t_changed: float = 0.0
+    pattern: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     dtau_sum: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     g_sum: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     samples: int = 0
@@ -100,10 +103,6 @@ class _Collision:
     def state(self) -> MonitorState:
         return MonitorState(self.phase, self.cable + 1, self.cable_max_dtau + 1, self.severity,
                             self.confidence, self.t_detected, self.t_ended)
-
-
-def _event(t: float, name: str, **fields) -> dict:
-    return {'t': round(float(t), 6), 'event': name, **fields}
 
 
 class CollisionMonitor:
@@ -127,7 +126,6 @@ class CollisionMonitor:
         self._pending: _Collision | None = None
         self._detector.reset()
         self._state = IDLE
-        self._baseline = np.zeros(NUM_CABLES)
         self._holdoff_until = -np.inf
 
     @property
@@ -185,17 +183,20 @@ class CollisionMonitor:
 
     def _detect_and_identify(self, t, dtau, g, events) -> None:
         excluded = self._mask(('detected', 'managing', 'ended', 'recovering'))
-        if not any(r.phase in ('detected', 'managing') for r in self._records):
-            self._baseline[:] = 0.0
-        elif t < self._holdoff_until - TIME_EPS_S:
-            np.maximum(self._baseline, dtau, out=self._baseline)
+        active = [r for r in self._records if r.phase in ('detected', 'managing')]
+        if active and t < self._holdoff_until - TIME_EPS_S:
+            np.maximum(active[-1].pattern, dtau, out=active[-1].pattern)
             return
         if self._pending is None:
-            cable = self._detector.update(dtau - self._baseline, excluded)
+            residual = dtau
+            for record in active:
+                scale = max(1.0, dtau[record.cable] / max(record.pattern[record.cable], 1e-9))
+                residual = np.minimum(residual, dtau - scale * record.pattern)
+            cable = self._detector.update(residual, excluded)
             if cable is None:
                 return
             self._pending = _Collision(t_detected=t, cable_max_dtau=cable, t_changed=t)
-            events.append(_event(t, 'collision_detected', cable_max_dtau=cable + 1,
+            events.append(make_event('collision_detected', t, cable_max_dtau=cable + 1,
                                  dtau_max=round(float(dtau[cable]), 4)))
         pending = self._pending
         pending.dtau_sum += dtau
@@ -214,8 +215,8 @@ class CollisionMonitor:
         self._pending = None
         self._end.restart(t)
         self._holdoff_until = t + self.params.secondary_holdoff_s
-        np.maximum(self._baseline, dtau, out=self._baseline)
-        events.append(_event(t, 'cable_identified', cable=result.cable + 1,
+        np.maximum(pending.pattern, dtau, out=pending.pattern)
+        events.append(make_event('cable_identified', t, cable=result.cable + 1,
                              cable_max_dtau=result.cable_max_dtau + 1,
                              confidence=result.confidence,
                              g=np.round(mean_g, 4).tolist(), dtau=np.round(mean_dtau, 4).tolist()))
@@ -229,15 +230,16 @@ class CollisionMonitor:
                     record.severity = 'severe' if record.f_eq_peak > threshold else 'minor'
                     record.phase = 'managing'
                     record.t_changed = t
-                    events.append(_event(t, 'classified', cable=record.cable + 1,
+                    events.append(make_event('classified', t, cable=record.cable + 1,
                                          severity=record.severity,
                                          f_eq=round(record.f_eq_peak, 4)))
             elif (record.phase == 'managing' and record.severity == 'minor'
                   and f_eq_norm > threshold):
                 record.severity = 'severe'
                 record.t_changed = t
-                events.append(_event(t, 'reclassified', cable=record.cable + 1,
-                                     severity='severe', f_eq=round(f_eq_norm, 4)))
+                events.append(make_event('classified', t, cable=record.cable + 1,
+                                         severity='severe', f_eq=round(f_eq_norm, 4),
+                                         reclassified=True))
 
     def _detect_end(self, t, f_eq_norm, events) -> None:
         active = [r for r in self._records if r.phase in ('detected', 'managing')]
@@ -249,4 +251,4 @@ class CollisionMonitor:
                     else 'minor'
             record.phase = 'ended'
             record.t_ended = record.t_changed = t
-            events.append(_event(t, 'collision_ended', cable=record.cable + 1))
+            events.append(make_event('collision_ended', t, cable=record.cable + 1))

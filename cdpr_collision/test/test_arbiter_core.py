@@ -71,8 +71,8 @@ def test_end_recovers_to_nominal(robot, pose):
         return managing(8, 'severe') if t < 7.0 else ENDED
     commands, events = _run(arbiter, pose, verdict, 1.0, 13.0)
     names = [e['event'] for e in events]
-    assert names == ['management_started', 'recovery_started', 'recovered']
-    assert events[2]['t'] == pytest.approx(12.0, abs=DT)
+    assert names == ['management_started', 'recovered']
+    assert events[1]['t'] == pytest.approx(12.0, abs=DT)
     assert _at(commands, 9.5).tau_max[7] == pytest.approx(50.5, abs=1.0)
     assert _at(commands, 12.5).is_nominal(robot.tension_max)
     assert arbiter.managed == {}
@@ -83,7 +83,7 @@ def test_infeasible_release_is_limited_to_floor_plus_margin(robot, pose):
     commands, events = _run(arbiter, pose, lambda t: managing(4), 0.0, 6.0)
     limited = [e for e in events if e['event'] == 'release_limited']
     assert len(limited) == 1 and limited[0]['cable'] == 4
-    floor = limited[0]['floor_n']
+    floor = limited[0]['tau_floor']
     assert floor == pytest.approx(limited[0]['least_feasible_n'] + 1.0)
     assert 3.0 < floor < 12.0
     assert min(c.tau_max[3] for _, c in commands) == pytest.approx(floor, abs=1e-3)
@@ -94,6 +94,7 @@ def test_escalation_when_strategy1_did_not_bring_the_tension_down(robot, pose):
     _, events = _run(arbiter, pose, lambda t: managing(8), 0.0, 6.0)
     escalated = [e for e in events if e['event'] == 'escalated']
     assert len(escalated) == 1 and escalated[0]['t'] == pytest.approx(5.0, abs=DT)
+    assert escalated[0]['reason'] == 'no_tension_drop'
     assert arbiter.managed == {8: ('managing', 2)}
 
 
@@ -109,7 +110,8 @@ def test_severe_reclassification_switches_to_strategy2(robot, pose):
     arbiter = Arbiter(robot)
     commands, events = _run(arbiter, pose,
                             lambda t: managing(8, 'minor' if t < 1.0 else 'severe'), 0.0, 2.0)
-    assert [e['event'] for e in events] == ['management_started', 'strategy_changed']
+    assert [e['event'] for e in events] == ['management_started', 'escalated']
+    assert events[1]['reason'] == 'severe' and events[1]['from_strategy'] == 1
     assert _at(commands, 1.9).delta_q[7] < 0.0
 
 

@@ -24,10 +24,6 @@ def _run(monitor, geometry, schedule, t0, duration):
     return events, states
 
 
-def _names(events):
-    return [(e['event'], e.get('cable', e.get('cable_max_dtau'))) for e in events]
-
-
 def test_quiet_input_stays_idle(geometry):
     monitor = CollisionMonitor(None, MonitorParams())
     events, states = _run(monitor, geometry, lambda t: np.full(8, 1.0), 0.0, 0.5)
@@ -61,9 +57,10 @@ def test_minor_collision_is_reclassified_severe_later(robot, pose, geometry):
     assert f_weak < 10.0 < f_strong
     events, states = _run(monitor, geometry,
                           lambda t: weak if t < 1.0 else strong, 0.0, 1.5)
-    names = _names(events)
-    assert ('classified', 4) in names and ('reclassified', 4) in names
-    assert events[2]['severity'] == 'minor' and states[-1].severity == 'severe'
+    classified = [e for e in events if e['event'] == 'classified']
+    assert [(e['cable'], e['severity'], e.get('reclassified', False)) for e in classified] == [
+        (4, 'minor', False), (4, 'severe', True)]
+    assert states[-1].severity == 'severe'
 
 
 def test_sequence_of_three_collisions(robot, pose, geometry):
