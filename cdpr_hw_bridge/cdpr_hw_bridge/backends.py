@@ -1,0 +1,98 @@
+"""Bridge backends (no rclpy): where measurements come from and torques go to.
+
+A backend yields measurements: objects with the fields of
+:class:`cdpr_hw_bridge.udp_protocol.Measurement` (stamp_ns, q, q_dot, applied_torque,
+cable_lengths, tension_measured, p, R, twist, contact_cable, contact_force, contact_point).
+The bridge answers the measurement stamped t_k with one :meth:`submit` of a torque (8,) [N m];
+the backend then produces the measurement of t_{k+1} (:meth:`poll` returns None until it has).
+
+- :class:`SimBackend`: the CraftSimulator in-process; ``submit`` steps it synchronously.
+- :class:`cdpr_hw_bridge.udp_backend.UdpBackend`: a real-time target over UDP.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+
+class Backend(Protocol):
+    """What the bridge node needs from a backend."""
+
+    #: True when measurements are simulated (the bridge then also publishes /clock and truth)
+    simulated: bool
+
+    def start(self) -> None:
+        """Open resources; the first measurement (t_0) becomes available through poll()."""
+
+    def request_state(self) -> None:
+        """Ask for the latest measurement again (start-up with a remote target)."""
+
+    def submit(self, torque: np.ndarray, answering_stamp_ns: int) -> None:
+        """Apply torque (8,) [N m] in answer to the measurement stamped answering_stamp_ns."""
+
+    def poll(self):
+        """Return the next measurement not yet returned, or None."""
+
+    def counters(self) -> dict[str, int]:
+        """Transport counters for /diagnostics (empty for an in-process backend)."""
+
+    def close(self) -> None:
+        """Release resources (idempotent)."""
+
+
+class SimBackend:
+    """The mock hardware: a CraftSimulator stepped in the bridge's process (1 ms per tick)."""
+
+    simulated = True
+
+    def __init__(self, simulator):
+        """simulator: a cdpr_hw_bridge.physics.CraftSimulator (reset() / step(torque))."""
+        self.simulator = simulator
+        self._pending = None
+        self._latest = None
+
+    def start(self) -> None:
+        """Reset the simulator to tick 0 (platform at rest at the trajectory start)."""
+        self._latest = self._pending = self.simulator.reset()
+
+    def request_state(self) -> None:
+        """Make the latest measurement available again."""
+        self._pending = self._latest
+
+    def submit(self, torque: np.ndarray, answering_stamp_ns: int) -> None:
+        """Step the simulator 1 ms under ``torque`` if it answers the latest measurement."""
+        if self._latest is None or answering_stamp_ns != self._latest.stamp_ns:
+            raise ValueError(f'answering_stamp_ns: {answering_stamp_ns} does not answer the '
+                             f'latest measurement')
+        self._latest = self._pending = self.simulator.step(torque)
+
+    def poll(self):
+        """Return the measurement produced by the last start/submit, once."""
+        sample, self._pending = self._pending, None
+        return sample
+
+    def counters(self) -> dict[str, int]:
+        """No transport: nothing to count."""
+        return {}
+
+    def close(self) -> None:
+        """Nothing to release."""
+        self._pending = None
+
+
+def build_simulator(robot_file: str, hardware_file: str, scenario_file: str, seed: int):
+    """Load robot, mock hardware and scenario; return (CraftSimulator, Scenario).
+
+    seed < 0 takes the scenario's seed.
+    """
+    from cdpr_control.robot import load_robot
+    from cdpr_hw_bridge.mock_hardware import load_hardware
+    from cdpr_hw_bridge.physics import CraftSimulator
+    from cdpr_msgs_py.scenario import load_scenario
+
+    scenario = load_scenario(scenario_file)
+    simulator = CraftSimulator(load_robot(robot_file), load_hardware(hardware_file), scenario,
+                               seed=scenario.seed if seed < 0 else seed)
+    return simulator, scenario
