@@ -28,16 +28,18 @@ payload:                       # unmodelled communication cable hanging from the
   linear_density_kg_per_m: 0.03
   carried_fraction: 0.5               # share of the hanging length carried by the platform
 
-drive:                         # non-backdrivable servo drive + gearbox (see physics docs)
-  backdrive_damping_nm_s_per_rad: 17.5  # slip damping once the cable overhauls the motor
-  overhaul_threshold_nm: 0.4   # r_d tau - Gamma above which the backdrive brake engages
-                               # (normal tracking stays below ~0.35 N m)
-  overhaul_ramp_nm: 0.2        # brake engagement ramp above the threshold
+drive:                         # servo drive + gearbox, non-reversible when released
+  backdrive_damping_nm_s_per_rad: 17.5  # slip damping of a released drive: a cable pushed
+                               # 5 mm/s deeper keeps ~35 N above the 5 N holding level
+  release_torque_nm: 0.25      # motor torque below which the drive is "released" (normal
+                               # tracking keeps Gamma ~ r_d tau_d >= 0.6 N m; Strategy 1 ends
+                               # at r_d tau_min = 0.05 N m)
+  engagement_ramp_nm: 0.1      # engagement ramp at both ends of the window [0, release]
 
 sensors:
   encoder_counts_per_rev: 131072      # 2^17 counts per drum revolution
   velocity_filter_hz: 250.0           # first-order filter on the encoder difference
-  dynamometer_noise_std_n: 0.65       # white, gives a +-2 N band (3 sigma)
+  dynamometer_noise_std_n: 0.6        # white, gives a +-1.8 N band (3 sigma)
   dynamometer_bias_std_n: 0.0         # per-cable offset after tare
 
 hand:                          # human contact model

@@ -1,0 +1,168 @@
+"""The cell's cores chained in one process in lockstep (no rclpy): benchmarks, tuning, suites.
+
+Tick k (stamp k * dt) follows ARCHITECTURE section 3: the simulator's measurement k goes to the
+controller, which computes with the management command answering tick k - 2
+(`MANAGEMENT_DELAY_TICKS`); the monitor / arbiter chain (or a scripted management callable)
+answers tick k from measurement k and the controller output k; the simulator then applies the
+torque of tick k for one tick. Results are per-tick arrays (see `run_cell_inprocess`).
+"""
+
+import math
+
+import numpy as np
+
+from cdpr_msgs_py.management import ManagementCommand
+
+MANAGEMENT_DELAY_TICKS = 2
+
+
+class ScriptedStrategy:
+    """Management by script (tuning without the collision cores): the paper's Strategy 1 or 2.
+
+    From `t_start` [s] on cable `cable` (1..8): tau_max ramps linearly over `ramp_s` from the
+    desired tension at `t_start` down to tau_min (Strategy 1 and 2); Strategy 1 also fades the
+    joint feedback factor from 1 to 0 over the same ramp. Strategy 2 keeps the position loop
+    on (factor 1) -- with Gamma_c faded to 0 a q_d shift would do nothing -- and ramps
+    `delta_q_c = -(alpha tau_ref l_u / ES) / r_d` (eq. (19), unwinding) in, with tau_ref the
+    largest measured tension of the cable since `t_start` (a monotone pay-out: the shift never
+    winds cable back in during the contact). Call signature of a management callable:
+    `(t, measurement, controller_output) -> ManagementCommand` (stamp = the tick answered).
+    """
+
+    def __init__(self, robot, cable: int, t_start: float, strategy: int,
+                 ramp_s: float = 5.0, alpha: float = 1.5):
+        """`robot`: nominal RobotParams (tau bounds, ES, drum radius)."""
+        if not 1 <= cable <= robot.num_cables:
+            raise ValueError(f'cable: expected 1..8, got {cable}')
+        if strategy not in (1, 2):
+            raise ValueError(f'strategy: expected 1 or 2, got {strategy}')
+        if not ramp_s > 0.0:
+            raise ValueError(f'ramp_s: must be > 0 s, got {ramp_s}')
+        self.robot = robot
+        self.index = cable - 1
+        self.t_start = float(t_start)
+        self.strategy = strategy
+        self.ramp_s = float(ramp_s)
+        self.alpha = float(alpha)
+        self._tau_start = None
+        self._tau_ref = 0.0
+
+    def __call__(self, t, measurement, output) -> ManagementCommand:
+        """The management command answering the tick at `t` [s]."""
+        robot, c = self.robot, self.index
+        command = ManagementCommand.nominal(measurement.stamp_ns, robot.tension_max)
+        if t < self.t_start:
+            return command
+        if self._tau_start is None:
+            self._tau_start = float(output.tau_d[c])
+        progress = min((t - self.t_start) / self.ramp_s, 1.0)
+        tau_max = np.array(robot.tension_max)
+        tau_min = float(robot.tension_min[c])
+        tau_max[c] = max(tau_min + (1.0 - progress) * (self._tau_start - tau_min), tau_min)
+        factor = np.ones(robot.num_cables)
+        delta_q = np.zeros(robot.num_cables)
+        if self.strategy == 1:
+            factor[c] = 1.0 - progress
+        else:
+            self._tau_ref = max(self._tau_ref, float(measurement.tension_measured[c]))
+            payout = self.alpha * self._tau_ref * measurement.cable_lengths[c] / robot.es[c]
+            delta_q[c] = -progress * payout / robot.drum_radius[c]
+        return ManagementCommand(measurement.stamp_ns, delta_q, factor, tau_max)
+
+
+def _pose_error(p, R, p_d, R_d):
+    """Position error norm [m] and rotation error angle [rad] between true and desired pose."""
+    cos_angle = 0.5 * (np.trace(R_d.T @ R) - 1.0)
+    return float(np.linalg.norm(p - p_d)), math.acos(min(1.0, max(-1.0, cos_angle)))
+
+
+def _arbiter_command(arbiter, t, measurement, output, monitor_output):
+    """Adapter to the arbiter core: its management command answering this tick."""
+    verdict = monitor_output.state if monitor_output is not None else None
+    command, _events = arbiter.step(t, verdict, measurement.tension_measured,
+                                    measurement.cable_lengths, output.p_d, output.R_d,
+                                    stamp_ns=measurement.stamp_ns)
+    return command
+
+
+def run_cell_inprocess(scenario, robot, hardware, management=None, monitor=None, arbiter=None,
+                       record=None, duration=None, seed=None, controller=None):
+    """Run the simulated cell for `duration` [s] (default `scenario.duration`) in lockstep.
+
+    `scenario`: a `cdpr_msgs_py.scenario.Scenario`; `robot`: nominal RobotParams; `hardware`:
+    a `cdpr_hw_bridge.mock_hardware.HardwareConfig`. `management`: None (nominal commands) or a
+    callable `(t, measurement, output) -> ManagementCommand` such as `ScriptedStrategy`;
+    `monitor` (`CollisionMonitor`) and `arbiter` (`Arbiter`) cores, when given, produce the
+    management (the arbiter wins over `management`). `record(k, measurement, output,
+    command)` is called every tick. `controller`: a ready `ControllerCore` (default: built
+    from the scenario's trajectory with default gains).
+
+    Returns a dict of per-tick arrays: t (n,) [s], tau_m, tau_d, tension_true (n, 8) [N],
+    torque (n, 8) [N m], position_error [m], rotation_error [rad] (n,), contact_cable (n,)
+    int, contact_force (n, 3) [N], delta_q (n, 8) [rad], feedback_factor (n, 8), tau_max
+    (n, 8) [N] (the command applied at that tick), q, q_d (n, 8) [rad], plus `monitor`
+    (list of MonitorOutput) when a monitor runs.
+    """
+    from cdpr_control.controller_core import ControllerCore
+    from cdpr_control.trajectory import Trajectory
+    from cdpr_hw_bridge.physics import CraftSimulator
+
+    if arbiter is not None and monitor is None:
+        raise ValueError('arbiter: needs a monitor (its verdict is the arbiter input)')
+    if controller is None:
+        trajectory = Trajectory.load(scenario.trajectory, robot)
+        controller = ControllerCore(robot, trajectory)
+    else:
+        trajectory = controller.trajectory
+    start = trajectory.sample(0.0)
+    sim = CraftSimulator(robot, hardware, scenario, seed=seed,
+                         start_pose=(start.position, start.rotation))
+    dt = sim.dt
+    n = int(round((scenario.duration if duration is None else duration) / dt))
+    names8 = ('tau_m', 'tau_d', 'tension_true', 'torque', 'delta_q', 'feedback_factor',
+              'tau_max', 'q', 'q_d')
+    out = {name: np.empty((n, robot.num_cables)) for name in names8}
+    out['t'] = np.arange(n) * dt
+    out['position_error'] = np.empty(n)
+    out['rotation_error'] = np.empty(n)
+    out['contact_cable'] = np.zeros(n, dtype=int)
+    out['contact_force'] = np.empty((n, 3))
+    monitor_outputs = []
+    pending = []
+    measurement = sim.reset()
+    for k in range(n):
+        t = k * dt
+        applied = (pending[k - MANAGEMENT_DELAY_TICKS] if k >= MANAGEMENT_DELAY_TICKS
+                   else ManagementCommand.nominal(0, robot.tension_max))
+        output = controller.step(t, measurement.q, measurement.q_dot, applied)
+        monitor_output = None
+        if monitor is not None:
+            monitor_output = monitor.step(t, measurement.tension_measured, output.tau_d,
+                                          output.unit_d)
+            monitor_outputs.append(monitor_output)
+        if arbiter is not None:
+            command = _arbiter_command(arbiter, t, measurement, output, monitor_output)
+        elif management is not None:
+            command = management(t, measurement, output)
+        else:
+            command = ManagementCommand.nominal(measurement.stamp_ns, robot.tension_max)
+        pending.append(command)
+        if record is not None:
+            record(k, measurement, output, command)
+        out['tau_m'][k] = measurement.tension_measured
+        out['tau_d'][k] = output.tau_d
+        out['tension_true'][k] = measurement.tension_true
+        out['torque'][k] = output.torque
+        out['delta_q'][k] = applied.delta_q
+        out['feedback_factor'][k] = applied.feedback_factor
+        out['tau_max'][k] = applied.tau_max
+        out['q'][k] = measurement.q
+        out['q_d'][k] = output.q_d
+        out['position_error'][k], out['rotation_error'][k] = _pose_error(
+            measurement.p, measurement.R, output.p_d, output.R_d)
+        out['contact_cable'][k] = measurement.contact_cable
+        out['contact_force'][k] = measurement.contact_force
+        measurement = sim.step(output.torque)
+    if monitor is not None:
+        out['monitor'] = monitor_outputs
+    return out
