@@ -114,11 +114,14 @@ class CollisionMonitor:
 
     def __init__(self, robot=None, params: MonitorParams | None = None):
         self.robot = robot
-        self.params = params or MonitorParams()
-        self._detector = Detector(self.params.detection_threshold_n,
-                                  self.params.detection_samples)
-        self._end = EndDetector(self.params.end_threshold_n, self.params.end_hold_s)
+        self.set_params(params or MonitorParams())
         self.reset()
+
+    def set_params(self, params: MonitorParams) -> None:
+        """Apply new parameters (at run time too); collisions are kept, the end wait restarts."""
+        self.params = params
+        self._detector = Detector(params.detection_threshold_n, params.detection_samples)
+        self._end = EndDetector(params.end_threshold_n, params.end_hold_s)
 
     def reset(self) -> None:
         """Forget every collision."""

@@ -1,0 +1,197 @@
+"""`monitor` node: residuals, verdict and collision state from stamped tensions and pose.
+
+Subscribes `cables/measured` (tau_m = effort), `cables/desired` (tau_d = effort) and
+`platform/desired_pose`, paired by header.stamp; optionally `management/command` (to show the
+strategy). Publishes `collision/residuals` every paired tick, `collision/state` (latched) on
+change and at 10 Hz, `/diagnostics` at 1 Hz. Core: `monitor_core.CollisionMonitor`.
+"""
+
+import dataclasses
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
+from cdpr_collision.node_common import EventSink, ParamSpec, declare
+from cdpr_collision.pairing import StampPairer
+from cdpr_control.kinematics import cable_geometry
+from cdpr_control.robot import load_robot
+from cdpr_msgs_py import names, qos
+from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
+from cdpr_msgs_py.convert import MessageError, joint_state_to_arrays, pose_to_arrays
+from cdpr_msgs_py.convert import stamp_to_ns
+from cdpr_msgs_py.management import ManagementCommand
+from cdpr_msgs_py.paths import resolve_named
+from cdpr_msgs_py.residuals import Residuals
+
+NS = 1e-9
+PARAMS = (
+    ParamSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
+              read_only=True),
+    ParamSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
+    ParamSpec('pairing_depth', 200, 'stamps buffered while pairing the three inputs', 1, 10000,
+              read_only=True),
+    ParamSpec('detection_threshold_n', 5.0, 'T_h [N], eq. (9)', 0.1, 1000.0),
+    ParamSpec('detection_samples', 1, 'consecutive ticks above T_h (1 = paper)', 1, 1000),
+    ParamSpec('identification_window_s', 0.0, 'averaging after detection [s] (0 = paper)',
+              0.0, 5.0),
+    ParamSpec('severe_threshold_n', 10.0, '|f_eq| above which a collision is severe [N]',
+              0.1, 1000.0),
+    ParamSpec('classification_window_s', 0.2, 'max |f_eq| window after identification [s]',
+              0.0, 5.0),
+    ParamSpec('end_threshold_n', 5.0, '|f_eq| below which the contact may have ended [N]',
+              0.1, 1000.0),
+    ParamSpec('end_hold_s', 1.0, 'time |f_eq| must stay below end_threshold_n [s]', 0.0, 60.0),
+    ParamSpec('recovery_time_s', 5.0, 'cable stays excluded after the end [s] (= arbiter)',
+              0.0, 60.0),
+    ParamSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification [s]',
+              0.0, 10.0),
+)
+_CORE_FIELDS = tuple(f.name for f in dataclasses.fields(MonitorParams))
+
+
+def _monitor_params(values: dict) -> MonitorParams:
+    return MonitorParams(**{name: values[name] for name in _CORE_FIELDS})
+
+
+class MonitorNode(Node):
+    """Thin wrapper around CollisionMonitor."""
+
+    def __init__(self, **kwargs):
+        super().__init__('monitor', **kwargs)
+        values = declare(self, PARAMS, self._on_params)
+        self._robot = load_robot(resolve_named('robot', values['robot_file']))
+        self._core = CollisionMonitor(self._robot, _monitor_params(values))
+        self._pairer = StampPairer(('measured', 'desired', 'pose'), values['pairing_depth'])
+        self._events = EventSink(self, values['events_file'])
+        self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'management': 0, 'core': 0}
+        self._last_stamp_ns = 0
+        self._last_f_eq_norm = 0.0
+        self._published_state = None
+        self._strategy = {}
+        self._residuals_pub = self.create_publisher(
+            Float64MultiArray, names.COLLISION_RESIDUALS, qos.STREAM)
+        self._state_pub = self.create_publisher(DiagnosticArray, names.COLLISION_STATE,
+                                                qos.STATE)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
+                                                      qos.DIAGNOSTICS)
+        self.create_subscription(JointState, names.CABLES_MEASURED,
+                                 lambda msg: self._on_tensions('measured', msg), qos.STREAM)
+        self.create_subscription(JointState, names.CABLES_DESIRED,
+                                 lambda msg: self._on_tensions('desired', msg), qos.STREAM)
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM)
+        self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
+                                 qos.COMMAND)
+        self.create_timer(0.1, self._publish_state)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _on_params(self, values: dict) -> None:
+        self._core.set_params(_monitor_params(values))
+
+    def _refuse(self, stream: str, error: Exception) -> None:
+        self.refused[stream] += 1
+        self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
+
+    def _on_tensions(self, stream: str, msg: JointState) -> None:
+        try:
+            effort = joint_state_to_arrays(msg, names.CABLE_NAMES, fields=('effort',))['effort']
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+        except MessageError as error:
+            self._refuse(stream, error)
+            return
+        self._add(stream, stamp_ns, effort)
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        try:
+            pose = pose_to_arrays(msg)
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+        except MessageError as error:
+            self._refuse('pose', error)
+            return
+        self._add('pose', stamp_ns, pose)
+
+    def _on_management(self, msg: JointState) -> None:
+        try:
+            command = ManagementCommand.from_msg(msg)
+        except MessageError as error:
+            self._refuse('management', error)
+            return
+        nominal = self._robot.tension_max
+        self._strategy = {c + 1: 2 if command.delta_q[c] != 0.0 else 1 for c in range(8)
+                          if command.delta_q[c] != 0.0 or command.tau_max[c] < nominal[c]
+                          or command.feedback_factor[c] < 1.0}
+
+    def _add(self, stream: str, stamp_ns: int, sample) -> None:
+        for stamp, samples in self._pairer.add(stream, stamp_ns, sample):
+            self._process(stamp, samples)
+
+    def _process(self, stamp_ns: int, samples: dict) -> None:
+        position, rotation = samples['pose']
+        unit = cable_geometry(self._robot, position, rotation).unit
+        try:
+            out = self._core.step(stamp_ns * NS, samples['measured'], samples['desired'], unit)
+        except ValueError as error:
+            self._refuse('core', error)
+            return
+        state = out.state
+        residuals = Residuals(stamp_ns, out.dtau, out.g, out.f_eq, int(Phase.parse(state.phase)),
+                              state.cable, int(Severity.parse(state.severity)),
+                              self._strategy.get(state.cable, 0))
+        self._residuals_pub.publish(residuals.to_msg())
+        self._last_stamp_ns = stamp_ns
+        self._last_f_eq_norm = float(np.linalg.norm(out.f_eq))
+        self._events.write(out.events)
+        if (state, residuals.strategy) != self._published_state:
+            self._publish_state()
+
+    def collision_state(self) -> CollisionState:
+        """The current state as the wire dataclass (times in seconds of trajectory)."""
+        state = self._core.state
+        return CollisionState(
+            self._last_stamp_ns, phase=state.phase, cable=state.cable,
+            cable_max_dtau=state.cable_max_dtau, severity=state.severity,
+            strategy=self._strategy.get(state.cable, 0), f_eq_norm=self._last_f_eq_norm,
+            t_detected=state.t_detected, t_ended=state.t_ended, t=self._last_stamp_ns * NS)
+
+    def _publish_state(self) -> None:
+        state = self.collision_state()
+        self._state_pub.publish(state.to_msg())
+        self._published_state = (self._core.state, state.strategy)
+
+    def _publish_diagnostics(self) -> None:
+        values = {'paired': self._pairer.paired, 'unpaired_dropped': self._pairer.dropped,
+                  **{f'refused_{k}': v for k, v in self.refused.items()},
+                  'phase': self._core.state.phase}
+        bad = self._pairer.dropped or any(self.refused.values())
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK,
+            name=f'{self.get_fully_qualified_name()}', message='inputs refused or dropped'
+            if bad else 'ok', values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(msg)
+
+    def destroy_node(self):
+        self._events.close()
+        return super().destroy_node()
+
+
+def main(args=None):
+    """Console entry: `ros2 run cdpr_collision monitor`."""
+    from rclpy.executors import ExternalShutdownException
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MonitorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,105 @@
+import json
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from cdpr_collision.monitor_node import MonitorNode
+from cdpr_msgs_py import names, qos
+from cdpr_msgs_py.collision_state import CollisionState
+from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
+from cdpr_msgs_py.residuals import Residuals
+
+TAU_D = np.full(8, 15.0)
+MS = 1_000_000
+
+
+@pytest.fixture
+def graph(tmp_path, ros_context, spin):
+    context = ros_context
+    events_file = tmp_path / 'events.jsonl'
+    monitor = MonitorNode(context=context, parameter_overrides=[
+        Parameter('events_file', value=str(events_file))])
+    driver = rclpy.create_node('driver', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(monitor)
+    executor.add_node(driver)
+    received = []
+    driver.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
+                               lambda msg: received.append(Residuals.from_msg(msg)), qos.STREAM)
+    pubs = {'measured': driver.create_publisher(JointState, names.CABLES_MEASURED, qos.STREAM),
+            'desired': driver.create_publisher(JointState, names.CABLES_DESIRED, qos.STREAM),
+            'pose': driver.create_publisher(PoseStamped, names.DESIRED_POSE, qos.STREAM)}
+    assert spin(executor, lambda: all(p.get_subscription_count() for p in pubs.values())
+                      and driver.count_publishers(names.COLLISION_RESIDUALS))
+    yield monitor, driver, executor, pubs, received, events_file
+    executor.shutdown()
+    monitor.destroy_node()
+    driver.destroy_node()
+
+
+def _publish_tick(pubs, robot, k, dtau, pose_first=False):
+    stamp = k * MS
+    pose = arrays_to_pose(stamp, robot.initial_position, _rotation(robot))
+    measured = arrays_to_joint_state(stamp, names.CABLE_NAMES, effort=TAU_D + dtau)
+    desired = arrays_to_joint_state(stamp, names.CABLE_NAMES, effort=TAU_D)
+    if pose_first:
+        pubs['pose'].publish(pose)
+    pubs['desired'].publish(desired)
+    pubs['measured'].publish(measured)
+    if not pose_first:
+        pubs['pose'].publish(pose)
+
+
+def _rotation(robot):
+    from cdpr_control.kinematics import rotation_rpy
+    return rotation_rpy(robot.initial_rpy)
+
+
+def test_residuals_verdict_state_latching_and_events(graph, robot, spin):
+    monitor, driver, executor, pubs, received, events_file = graph
+    push = np.zeros(8)
+    push[[7, 3]] = [9.0, 6.0]
+    for k in range(1, 41):
+        _publish_tick(pubs, robot, k, push if k >= 20 else np.zeros(8), pose_first=k % 2 == 0)
+        executor.spin_once(timeout_sec=0.0)
+    assert spin(executor, lambda: len(received) >= 40)
+    stamps = [r.stamp_ns for r in received]
+    assert stamps == sorted(stamps) and stamps[0] == MS
+    np.testing.assert_allclose(received[25].dtau, push, atol=1e-9)
+    assert received[10].phase.label == 'idle'
+    assert received[19].phase.label == 'detected' and received[19].cable > 0
+    late = []
+    driver.create_subscription(DiagnosticArray, names.COLLISION_STATE,
+                               lambda msg: late.append(CollisionState.from_msg(msg)), qos.STATE)
+    assert spin(executor, lambda: late)
+    assert late[-1].phase.label in ('detected', 'managing') and late[-1].cable > 0
+    assert late[-1].t_detected == pytest.approx(0.020)
+    lines = [json.loads(line) for line in events_file.read_text().splitlines()]
+    assert [e['event'] for e in lines][:2] == ['collision_detected', 'cable_identified']
+
+
+def test_bad_input_is_refused_and_counted(graph, robot, spin):
+    monitor, driver, executor, pubs, received, _ = graph
+    bad = arrays_to_joint_state(MS, names.CABLE_NAMES, effort=TAU_D)
+    bad.effort[2] = float('nan')
+    pubs['measured'].publish(bad)
+    short = arrays_to_joint_state(MS, names.CABLE_NAMES[:7], effort=TAU_D[:7])
+    pubs['desired'].publish(short)
+    assert spin(executor, lambda: monitor.refused['measured'] == 1
+                      and monitor.refused['desired'] == 1)
+    assert received == []
+
+
+def test_thresholds_change_at_run_time_and_bad_values_are_refused(graph):
+    monitor = graph[0]
+    result = monitor.set_parameters([Parameter('detection_threshold_n', value=8.0)])[0]
+    assert result.successful and monitor._core.params.detection_threshold_n == 8.0
+    result = monitor.set_parameters([Parameter('end_hold_s', value=-1.0)])[0]
+    assert not result.successful and monitor._core.params.end_hold_s == 1.0
