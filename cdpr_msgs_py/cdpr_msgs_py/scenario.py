@@ -1,0 +1,209 @@
+"""Scenario file of the simulated cell (DESIGN §6) -> :class:`Scenario`.
+
+Keys: ``duration`` [s] (> 0), ``seed`` (int >= 0), ``trajectory`` (a name such as
+``craft_8phase`` or a path; a relative path is taken from the scenario file's folder),
+``collisions`` (list of contacts, may be empty or absent), ``management`` (auto | off |
+strategy1 | strategy2; an unquoted YAML ``off`` reads as false and is accepted as 'off'), and
+optional ``name`` (default: the file stem), ``description``, ``realtime`` (default false).
+Each contact: ``cable`` 1..8, ``start`` [s] >= 0 (before the end of the scenario),
+``duration`` [s] > 0, exactly one of ``depth`` [m] > 0 (peak push-aside of the contact point)
+or ``force`` [N] > 0, ``position`` in (0, 1) (fraction along the cable from the platform
+anchor), ``direction`` (3,) push direction, not zero (its component along the cable is removed
+at run time), ``rise`` [s] >= 0 ramp in / out with 2 * rise <= duration. Contacts on one cable
+must not overlap in time. Unknown keys are refused; errors name the field with 0-based list
+indices, e.g. ``collisions.1.cable: expected an integer 1..8, got 9``.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cdpr_msgs_py.names import N_CABLES
+from cdpr_msgs_py.paths import resolve_named
+from cdpr_msgs_py.yaml_fields import (
+    ConfigError, get_bool, get_int, get_list, get_number, get_str, get_vector, join_path,
+    load_yaml_mapping, reject_unknown_keys, to_mapping)
+
+MANAGEMENT_MODES = ('auto', 'off', 'strategy1', 'strategy2')
+SCENARIO_KEYS = ('name', 'description', 'duration', 'seed', 'trajectory', 'collisions',
+                 'management', 'realtime')
+CONTACT_KEYS = ('cable', 'start', 'duration', 'depth', 'force', 'position', 'direction', 'rise')
+_MIN_DIRECTION_NORM = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Contact:
+    """A human pushing cable ``cable`` (1..8) aside from ``start`` for ``duration`` [s]."""
+
+    cable: int
+    start: float
+    duration: float
+    depth: float | None
+    force: float | None
+    position: float
+    direction: np.ndarray
+    rise: float
+
+    def __post_init__(self):
+        fields = {key: getattr(self, key) for key in CONTACT_KEYS}
+        fields['direction'] = np.asarray(self.direction, dtype=np.float64).tolist()
+        checked = _contact_fields({k: v for k, v in fields.items() if v is not None},
+                                  'contact')
+        for key, value in checked.items():
+            object.__setattr__(self, key, value)
+
+    @property
+    def end(self) -> float:
+        """Time the contact ends [s]."""
+        return self.start + self.duration
+
+    def to_mapping(self) -> dict:
+        """Return the contact as a YAML-ready mapping."""
+        mapping = {key: getattr(self, key) for key in CONTACT_KEYS
+                   if getattr(self, key) is not None}
+        mapping['direction'] = self.direction.tolist()
+        return mapping
+
+    def __eq__(self, other):
+        if not isinstance(other, Contact):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, key), getattr(other, key))
+                   if key == 'direction' else getattr(self, key) == getattr(other, key)
+                   for key in CONTACT_KEYS)
+
+    __hash__ = None
+
+
+def _contact_fields(node, path: str) -> dict:
+    """Validate one contact mapping; return its fields (direction as a read-only array)."""
+    node = to_mapping(node, path)
+    reject_unknown_keys(node, CONTACT_KEYS, path)
+    if 'cable' not in node:
+        raise ConfigError(join_path(path, 'cable'), 'required field is missing')
+    cable = node['cable']
+    if isinstance(cable, bool) or not isinstance(cable, (int, np.integer)) \
+            or not 1 <= cable <= N_CABLES:
+        raise ConfigError(join_path(path, 'cable'),
+                          f'expected an integer 1..{N_CABLES}, got {cable!r}')
+    duration = get_number(node, 'duration', path, min_exclusive=0.0)
+    fields = {
+        'cable': int(cable),
+        'start': get_number(node, 'start', path, min=0.0),
+        'duration': duration,
+        'depth': get_number(node, 'depth', path, min_exclusive=0.0, default=None),
+        'force': get_number(node, 'force', path, min_exclusive=0.0, default=None),
+        'position': get_number(node, 'position', path, min_exclusive=0.0, max_exclusive=1.0),
+        'direction': get_vector(node, 'direction', path, 3),
+        'rise': get_number(node, 'rise', path, min=0.0),
+    }
+    if fields['depth'] is None and fields['force'] is None:
+        raise ConfigError(path, 'expected depth [m] or force [N]')
+    if fields['depth'] is not None and fields['force'] is not None:
+        raise ConfigError(join_path(path, 'force'), 'give depth or force, not both')
+    if np.linalg.norm(fields['direction']) < _MIN_DIRECTION_NORM:
+        raise ConfigError(join_path(path, 'direction'), 'must not be zero')
+    if 2.0 * fields['rise'] > duration:
+        raise ConfigError(join_path(path, 'rise'),
+                          f'2 * rise ({2.0 * fields["rise"]:g} s) exceeds the contact duration '
+                          f'({duration:g} s)')
+    fields['direction'].setflags(write=False)
+    return fields
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: run ``duration`` [s] of ``trajectory`` with ``collisions``."""
+
+    duration: float
+    seed: int
+    trajectory: str
+    collisions: tuple[Contact, ...] = ()
+    management: str = 'auto'
+    name: str | None = None
+    description: str = ''
+    realtime: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, 'collisions', tuple(self.collisions))
+        _check_scenario(self, '')
+
+    def to_mapping(self) -> dict:
+        """Return the scenario as a YAML-ready mapping (loads back to an equal Scenario)."""
+        mapping = {'duration': self.duration, 'seed': self.seed, 'trajectory': self.trajectory,
+                   'collisions': [contact.to_mapping() for contact in self.collisions],
+                   'management': self.management, 'description': self.description,
+                   'realtime': self.realtime}
+        if self.name is not None:
+            mapping['name'] = self.name
+        return mapping
+
+
+def _check_scenario(scenario: Scenario, path: str) -> None:
+    """Cross-field checks: modes, contacts within the run and not overlapping per cable."""
+    node = {key: getattr(scenario, key) for key in ('duration', 'seed', 'trajectory',
+                                                    'management', 'description', 'realtime')}
+    get_number(node, 'duration', path, min_exclusive=0.0)
+    get_int(node, 'seed', path, min=0)
+    get_str(node, 'trajectory', path)
+    get_str(node, 'management', path, choices=MANAGEMENT_MODES)
+    get_str(node, 'description', path, allow_empty=True)
+    get_bool(node, 'realtime', path)
+    if scenario.name is not None:
+        get_str({'name': scenario.name}, 'name', path)
+    last_on_cable = {}
+    for index, contact in enumerate(scenario.collisions):
+        field = join_path(join_path(path, 'collisions'), index)
+        if not isinstance(contact, Contact):
+            raise ConfigError(field, f'expected a Contact, got {type(contact).__name__}')
+        if contact.start >= scenario.duration:
+            raise ConfigError(join_path(field, 'start'),
+                              f'{contact.start:g} s is not before the end of the scenario '
+                              f'({scenario.duration:g} s)')
+    order = sorted(range(len(scenario.collisions)),
+                   key=lambda i: (scenario.collisions[i].start, i))
+    for index in order:
+        contact = scenario.collisions[index]
+        previous = last_on_cable.get(contact.cable)
+        if previous is not None and contact.start < scenario.collisions[previous].end:
+            other = scenario.collisions[previous]
+            raise ConfigError(
+                join_path(join_path(join_path(path, 'collisions'), index), 'start'),
+                f'overlaps collisions.{previous} on cable {contact.cable} '
+                f'({other.start:g}..{other.end:g} s)')
+        last_on_cable[contact.cable] = index
+
+
+def _trajectory_reference(text: str, source: Path | None) -> str:
+    looks_like_path = '/' in text or text.endswith(('.yaml', '.yml'))
+    if looks_like_path and source is not None and not Path(text).is_absolute():
+        return str((source.parent / text).resolve())
+    return text
+
+
+def scenario_from_mapping(data, source: Path | None = None) -> Scenario:
+    """Validate a scenario mapping (``source``: the file it came from, for name and paths)."""
+    data = to_mapping(data, '')
+    reject_unknown_keys(data, SCENARIO_KEYS, '')
+    management = data.get('management', 'auto')
+    if management is False:
+        management = 'off'
+    contacts = tuple(Contact(**_contact_fields(item, join_path('collisions', index)))
+                     for index, item in enumerate(get_list(data, 'collisions', default=[])))
+    default_name = source.stem if source is not None else None
+    return Scenario(
+        duration=get_number(data, 'duration', min_exclusive=0.0),
+        seed=get_int(data, 'seed', min=0),
+        trajectory=_trajectory_reference(get_str(data, 'trajectory'), source),
+        collisions=contacts,
+        management=get_str({'management': management}, 'management', choices=MANAGEMENT_MODES),
+        name=get_str(data, 'name', default=default_name),
+        description=get_str(data, 'description', default='', allow_empty=True),
+        realtime=get_bool(data, 'realtime', default=False),
+    )
+
+
+def load_scenario(path_or_name) -> Scenario:
+    """Load a scenario file, or a named one (``demo`` -> cdpr_bringup/scenarios/demo.yaml)."""
+    path = resolve_named('scenario', path_or_name)
+    return scenario_from_mapping(load_yaml_mapping(path), Path(path))
