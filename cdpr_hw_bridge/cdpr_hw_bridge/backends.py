@@ -16,6 +16,11 @@ from typing import Protocol
 
 import numpy as np
 
+from cdpr_control.robot import load_robot
+from cdpr_hw_bridge.mock_hardware import load_hardware
+from cdpr_hw_bridge.physics import CraftSimulator
+from cdpr_msgs_py.scenario import load_scenario
+
 
 class Backend(Protocol):
     """What the bridge node needs from a backend."""
@@ -87,11 +92,6 @@ def build_simulator(robot_file: str, hardware_file: str, scenario_file: str, see
 
     seed < 0 takes the scenario's seed.
     """
-    from cdpr_control.robot import load_robot
-    from cdpr_hw_bridge.mock_hardware import load_hardware
-    from cdpr_hw_bridge.physics import CraftSimulator
-    from cdpr_msgs_py.scenario import load_scenario
-
     scenario = load_scenario(scenario_file)
     simulator = CraftSimulator(load_robot(robot_file), load_hardware(hardware_file), scenario,
                                seed=scenario.seed if seed < 0 else seed)
