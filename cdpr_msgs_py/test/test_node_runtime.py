@@ -1,0 +1,159 @@
+"""Parameter declaration and validation on a real node in its own Context; run_node shutdown."""
+
+import math
+import os
+import selectors
+import signal
+import subprocess
+import sys
+import textwrap
+
+import pytest
+import rclpy
+from rcl_interfaces.msg import ParameterType
+from rclpy.context import Context
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters
+
+SPECS = (
+    ParameterSpec('threshold', 5.0, 'detection threshold T_h on |dtau|', 'N', min=0.0, max=100.0),
+    ParameterSpec('window', 10, 'end-detection window', 'ticks', min=1),
+    ParameterSpec('mode', 'auto', 'management mode', choices=('auto', 'off', 'strategy1')),
+    ParameterSpec('enabled', True, 'management enabled'),
+    ParameterSpec('gains', [1.0, 2.0], 'PID gains', '1/s'),
+    ParameterSpec('robot_file', '', 'robot YAML path', read_only=True),
+)
+
+
+@pytest.fixture
+def context():
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def _node(context, overrides=()):
+    return Node('param_test', context=context, parameter_overrides=list(overrides),
+                start_parameter_services=False, enable_rosout=False)
+
+
+def test_declared_with_descriptors_and_defaults(context):
+    node = _node(context)
+    values = declare_parameters(node, SPECS)
+    assert values == {'threshold': 5.0, 'window': 10, 'mode': 'auto', 'enabled': True,
+                      'gains': [1.0, 2.0], 'robot_file': ''}
+    threshold = node.describe_parameter('threshold')
+    assert threshold.type == ParameterType.PARAMETER_DOUBLE
+    assert threshold.description.endswith('[N]')
+    assert (threshold.floating_point_range[0].from_value,
+            threshold.floating_point_range[0].to_value) == (0.0, 100.0)
+    assert node.describe_parameter('window').integer_range[0].from_value == 1
+    assert 'one of: auto, off, strategy1' in node.describe_parameter('mode').additional_constraints
+    assert node.describe_parameter('gains').type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    node.destroy_node()
+
+
+@pytest.mark.parametrize('parameter, reason', [
+    (Parameter('threshold', value=200.0), 'out of range'),
+    (Parameter('threshold', value=math.nan), ''),
+    (Parameter('threshold', value=math.inf), ''),
+    (Parameter('threshold', value=7), 'Wrong parameter type'),
+    (Parameter('window', value=0), 'out of range'),
+    (Parameter('mode', value='manual'), "mode: 'manual' is not one of auto, off, strategy1"),
+    (Parameter('enabled', value='yes'), 'Wrong parameter type'),
+    (Parameter('gains', value=[1.0, math.nan]), 'gains: [1.0, nan] is not finite'),
+    (Parameter('robot_file', value='x.yaml'), 'read-only'),
+])
+def test_bad_values_are_refused_with_a_reason(context, parameter, reason):
+    node = _node(context)
+    applied = []
+    declare_parameters(node, SPECS, on_change=lambda name, value: applied.append(name))
+    before = node.get_parameter(parameter.name).value
+    result, = node.set_parameters([parameter])
+    assert not result.successful and reason in result.reason and result.reason
+    assert node.get_parameter(parameter.name).value == before
+    assert applied == []
+    node.destroy_node()
+
+
+def test_good_values_are_applied_through_the_callback(context):
+    node = _node(context)
+    applied = []
+    declare_parameters(node, SPECS, on_change=lambda name, value: applied.append((name, value)))
+    results = node.set_parameters([Parameter('threshold', value=7.5),
+                                   Parameter('mode', value='off')])
+    assert all(result.successful for result in results)
+    assert applied == [('threshold', 7.5), ('mode', 'off')]
+    assert node.get_parameter('threshold').value == 7.5
+    node.destroy_node()
+
+
+def test_start_up_overrides_are_validated(context):
+    node = _node(context, [Parameter('threshold', value=12.0), Parameter('robot_file',
+                                                                           value='r.yaml')])
+    values = declare_parameters(node, SPECS)
+    assert values['threshold'] == 12.0 and values['robot_file'] == 'r.yaml'
+    node.destroy_node()
+    bad_choice = _node(context, [Parameter('mode', value='bogus')])
+    with pytest.raises(InvalidParameterValueException, match='not one of'):
+        declare_parameters(bad_choice, SPECS)
+    bad_choice.destroy_node()
+    bad_range = _node(context, [Parameter('threshold', value=-1.0)])
+    with pytest.raises(InvalidParameterValueException):
+        declare_parameters(bad_range, SPECS)
+    bad_range.destroy_node()
+    bad_type = _node(context, [Parameter('threshold', value=3)])
+    with pytest.raises(InvalidParameterTypeException):
+        declare_parameters(bad_type, SPECS)
+    bad_type.destroy_node()
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    (dict(name='x', default=5.0, description='', min=1.0, max=0.0), 'min 1.0 > max 0.0'),
+    (dict(name='x', default='a', description='', min=0.0), 'a range needs a number'),
+    (dict(name='x', default=None, description=''), 'must be a bool, int, float, str'),
+    (dict(name='x', default=[1, 'a'], description=''), 'must be a bool'),
+    (dict(name='x', default=-1.0, description='', min=0.0), 'default: x: -1.0 not in'),
+    (dict(name='x', default='b', description='', choices=('a',)), 'default: x:'),
+])
+def test_bad_specs_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        ParameterSpec(**kwargs)
+
+
+RUNNER = textwrap.dedent('''
+    import sys
+    from rclpy.node import Node
+    from cdpr_msgs_py.node_runtime import run_node
+
+    def make():
+        node = Node('run_node_test')
+        def announce():
+            timer.cancel()
+            print('spinning', flush=True)
+        timer = node.create_timer(0.01, announce)
+        return node
+
+    sys.exit(run_node(make))
+''')
+
+
+@pytest.mark.parametrize('signal_name', ['SIGTERM', 'SIGINT'])
+def test_run_node_exits_cleanly_on_signal(signal_name):
+    process = subprocess.Popen([sys.executable, '-c', RUNNER], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        selector = selectors.DefaultSelector()
+        selector.register(process.stdout, selectors.EVENT_READ)
+        assert selector.select(timeout=20), 'the node never started spinning'
+        assert process.stdout.readline().strip() == 'spinning'
+        process.send_signal(getattr(signal, signal_name))
+        assert process.wait(timeout=20) == 0, process.stderr.read()
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
