@@ -42,7 +42,7 @@ class _LabelledCode(IntEnum):
                 return cls[value.upper()]
             except KeyError:
                 pass
-        elif isinstance(value, int) and not isinstance(value, bool):
+        elif isinstance(value, (int, np.integer)) and not isinstance(value, bool):
             try:
                 return cls(value)
             except ValueError:
@@ -114,13 +114,15 @@ class CollisionState:
     t: float | None = None
 
     def __post_init__(self):
-        if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, int):
+        if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, (int, np.integer)):
             raise TypeError(f'stamp_ns: expected integer nanoseconds, got {self.stamp_ns!r}')
+        object.__setattr__(self, 'stamp_ns', int(self.stamp_ns))
         object.__setattr__(self, 'phase', Phase.parse(self.phase))
         object.__setattr__(self, 'severity', Severity.parse(self.severity))
-        check_cable(self.cable, 'cable')
-        check_cable(self.cable_max_dtau, 'cable_max_dtau')
-        check_strategy(self.strategy)
+        object.__setattr__(self, 'cable', check_cable(self.cable, 'cable'))
+        object.__setattr__(self, 'cable_max_dtau',
+                           check_cable(self.cable_max_dtau, 'cable_max_dtau'))
+        object.__setattr__(self, 'strategy', check_strategy(self.strategy))
         norm = _optional_number(self.f_eq_norm, 'f_eq_norm')
         if norm is None or norm < 0.0:
             raise OutOfRangeError('f_eq_norm', f'f_eq_norm: expected >= 0 N, got {norm!r}')

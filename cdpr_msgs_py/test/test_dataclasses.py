@@ -201,3 +201,10 @@ def test_collision_state_found_among_other_statuses_and_blank_cable():
     state = CollisionState.from_msg(msg)
     assert state.cable == 0 and state.phase is Phase.MANAGING
     assert isinstance(msg, DiagnosticArray)
+
+
+def test_collision_state_accepts_numpy_scalars_from_cores():
+    state = CollisionState(np.int64(5), np.int64(1), cable=np.int64(3), cable_max_dtau=3,
+                           strategy=np.int64(1), f_eq_norm=np.float64(2.0), t=np.float64(1.5))
+    assert type(state.cable) is int and type(state.stamp_ns) is int
+    assert CollisionState.from_msg(state.to_msg()) == state
