@@ -34,7 +34,7 @@ PARAMS = (
     ParamSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
               read_only=True),
     ParamSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
-    ParamSpec('pairing_depth', 200, 'stamps buffered while pairing the three inputs', 1, 10000,
+    ParamSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs', 1, 10000,
               read_only=True),
     ParamSpec('detection_threshold_n', 5.0, 'T_h [N], eq. (9)', 0.1, 1000.0),
     ParamSpec('detection_samples', 1, 'consecutive ticks above T_h (1 = paper)', 1, 1000),

@@ -2,14 +2,16 @@
 
 
 class StampPairer:
-    """Collects one sample per stream for each stamp [ns]; complete sets come out in order.
+    """Collects one sample per stream for each stamp [ns]; complete sets come out in stamp order.
 
-    Buffers are bounded to `depth` stamps; when full, the oldest incomplete stamp is dropped.
-    A sample older than the last completed stamp can never complete and is dropped too. Both
-    are counted in `dropped`.
+    Streams may arrive in any interleaving. A complete set waits while an older stamp is still
+    incomplete, so the consumer always sees increasing stamps. The buffer holds at most `depth`
+    stamps: on overflow the oldest incomplete stamp is dropped (a lost message stalls output by
+    at most `depth` stamps). A sample for a stamp already emitted or dropped is dropped. Drops
+    are counted in `dropped`, emitted sets in `paired`.
     """
 
-    def __init__(self, streams: tuple, depth: int = 100):
+    def __init__(self, streams: tuple, depth: int = 50):
         if depth < 1:
             raise ValueError(f'depth: expected >= 1, got {depth}')
         self.streams = tuple(streams)
@@ -17,32 +19,32 @@ class StampPairer:
         self.dropped = 0
         self.paired = 0
         self._pending: dict[int, dict] = {}
-        self._last_completed: int | None = None
+        self._last_out: int | None = None
 
     def reset(self) -> None:
         """Forget every buffered sample."""
         self._pending.clear()
-        self._last_completed = None
+        self._last_out = None
 
     def add(self, stream: str, stamp_ns: int, sample) -> list:
-        """Store a sample; return [(stamp_ns, {stream: sample})] of the sets it completed."""
+        """Store a sample; return [(stamp_ns, {stream: sample})] of the sets now ready, in order."""
         if stream not in self.streams:
             raise KeyError(f'stream: unknown {stream!r}, expected one of {self.streams}')
-        if self._last_completed is not None and stamp_ns <= self._last_completed:
+        if self._last_out is not None and stamp_ns <= self._last_out:
             self.dropped += 1
             return []
-        samples = self._pending.setdefault(stamp_ns, {})
-        samples[stream] = sample
-        if len(samples) < len(self.streams):
-            if len(self._pending) > self.depth:
-                del self._pending[min(self._pending)]
+        self._pending.setdefault(stamp_ns, {})[stream] = sample
+        ready = []
+        while self._pending:
+            oldest = min(self._pending)
+            samples = self._pending[oldest]
+            if len(samples) == len(self.streams):
+                ready.append((oldest, samples))
+                self.paired += 1
+            elif len(self._pending) > self.depth:
                 self.dropped += 1
-            return []
-        del self._pending[stamp_ns]
-        stale = [stamp for stamp in self._pending if stamp < stamp_ns]
-        for stamp in stale:
-            del self._pending[stamp]
-        self.dropped += len(stale)
-        self._last_completed = stamp_ns
-        self.paired += 1
-        return [(stamp_ns, samples)]
+            else:
+                break
+            del self._pending[oldest]
+            self._last_out = oldest
+        return ready

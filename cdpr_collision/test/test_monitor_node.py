@@ -68,8 +68,7 @@ def test_residuals_verdict_state_latching_and_events(graph, robot, spin):
     push[[7, 3]] = [9.0, 6.0]
     for k in range(1, 41):
         _publish_tick(pubs, robot, k, push if k >= 20 else np.zeros(8), pose_first=k % 2 == 0)
-        executor.spin_once(timeout_sec=0.0)
-    assert spin(executor, lambda: len(received) >= 40)
+        assert spin(executor, lambda: len(received) >= k)
     stamps = [r.stamp_ns for r in received]
     assert stamps == sorted(stamps) and stamps[0] == MS
     np.testing.assert_allclose(received[25].dtau, push, atol=1e-9)

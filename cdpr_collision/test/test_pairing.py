@@ -5,30 +5,30 @@ from cdpr_collision.pairing import StampPairer
 
 def test_pairs_by_stamp_whatever_the_arrival_order():
     pairer = StampPairer(('a', 'b'))
-    assert pairer.add('a', 2, 'a2') == []
     assert pairer.add('a', 1, 'a1') == []
-    assert pairer.add('b', 1, 'b1') == [(1, {'a': 'a1', 'b': 'b1'})]
-    assert pairer.add('b', 2, 'b2') == [(2, {'a': 'a2', 'b': 'b2'})]
+    assert pairer.add('a', 2, 'a2') == []
+    assert pairer.add('b', 2, 'b2') == []
+    assert pairer.add('b', 1, 'b1') == [(1, {'a': 'a1', 'b': 'b1'}), (2, {'a': 'a2', 'b': 'b2'})]
     assert pairer.dropped == 0 and pairer.paired == 2
 
 
-def test_old_unmatched_stamps_are_dropped_and_counted():
+def test_late_sample_of_an_emitted_stamp_is_dropped_and_counted():
     pairer = StampPairer(('a', 'b'))
     pairer.add('a', 1, 'a1')
-    pairer.add('a', 2, 'a2')
-    pairer.add('b', 2, 'b2')
+    pairer.add('b', 1, 'b1')
+    assert pairer.add('b', 1, 'again') == []
     assert pairer.dropped == 1
-    assert pairer.add('b', 1, 'late') == []
-    assert pairer.dropped == 2
 
 
-def test_buffer_is_bounded():
+def test_lost_message_stalls_at_most_depth_stamps():
     pairer = StampPairer(('a', 'b'), depth=3)
-    for stamp in range(10):
-        pairer.add('a', stamp, stamp)
-    assert pairer.dropped == 7
-    assert pairer.add('b', 9, 'b') == [(9, {'a': 9, 'b': 'b'})]
-    assert pairer.dropped == 9
+    pairer.add('a', 0, 'lost b')
+    out = []
+    for stamp in range(1, 5):
+        out += pairer.add('a', stamp, stamp)
+        out += pairer.add('b', stamp, stamp)
+    assert [stamp for stamp, _ in out] == [1, 2, 3, 4]
+    assert pairer.dropped == 1
 
 
 def test_unknown_stream_is_refused():

@@ -1,0 +1,176 @@
+"""`arbiter` node: one management command per tick from the monitor verdict.
+
+Subscribes `collision/residuals` (the verdict), `cables/measured` (tau_m = effort; the
+encoder lengths in `position` are used as the unstretched lengths l_u of eq. 19) and
+`platform/desired_pose` (release-feasibility LP), paired by stamp. Publishes
+`management/command` (stamp = the tick answered; nominal when idle or disabled) and
+`/diagnostics` at 1 Hz. Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
+Core: `arbiter_core.Arbiter`.
+"""
+
+import dataclasses
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from cdpr_collision.arbiter_core import MODES, Arbiter, ArbiterParams
+from cdpr_collision.node_common import EventSink, ParamSpec, declare
+from cdpr_collision.pairing import StampPairer
+from cdpr_control.robot import load_robot
+from cdpr_msgs_py import names, qos
+from cdpr_msgs_py.convert import MessageError, joint_state_to_arrays, pose_to_arrays
+from cdpr_msgs_py.convert import stamp_to_ns
+from cdpr_msgs_py.paths import resolve_named
+from cdpr_msgs_py.residuals import Residuals
+
+NS = 1e-9
+PARAMS = (
+    ParamSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
+              read_only=True),
+    ParamSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
+    ParamSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs', 1, 10000,
+              read_only=True),
+    ParamSpec('mode', 'auto', 'auto | off | strategy1 | strategy2', choices=MODES),
+    ParamSpec('management_time_s', 5.0, 'duration of the s(t) ramps of management [s]',
+              0.0, 60.0),
+    ParamSpec('recovery_time_s', 5.0, 'duration of the ramps back to nominal [s]', 0.0, 60.0),
+    ParamSpec('alpha', 1.5, 'safety factor of the eq. (19) pay-out', 0.0, 10.0),
+    ParamSpec('strategy2_feedback_factor', 1.0, 'joint-feedback factor under Strategy 2',
+              0.0, 1.0),
+    ParamSpec('release_margin_n', 1.0, 'margin above the least feasible tension [N]',
+              0.0, 100.0),
+    ParamSpec('feasibility_period_s', 0.1, 'period of the release-feasibility LP [s]',
+              0.0, 10.0),
+    ParamSpec('escalation_min_drop_n', 2.0, 'Strategy 1 must lower tau_m,c by this [N]',
+              -1000.0, 1000.0),
+)
+_CORE_FIELDS = tuple(f.name for f in dataclasses.fields(ArbiterParams))
+
+
+def _arbiter_params(values: dict) -> ArbiterParams:
+    return ArbiterParams(**{name: values[name] for name in _CORE_FIELDS})
+
+
+class ArbiterNode(Node):
+    """Thin wrapper around Arbiter."""
+
+    def __init__(self, **kwargs):
+        super().__init__('arbiter', **kwargs)
+        values = declare(self, PARAMS, self._on_params)
+        robot = load_robot(resolve_named('robot', values['robot_file']))
+        self._core = Arbiter(robot, _arbiter_params(values))
+        self._pairer = StampPairer(('residuals', 'measured', 'pose'), values['pairing_depth'])
+        self._events = EventSink(self, values['events_file'])
+        self.refused = {'residuals': 0, 'measured': 0, 'pose': 0}
+        self.commands_sent = 0
+        self._command_pub = self.create_publisher(JointState, names.MANAGEMENT_COMMAND,
+                                                  qos.COMMAND)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
+                                                      qos.DIAGNOSTICS)
+        self.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
+                                 self._on_residuals, qos.STREAM)
+        self.create_subscription(JointState, names.CABLES_MEASURED, self._on_measured,
+                                 qos.STREAM)
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM)
+        self.create_service(SetBool, '~/enable', self._on_enable)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _on_params(self, values: dict) -> None:
+        self._core.params = _arbiter_params(values)
+
+    def _refuse(self, stream: str, error: Exception) -> None:
+        self.refused[stream] += 1
+        self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
+
+    def _on_residuals(self, msg: Float64MultiArray) -> None:
+        try:
+            residuals = Residuals.from_msg(msg)
+        except MessageError as error:
+            self._refuse('residuals', error)
+            return
+        self._add('residuals', residuals.stamp_ns, residuals)
+
+    def _on_measured(self, msg: JointState) -> None:
+        try:
+            arrays = joint_state_to_arrays(msg, names.CABLE_NAMES, fields=('position', 'effort'))
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+        except MessageError as error:
+            self._refuse('measured', error)
+            return
+        self._add('measured', stamp_ns, arrays)
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        try:
+            pose = pose_to_arrays(msg)
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+        except MessageError as error:
+            self._refuse('pose', error)
+            return
+        self._add('pose', stamp_ns, pose)
+
+    def _add(self, stream: str, stamp_ns: int, sample) -> None:
+        for stamp, samples in self._pairer.add(stream, stamp_ns, sample):
+            measured = samples['measured']
+            command, events = self._core.step(stamp * NS, samples['residuals'],
+                                              measured['effort'], measured['position'],
+                                              *samples['pose'], stamp_ns=stamp)
+            self._command_pub.publish(command.to_msg())
+            self.commands_sent += 1
+            self._events.write(events)
+
+    def _on_enable(self, request, response):
+        self._core.set_enabled(request.data)
+        if not request.data:
+            self.get_logger().warning('management disabled: nominal command from now on')
+        response.success = True
+        response.message = 'management enabled' if request.data else 'management disabled'
+        return response
+
+    def _on_reset(self, request, response):
+        self._core.reset()
+        self.get_logger().warning('management reset: nominal command, state cleared')
+        response.success = True
+        response.message = 'reset'
+        return response
+
+    def _publish_diagnostics(self) -> None:
+        values = {'commands': self.commands_sent, 'unpaired_dropped': self._pairer.dropped,
+                  'enabled': self._core.enabled, 'mode': self._core.params.mode,
+                  'managed': self._core.managed,
+                  **{f'refused_{k}': v for k, v in self.refused.items()}}
+        bad = self._pairer.dropped or any(self.refused.values()) or not self._core.enabled
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK,
+            name=self.get_fully_qualified_name(),
+            message='disabled' if not self._core.enabled else
+            'inputs refused or dropped' if bad else 'ok',
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(msg)
+
+    def destroy_node(self):
+        self._events.close()
+        return super().destroy_node()
+
+
+def main(args=None):
+    """Console entry: `ros2 run cdpr_collision arbiter`."""
+    from rclpy.executors import ExternalShutdownException
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ArbiterNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
