@@ -10,7 +10,6 @@ Core: `arbiter_core.Arbiter`.
 
 import dataclasses
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
@@ -19,35 +18,37 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from cdpr_collision.arbiter_core import MODES, Arbiter, ArbiterParams
-from cdpr_collision.node_common import EventSink, ParamSpec, declare
+from cdpr_collision.node_common import EventSink
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import MessageError, joint_state_to_arrays, pose_to_arrays
 from cdpr_msgs_py.convert import stamp_to_ns
+from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 
 NS = 1e-9
 PARAMS = (
-    ParamSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
-              read_only=True),
-    ParamSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
-    ParamSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs', 1, 10000,
-              read_only=True),
-    ParamSpec('mode', 'auto', 'auto | off | strategy1 | strategy2', choices=MODES),
-    ParamSpec('management_time_s', 5.0, 'duration of the s(t) ramps of management [s]',
-              0.0, 60.0),
-    ParamSpec('recovery_time_s', 5.0, 'duration of the ramps back to nominal [s]', 0.0, 60.0),
-    ParamSpec('alpha', 1.5, 'safety factor of the eq. (19) pay-out', 0.0, 10.0),
-    ParamSpec('strategy2_feedback_factor', 1.0, 'joint-feedback factor under Strategy 2',
-              0.0, 1.0),
-    ParamSpec('release_margin_n', 1.0, 'margin above the least feasible tension [N]',
-              0.0, 100.0),
-    ParamSpec('feasibility_period_s', 0.1, 'period of the release-feasibility LP [s]',
-              0.0, 10.0),
-    ParamSpec('escalation_min_drop_n', 2.0, 'Strategy 1 must lower tau_m,c by this [N]',
-              -1000.0, 1000.0),
+    ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
+                  read_only=True),
+    ParameterSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
+    ParameterSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs',
+                  'stamps', 1, 10000, read_only=True),
+    ParameterSpec('mode', 'auto', 'management mode', choices=MODES),
+    ParameterSpec('management_time_s', 5.0, 'duration of the s(t) ramps of management', 's',
+                  0.0, 60.0),
+    ParameterSpec('recovery_time_s', 5.0, 'duration of the ramps back to nominal', 's',
+                  0.0, 60.0),
+    ParameterSpec('alpha', 1.5, 'safety factor of the eq. (19) pay-out', '', 0.0, 10.0),
+    ParameterSpec('strategy2_feedback_factor', 1.0, 'joint-feedback factor under Strategy 2',
+                  '', 0.0, 1.0),
+    ParameterSpec('release_margin_n', 1.0, 'margin above the least feasible tension', 'N',
+                  0.0, 100.0),
+    ParameterSpec('feasibility_period_s', 0.1, 'period of the release-feasibility LP', 's',
+                  0.0, 10.0),
+    ParameterSpec('escalation_min_drop_n', 2.0, 'Strategy 1 must lower tau_m,c by this', 'N',
+                  -1000.0, 1000.0),
 )
 _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(ArbiterParams))
 
@@ -61,7 +62,8 @@ class ArbiterNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('arbiter', **kwargs)
-        values = declare(self, PARAMS, self._on_params)
+        self._values = declare_parameters(self, PARAMS, self._on_param)
+        values = self._values
         robot = load_robot(resolve_named('robot', values['robot_file']))
         self._core = Arbiter(robot, _arbiter_params(values))
         self._pairer = StampPairer(('residuals', 'measured', 'pose'), values['pairing_depth'])
@@ -81,8 +83,9 @@ class ArbiterNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics)
 
-    def _on_params(self, values: dict) -> None:
-        self._core.params = _arbiter_params(values)
+    def _on_param(self, name: str, value) -> None:
+        self._values[name] = value
+        self._core.params = _arbiter_params(self._values)
 
     def _refuse(self, stream: str, error: Exception) -> None:
         self.refused[stream] += 1
@@ -162,15 +165,4 @@ class ArbiterNode(Node):
 
 def main(args=None):
     """Console entry: `ros2 run cdpr_collision arbiter`."""
-    from rclpy.executors import ExternalShutdownException
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ArbiterNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(ArbiterNode, args)

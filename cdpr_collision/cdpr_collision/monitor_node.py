@@ -9,7 +9,6 @@ change and at 10 Hz, `/diagnostics` at 1 Hz. Core: `monitor_core.CollisionMonito
 import dataclasses
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
@@ -17,7 +16,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
-from cdpr_collision.node_common import EventSink, ParamSpec, declare
+from cdpr_collision.node_common import EventSink
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
@@ -26,31 +25,34 @@ from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import MessageError, joint_state_to_arrays, pose_to_arrays
 from cdpr_msgs_py.convert import stamp_to_ns
 from cdpr_msgs_py.management import ManagementCommand
+from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 
 NS = 1e-9
 PARAMS = (
-    ParamSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
-              read_only=True),
-    ParamSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
-    ParamSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs', 1, 10000,
-              read_only=True),
-    ParamSpec('detection_threshold_n', 5.0, 'T_h [N], eq. (9)', 0.1, 1000.0),
-    ParamSpec('detection_samples', 1, 'consecutive ticks above T_h (1 = paper)', 1, 1000),
-    ParamSpec('identification_window_s', 0.0, 'averaging after detection [s] (0 = paper)',
-              0.0, 5.0),
-    ParamSpec('severe_threshold_n', 10.0, '|f_eq| above which a collision is severe [N]',
-              0.1, 1000.0),
-    ParamSpec('classification_window_s', 0.2, 'max |f_eq| window after identification [s]',
-              0.0, 5.0),
-    ParamSpec('end_threshold_n', 5.0, '|f_eq| below which the contact may have ended [N]',
-              0.1, 1000.0),
-    ParamSpec('end_hold_s', 1.0, 'time |f_eq| must stay below end_threshold_n [s]', 0.0, 60.0),
-    ParamSpec('recovery_time_s', 5.0, 'cable stays excluded after the end [s] (= arbiter)',
-              0.0, 60.0),
-    ParamSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification [s]',
-              0.0, 10.0),
+    ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
+                  read_only=True),
+    ParameterSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
+    ParameterSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs',
+                  'stamps', 1, 10000, read_only=True),
+    ParameterSpec('detection_threshold_n', 5.0, 'T_h, eq. (9)', 'N', 0.1, 1000.0),
+    ParameterSpec('detection_samples', 1, 'consecutive ticks above T_h (1 = paper)', 'ticks',
+                  1, 1000),
+    ParameterSpec('identification_window_s', 0.0, 'averaging after detection (0 = paper)', 's',
+                  0.0, 5.0),
+    ParameterSpec('severe_threshold_n', 10.0, '|f_eq| above which a collision is severe', 'N',
+                  0.1, 1000.0),
+    ParameterSpec('classification_window_s', 0.2, 'max |f_eq| window after identification',
+                  's', 0.0, 5.0),
+    ParameterSpec('end_threshold_n', 5.0, '|f_eq| below which the contact may have ended', 'N',
+                  0.1, 1000.0),
+    ParameterSpec('end_hold_s', 1.0, 'time |f_eq| must stay below end_threshold_n', 's',
+                  0.0, 60.0),
+    ParameterSpec('recovery_time_s', 5.0, 'a cable stays excluded after its end (= arbiter)',
+                  's', 0.0, 60.0),
+    ParameterSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification', 's',
+                  0.0, 10.0),
 )
 _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(MonitorParams))
 
@@ -64,7 +66,8 @@ class MonitorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('monitor', **kwargs)
-        values = declare(self, PARAMS, self._on_params)
+        self._values = declare_parameters(self, PARAMS, self._on_param)
+        values = self._values
         self._robot = load_robot(resolve_named('robot', values['robot_file']))
         self._core = CollisionMonitor(self._robot, _monitor_params(values))
         self._pairer = StampPairer(('measured', 'desired', 'pose'), values['pairing_depth'])
@@ -90,8 +93,9 @@ class MonitorNode(Node):
         self.create_timer(0.1, self._publish_state)
         self.create_timer(1.0, self._publish_diagnostics)
 
-    def _on_params(self, values: dict) -> None:
-        self._core.set_params(_monitor_params(values))
+    def _on_param(self, name: str, value) -> None:
+        self._values[name] = value
+        self._core.set_params(_monitor_params(self._values))
 
     def _refuse(self, stream: str, error: Exception) -> None:
         self.refused[stream] += 1
@@ -183,15 +187,4 @@ class MonitorNode(Node):
 
 def main(args=None):
     """Console entry: `ros2 run cdpr_collision monitor`."""
-    from rclpy.executors import ExternalShutdownException
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MonitorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(MonitorNode, args)
