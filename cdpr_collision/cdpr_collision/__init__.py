@@ -1,1 +1,2 @@
-"""Human-cable collision detection, identification, classification, end detection and Strategy 1/2 management; the monitor and arbiter nodes."""
+"""Human-cable collision detection, identification, classification, end detection and
+Strategy 1/2 management (paper sections II-VI); the monitor and arbiter nodes."""

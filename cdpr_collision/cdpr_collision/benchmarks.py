@@ -7,14 +7,16 @@
   (`cdpr_hw_bridge.physics.CraftSimulator` through `cdpr_bringup.cell_core`), when installed.
 """
 
+import functools
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from cdpr_collision.arbiter_core import Arbiter
 from cdpr_collision.identification import g_values, identify
-from cdpr_collision.monitor_core import CollisionMonitor
+from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
 from cdpr_collision.synthetic import contact_residuals
 from cdpr_control.kinematics import cable_geometry, rotation_rpy
 from cdpr_control.robot import load_robot
@@ -67,6 +69,100 @@ def identification_accuracy_synthetic(trials: int = 400, noise_n: float = 0.0,
         max_dtau += result.cable_max_dtau == cable
     return {'synthetic_identification_composite': composite / trials,
             'synthetic_identification_max_dtau': max_dtau / trials}
+
+
+IDENTIFICATION_WINDOWS_S = (0.0, 0.02, 0.05, 0.1)
+
+
+def _simulated_contact(index: int, seed: int, windows) -> dict:
+    """One seeded single-cable contact on the physics (management off).
+
+    Returns the true cable, the contact start [s] and, per identification window, the first
+    detection time [s] and identified / max-dtau cables (0 = none).
+    """
+    from cdpr_bringup.cell_core import run_cell_inprocess
+    from cdpr_hw_bridge.mock_hardware import load_hardware
+    from cdpr_msgs_py.scenario import Contact, Scenario
+
+    rng = np.random.default_rng([seed, index])
+    robot = load_robot(ROBOT_FILE)
+    cable = int(rng.integers(1, 9))
+    start = float(rng.uniform(1.0, 4.0))
+    angle = rng.uniform(0.0, 2.0 * np.pi)
+    contact = Contact(cable=cable, start=start, duration=1.0, depth=float(rng.uniform(0.04, 0.08)),
+                      force=None, position=float(rng.uniform(0.3, 0.7)),
+                      direction=np.array([np.cos(angle), np.sin(angle), rng.uniform(-0.3, 0.3)]),
+                      rise=float(rng.uniform(0.15, 0.3)))
+    scenario = Scenario(duration=start + 0.8, seed=seed + index, trajectory='craft_8phase',
+                        collisions=(contact,), management='off')
+    monitors = [CollisionMonitor(robot, MonitorParams(identification_window_s=w))
+                for w in windows]
+    found = [None] * len(windows)
+
+    def record(k, measurement, output, command):
+        for i, monitor in enumerate(monitors):
+            if found[i] is None:
+                for event in monitor.step(measurement.t, measurement.tension_measured,
+                                          output.tau_d, output.unit_d).events:
+                    if event['event'] == 'cable_identified':
+                        found[i] = (event['t'], event['cable'], event['cable_max_dtau'])
+
+    run_cell_inprocess(scenario, robot, load_hardware(), record=record, seed=seed + index)
+    return {'cable': cable, 'start': start,
+            'results': [f if f is not None else (None, 0, 0) for f in found]}
+
+
+@functools.lru_cache(maxsize=4)
+def identification_suite(contacts: int = 200, seed: int = 0,
+                         windows: tuple = IDENTIFICATION_WINDOWS_S, workers: int = 2) -> dict:
+    """Seeded single-cable contacts on the physics simulator, every window at once.
+
+    Returns accuracy per identification window [s] for both rules, the first-detection delay
+    after contact start [ms] and how many contacts were never detected.
+    """
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        runs = list(pool.map(_simulated_contact, range(contacts), [seed] * contacts,
+                             [windows] * contacts))
+    figures = {'contacts': contacts}
+    for i, window in enumerate(windows):
+        hits = [r['results'][i][1] == r['cable'] for r in runs]
+        hits_max = [r['results'][i][2] == r['cable'] for r in runs]
+        figures[f'composite_window_{window:g}s'] = float(np.mean(hits))
+        figures[f'max_dtau_window_{window:g}s'] = float(np.mean(hits_max))
+    delays = [(r['results'][0][0] - r['start']) * 1e3 for r in runs
+              if r['results'][0][0] is not None]
+    figures['detection_delay_ms_p50'] = float(np.median(delays)) if delays else float('nan')
+    figures['missed'] = contacts - len(delays)
+    return figures
+
+
+def identification_accuracy_composite(contacts: int = 200, seed: int = 0) -> float:
+    """Composite rule accuracy at the detection tick (paper) on the physics."""
+    return identification_suite(contacts, seed)['composite_window_0s']
+
+
+def identification_accuracy_max_dtau(contacts: int = 200, seed: int = 0) -> float:
+    """Max-delta_tau heuristic accuracy at the detection tick on the physics."""
+    return identification_suite(contacts, seed)['max_dtau_window_0s']
+
+
+def detection_delay_ms_p50(contacts: int = 200, seed: int = 0) -> float:
+    """Median delay [ms] from contact start to detection on the physics."""
+    return identification_suite(contacts, seed)['detection_delay_ms_p50']
+
+
+def false_alarms_nominal(duration_s: float = 60.0, seed: int = 0) -> int:
+    """Detections during a contact-free run of `duration_s` of the trajectory."""
+    from cdpr_bringup.cell_core import run_cell_inprocess
+    from cdpr_hw_bridge.mock_hardware import load_hardware
+    from cdpr_msgs_py.scenario import Scenario
+
+    robot = load_robot(ROBOT_FILE)
+    scenario = Scenario(duration=duration_s, seed=seed, trajectory='craft_8phase',
+                        management='off')
+    out = run_cell_inprocess(scenario, robot, load_hardware(), monitor=CollisionMonitor(robot),
+                             seed=seed)
+    return sum(e['event'] == 'collision_detected' for o in out['monitor'] for e in o.events)
 
 
 def run() -> dict:

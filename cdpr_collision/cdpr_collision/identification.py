@@ -28,7 +28,7 @@ class Identification:
 
 
 def g_values(unit_d: np.ndarray, dtau: np.ndarray) -> np.ndarray:
-    """Eq. (16) for all x at once; unit_d (3, 8) desired unit vectors, dtau (8,) [N] -> (8,) [N]."""
+    """Eq. (16) for all x at once: unit_d (3, 8) desired unit vectors, dtau (8,) [N] -> (8,)."""
     total = unit_d @ dtau
     others = total[:, None] - unit_d * dtau
     return np.sqrt(np.einsum('ij,ij->j', others, others)) - np.abs(dtau)

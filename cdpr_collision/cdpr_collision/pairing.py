@@ -27,7 +27,7 @@ class StampPairer:
         self._last_out = None
 
     def add(self, stream: str, stamp_ns: int, sample) -> list:
-        """Store a sample; return [(stamp_ns, {stream: sample})] of the sets now ready, in order."""
+        """Store a sample; return the sets now ready, in order: [(stamp_ns, {stream: sample})]."""
         if stream not in self.streams:
             raise KeyError(f'stream: unknown {stream!r}, expected one of {self.streams}')
         if self._last_out is not None and stamp_ns <= self._last_out:

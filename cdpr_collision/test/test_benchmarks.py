@@ -1,0 +1,21 @@
+import math
+
+from cdpr_collision import benchmarks
+
+
+def test_run_returns_finite_figures():
+    figures = benchmarks.run()
+    for key in ('collision_step_us_p50', 'collision_step_us_p99',
+                'synthetic_identification_composite_noise_0n',
+                'synthetic_identification_max_dtau_noise_0n'):
+        assert math.isfinite(figures[key]) and figures[key] > 0.0
+    assert figures['collision_step_us_p99'] >= figures['collision_step_us_p50']
+
+
+def test_one_simulated_contact_is_detected_after_it_starts():
+    result = benchmarks._simulated_contact(0, 0, (0.0, 0.05))
+    assert 1 <= result['cable'] <= 8
+    for t_identified, cable, cable_max_dtau in result['results']:
+        assert t_identified is not None and t_identified > result['start']
+        assert 1 <= cable <= 8 and 1 <= cable_max_dtau <= 8
+    assert result['results'][1][0] >= result['results'][0][0] + 0.05 - 1e-9
