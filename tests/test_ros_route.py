@@ -17,14 +17,15 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ['cdpr_msgs_py', 'cdpr_control', 'cdpr_collision', 'cdpr_hw_bridge', 'cdpr_bringup']
 NAMESPACE = '/route_test'
 
-#: (package, executable, extra args, node name or None for a command checked with --help)
+#: (package, executable, args, node name or None for a command checked with --help);
+#: for nodes the args go before ``--ros-args``
 EXECUTABLES = [
     ('cdpr_control', 'controller', [], 'controller'),
     ('cdpr_collision', 'monitor', [], 'monitor'),
     ('cdpr_collision', 'arbiter', [], 'arbiter'),
     ('cdpr_hw_bridge', 'hw_bridge', [], 'hw_bridge'),
-    ('cdpr_bringup', 'recorder', ['-p', 'bag_dir:={tmp}/bag'], 'recorder'),
-    ('cdpr_bringup', 'rerun_bridge', ['-p', 'save:={tmp}/live.rrd'], 'rerun_bridge'),
+    ('cdpr_bringup', 'recorder', ['--output', '{tmp}/bag'], 'recorder'),
+    ('cdpr_bringup', 'rerun_bridge', ['--save', '{tmp}/live.rrd'], 'rerun_bridge'),
     ('cdpr_hw_bridge', 'mock_rt_target', ['--help'], None),
     ('cdpr_bringup', 'replay', ['--help'], None),
     ('cdpr_bringup', 'cdpr', ['--help'], None),
@@ -86,7 +87,7 @@ def test_executable_starts_and_stops_cleanly(colcon_install, tmp_path, pkg, exe,
         assert result.returncode == 0, result.stderr[-2000:]
         assert 'usage' in result.stdout.lower()
         return
-    argv = [str(path), '--ros-args', '-r', f'__ns:={NAMESPACE}', *args]
+    argv = [str(path), *args, '--ros-args', '-r', f'__ns:={NAMESPACE}']
     with ProcessGroup(tmp_path / 'logs', env) as group, GraphWatcher() as watcher:
         group.start(exe, argv)
         watcher.wait_for_nodes([f'{NAMESPACE}/{node}'], timeout=60, check=group.check_alive)

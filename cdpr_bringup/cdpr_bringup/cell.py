@@ -110,8 +110,8 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
     latest = {'t': -1.0}
     try:
         for spec in nodes:
-            argv = [resolve_executable(spec.package, spec.executable), '--ros-args',
-                    '-r', f'__ns:=/{NAMESPACE}', '-r', f'__node:={spec.name}',
+            argv = [resolve_executable(spec.package, spec.executable), *spec.arguments,
+                    '--ros-args', '-r', f'__ns:=/{NAMESPACE}', '-r', f'__node:={spec.name}',
                     '--params-file', str(params)]
             group.start(spec.name, argv)
         with GraphWatcher('cdpr_cell_runner') as watcher:

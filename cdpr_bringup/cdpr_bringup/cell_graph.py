@@ -18,12 +18,14 @@ from cdpr_msgs_py.paths import share_dir
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One node of the cell: where it comes from and its run-specific parameters."""
+    """One node of the cell: where it comes from, its arguments (before ``--ros-args``) and its
+    run-specific parameters."""
 
     package: str
     executable: str
     name: str
     parameters: dict = field(default_factory=dict)
+    arguments: tuple[str, ...] = ()
 
 
 def default_params_file() -> Path:
@@ -50,8 +52,8 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
             'management_mode': management}),
     ]
     if record and out_dir is not None:
-        nodes.append(NodeSpec('cdpr_bringup', 'recorder', 'recorder', {
-            **sim_time, 'bag_dir': str(out_dir / 'bag')}))
+        nodes.append(NodeSpec('cdpr_bringup', 'recorder', 'recorder', sim_time,
+                              ('--output', str(out_dir / 'bag'))))
     return nodes
 
 

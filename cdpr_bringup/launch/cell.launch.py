@@ -35,6 +35,7 @@ def _nodes(context):
             params.append({'autostart': True})
         actions.append(node_class(package=spec.package, executable=spec.executable,
                                   name=spec.name, namespace=arg('namespace'),
+                                  arguments=list(spec.arguments),
                                   parameters=params, output='screen'))
     return actions
 

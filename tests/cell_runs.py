@@ -1,0 +1,87 @@
+"""Run shipped scenarios through the real cell (``cdpr sim``: separate processes over DDS,
+lockstep) once per test session, and read what they wrote back as arrays."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cdpr_bringup.bag_io import joint_arrays, open_bag, pose_arrays
+from cdpr_msgs_py.events import read_events
+from cdpr_msgs_py.names import CABLES_DESIRED, CABLES_MEASURED, DESIRED_POSE, PLATFORM_POSE, \
+    MANAGEMENT_COMMAND
+
+CDPR = str(Path(sys.executable).parent / 'cdpr')
+NS = '/cdpr/'
+
+
+@dataclass
+class CellRun:
+    """What one cell run left in its output directory."""
+
+    out: Path
+    events: list[dict]
+    t: np.ndarray            # (N,) s, ticks of cables/measured
+    tau_m: np.ndarray        # (N, 8) N
+    tau_d: np.ndarray        # (N, 8) N, on the same ticks
+    pose_error_mm: np.ndarray  # (N,) |p - p_d| in mm, on the same ticks
+    tau_max: np.ndarray      # (N, 8) N, management ceiling on the same ticks
+    log: str
+
+    def of(self, kind: str) -> list[dict]:
+        """Events of one kind, in time order."""
+        return [e for e in self.events if e['event'] == kind]
+
+    def window(self, t0: float, t1: float) -> np.ndarray:
+        """Boolean mask of ticks with t0 <= t < t1."""
+        return (self.t >= t0) & (self.t < t1)
+
+
+def run_cell(scenario: str, out: Path, *extra: str, timeout: float = 600) -> CellRun:
+    """Run ``cdpr sim --scenario scenario --out out``; raise with the log when it fails."""
+    result = subprocess.run([CDPR, 'sim', '--scenario', scenario, '--out', str(out), *extra],
+                            capture_output=True, text=True, timeout=timeout)
+    if result.returncode != 0:
+        raise AssertionError(f'cdpr sim {scenario} exited {result.returncode}:\n'
+                             f'{result.stderr[-4000:]}')
+    return load_run(out, result.stderr)
+
+
+def _by_stamp(stamps: np.ndarray, values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    index = {int(s): i for i, s in enumerate(stamps)}
+    rows = [index[int(s)] for s in wanted]
+    return values[rows]
+
+
+def load_run(out: Path, log: str = '') -> CellRun:
+    """Read events.jsonl and the bag of a run directory."""
+    reader = open_bag(out / 'bag')
+    raw: dict[str, list[bytes]] = {}
+    wanted = [NS + name for name in (CABLES_MEASURED, CABLES_DESIRED, DESIRED_POSE,
+                                     PLATFORM_POSE, MANAGEMENT_COMMAND)]
+    for topic, _type, _stamp, data in reader.raw_messages(wanted):
+        raw.setdefault(topic, []).append(bytes(data))
+    measured = joint_arrays(raw[NS + CABLES_MEASURED])
+    desired = joint_arrays(raw[NS + CABLES_DESIRED])
+    common = np.intersect1d(measured.stamps_ns, desired.stamps_ns)
+    pose = pose_arrays(raw[NS + PLATFORM_POSE])
+    pose_d = pose_arrays(raw[NS + DESIRED_POSE])
+    common = np.intersect1d(np.intersect1d(common, pose.stamps_ns), pose_d.stamps_ns)
+    mgmt = joint_arrays(raw[NS + MANAGEMENT_COMMAND])
+    mgmt_ok = np.isin(common, mgmt.stamps_ns)
+    common = common[mgmt_ok]
+    error = (_by_stamp(pose.stamps_ns, pose.position, common)
+             - _by_stamp(pose_d.stamps_ns, pose_d.position, common))
+    return CellRun(
+        out=out,
+        events=read_events(out / 'events.jsonl') if (out / 'events.jsonl').exists() else [],
+        t=common * 1e-9,
+        tau_m=_by_stamp(measured.stamps_ns, measured.effort, common),
+        tau_d=_by_stamp(desired.stamps_ns, desired.effort, common),
+        pose_error_mm=np.linalg.norm(error, axis=1) * 1e3,
+        tau_max=_by_stamp(mgmt.stamps_ns, mgmt.effort, common),
+        log=log)
