@@ -12,7 +12,7 @@ Exit codes: 0 done, 1 unreadable / empty bag or missing topics, 2 usage, 3 the b
 """
 
 from dataclasses import dataclass, field
-import json
+import io
 import os
 from pathlib import Path
 import sys
@@ -23,11 +23,17 @@ from cdpr_bringup import bag_io
 from cdpr_collision.monitor_core import CollisionMonitor
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
-from cdpr_msgs_py import names
+from cdpr_msgs_py import events, names
+from cdpr_msgs_py.paths import config_file
 
 EXIT_OK, EXIT_ERROR, EXIT_DAMAGED = 0, 1, 3
 INPUT_TOPICS = (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE)
 PHASE_CODES = {'idle': 0, 'detected': 1, 'managing': 2, 'ended': 3, 'recovering': 4}
+
+
+def default_robot_file() -> Path:
+    """The package's nominal robot YAML (``config/craft.yaml``)."""
+    return config_file('cdpr_bringup', 'craft.yaml')
 
 
 class AnalysisError(Exception):
@@ -121,23 +127,23 @@ def run_monitor(robot, ticks: Ticks, progress=None) -> Analysis:
     n = len(ticks.t)
     dtau, g = np.empty((n, names.N_CABLES)), np.empty((n, names.N_CABLES))
     f_eq, phase = np.empty((n, 3)), np.empty(n, dtype=np.int8)
-    events = []
+    found = []
     report_every = max(1, n // 100)
     for k in range(n):
         out = monitor.step(float(ticks.t[k]), ticks.tau_m[k], ticks.tau_d[k], unit[k])
         dtau[k], g[k], f_eq[k] = out.dtau, out.g, out.f_eq
         phase[k] = PHASE_CODES.get(out.state.phase, -1)
-        events.extend(out.events)
+        found.extend(out.events)
         if progress is not None and (k % report_every == 0 or k == n - 1):
             progress(k + 1, n)
-    return Analysis(ticks, dtau, g, f_eq, phase, events, collisions(events))
+    return Analysis(ticks, dtau, g, f_eq, phase, found, collisions(found))
 
 
-def collisions(events: list) -> list[dict]:
+def collisions(event_list: list) -> list[dict]:
     """One row per identified collision, from the monitor's events."""
     rows: list[dict] = []
     detected = None
-    for event in events:
+    for event in event_list:
         kind = event['event']
         if kind == 'collision_detected':
             detected = event
@@ -230,26 +236,18 @@ def summary_text(report: dict) -> str:
     return '\n'.join(lines) + '\n'
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    tmp = path.with_name(f'.{path.name}.tmp')
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_outputs(analysis: Analysis, bag: str, out: Path) -> dict:
     """Write events.jsonl, summary.json, summary.txt and residuals.npz into ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
     report = summary(analysis, bag)
-    write_atomic(out / 'events.jsonl',
-                 ''.join(json.dumps(event) + '\n' for event in analysis.events))
-    write_atomic(out / 'summary.json', json.dumps(report, indent=2) + '\n')
-    write_atomic(out / 'summary.txt', summary_text(report))
-    tmp = out / '.residuals.tmp.npz'
-    np.savez_compressed(tmp, t=analysis.ticks.t, dtau=analysis.dtau, g=analysis.g,
+    events.atomic_write_text(out / 'events.jsonl',
+                             ''.join(events.event_line(event) for event in analysis.events))
+    events.write_json_atomic(out / 'summary.json', report)
+    events.atomic_write_text(out / 'summary.txt', summary_text(report))
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, t=analysis.ticks.t, dtau=analysis.dtau, g=analysis.g,
                         f_eq=analysis.f_eq, phase=analysis.phase, tau_m=analysis.ticks.tau_m,
                         tau_d=analysis.ticks.tau_d)
-    os.replace(tmp, out / 'residuals.npz')
+    events.atomic_write_bytes(out / 'residuals.npz', buffer.getvalue())
     return report
 
 
@@ -359,13 +357,15 @@ def load_run(path: str | os.PathLike, robot, namespace: str = names.DEFAULT_NAME
     if bag is None:
         raise AnalysisError(f'{path}: neither a bag nor a run directory holding one')
     analysis = analyze_bag(bag, robot, namespace, warn=warn)
-    events = analysis.events
-    events_file = path / 'events.jsonl' if path.is_dir() else None
-    if events_file is not None and events_file.exists() and bag != path:
-        events = [json.loads(line) for line in events_file.read_text().splitlines()
-                  if line.strip()]
+    run_events = analysis.events
+    events_file = path / 'events.jsonl'
+    if bag != path and events_file.exists():
+        try:
+            run_events = events.read_events(events_file)
+        except events.EventError as err:
+            raise AnalysisError(str(err)) from None
     management, contact = _optional_arrays(bag_io.open_bag(bag, warn=warn), namespace)
-    return RunData(analysis, events, management, contact, str(path))
+    return RunData(analysis, run_events, management, contact, str(path))
 
 
 def collided_cable(data: RunData) -> int:

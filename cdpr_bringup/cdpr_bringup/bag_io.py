@@ -260,7 +260,13 @@ class BagReader:
 
     def _salvage_info(self, error: str, notes: list[str]) -> BagInfo:
         notes.append(f'{self._files[0].name}: {error} (no index: scanning records)')
-        return BagInfo(self.path, 'mcap', {}, {}, -1, 0, 0, notes)
+        topics, counts = {}, {}
+        if (self.path / 'metadata.yaml').exists():
+            for entry in metadata(self.path).get('topics_with_message_count') or []:
+                topic = entry['topic_metadata']
+                topics[topic['name']] = topic['type']
+                counts[topic['name']] = entry.get('message_count', 0)
+        return BagInfo(self.path, 'mcap', topics, counts, -1, 0, 0, notes)
 
     @property
     def is_empty(self) -> bool:
@@ -284,7 +290,8 @@ class BagReader:
                                       f'({err}); {read} messages were read before the damage',
                                       read) from None
 
-    def messages(self, topics: Sequence[str] | None = None) -> Iterator[tuple[str, str, int, object]]:
+    def messages(self, topics: Sequence[str] | None = None
+                 ) -> Iterator[tuple[str, str, int, object]]:
         """Yield ``(topic, type, bag_stamp_ns, msg)`` for every decodable message."""
         for topic, msgtype, stamp, raw in self.raw_messages(topics):
             if not self._decodable.get(msgtype, False):

@@ -21,7 +21,6 @@ from cdpr_control.kinematics import cable_geometry, quaternion_from_rotation, ro
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names
 
-ROBOT_YAML = Path(__file__).resolve().parents[1] / 'config' / 'craft.yaml'
 TAU_D_N = 30.0
 
 
@@ -84,7 +83,7 @@ def synthesize_bag(path, duration_s: float = 8.0, push: Push | None = Push(),
     tau_max to tau_min and of its feedback factor to 0, from the push start) and
     ``sim/contact`` (the hand force), for the figures and the viewer.
     """
-    robot = robot or load_robot(ROBOT_YAML)
+    robot = robot or load_robot(analyze.default_robot_file())
     ticks = synthetic_ticks(robot, duration_s, push, noise_n)
     t, tau_m, tau_d, p_d, rotation = ticks
     store = bag_io.typestore()
@@ -161,7 +160,7 @@ class _Extras:
 
 def run(duration_s: float = 60.0) -> dict:
     """Time the offline analysis of a synthetic ``duration_s`` bag; returns the figures."""
-    robot = load_robot(ROBOT_YAML)
+    robot = load_robot(analyze.default_robot_file())
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bench'
         synthesize_bag(bag, duration_s, Push(cable=8, start_s=10.0), robot)

@@ -22,7 +22,6 @@ from cdpr_msgs_py import names
 matplotlib.use('Agg')
 from matplotlib import pyplot  # noqa: E402  (after choosing the headless backend)
 
-DEFAULT_ROBOT = Path(__file__).resolve().parents[1] / 'config' / 'craft.yaml'
 DETECTION_THRESHOLD_N = 5.0
 END_THRESHOLD_N = 5.0
 SEVERE_THRESHOLD_N = 10.0
@@ -129,7 +128,7 @@ def register(subparsers) -> None:
                                    description=__doc__.split('\n\n')[0])
     parser.add_argument('source', metavar='RUN_DIR_OR_BAG')
     parser.add_argument('--out', required=True, help='output directory for the PNGs')
-    parser.add_argument('--robot', default=str(DEFAULT_ROBOT),
+    parser.add_argument('--robot', default=None,
                         help='robot YAML (default: the package craft.yaml)')
     parser.add_argument('--namespace', default=names.DEFAULT_NAMESPACE)
     parser.set_defaults(func=run)
@@ -141,7 +140,7 @@ def run(args) -> int:
         print(f'cdpr figures: warning: {message}', file=sys.stderr)
 
     try:
-        robot = load_robot(args.robot)
+        robot = load_robot(args.robot or analyze.default_robot_file())
         data = analyze.load_run(args.source, robot, args.namespace, warn)
     except (bag_io.BagError, analyze.AnalysisError, OSError, ValueError) as err:
         print(f'cdpr figures: {err}', file=sys.stderr)

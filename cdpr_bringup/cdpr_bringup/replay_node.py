@@ -14,7 +14,6 @@ The pacing plan (:class:`ReplayPlan`) has no rclpy import and is tested on its o
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-import importlib
 import signal
 import sys
 import time

@@ -227,11 +227,12 @@ def main(args=None) -> int:
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     parser = argparse.ArgumentParser(prog='rerun_bridge', description=__doc__.split('\n\n')[0])
     parser.add_argument('--save', default=None, metavar='FILE.rrd')
-    parser.add_argument('--robot', default=str(rerun_view.DEFAULT_ROBOT))
+    parser.add_argument('--robot', default=None, help='robot YAML (default: craft.yaml)')
     parser.add_argument('--namespace', default=names.DEFAULT_NAMESPACE)
     parser.add_argument('--duration', type=float, default=None)
     parsed = parser.parse_args(argv[:len(argv) - len(ros_args)])
-    return bridge(load_robot(parsed.robot), parsed.save, parsed.namespace, parsed.duration,
+    robot = load_robot(parsed.robot or rerun_view.analyze.default_robot_file())
+    return bridge(robot, parsed.save, parsed.namespace, parsed.duration,
                   ['rerun_bridge', *ros_args])
 
 

@@ -12,7 +12,6 @@ lines (and the hand force), tau_m against tau_d of the collided cable, and the m
 (tau_max [N], feedback factor [0..1], delta_q [rad]). Timeline ``sim_time`` [s].
 """
 
-from pathlib import Path
 import sys
 
 import numpy as np
@@ -26,7 +25,6 @@ from cdpr_msgs_py import names
 
 APPLICATION_ID = 'cdpr_collision_cell'
 TIMELINE = 'sim_time'
-DEFAULT_ROBOT = Path(__file__).resolve().parents[1] / 'config' / 'craft.yaml'
 DETECTION_THRESHOLD_N, END_THRESHOLD_N, SEVERE_THRESHOLD_N = 5.0, 5.0, 10.0
 SCENE_RATE_HZ = 50.0
 CABLE_COLOUR, COLLIDED_COLOUR = (170, 170, 170), (230, 40, 40)
@@ -195,7 +193,7 @@ def register(subparsers) -> None:
                         help='bag or run directory to convert (default: the live graph)')
     parser.add_argument('--save', metavar='FILE.rrd', default=None,
                         help='write a .rrd file instead of spawning the viewer')
-    parser.add_argument('--robot', default=str(DEFAULT_ROBOT),
+    parser.add_argument('--robot', default=None,
                         help='robot YAML (default: the package craft.yaml)')
     parser.add_argument('--namespace', default=names.DEFAULT_NAMESPACE)
     parser.add_argument('--duration', type=float, default=None,
@@ -209,7 +207,7 @@ def run(args) -> int:
         print(f'cdpr view: --save {args.save}: expected a .rrd file name', file=sys.stderr)
         return 2
     try:
-        robot = load_robot(args.robot)
+        robot = load_robot(args.robot or analyze.default_robot_file())
     except Exception as err:  # the loader's typed ConfigError / OSError, as one line
         print(f'cdpr view: robot {args.robot}: {err}', file=sys.stderr)
         return 1

@@ -15,7 +15,7 @@ FIXTURES = Path(__file__).resolve().parents[2] / '..' / 'shared' / 'fixtures' / 
 
 @pytest.fixture(scope='module')
 def robot():
-    return load_robot(bench_analysis.ROBOT_YAML)
+    return load_robot(analyze.default_robot_file())
 
 
 @pytest.fixture(scope='module')
@@ -26,7 +26,7 @@ def push_bag(tmp_path_factory):
     return bag
 
 
-def args(bag, out, robot_yaml=bench_analysis.ROBOT_YAML):
+def args(bag, out, robot_yaml=analyze.default_robot_file()):
     return argparse.Namespace(bag=str(bag), robot=str(robot_yaml), out=str(out),
                               namespace='cdpr', progress=False)
 

@@ -23,7 +23,7 @@ def bag(tmp_path_factory):
 
 def args(source, out):
     return argparse.Namespace(source=str(source), out=str(out),
-                              robot=str(figures.DEFAULT_ROBOT), namespace='cdpr')
+                              robot=str(figures.analyze.default_robot_file()), namespace='cdpr')
 
 
 def test_figures_of_a_bag(bag, tmp_path, capsys):
@@ -38,10 +38,12 @@ def test_run_directory_events_are_used(bag, tmp_path):
     run_dir = tmp_path / 'run'
     run_dir.mkdir()
     shutil.copytree(bag, run_dir / 'bag')
-    (run_dir / 'events.jsonl').write_text(
-        json.dumps({'t': 2.1, 'event': 'cable_identified', 'cable': 3}) + '\n')
-    data = figures.analyze.load_run(run_dir, figures.load_robot(figures.DEFAULT_ROBOT))
-    assert data.events == [{'t': 2.1, 'event': 'cable_identified', 'cable': 3}]
+    event = {'t': 2.1, 'event': 'cable_identified', 'cable': 3, 'cable_max_dtau': 3,
+             'g': [0.0] * 8, 'dtau': [0.0] * 8}
+    (run_dir / 'events.jsonl').write_text(json.dumps(event) + '\n')
+    robot = figures.load_robot(figures.analyze.default_robot_file())
+    data = figures.analyze.load_run(run_dir, robot)
+    assert data.events == [event]
     assert figures.analyze.collided_cable(data) == 3
     assert data.management['tau_max'].shape == (7000, 8)
     assert data.contact['force'][:, 1].max() == pytest.approx(12.0)

@@ -73,7 +73,9 @@ def test_replayed_bag_reaches_a_live_subscriber_with_clock(isolated, tmp_path):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from cdpr_msgs_py.qos import CLOCK, STREAM
+    from rclpy.qos import QoSProfile
+
+    from cdpr_msgs_py.qos import CLOCK
 
     bag = tmp_path / 'syn'
     bench_analysis.synthesize_bag(bag, 0.5, None)
@@ -83,7 +85,7 @@ def test_replayed_bag_reaches_a_live_subscriber_with_clock(isolated, tmp_path):
         node = rclpy.create_node('listener', context=context)
         got, clocks = [], []
         node.create_subscription(JointState, '/cdpr/cables/measured',
-                                 lambda m: got.append(m.effort[0]), STREAM)
+                                 lambda m: got.append(m.effort[0]), QoSProfile(depth=5000))
         node.create_subscription(Clock, '/clock', lambda m: clocks.append(m.clock.sec), CLOCK)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)

@@ -26,12 +26,12 @@ def verify(rrd: Path) -> None:
 
 @pytest.fixture(scope='module')
 def robot():
-    return load_robot(rerun_view.DEFAULT_ROBOT)
+    return load_robot(rerun_view.analyze.default_robot_file())
 
 
 def view_args(bag, save):
     return argparse.Namespace(bag=str(bag) if bag else None, save=str(save),
-                              robot=str(rerun_view.DEFAULT_ROBOT), namespace='cdpr',
+                              robot=str(rerun_view.analyze.default_robot_file()), namespace='cdpr',
                               duration=None)
 
 
