@@ -77,8 +77,8 @@ class JointController:
         gains = self.gains
         error = q_d - q
         increment = error * (self.dt * feedback_factor)
-        integral = np.clip(self._integral + increment, -self._integral_bound,
-                           self._integral_bound)
+        integral = np.minimum(np.maximum(self._integral + increment, -self._integral_bound),
+                              self._integral_bound)
         q_ddot_cmd = (q_ddot_d + gains.kd * (q_dot_d - q_dot) + gains.kp * error
                       + gains.ki * integral)
         gamma_c = (self._inertia * q_ddot_cmd + self._coulomb * np.sign(q_dot_d)
@@ -87,4 +87,5 @@ class JointController:
         saturated = np.abs(raw) > self._limit
         winding_up = saturated & (np.sign(raw) == np.sign(error))
         self._integral = np.where(winding_up, self._integral, integral)
-        return JointCommand(np.clip(raw, -self._limit, self._limit), gamma_c, saturated)
+        torque = np.minimum(np.maximum(raw, -self._limit), self._limit)
+        return JointCommand(torque, gamma_c, saturated)

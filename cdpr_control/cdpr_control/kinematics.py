@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 _TINY = 1e-12
+_add_reduce = np.add.reduce
 
 
 class CableGeometry(NamedTuple):
@@ -112,17 +113,16 @@ def cable_geometry(robot, position, rotation) -> CableGeometry:
     `robot` is a `cdpr_control.robot.RobotParams`. A pulley radius of 0 gives point anchors:
     `l = |A - B|`, `u = (A - B) / l`.
     """
-    radius = robot.pulley_radius
-    axis = robot.pulley_axis                      # (8, 3)
-    exits = robot.exit_points                     # (8, 3)
-    anchors_world = robot.anchors @ rotation.T
-    moment_arms = anchors_world                   # R b_i, (8, 3)
-    anchors_world = anchors_world + position
+    radius = robot.pulley_radius                  # (8,)
+    axis = robot.pulley_axis.T                    # (3, 8) columns per cable
+    exits = robot.exit_points.T
+    moment_arms = rotation @ robot.anchors.T      # R b_i
+    anchors_world = moment_arms + position[:, None]
     d = anchors_world - exits                     # exit point -> anchor
-    along = (d * axis).sum(axis=1)                # component along the axis (towards winch)
-    perp = d - along[:, None] * axis
-    perp_norm = np.sqrt((perp * perp).sum(axis=1))
-    e = perp / np.maximum(perp_norm, _TINY)[:, None]
+    along = _add_reduce(d * axis, axis=0)         # component along the axis (towards winch)
+    perp = d - along * axis
+    perp_norm = np.sqrt(_add_reduce(perp * perp, axis=0))
+    e = perp / np.maximum(perp_norm, _TINY)
     # Pulley-plane coordinates of the anchor relative to the pulley centre:
     # h along e, w along -axis (away from the winch side).
     h = perp_norm - radius
@@ -135,13 +135,14 @@ def cable_geometry(robot, position, rotation) -> CableGeometry:
     sin_phi = (w * radius + h * free) / dist_sq
     wrap = np.pi - np.arctan2(sin_phi, cos_phi)
     lengths = radius * wrap + free
-    leave = exits + (radius * (1.0 + cos_phi))[:, None] * e - (radius * sin_phi)[:, None] * axis
-    unit_rows = -sin_phi[:, None] * e - cos_phi[:, None] * axis   # (8, 3), anchor -> leave
+    leave = exits + (radius * (1.0 + cos_phi)) * e - (radius * sin_phi) * axis
     wrench = np.empty((6, 8))
-    wrench[:3] = unit_rows.T
-    ux, uy, uz = wrench[0], wrench[1], wrench[2]
-    rx, ry, rz = moment_arms.T
+    unit = wrench[:3]
+    np.multiply(-sin_phi, e, out=unit)            # anchor -> leave point
+    unit -= cos_phi * axis
+    ux, uy, uz = unit
+    rx, ry, rz = moment_arms
     wrench[3] = ry * uz - rz * uy
     wrench[4] = rz * ux - rx * uz
     wrench[5] = rx * uy - ry * ux
-    return CableGeometry(lengths, wrench[:3], wrench, anchors_world, leave, wrap)
+    return CableGeometry(lengths, unit, wrench, anchors_world.T, leave.T, wrap)

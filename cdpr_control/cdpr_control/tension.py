@@ -1,35 +1,43 @@
-"""Tension distribution, eq. (5)-(6), with OSQP and a documented fallback (no rclpy).
+"""Tension distribution, eq. (5)-(6), with OSQP and a documented relaxation (no rclpy).
 
 `tau = W^+ w_ext + N lambda` (plus sign: docs/ARCHITECTURE.md section 1) keeps `W tau = w_ext`
 for any lambda. `W^+ w_ext` is orthogonal to the kernel, so `|tau|^2 = |W^+ w_ext|^2 +
-|lambda|^2` and eq. (5) is `min |lambda|^2` subject to `tau_min <= tau <= tau_max`.
+|lambda|^2` and eq. (5) is `min |lambda|^2` subject to `tau_min <= tau <= tau_max`: lambda = 0
+when `W^+ w_ext` is within the bounds, else the 2-variable QP solved by OSQP (warm-started,
+polished, workspace reused).
 
-When the bounds cannot all hold (e.g. a collided cable's ceiling ramped down to tau_min), the
-platform must still be held (Assumption 2), so `W tau = w_ext` is kept exactly and the bounds
-are relaxed by non-negative slacks with an exact (linear) penalty: the distribution that exceeds
-the bounds as little as possible, in the weighted-sum sense. A ceiling lowered below the robot's
-`tau_max` (the managed, collided cable) and the floors `tau_min` (a cable cannot push; a slack
-cable drops the platform) are weighted `priority_weight` times heavier than the nominal
-ceilings, so the excess lands on the nominal ceilings first. When the bounds are
-feasible the penalty is exact, i.e. the result is the eq. (5) optimum. The result is flagged
-`RELAXED`. If OSQP fails or the inputs are not finite, the previous lambda is reused with the
-new `W` (`W tau = w_ext` still holds) and the result is flagged `FALLBACK`; never NaN, never an
-exception on the hot path.
+When the bounds cannot all hold (OSQP reports infeasibility or does not converge within
+`max_iter`; e.g. a collided cable's ceiling ramped down to tau_min where the pose needs more),
+the platform must still be held (Assumption 2), so `W tau = w_ext` is kept exactly and lambda
+minimises the weighted squared bound violation `sum_i w_i v_i^2 (+ 1e-9 |lambda|^2)`, solved
+exactly by an active-set (semi-smooth) Newton iteration on the 2-vector lambda. Weights: a
+floor `tau_min` violation weighs `floor_weight` (a cable cannot push: the platform would drop),
+a ceiling lowered below the robot's `tau_max` (the managed cable) `lowered_ceiling_weight`, a
+nominal ceiling 1; so the excess lands on the nominal ceilings, then on the lowered ceiling,
+and the floors give only ~1/floor_weight of what the others need. The result is flagged
+`RELAXED`. Non-finite input or a rank-deficient W returns the previous tensions flagged
+`FALLBACK`; never NaN, never an exception on the hot path.
 
-The kernel basis N (8, 2) is kept continuous between calls: each new orthonormal basis is
-rotated (or reflected) onto the previous one (orthogonal Procrustes), so lambda is continuous.
+The kernel basis N (8, 2) is kept continuous between calls (aligned to the previous one by
+orthogonal Procrustes), so lambda and the warm start stay continuous.
 """
 
+import math
 from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
 import osqp
 import scipy.sparse as sparse
+from scipy.linalg.lapack import dposv
 
 _NUM = 8
 _KERNEL = 2
-_SLACK_CURVATURE = 1e-6   # small quadratic term on the slacks keeps the QP strictly convex
+_add_reduce = np.add.reduce
+_LAMBDA_REGULARISATION = 1e-9
+_REGULARISATION_2X2 = _LAMBDA_REGULARISATION * np.eye(_KERNEL)
+_NEWTON_ITERATIONS = 50
+_SOLVED = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 
 
 class TdaStatus(IntEnum):
@@ -37,7 +45,7 @@ class TdaStatus(IntEnum):
 
     OK = 0        # eq. (5) optimum, every bound holds (within `tolerance`)
     RELAXED = 1   # bounds infeasible: minimal weighted violation, W tau = w_ext kept
-    FALLBACK = 2  # solver failure or non-finite input: previous lambda (or tensions) reused
+    FALLBACK = 2  # non-finite input or rank-deficient W: previous tensions reused
 
 
 class TensionResult(NamedTuple):
@@ -63,70 +71,70 @@ def _closest_orthogonal_2x2(m):
 
 
 class TensionDistributor:
-    """Eq. (5)-(6) for one robot, warm-started OSQP workspace reused every tick."""
+    """Eq. (5)-(6) for one robot, one warm-started OSQP workspace reused every tick."""
 
-    def __init__(self, robot, violation_weight=1e4, priority_weight=100.0, tolerance=1e-6,
-                 max_iter=4000):
+    def __init__(self, robot, floor_weight=1e6, lowered_ceiling_weight=100.0, tolerance=1e-6,
+                 max_iter=400):
         """Set up the QP.
 
-        violation_weight [1/N]: cost per newton of bound violation (exact penalty, must exceed
-        the bound multipliers ~ 2 |lambda|); priority_weight: extra factor on the violation of
-        the floors and of a ceiling lowered below the robot's tau_max; tolerance [N]: bound
-        violation accepted as met.
+        floor_weight, lowered_ceiling_weight: weights of a floor / lowered-ceiling violation
+        relative to a nominal ceiling's in the relaxation; tolerance [N]: bound violation
+        accepted as met; max_iter: OSQP iterations before the bounds are treated as infeasible.
         """
         self._tau_min = np.array(robot.tension_min)
         self._tau_max = np.array(robot.tension_max)
-        self._violation_weight = float(violation_weight)
-        self._priority_weight = float(priority_weight)
+        self._floor_weight = float(floor_weight)
+        self._lowered_ceiling_weight = float(lowered_ceiling_weight)
         self._tolerance = float(tolerance)
         self._kernel = None
         self._lam = np.zeros(_KERNEL)
         self._tensions = np.clip(np.zeros(_NUM), self._tau_min, self._tau_max)
         self._max_violation = 0.0
-        self._solution = None
-        self._setup_qp(max_iter)
-
-    def _setup_qp(self, max_iter):
-        # x = [lambda (2), s_lo (8), s_hi (8)]; rows: N lam + s_lo >= tau_min - tau0 (8),
-        # N lam - s_hi <= tau_max - tau0 (8), s >= 0 (16).
-        n = _KERNEL + 2 * _NUM
-        rows, cols, data = [], [], []
-        for j in range(_KERNEL):
-            rows += list(range(2 * _NUM))
-            cols += [j] * (2 * _NUM)
-            data += [1.0] * (2 * _NUM)
-        for i in range(_NUM):
-            rows += [i, 2 * _NUM + i, _NUM + i, 3 * _NUM + i]
-            cols += [_KERNEL + i, _KERNEL + i, _KERNEL + _NUM + i, _KERNEL + _NUM + i]
-            data += [1.0, 1.0, -1.0, 1.0]
-        a_matrix = sparse.csc_matrix((data, (rows, cols)), shape=(4 * _NUM, n))
-        a_matrix.sort_indices()
-        self._a_data = a_matrix.data.copy()
-        # Data index of the N entries: column j holds rows 0..15 first (sorted indices).
-        starts = a_matrix.indptr[:_KERNEL]
-        self._n_index = np.concatenate([np.arange(s, s + 2 * _NUM) for s in starts])
-        p_matrix = sparse.diags(np.r_[np.full(_KERNEL, 2.0), np.full(2 * _NUM, _SLACK_CURVATURE)],
-                                format='csc')
-        self._lower = np.r_[np.zeros(_NUM), np.full(_NUM, -np.inf), np.zeros(2 * _NUM)]
-        self._upper = np.r_[np.full(_NUM, np.inf), np.zeros(_NUM), np.full(2 * _NUM, np.inf)]
-        self._cost = np.zeros(n)
-        self._cost[_KERNEL:_KERNEL + _NUM] = self._violation_weight * self._priority_weight
-        self._cost[_KERNEL + _NUM:] = self._violation_weight
+        self._warm = None
+        self._was_relaxed = False
         self._solver = osqp.OSQP()
-        self._solver.setup(P=p_matrix, q=self._cost, A=a_matrix, l=self._lower, u=self._upper,
-                           verbose=False, polishing=True, warm_starting=True, eps_abs=1e-7,
-                           eps_rel=1e-7, max_iter=int(max_iter), polish_refine_iter=5)
+        self._solver.setup(
+            P=sparse.csc_matrix(2.0 * np.eye(_KERNEL)), q=np.zeros(_KERNEL),
+            A=sparse.csc_matrix(np.ones((_NUM, _KERNEL))), l=-np.ones(_NUM), u=np.ones(_NUM),
+            verbose=False, polishing=True, warm_starting=True, eps_abs=1e-6, eps_rel=1e-6,
+            rho=0.1, check_termination=1, max_iter=int(max_iter))
 
     @property
     def kernel(self):
         """Last kernel basis N (8, 2), or None before the first call."""
         return self._kernel
 
-    def _aligned_kernel(self, vt):
+    def _particular_and_kernel(self, wrench_matrix, w_ext):
+        """Minimum-norm solution W^+ w_ext and the kernel basis aligned to the previous one.
+
+        The previous basis projected onto the new kernel, `N' = N_prev - W^T (W W^T)^-1 W
+        N_prev`, orthonormalised symmetrically, `N' (N'^T N')^-1/2`, is exactly the orthogonal
+        Procrustes alignment of any new basis to N_prev. SVD on the first call or when the
+        kernel turned too far for the projection (not the case along a trajectory).
+        """
+        previous = self._kernel
+        if previous is not None:
+            rhs = np.empty((6, 1 + _KERNEL))
+            rhs[:, 0] = w_ext
+            rhs[:, 1:] = wrench_matrix @ previous
+            _, solved, info = dposv(wrench_matrix @ wrench_matrix.T, rhs)
+            back = wrench_matrix.T @ solved
+            kernel = previous - back[:, 1:]
+            (a, b), (_, d) = (kernel.T @ kernel).tolist()
+            det = a * d - b * b
+            if info == 0 and det > 0.25:   # W W^T SPD, columns kept over half their length
+                root_det = np.sqrt(det)
+                scale = 1.0 / (np.sqrt(a + d + 2.0 * root_det) * root_det)
+                # S = [[a, b], [b, d]]: S^1/2 = (S + sqrt(det) 1) / sqrt(tr + 2 sqrt(det))
+                inv_sqrt = np.array([[d + root_det, -b], [-b, a + root_det]]) * scale
+                return back[:, 0], kernel @ inv_sqrt
+        u, s, vt = np.linalg.svd(wrench_matrix)
+        if not s[-1] > 1e-9 * s[0]:
+            raise np.linalg.LinAlgError('wrench matrix is rank deficient')
         kernel = vt[6:].T
-        if self._kernel is not None:
-            kernel = kernel @ _closest_orthogonal_2x2(kernel.T @ self._kernel)
-        return kernel
+        if previous is not None:
+            kernel = kernel @ _closest_orthogonal_2x2(kernel.T @ previous)
+        return vt[:6].T @ ((u.T @ w_ext) / s), kernel
 
     def distribute(self, wrench_matrix, w_ext, tau_min=None, tau_max=None) -> TensionResult:
         """Tensions [N] with `W tau = w_ext` for W (6, 8) and w_ext (6,) [N, N m].
@@ -137,55 +145,104 @@ class TensionDistributor:
         tau_min = self._tau_min if tau_min is None else tau_min
         tau_max = self._tau_max if tau_max is None else tau_max
         try:
-            u, s, vt = np.linalg.svd(wrench_matrix)
+            tau0, kernel = self._particular_and_kernel(wrench_matrix, w_ext)
         except (np.linalg.LinAlgError, ValueError):
             return self._fallback()
-        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(w_ext)) and s[-1] > 1e-9 * s[0]
-                and np.all(np.isfinite(tau_min)) and np.all(np.isfinite(tau_max))):
+        if not math.isfinite(_add_reduce(tau0) + _add_reduce(kernel, axis=None)
+                             + _add_reduce(tau_min) + _add_reduce(tau_max)):
             return self._fallback()
-        tau0 = vt[:6].T @ ((u.T @ w_ext) / s)
-        kernel = self._aligned_kernel(vt)
         self._kernel = kernel
         tol = self._tolerance
-        if np.all(tau0 >= tau_min - tol) and np.all(tau0 <= tau_max + tol):
-            return self._accept(tau0, kernel, np.zeros(_KERNEL), TdaStatus.OK, tau_min, tau_max)
-        lam = self._solve_qp(tau0, kernel, tau_min, tau_max)
-        if lam is None:
-            return self._accept(tau0 + kernel @ self._lam, kernel, self._lam, TdaStatus.FALLBACK,
-                                tau_min, tau_max)
-        return self._accept(tau0 + kernel @ lam, kernel, lam, None, tau_min, tau_max)
+        if (tau0 >= tau_min - tol).all() and (tau0 <= tau_max + tol).all():
+            return self._accept(tau0, kernel, np.zeros(_KERNEL), 0.0)
+        if not self._was_relaxed and (tau_min <= tau_max).all():
+            lam = self._solve_qp(tau0, kernel, tau_min, tau_max)
+            if lam is not None:
+                tensions = tau0 + kernel @ lam
+                violation = self._violation(tensions, tau_min, tau_max)
+                if violation <= tol:
+                    return self._accept(tensions, kernel, lam, violation)
+        lam = self._relax(tau0, kernel, tau_min, tau_max)
+        tensions = tau0 + kernel @ lam
+        return self._accept(tensions, kernel, lam, self._violation(tensions, tau_min, tau_max))
 
     def _solve_qp(self, tau0, kernel, tau_min, tau_max):
-        self._a_data[self._n_index] = np.concatenate(
-            (kernel[:, 0], kernel[:, 0], kernel[:, 1], kernel[:, 1]))
-        self._lower[:_NUM] = tau_min - tau0
-        self._upper[_NUM:2 * _NUM] = tau_max - tau0
-        ceiling_lowered = tau_max < self._tau_max - self._tolerance
-        self._cost[_KERNEL + _NUM:] = self._violation_weight * np.where(
-            ceiling_lowered, self._priority_weight, 1.0)
+        """Eq. (5) in lambda by OSQP; None when not solved (infeasible or not converged)."""
         solver = self._solver
-        solver.update(q=self._cost, l=self._lower, u=self._upper, Ax=self._a_data)
-        if self._solution is not None:
-            solver.warm_start(x=self._solution[0], y=self._solution[1])
+        solver.update(Ax=kernel.ravel(order='F'), l=tau_min - tau0, u=tau_max - tau0)
+        if self._warm is not None:
+            solver.warm_start(x=self._warm[0], y=self._warm[1])
         result = solver.solve(raise_error=False)
-        if result.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED,
-                                          osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
-            self._solution = None
+        if result.info.status_val not in _SOLVED or not np.all(np.isfinite(result.x)):
+            self._warm = None
             return None
-        if not np.all(np.isfinite(result.x)):
-            self._solution = None
-            return None
-        self._solution = (result.x.copy(), result.y.copy())
-        return result.x[:_KERNEL].copy()
+        self._warm = (result.x.copy(), result.y.copy())
+        return result.x.copy()
 
-    def _accept(self, tensions, kernel, lam, status, tau_min, tau_max):
-        violation = max(float(np.max(tau_min - tensions)), float(np.max(tensions - tau_max)),
-                        0.0)
-        if status is None:
-            status = TdaStatus.OK if violation <= self._tolerance else TdaStatus.RELAXED
+    def _relax(self, tau0, kernel, tau_min, tau_max):
+        """Lambda minimising the weighted squared bound violation (active-set Newton).
+
+        The objective is convex and piecewise quadratic in lambda; on a fixed set of violated
+        bounds it is quadratic, minimised by one 2x2 solve (the Newton step). The step length
+        is the exact minimiser along the step (the derivative is piecewise linear in the step
+        length with breakpoints where a bound becomes active or inactive). Iterate from the
+        previous lambda until lambda is the minimiser of its own piece.
+        """
+        lowered = tau_max < self._tau_max - self._tolerance
+        ceiling_weight = np.where(lowered, self._lowered_ceiling_weight, 1.0)
+        weights_all = np.concatenate((np.full(_NUM, self._floor_weight), ceiling_weight))
+        # Rows: -tau <= -tau_min (floors), tau <= tau_max (ceilings); excess > 0 is violated.
+        bounds = np.concatenate((tau_min - tau0, tau_max - tau0))
+        signed = np.concatenate((-kernel, kernel))                # d excess / d lambda
+        lam = self._lam.copy()
+        for _ in range(_NEWTON_ITERATIONS):
+            excess = signed @ lam
+            excess[:_NUM] += bounds[:_NUM]
+            excess[_NUM:] -= bounds[_NUM:]
+            weights = np.where(excess > 0.0, weights_all, 0.0)
+            weighted = signed * weights[:, None]
+            hessian = weighted.T @ signed + _REGULARISATION_2X2
+            gradient = weighted.T @ excess + _LAMBDA_REGULARISATION * lam
+            step = -np.linalg.solve(hessian, gradient)
+            if step @ step < 1e-24:   # lambda minimises its own piece: the optimum
+                break
+            lam = lam + self._line_minimum(excess, signed @ step, weights_all, lam, step) * step
+        return lam
+
+    @staticmethod
+    def _line_minimum(excess, rate, weights, lam, step):
+        """Step length in (0, 1] minimising sum w max(0, excess + a rate)^2 + reg |lam + a step|^2.
+
+        The derivative in `a` is piecewise linear and non-decreasing: evaluate it at the sorted
+        breakpoints and interpolate its zero.
+        """
+        with np.errstate(divide='ignore', invalid='ignore'):
+            breaks = -excess / rate
+        points = np.sort(np.append(breaks[(breaks > 0.0) & (breaks < 1.0)], 1.0))
+        values = excess[None, :] + points[:, None] * rate[None, :]
+        slopes = (2.0 * (np.maximum(values, 0.0) * weights) @ rate
+                  + 2.0 * _LAMBDA_REGULARISATION * ((lam @ step) + points * (step @ step)))
+        index = int(np.searchsorted(slopes, 0.0))
+        if index >= len(points):
+            return 1.0
+        start = 0.0 if index == 0 else points[index - 1]
+        start_slope = (2.0 * (np.maximum(excess + start * rate, 0.0) * weights) @ rate
+                       + 2.0 * _LAMBDA_REGULARISATION * ((lam @ step) + start * (step @ step)))
+        end, end_slope = points[index], slopes[index]
+        if end_slope - start_slope <= 0.0:
+            return float(end)
+        return float(start + (end - start) * (-start_slope) / (end_slope - start_slope))
+
+    def _violation(self, tensions, tau_min, tau_max):
+        return max(float((tau_min - tensions).max()), float((tensions - tau_max).max()), 0.0)
+
+    def _accept(self, tensions, kernel, lam, violation):
+        relaxed = violation > self._tolerance
+        self._was_relaxed = relaxed
         self._lam = lam
         self._tensions = tensions
         self._max_violation = violation
+        status = TdaStatus.RELAXED if relaxed else TdaStatus.OK
         return TensionResult(tensions, kernel, lam, status, violation)
 
     def _fallback(self):

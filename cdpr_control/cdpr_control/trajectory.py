@@ -7,14 +7,14 @@ waypoint to its own with `x(t) = x_a + (x_b - x_a) s(tau)`, `s = 10 tau^3 - 15 t
 """
 
 import bisect
+import math
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from cdpr_control.dynamics import InverseDynamics
-from cdpr_control.kinematics import (
-    angular_velocity_map, angular_velocity_map_rate, cable_geometry, rotation_rpy)
+from cdpr_control.kinematics import cable_geometry
 from cdpr_control.tension import TdaStatus, TensionDistributor
 from cdpr_msgs_py.yaml_fields import (
     ConfigError, get_list, get_mapping, get_number, get_vector, load_yaml_mapping,
@@ -136,14 +136,27 @@ class Trajectory:
         s_ddot = tau * (60.0 - 180.0 * tau + 120.0 * tau2) / (length * length)
         step = self._steps[phase]
         pose = self._waypoints[phase] + s * step
-        rpy = pose[3:]
-        rpy_dot = s_dot * step[3:]
-        e_map = angular_velocity_map(rpy)
-        twist = np.empty(6)
-        twist[:3] = s_dot * step[:3]
-        twist[3:] = e_map @ rpy_dot
-        twist_rate = np.empty(6)
-        twist_rate[:3] = s_ddot * step[:3]
-        twist_rate[3:] = (e_map @ (s_ddot * step[3:])
-                          + angular_velocity_map_rate(rpy, rpy_dot) @ rpy_dot)
-        return TrajectorySample(pose[:3], rotation_rpy(rpy), rpy, twist, twist_rate)
+        roll, pitch, yaw = pose[3:].tolist()
+        dx, dy, dz, d_roll, d_pitch, d_yaw = step.tolist()
+        # omega = E(rpy) rpy_dot and omega_dot = E rpy_ddot + E_dot rpy_dot written out
+        # (kinematics.angular_velocity_map / _rate), scalar maths for speed.
+        cr, sr = math.cos(roll), math.sin(roll)
+        cp, sp = math.cos(pitch), math.sin(pitch)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        r_dot, p_dot, y_dot = s_dot * d_roll, s_dot * d_pitch, s_dot * d_yaw
+        r_dd, p_dd, y_dd = s_ddot * d_roll, s_ddot * d_pitch, s_ddot * d_yaw
+        twist = np.array([
+            s_dot * dx, s_dot * dy, s_dot * dz,
+            cy * cp * r_dot - sy * p_dot, sy * cp * r_dot + cy * p_dot, -sp * r_dot + y_dot])
+        twist_rate = np.array([
+            s_ddot * dx, s_ddot * dy, s_ddot * dz,
+            cy * cp * r_dd - sy * p_dd - (sy * cp * y_dot + cy * sp * p_dot) * r_dot
+            - cy * y_dot * p_dot,
+            sy * cp * r_dd + cy * p_dd + (cy * cp * y_dot - sy * sp * p_dot) * r_dot
+            - sy * y_dot * p_dot,
+            -sp * r_dd + y_dd - cp * p_dot * r_dot])
+        rotation = np.array([
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr]])
+        return TrajectorySample(pose[:3], rotation, pose[3:], twist, twist_rate)

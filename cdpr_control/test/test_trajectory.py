@@ -87,3 +87,9 @@ def test_bad_fields_are_named(robot, tmp_path, edit, message):
 def test_unknown_name_is_refused(robot):
     with pytest.raises(ConfigError, match="^trajectory: no trajectory named 'nope'"):
         Trajectory.load('nope', robot)
+
+
+def test_rotation_matches_rpy_convention(trajectory):
+    for t in (3.1, 17.0, 29.9, 52.4):
+        sample = trajectory.sample(t)
+        np.testing.assert_allclose(sample.rotation, rotation_rpy(sample.rpy), atol=1e-14)

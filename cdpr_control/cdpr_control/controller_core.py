@@ -1,0 +1,122 @@
+"""One control tick of the CDPR (Fig. 2 of the paper without the collision blocks; no rclpy).
+
+trajectory -> (p_d, R_d, v_d, v_dot_d) -> IGM (l_d, W_d, u_d) -> IDM eq. (4) -> tension
+distribution eq. (5)-(6) with the management tau_max -> IGEM (q_d from l_d and tau_d) + the
+management delta_q -> joint PID eq. (1), (3) scaled by the feedback factor -> eq. (7).
+
+Desired winch rates: `q_d = (L0 - l_d / (1 + tau_d / ES)) / r_d`, so
+`q_dot_d = -(l_dot_d / s - l_d tau_dot_d / (ES s^2)) / r_d` with `s = 1 + tau_d / ES`,
+`l_dot_d = -W^T v_d` exact and `tau_dot_d` a backward difference over one tick; `q_ddot_d` is
+the backward difference of `q_dot_d` (0 when the previous tick is not exactly one `dt` back).
+"""
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from cdpr_control.dynamics import InverseDynamics
+from cdpr_control.joint_control import JointController, JointGains
+from cdpr_control.kinematics import cable_geometry
+from cdpr_control.tension import TdaStatus, TensionDistributor
+
+
+class ControllerInputError(ValueError):
+    """A controller input (q, q_dot, t) is malformed; the message names the field."""
+
+
+class ControllerOutput(NamedTuple):
+    """Everything one tick computes (arrays 0-based over cables 1..8)."""
+
+    torque: np.ndarray      # (8,) [N m] winch torque command, eq. (7)
+    l_d: np.ndarray         # (8,) [m] desired cable path lengths
+    l_dot_d: np.ndarray     # (8,) [m/s]
+    tau_d: np.ndarray       # (8,) [N] desired tensions
+    q_d: np.ndarray         # (8,) [rad] desired winch angles, management delta_q included
+    q_dot_d: np.ndarray     # (8,) [rad/s]
+    p_d: np.ndarray         # (3,) [m] desired platform position, world
+    R_d: np.ndarray         # (3, 3) desired platform orientation
+    twist_d: np.ndarray     # (6,) [m/s, rad/s] desired twist, world
+    unit_d: np.ndarray      # (3, 8) desired cable unit vectors (anchor -> pulley)
+    gamma_c: np.ndarray     # (8,) [N m] joint PID torque before the feedback factor
+    tda_flag: TdaStatus     # tension distribution outcome (0 = nominal)
+    saturated: np.ndarray   # (8,) bool, torque limited by eq. (7)
+
+
+def _checked(values, field):
+    array = np.asarray(values, dtype=float)
+    if array.shape != (8,):
+        raise ControllerInputError(f'{field}: expected 8 values, got shape {array.shape}')
+    if not math.isfinite(array.sum()):
+        raise ControllerInputError(f'{field}: values must be finite')
+    return array
+
+
+class ControllerCore:
+    """The controller of one robot along one trajectory, one `step` per tick of `dt` [s]."""
+
+    def __init__(self, robot, trajectory, gains: JointGains = JointGains(), dt: float = 1e-3):
+        """Build IDM, tension distributor and joint controller for `robot` (RobotParams)."""
+        self.robot = robot
+        self.trajectory = trajectory
+        self.dt = float(dt)
+        self._dynamics = InverseDynamics(robot)
+        self._distributor = TensionDistributor(robot)
+        self._joints = JointController(robot, gains, dt)
+        self._inv_es = 1.0 / np.array(robot.es)
+        self._inv_drum = 1.0 / np.array(robot.drum_radius)
+        self._inv_dt = 1.0 / self.dt
+        self._zeros = np.zeros(8)
+        self._zero_length = np.array(robot.zero_angle_length)
+        self._tau_min = np.array(robot.tension_min)
+        self._tau_max = np.array(robot.tension_max)
+        self._nominal_delta = np.zeros(8)
+        self._nominal_factor = np.ones(8)
+        self._previous = None   # (t, tau_d, q_dot_d) of the last tick
+
+    def reset(self):
+        """Forget the previous tick and the PID integral (bumpless restart)."""
+        self._previous = None
+        self._joints.reset()
+
+    def step(self, t, q, q_dot, mgmt=None) -> ControllerOutput:
+        """Compute tick at trajectory time t [s] from winch angles q [rad], rates q_dot [rad/s].
+
+        `mgmt` is a cdpr_msgs_py.management.ManagementCommand or None (nominal command).
+        """
+        t = float(t)
+        if not math.isfinite(t):
+            raise ControllerInputError(f't: must be finite, got {t}')
+        q = _checked(q, 'q')
+        q_dot = _checked(q_dot, 'q_dot')
+        if mgmt is None:
+            delta_q, factor, tau_max = self._nominal_delta, self._nominal_factor, self._tau_max
+        else:
+            delta_q, factor = mgmt.delta_q, mgmt.feedback_factor
+            tau_max = np.minimum(mgmt.tau_max, self._tau_max)
+        sample = self.trajectory.sample(t)
+        geometry = cable_geometry(self.robot, sample.position, sample.rotation)
+        wrench = geometry.wrench
+        w_ext = self._dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
+        tda = self._distributor.distribute(wrench, w_ext, self._tau_min, tau_max)
+        tau_d = tda.tensions
+        l_d = geometry.lengths
+        l_dot_d = -(sample.twist @ wrench)
+        inv_stretch = 1.0 / (1.0 + tau_d * self._inv_es)
+        l_u = l_d * inv_stretch
+        q_d = (self._zero_length - l_u) * self._inv_drum
+        previous = self._previous
+        if previous is not None and abs(t - previous[0] - self.dt) < 0.5 * self.dt:
+            # l_u = l / s, s = 1 + tau / ES: l_u_dot = (l_dot - l_u tau_dot / ES) / s
+            tau_dot_d = (tau_d - previous[1]) * self._inv_dt
+            q_dot_d = (l_u * tau_dot_d * self._inv_es - l_dot_d) * inv_stretch * self._inv_drum
+            q_ddot_d = (q_dot_d - previous[2]) * self._inv_dt
+        else:
+            q_dot_d = -l_dot_d * inv_stretch * self._inv_drum
+            q_ddot_d = self._zeros
+        self._previous = (t, tau_d, q_dot_d)
+        q_d = q_d + delta_q
+        command = self._joints.step(q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, factor)
+        return ControllerOutput(
+            command.torque, l_d, l_dot_d, tau_d, q_d, q_dot_d, sample.position, sample.rotation,
+            sample.twist, geometry.unit, command.gamma_c, tda.status, command.saturated)

@@ -1,0 +1,98 @@
+"""Tests of one control tick (ControllerCore) along the real trajectory."""
+
+import numpy as np
+import pytest
+
+from cdpr_control import benchmarks
+from cdpr_control.controller_core import ControllerCore, ControllerInputError
+from cdpr_control.elastostatics import motor_angle, unstretched_length
+from cdpr_control.kinematics import cable_geometry
+from cdpr_control.tension import TdaStatus
+from cdpr_control.trajectory import Trajectory
+from cdpr_msgs_py.management import ManagementCommand
+
+DT = 1e-3
+
+
+@pytest.fixture(scope='module')
+def trajectory(robot):
+    return Trajectory.load('craft_8phase', robot)
+
+
+def _follow(robot, trajectory, seconds, start=0.0):
+    """Feed each tick the desired winch state of that tick (a perfect plant)."""
+    reference = ControllerCore(robot, trajectory)
+    core = ControllerCore(robot, trajectory)
+    outputs = []
+    for k in range(int(round(seconds / DT))):
+        t = start + k * DT
+        desired = reference.step(t, np.zeros(8), np.zeros(8))
+        outputs.append(core.step(t, desired.q_d, desired.q_dot_d))
+    return outputs
+
+
+def test_outputs_are_consistent_along_the_trajectory(robot, trajectory):
+    outputs = _follow(robot, trajectory, 1.0, start=10.0)
+    q_d = np.array([o.q_d for o in outputs])
+    q_dot_d = np.array([o.q_dot_d for o in outputs])
+    np.testing.assert_allclose((q_d[2:] - q_d[:-2]) / (2 * DT), q_dot_d[1:-1], atol=1e-4)
+    for index in range(100, len(outputs), 100):
+        output = outputs[index]
+        assert output.tda_flag == TdaStatus.OK
+        assert not output.saturated.any()
+        geometry = cable_geometry(robot, output.p_d, output.R_d)
+        np.testing.assert_allclose(output.l_d, geometry.lengths)
+        np.testing.assert_allclose(output.l_dot_d, -geometry.wrench.T @ output.twist_d)
+        l_u = unstretched_length(output.l_d, output.tau_d, robot.es)
+        np.testing.assert_allclose(output.q_d, motor_angle(l_u, robot))
+        assert np.all(output.tau_d >= 1.0) and np.all(output.tau_d <= 100.0)
+        # Perfect tracking: the PID adds only the inertia and friction feed-forward, eq. (3).
+        q_ddot_d = (q_dot_d[index] - q_dot_d[index - 1]) / DT
+        feed_forward = (robot.motor_inertia * q_ddot_d
+                        + robot.coulomb_friction * np.sign(q_dot_d[index])
+                        + robot.viscous_friction * q_dot_d[index])
+        np.testing.assert_allclose(output.torque - robot.drum_radius * output.tau_d,
+                                   feed_forward, atol=1e-9)
+
+
+def test_management_command_is_applied(robot, trajectory):
+    core = ControllerCore(robot, trajectory)
+    nominal = core.step(20.0, np.zeros(8), np.zeros(8))
+    delta_q = np.zeros(8)
+    delta_q[7] = -0.3
+    factor = np.ones(8)
+    factor[7] = 0.0
+    tau_max = np.full(8, 100.0)
+    tau_max[7] = 2.0
+    core = ControllerCore(robot, trajectory)
+    managed = core.step(20.0, np.zeros(8), np.zeros(8),
+                        ManagementCommand(20_000_000_000, delta_q, factor, tau_max))
+    assert managed.tau_d[7] <= 2.0 + 1e-6
+    assert managed.tda_flag == TdaStatus.OK
+    np.testing.assert_allclose(managed.q_d[7] - nominal.q_d[7], -0.3, atol=0.05)
+    assert managed.torque[7] == pytest.approx(robot.drum_radius[7] * managed.tau_d[7])
+
+
+def test_infeasible_ceiling_is_flagged_not_nan(robot, trajectory):
+    tau_max = np.full(8, 100.0)
+    tau_max[3] = 1.0      # cable 4 cannot go below ~6 N near the initial pose
+    command = ManagementCommand(0, np.zeros(8), np.ones(8), tau_max)
+    output = ControllerCore(robot, trajectory).step(0.0, np.zeros(8), np.zeros(8), command)
+    assert output.tda_flag == TdaStatus.RELAXED
+    assert np.all(np.isfinite(output.torque))
+
+
+@pytest.mark.parametrize('q, q_dot, message', [
+    (np.zeros(7), np.zeros(8), r'^q: expected 8 values'),
+    (np.full(8, np.nan), np.zeros(8), r'^q: values must be finite'),
+    (np.zeros(8), np.r_[np.zeros(7), np.inf], r'^q_dot: values must be finite'),
+])
+def test_bad_inputs_are_refused(robot, trajectory, q, q_dot, message):
+    with pytest.raises(ControllerInputError, match=message):
+        ControllerCore(robot, trajectory).step(0.0, q, q_dot)
+
+
+def test_benchmark_returns_figures():
+    figures = benchmarks.run(stride=500)
+    assert figures['controller_steps'] == 121
+    assert 0.0 < figures['controller_step_us_p50'] <= figures['controller_step_us_p99']
