@@ -1,0 +1,387 @@
+"""hw_bridge: lifecycle node between the cell and the (mock) hardware.
+
+configure: load robot / hardware / scenario, build the backend (``sim`` or ``udp``);
+activate: arm publishers, start the backend and the tick; deactivate / cleanup / shutdown:
+release. With ``autostart`` (default) the node configures and activates itself.
+Per tick it publishes the measurement (and /clock + ground truth with the sim backend) and
+answers it with one torque from the :class:`~cdpr_hw_bridge.watchdog.CommandSupervisor`.
+Topics, services, parameters and time modes: see the package README.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from cdpr_control.robot import load_robot
+from cdpr_hw_bridge.backends import SimBackend, build_simulator
+from cdpr_hw_bridge.udp_backend import UdpBackend
+from cdpr_hw_bridge.watchdog import CommandSupervisor, HoldingLaw, SupervisorState
+from cdpr_msgs_py import convert, names, qos
+from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
+from cdpr_msgs_py.paths import config_file, resolve_named
+
+TICK_NS = 1_000_000
+WORLD = 'world'
+FINISHED = '~/finished'
+FINISHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STARTUP_REPUBLISH_S = 0.1
+_ZERO3 = np.zeros(3)
+
+PARAMETERS = (
+    ParameterSpec('autostart', True, 'configure and activate at start (no lifecycle manager)',
+                  read_only=True),
+    ParameterSpec('backend', 'sim', 'sim (in-process CraftSimulator) | udp (real-time target)',
+                  choices=('sim', 'udp')),
+    ParameterSpec('time_mode', 'lockstep', 'lockstep (tick on the answering command) | '
+                  'realtime (1 kHz wall clock, zero-order hold)',
+                  choices=('lockstep', 'realtime')),
+    ParameterSpec('robot_file', '', 'robot YAML, empty = cdpr_bringup/config/craft.yaml'),
+    ParameterSpec('hardware_file', '', 'mock-hardware YAML (sim backend), empty = '
+                  'cdpr_hw_bridge/config/mock_hardware.yaml'),
+    ParameterSpec('scenario_file', 'nominal', 'scenario name or YAML path (sim backend)'),
+    ParameterSpec('seed', -1, 'simulation seed, -1 = the scenario seed', min=-1,
+                  max=2 ** 31 - 1),
+    ParameterSpec('duration', 0.0, 'run length in sim time, 0 = the scenario duration (sim) '
+                  'or unlimited (udp)', unit='s', min=0.0, max=1e6),
+    ParameterSpec('lockstep_timeout_ms', 100.0, 'wall time to wait for the command answering '
+                  'a tick before a deadline miss (zero-order hold)', unit='ms', min=0.5,
+                  max=60000.0),
+    ParameterSpec('watchdog_ms', 10.0, 'no valid command for this long (in 1 ms ticks) -> '
+                  'safe hold', unit='ms', min=1.0, max=60000.0),
+    ParameterSpec('hold_kp', 50.0, 'holding-law stiffness', unit='N m/rad', min=0.0, max=1e4),
+    ParameterSpec('hold_kd', 1.0, 'holding-law damping', unit='N m s/rad', min=0.0, max=1e3),
+    ParameterSpec('udp_resend_ms', 20.0, 'lockstep, udp backend: resend the torque when the '
+                  'target has not answered for this long (a datagram was lost)', unit='ms',
+                  min=0.5, max=60000.0),
+    ParameterSpec('udp_target_host', '127.0.0.1', 'real-time target address (udp backend)'),
+    ParameterSpec('udp_target_port', 25001, 'real-time target UDP port', min=1, max=65535),
+    ParameterSpec('udp_local_port', 0, 'UDP port the bridge binds, 0 = any free one', min=0,
+                  max=65535),
+)
+
+
+class HwBridgeNode(LifecycleNode):
+    """The hardware bridge; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('hw_bridge', **kwargs)
+        self.params = declare_parameters(self, PARAMETERS, on_change=self._on_parameter)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        stream = qos.STREAM
+        self._pub_clock = self.create_lifecycle_publisher(ClockMsg, names.CLOCK, qos.CLOCK)
+        self._pub_joints = self.create_lifecycle_publisher(
+            JointState, names.WINCH_JOINT_STATES, stream)
+        self._pub_cables = self.create_lifecycle_publisher(
+            JointState, names.CABLES_MEASURED, stream)
+        self._pub_pose = self.create_lifecycle_publisher(PoseStamped, names.PLATFORM_POSE, stream)
+        self._pub_contact = self.create_lifecycle_publisher(
+            WrenchStamped, names.SIM_CONTACT, stream)
+        self._pub_contact_point = self.create_lifecycle_publisher(
+            PointStamped, names.SIM_CONTACT_POINT, stream)
+        self._pub_diag = self.create_lifecycle_publisher(
+            DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self._pub_finished = self.create_publisher(Bool, FINISHED, FINISHED_QOS)
+        self.create_subscription(JointState, names.TORQUE_COMMAND, self._on_command, stream)
+        self.create_service(Trigger, '~/safe_hold', self._on_safe_hold)
+        self.create_service(Trigger, '~/resume', self._on_resume)
+        self._guard = self.create_guard_condition(self._drain)
+        self._messages = {
+            'clock': ClockMsg(), 'joints': JointState(), 'cables': JointState(),
+            'pose': PoseStamped(), 'contact': WrenchStamped(), 'point': PointStamped()}
+        self._backend = None
+        self._supervisor: CommandSupervisor | None = None
+        self._timers = []
+        self._active = False
+        if self.params['autostart']:
+            if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+                self.trigger_activate()
+
+    def _on_parameter(self, name: str, value) -> None:
+        """Take an accepted change; it applies at the next configure (timeouts at once)."""
+        self.params[name] = value
+
+    # ------------------------------------------------------------------ lifecycle
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Load the configuration and build the backend."""
+        p = self.params
+        try:
+            robot_file = p['robot_file'] or str(config_file('cdpr_bringup', 'craft.yaml'))
+            robot = load_robot(robot_file)
+            self._lockstep = p['time_mode'] == 'lockstep'
+            duration = p['duration']
+            if p['backend'] == 'sim':
+                hardware = p['hardware_file'] or str(
+                    config_file('cdpr_hw_bridge', 'mock_hardware.yaml'))
+                simulator, scenario = build_simulator(
+                    robot_file, hardware, str(resolve_named('scenario', p['scenario_file'])),
+                    p['seed'])
+                self._backend = SimBackend(simulator)
+                duration = duration or scenario.duration
+            else:
+                self._backend = UdpBackend(p['udp_target_host'], p['udp_target_port'],
+                                           local_port=p['udp_local_port'],
+                                           on_data=self._guard.trigger)
+        except Exception as error:  # noqa: BLE001 - reported, and the transition fails
+            self.get_logger().error(f'configure failed: {type(error).__name__}: {error}')
+            self._backend = None
+            return TransitionCallbackReturn.FAILURE
+        self._duration_ns = round(duration * 1e9) if duration > 0 else None
+        self._drum_radius = robot.drum_radius
+        holding = HoldingLaw(robot.drum_radius, robot.torque_limit, p['hold_kp'], p['hold_kd'])
+        self._supervisor = CommandSupervisor(
+            holding, max(1, round(p['watchdog_ms'] * 1e6 / TICK_NS)), self._lockstep)
+        self.get_logger().info(f'configured: backend {p["backend"]}, {p["time_mode"]}, '
+                               f'duration {duration or math.inf} s')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Arm the publishers, start the backend and the tick."""
+        self._supervisor.reset()
+        self._current = None
+        self._submitted_for_ns: int | None = None
+        self._submitted = None
+        self._last_event_ns = self._steady.now().nanoseconds
+        self._deadline_misses = 0
+        self._target_timeouts = 0
+        self._ticks = 0
+        self._ticks_at_last_diag = 0
+        self._finished = False
+        self._pub_finished.publish(Bool(data=False))
+        result = super().on_activate(state)
+        try:
+            self._backend.start()
+        except OSError as error:
+            self.get_logger().error(f'activate failed: backend: {error}')
+            return TransitionCallbackReturn.FAILURE
+        self._active = True
+        period = 1e-3 if not self._lockstep else min(
+            0.01, self.params['lockstep_timeout_ms'] * 1e-4,
+            self.params['udp_resend_ms'] * 2.5e-4)
+        if self._backend.simulated or self._lockstep:
+            self._timers.append(self.create_timer(period, self._on_timer, clock=self._steady))
+        self._timers.append(self.create_timer(1.0, self._publish_diagnostics,
+                                              clock=self._steady))
+        self._drain()
+        return result
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop ticking and release the backend's transport."""
+        self._stop()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Drop the backend and the supervisor."""
+        self._backend = None
+        self._supervisor = None
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Release everything."""
+        self._stop()
+        self._backend = None
+        return super().on_shutdown(state)
+
+    def destroy_node(self) -> None:
+        """Close the backend's transport, then destroy the node."""
+        self._stop()
+        super().destroy_node()
+
+    def _stop(self) -> None:
+        self._active = False
+        for timer in self._timers:
+            self.destroy_timer(timer)
+        self._timers.clear()
+        if self._backend is not None:
+            self._backend.close()
+
+    # ------------------------------------------------------------------ ticking
+    def _drain(self) -> None:
+        """Publish every measurement the backend has produced."""
+        if not self._active:
+            return
+        while (sample := self._backend.poll()) is not None:
+            self._on_sample(sample)
+
+    def _on_sample(self, sample) -> None:
+        if self._finished:
+            return
+        self._current = sample
+        self._submitted_for_ns = None
+        self._last_event_ns = self._steady.now().nanoseconds
+        self._ticks += 1
+        self._publish(sample)
+        if self._duration_ns is not None and sample.stamp_ns >= self._duration_ns:
+            self._finish()
+        elif not self._lockstep and not self._backend.simulated:
+            self._advance()
+
+    def _advance(self) -> None:
+        """Answer the current measurement with the supervisor's torque."""
+        current = self._current
+        torque = self._supervisor.torque_for_tick(current.q, current.q_dot,
+                                                  current.tension_measured)
+        self._submitted = torque
+        self._submitted_for_ns = current.stamp_ns
+        self._last_event_ns = self._steady.now().nanoseconds
+        self._backend.submit(torque, current.stamp_ns)
+
+    def _on_timer(self) -> None:
+        if self._finished:
+            return
+        if not self._lockstep:
+            late_ticks = (self._steady.now().nanoseconds - self._last_event_ns) // TICK_NS - 1
+            self._deadline_misses += max(0, late_ticks)
+            self._advance()
+            self._drain()
+            return
+        waited_ms = (self._steady.now().nanoseconds - self._last_event_ns) * 1e-6
+        if self._current is None or self._supervisor.last_command_stamp_ns is None:
+            if waited_ms >= STARTUP_REPUBLISH_S * 1e3:
+                self._republish_start()
+        elif self._submitted_for_ns is None:
+            if waited_ms >= self.params['lockstep_timeout_ms']:
+                self._deadline_misses += 1
+                self._advance()
+                self._drain()
+        elif waited_ms >= self.params['udp_resend_ms']:
+            self._target_timeouts += 1
+            self._last_event_ns = self._steady.now().nanoseconds
+            self._backend.submit(self._submitted, self._submitted_for_ns)
+
+    def _republish_start(self) -> None:
+        """Lockstep start-up: repeat tick 0 until a controller answers (time does not move)."""
+        self._last_event_ns = self._steady.now().nanoseconds
+        if self._current is None:
+            self._backend.request_state()
+            self._drain()
+        else:
+            self._publish(self._current)
+
+    def _finish(self) -> None:
+        self._finished = True
+        self._pub_finished.publish(Bool(data=True))
+        self.get_logger().info(f'finished at t = {self._current.stamp_ns * 1e-9:.3f} s')
+        self._publish_diagnostics()
+
+    # ------------------------------------------------------------------ commands
+    def _on_command(self, msg: JointState) -> None:
+        if self._finished:
+            return
+        if not self._active or self._current is None:
+            if self._supervisor is not None:
+                self._supervisor.refuse('not_ticking')
+            return
+        try:
+            torque = convert.joint_state_to_arrays(msg, names.WINCH_NAMES,
+                                                   fields=('effort',))['effort']
+            stamp_ns = convert.stamp_to_ns(msg.header.stamp)
+        except convert.MessageError as error:
+            self._supervisor.refuse(_reason(error))
+            self.get_logger().warning(f'torque command refused: {error}',
+                                      throttle_duration_sec=1.0)
+            return
+        reason = self._supervisor.admit(stamp_ns, torque, self._current.stamp_ns)
+        if reason not in (None, 'safe_hold'):
+            self.get_logger().warning(f'torque command stamped {stamp_ns} ns refused: {reason}',
+                                      throttle_duration_sec=1.0)
+            return
+        if self._lockstep and self._submitted_for_ns is None:
+            self._advance()
+            self._drain()
+
+    def _on_safe_hold(self, request, response):
+        if self._supervisor is None:
+            response.success, response.message = False, 'not configured'
+            return response
+        self._supervisor.request_hold('requested via ~/safe_hold')
+        self.get_logger().warning('safe hold requested')
+        response.success = True
+        response.message = f'safe hold ({self._supervisor.state.value})'
+        return response
+
+    def _on_resume(self, request, response):
+        if self._supervisor is None:
+            response.success, response.message = False, 'not configured'
+            return response
+        response.success, response.message = self._supervisor.resume()
+        self.get_logger().info(f'resume: {response.message}')
+        return response
+
+    # ------------------------------------------------------------------ publishing
+    def _publish(self, s) -> None:
+        m = self._messages
+        stamp = convert.ns_to_stamp(s.stamp_ns)
+        if self._backend.simulated:
+            m['clock'].clock = stamp
+            self._pub_clock.publish(m['clock'])
+        convert.arrays_to_joint_state(s.stamp_ns, names.WINCH_NAMES, position=s.q,
+                                      velocity=s.q_dot, effort=s.applied_torque, msg=m['joints'])
+        self._pub_joints.publish(m['joints'])
+        convert.arrays_to_joint_state(s.stamp_ns, names.CABLE_NAMES, position=s.cable_lengths,
+                                      velocity=-self._drum_radius * s.q_dot,
+                                      effort=s.tension_measured, msg=m['cables'])
+        self._pub_cables.publish(m['cables'])
+        if not self._backend.simulated:
+            return
+        self._pub_pose.publish(convert.arrays_to_pose(s.stamp_ns, s.p, s.R, WORLD, msg=m['pose']))
+        self._pub_contact.publish(convert.arrays_to_wrench(
+            s.stamp_ns, s.contact_force, _ZERO3, WORLD, msg=m['contact']))
+        if s.contact_cable:
+            self._pub_contact_point.publish(convert.array_to_point(
+                s.stamp_ns, s.contact_point, WORLD, msg=m['point']))
+
+    def _publish_diagnostics(self) -> None:
+        sup = self._supervisor
+        if sup is None or not self._active:
+            return
+        rate = float(self._ticks - self._ticks_at_last_diag)
+        self._ticks_at_last_diag = self._ticks
+        if sup.state in (SupervisorState.TRIPPED, SupervisorState.HOLD_REQUESTED):
+            level, message = DiagnosticStatus.ERROR, f'safe hold: {sup.hold_reason}'
+        elif self._finished:
+            level, message = DiagnosticStatus.OK, 'finished'
+        elif sup.state is SupervisorState.WAITING:
+            level, message = DiagnosticStatus.WARN, 'waiting for the first torque command'
+        else:
+            level, message = DiagnosticStatus.OK, 'running'
+        values = {
+            'state': sup.state.value, 'hold_reason': sup.hold_reason,
+            'finished': str(self._finished).lower(), 'backend': self.params['backend'],
+            'time_mode': self.params['time_mode'],
+            't': '' if self._current is None else f'{self._current.stamp_ns * 1e-9:.3f}',
+            'tick_rate_hz': f'{rate:.1f}', 'deadline_misses': str(self._deadline_misses),
+            'target_timeouts': str(self._target_timeouts), 'watchdog_trips': str(sup.trips),
+            'refused_total': str(sum(sup.refused.values())),
+            **{f'refused_{k}': str(v) for k, v in sorted(sup.refused.items())},
+            **{f'udp_{k}': str(v) for k, v in sorted(self._backend.counters().items())},
+        }
+        status = DiagnosticStatus(
+            level=level, name=f'{self.get_namespace().strip("/")}/hw_bridge'.lstrip('/'),
+            message=message, hardware_id='cdpr',
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._pub_diag.publish(msg)
+
+
+def _reason(error: Exception) -> str:
+    """Counter key of a converter error: WrongLengthError -> 'wrong_length'."""
+    name = type(error).__name__.removesuffix('Error')
+    return ''.join(f'_{c.lower()}' if c.isupper() else c for c in name).lstrip('_') or 'malformed'
+
+
+def main(args=None) -> None:
+    """Console entry point ``hw_bridge``."""
+    run_node(HwBridgeNode, args)

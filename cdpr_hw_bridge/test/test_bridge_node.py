@@ -1,0 +1,317 @@
+"""hw_bridge node tests, each with its own rclpy Context; every wait is on a condition."""
+
+import json
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.lifecycle import TransitionCallbackReturn
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from cdpr_control.robot import load_robot
+from cdpr_hw_bridge.bridge_node import FINISHED_QOS, HwBridgeNode
+from cdpr_hw_bridge.watchdog import HoldingLaw
+from cdpr_msgs_py import convert, names, qos
+from cdpr_msgs_py.paths import config_file
+
+NS = 'cdpr'
+TIMEOUT_S = 20.0
+MS = 1_000_000
+
+
+class ScriptedController(Node):
+    """Answers every tick once with the holding law (pairs joint states and cables by stamp)."""
+
+    def __init__(self, context, answer=lambda stamp_ns: True):
+        super().__init__('scripted_controller', namespace=NS, context=context)
+        robot = load_robot(config_file('cdpr_bringup', 'craft.yaml'))
+        self.law = HoldingLaw(robot.drum_radius, robot.torque_limit, kp=20.0, kd=0.5)
+        self.answer = answer
+        self.joints, self.cables = {}, {}
+        self.answered = -1
+        self.pub = self.create_publisher(JointState, names.TORQUE_COMMAND, qos.STREAM)
+        self.create_subscription(JointState, names.WINCH_JOINT_STATES, self._on_joints,
+                                 qos.STREAM)
+        self.create_subscription(JointState, names.CABLES_MEASURED, self._on_cables, qos.STREAM)
+
+    def _on_joints(self, msg):
+        stamp = convert.stamp_to_ns(msg.header.stamp)
+        self.joints[stamp] = convert.joint_state_to_arrays(msg, names.WINCH_NAMES)
+        self._maybe_answer(stamp)
+
+    def _on_cables(self, msg):
+        stamp = convert.stamp_to_ns(msg.header.stamp)
+        self.cables[stamp] = convert.joint_state_to_arrays(msg, names.CABLE_NAMES)
+        self._maybe_answer(stamp)
+
+    def _maybe_answer(self, stamp):
+        if stamp <= self.answered or stamp not in self.joints or stamp not in self.cables:
+            return
+        self.answered = stamp
+        if self.answer(stamp):
+            joints = self.joints[stamp]
+            torque = self.law.torque(joints['position'], joints['velocity'],
+                                     self.cables[stamp]['effort'])
+            self.send(stamp, torque)
+
+    def send(self, stamp, torque, joint_names=names.WINCH_NAMES):
+        msg = JointState()
+        convert.ns_to_stamp(stamp, msg.header.stamp)
+        msg.name = list(joint_names)
+        msg.effort = [float(x) for x in torque]
+        self.pub.publish(msg)
+
+
+class Probe(Node):
+    """Listens to /diagnostics and ~/finished; calls the bridge's services."""
+
+    def __init__(self, context):
+        super().__init__('probe', namespace=NS, context=context)
+        self.status = None
+        self.finished = None
+        self.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diag,
+                                 qos.DIAGNOSTICS)
+        self.create_subscription(Bool, 'hw_bridge/finished', self._on_finished, FINISHED_QOS)
+        self.trigger_clients = {name: self.create_client(Trigger, f'hw_bridge/{name}')
+                        for name in ('resume', 'safe_hold')}
+
+    def _on_diag(self, msg):
+        for status in msg.status:
+            if status.name.endswith('hw_bridge'):
+                self.status = status
+
+    def _on_finished(self, msg):
+        self.finished = msg.data
+
+    def value(self, key):
+        return {kv.key: kv.value for kv in self.status.values}.get(key)
+
+
+class Graph:
+    """One Context, an executor, the bridge, a controller and a probe."""
+
+    def __init__(self, parameters, answer=lambda stamp_ns: True, controller=True):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        overrides = [Parameter(k, value=v) for k, v in parameters.items()]
+        self.bridge = HwBridgeNode(namespace=NS, context=self.context,
+                                   parameter_overrides=overrides)
+        self.probe = Probe(self.context)
+        nodes = [self.bridge, self.probe]
+        if controller:
+            self.controller = ScriptedController(self.context, answer)
+            nodes.append(self.controller)
+        for node in nodes:
+            self.executor.add_node(node)
+        self.nodes = nodes
+
+    def spin_until(self, predicate, timeout=TIMEOUT_S, what='condition'):
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                pytest.fail(f'{what} not met within {timeout} s')
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def call(self, service):
+        client = self.probe.trigger_clients[service]
+        self.spin_until(lambda: client.service_is_ready(), what=f'{service} ready')
+        future = client.call_async(Trigger.Request())
+        self.spin_until(future.done, what=f'{service} answered')
+        return future.result()
+
+    def diag(self, predicate, what):
+        self.spin_until(lambda: self.probe.status is not None and predicate(self.probe),
+                        what=what)
+
+    def close(self):
+        if not self.context.ok():
+            return
+        self.executor.shutdown()
+        for node in self.nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def graph():
+    made = []
+
+    def make(parameters, **kwargs):
+        made.append(Graph(parameters, **kwargs))
+        return made[-1]
+
+    yield make
+    for g in made:
+        g.close()
+
+
+def lockstep(duration=0.3, **extra):
+    """Lockstep parameters; the long default timeout keeps a loaded machine miss-free."""
+    return {'scenario_file': 'nominal', 'duration': duration, 'time_mode': 'lockstep',
+            'lockstep_timeout_ms': 5000.0, **extra}
+
+
+def record(g, last_stamp=300 * MS):
+    """Run the graph to the end; return per-tick arrays (stamps, q, q_dot, torque, tension)."""
+    c = g.controller
+    g.spin_until(lambda: g.probe.finished and last_stamp in c.joints and last_stamp in c.cables,
+                 what='bridge finished and the last tick received')
+    stamps = sorted(g.controller.joints)
+    joints, cables = g.controller.joints, g.controller.cables
+    return {
+        'stamp': np.array(stamps),
+        'q': np.array([joints[s]['position'] for s in stamps]),
+        'q_dot': np.array([joints[s]['velocity'] for s in stamps]),
+        'torque': np.array([joints[s]['effort'] for s in stamps]),
+        'tension': np.array([cables[s]['effort'] for s in stamps]),
+        'length': np.array([cables[s]['position'] for s in stamps]),
+    }
+
+
+def test_lifecycle_transitions(graph):
+    g = graph(lockstep(autostart=False), controller=False)
+    bad = graph(lockstep(autostart=False, robot_file='/nonexistent/robot.yaml'),
+                controller=False)
+    assert bad.bridge.trigger_configure() == TransitionCallbackReturn.FAILURE
+    heard = []
+    g.probe.create_subscription(JointState, names.WINCH_JOINT_STATES,
+                                lambda m: heard.append(convert.stamp_to_ns(m.header.stamp)),
+                                qos.STREAM)
+    assert g.bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    g.executor.spin_once(timeout_sec=0.05)
+    assert heard == []
+    assert g.bridge.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    g.spin_until(lambda: len(heard) >= 2, what='tick 0 repeated while no controller answers')
+    assert set(heard) == {0}
+    assert g.bridge.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+    assert g.bridge.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+    assert g.bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    assert g.bridge.trigger_shutdown() == TransitionCallbackReturn.SUCCESS
+
+
+def test_lockstep_runs_to_duration_and_is_deterministic_under_load(graph):
+    g = graph(lockstep())
+    first = record(g)
+    g.diag(lambda p: p.value('finished') == 'true', 'finished on /diagnostics')
+    assert g.probe.status.message == 'finished'
+    assert g.probe.value('deadline_misses') == '0'
+    assert g.probe.value('state') == 'running'
+    g.close()
+    stop = threading.Event()
+
+    def burn():
+        while not stop.is_set():
+            np.linalg.eigvals(np.random.default_rng(0).random((60, 60)))
+
+    loader = threading.Thread(target=burn, daemon=True)
+    loader.start()
+    try:
+        second = record(graph(lockstep()))
+    finally:
+        stop.set()
+        loader.join()
+    np.testing.assert_array_equal(first['stamp'], np.arange(0, 301) * MS)
+    for key in first:
+        np.testing.assert_array_equal(first[key], second[key], err_msg=key)
+    assert np.all(np.isfinite(first['tension'])) and np.ptp(first['q']) > 0.0
+
+
+def test_watchdog_trips_holds_and_resumes_only_on_request(graph):
+    g = graph(lockstep(duration=5.0, lockstep_timeout_ms=25.0, watchdog_ms=10.0),
+              answer=lambda stamp: not 50 * MS < stamp < 80 * MS)
+    g.diag(lambda p: p.status.level == DiagnosticStatus.ERROR, 'watchdog trip on /diagnostics')
+    assert g.probe.value('state') == 'tripped'
+    assert g.probe.value('watchdog_trips') == '1'
+    assert int(g.probe.value('deadline_misses')) >= 10
+    g.spin_until(lambda: int(g.probe.value('refused_safe_hold') or 0) > 0,
+                 what='commands refused while holding')
+    tripped_at = g.controller.answered
+    response = g.call('resume')
+    assert response.success, response.message
+    g.diag(lambda p: p.value('state') == 'running', 'running after resume')
+    assert g.probe.status.level == DiagnosticStatus.OK
+    assert g.controller.answered > tripped_at
+    assert g.call('resume').success is False
+
+
+def test_safe_hold_request_and_refused_commands_are_counted(graph):
+    g = graph(lockstep(duration=5.0))
+    g.spin_until(lambda: g.controller.answered >= 20 * MS, what='20 ticks')
+    now = g.controller.answered
+    g.controller.send(now, np.full(8, np.nan))
+    g.controller.send(now, np.ones(7))
+    g.controller.send(now, np.ones(8), names.CABLE_NAMES)
+    g.controller.send(0, np.ones(8))
+    g.controller.send(now + 10_000 * MS, np.ones(8))
+    g.diag(lambda p: p.value('refused_unknown_name') == '1', 'refusals on /diagnostics')
+    assert g.probe.value('refused_non_finite') == '1'
+    assert g.probe.value('refused_wrong_length') == '1'
+    assert int(g.probe.value('refused_out_of_order')) >= 1
+    assert g.probe.value('refused_future_stamp') == '1'
+    assert g.call('safe_hold').success
+    g.diag(lambda p: p.value('state') == 'hold_requested', 'hold requested')
+    assert g.probe.status.level == DiagnosticStatus.ERROR
+    assert g.probe.value('watchdog_trips') == '0'
+    assert g.call('resume').success
+    g.diag(lambda p: p.value('state') == 'running', 'running after resume')
+
+
+def test_realtime_holds_the_winches_until_a_command_arrives(graph):
+    g = graph({'scenario_file': 'nominal', 'duration': 0.3, 'time_mode': 'realtime'},
+              answer=lambda stamp: False)
+    run = record(g)
+    assert np.all(np.diff(run['stamp']) == MS), 'ticks after discovery arrive, gap-free'
+    assert np.max(np.abs(run['q'] - run['q'][0])) < 1e-3
+    g.diag(lambda p: p.value('finished') == 'true', 'finished on /diagnostics')
+    assert g.probe.value('state') == 'waiting' and g.probe.value('watchdog_trips') == '0'
+
+
+@pytest.fixture
+def rt_target():
+    """mock_rt_target in its own process, with injected faults on its outgoing datagrams."""
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'cdpr_hw_bridge.mock_rt_target', '--scenario', 'nominal',
+         '--drop', '0.03', '--duplicate', '0.05', '--reorder', '0.03', '--garbage', '0.05',
+         '--fault-seed', '3'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = process.stdout.readline()
+    if 'listening on' not in line:
+        process.kill()
+        pytest.fail(f'mock_rt_target did not start: {line}{process.stderr.read()}')
+    port = int(line.split()[3].split(':')[1])
+    yield process, port
+    process.terminate()
+    process.wait(timeout=10)
+
+
+def test_udp_lockstep_over_faulty_loopback_matches_the_in_process_sim(graph, rt_target):
+    process, port = rt_target
+    u = graph(lockstep(backend='udp', udp_target_port=port, udp_resend_ms=10.0))
+    udp = record(u)
+    u.diag(lambda p: p.value('finished') == 'true', 'finished on /diagnostics')
+    counts = {kv.key: int(kv.value) for kv in u.probe.status.values
+              if kv.key.startswith('udp_') or kv.key == 'target_timeouts'}
+    u.close()
+    sim = record(graph(lockstep()))
+    np.testing.assert_array_equal(udp['stamp'], np.arange(0, 301) * MS)
+    for key in sim:
+        np.testing.assert_array_equal(udp[key], sim[key], err_msg=key)
+    assert counts['udp_seq_lost'] > 0 and counts['udp_seq_duplicate'] > 0
+    assert counts['udp_seq_reordered'] > 0 and counts['target_timeouts'] > 0
+    assert sum(v for k, v in counts.items() if k.startswith('udp_refused_')) > 0
+    process.terminate()
+    summary = json.loads(process.communicate(timeout=10)[0].strip().splitlines()[-1])
+    assert summary['injected_drop'] > 0 and summary['injected_reorder'] > 0
+    assert summary['torques_applied'] == 300
