@@ -184,7 +184,7 @@ def run(duration_s: float = 60.0) -> dict:
         'offline_analysis_realtime_factor': round(duration_s / total, 1),
         'igm_per_tick_us': round(geometry / len(ticks.t) * 1e6, 2),
         'monitor_step_per_tick_us': round(monitor_s / len(ticks.t) * 1e6, 2),
-        'read_and_decode_s': round(max(total - geometry - monitor_s, 0.0), 3),
+        'read_decode_and_loop_s': round(max(total - geometry - monitor_s, 0.0), 3),
         'collisions_found': [row['cable'] for row in analysis.collisions],
     }
 
