@@ -280,24 +280,29 @@ def test_realtime_holds_the_winches_until_a_command_arrives(graph):
 
 @pytest.fixture
 def rt_target():
-    """mock_rt_target in its own process, with injected faults on its outgoing datagrams."""
-    process = subprocess.Popen(
-        [sys.executable, '-m', 'cdpr_hw_bridge.mock_rt_target', '--scenario', 'nominal',
-         '--drop', '0.03', '--duplicate', '0.05', '--reorder', '0.03', '--garbage', '0.05',
-         '--fault-seed', '3'],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    line = process.stdout.readline()
-    if 'listening on' not in line:
-        process.kill()
-        pytest.fail(f'mock_rt_target did not start: {line}{process.stderr.read()}')
-    port = int(line.split()[3].split(':')[1])
-    yield process, port
-    process.terminate()
-    process.wait(timeout=10)
+    """Start mock_rt_target in its own process; yield (process, port) per call."""
+    started = []
+
+    def start(*args):
+        process = subprocess.Popen(
+            [sys.executable, '-m', 'cdpr_hw_bridge.mock_rt_target', '--scenario', 'nominal',
+             *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        started.append(process)
+        line = process.stdout.readline()
+        if 'listening on' not in line:
+            process.kill()
+            pytest.fail(f'mock_rt_target did not start: {line}{process.stderr.read()}')
+        return process, int(line.split()[3].split(':')[1])
+
+    yield start
+    for process in started:
+        process.terminate()
+        process.wait(timeout=10)
 
 
 def test_udp_lockstep_over_faulty_loopback_matches_the_in_process_sim(graph, rt_target):
-    process, port = rt_target
+    process, port = rt_target('--drop', '0.03', '--duplicate', '0.05', '--reorder', '0.03',
+                              '--garbage', '0.05', '--fault-seed', '3')
     u = graph(lockstep(backend='udp', udp_target_port=port, udp_resend_ms=10.0))
     udp = record(u)
     u.diag(lambda p: p.value('finished') == 'true', 'finished on /diagnostics')
@@ -315,3 +320,17 @@ def test_udp_lockstep_over_faulty_loopback_matches_the_in_process_sim(graph, rt_
     summary = json.loads(process.communicate(timeout=10)[0].strip().splitlines()[-1])
     assert summary['injected_drop'] > 0 and summary['injected_reorder'] > 0
     assert summary['torques_applied'] == 300
+
+
+def test_udp_realtime_streams_and_the_watchdog_trips_when_commands_stop(graph, rt_target):
+    _, port = rt_target('--mode', 'realtime')
+    g = graph({'backend': 'udp', 'time_mode': 'realtime', 'udp_target_port': port},
+              answer=lambda stamp: stamp < 300 * MS)
+    g.spin_until(lambda: g.controller.answered >= 200 * MS, what='200 ms of streamed ticks')
+    g.diag(lambda p: p.value('state') == 'tripped', 'watchdog trip after the commands stop')
+    assert g.probe.status.level == DiagnosticStatus.ERROR
+    assert int(g.probe.value('udp_delivered')) > 300
+    held = max(g.controller.joints)
+    q = np.array([g.controller.joints[s]['position'] for s in sorted(g.controller.joints)
+                  if s > held - 100 * MS])
+    assert np.ptp(q, axis=0).max() < 1e-3, 'the holding law keeps the winches still'
