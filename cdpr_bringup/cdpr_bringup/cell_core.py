@@ -19,18 +19,21 @@ MANAGEMENT_DELAY_TICKS = 2
 class ScriptedStrategy:
     """Management by script (tuning without the collision cores): the paper's Strategy 1 or 2.
 
-    From `t_start` [s] on cable `cable` (1..8): tau_max ramps linearly over `ramp_s` from the
-    desired tension at `t_start` down to tau_min (Strategy 1 and 2); Strategy 1 also fades the
-    joint feedback factor from 1 to 0 over the same ramp. Strategy 2 keeps the position loop
-    on (factor 1) -- with Gamma_c faded to 0 a q_d shift would do nothing -- and ramps
-    `delta_q_c = -(alpha tau_ref l_u / ES) / r_d` (eq. (19), unwinding) in, with tau_ref the
-    largest measured tension of the cable since `t_start` (a monotone pay-out: the shift never
-    winds cable back in during the contact). Call signature of a management callable:
+    From `t_start` [s] (None: from the first tick where the cable's measured tension exceeds
+    its desired one by more than `trigger_n` [N], the paper's T_h) on cable `cable` (1..8), with `progress` ramping 0 -> 1 over `ramp_s`:
+    tau_max ramps linearly from the desired tension at `t_start` down to tau_min (both
+    strategies); Strategy 1 also fades the joint feedback factor from 1 to 0. Strategy 2 keeps
+    the position loop on (factor 1) -- with Gamma_c faded to 0 a q_d shift would do nothing --
+    and shifts q_d so that the winch target lies `progress * alpha tau_m,c l_u / ES` (eq. (19))
+    of cable beyond the *current* measured winch angle, re-evaluated every tick from the
+    filtered measured tension above tau_min: a pay-out fixed at detection time cannot relieve
+    a hand that keeps pushing deeper, this one pays out until the excess tension is gone (the
+    shift is never positive: it does not wind cable in). Management callables have the signature
     `(t, measurement, controller_output) -> ManagementCommand` (stamp = the tick answered).
     """
 
-    def __init__(self, robot, cable: int, t_start: float, strategy: int,
-                 ramp_s: float = 5.0, alpha: float = 1.5):
+    def __init__(self, robot, cable: int, t_start, strategy: int, ramp_s: float = 5.0,
+                 alpha: float = 1.5, tension_filter_s: float = 0.02, trigger_n: float = 5.0):
         """`robot`: nominal RobotParams (tau bounds, ES, drum radius)."""
         if not 1 <= cable <= robot.num_cables:
             raise ValueError(f'cable: expected 1..8, got {cable}')
@@ -40,21 +43,28 @@ class ScriptedStrategy:
             raise ValueError(f'ramp_s: must be > 0 s, got {ramp_s}')
         self.robot = robot
         self.index = cable - 1
-        self.t_start = float(t_start)
+        self.t_start = None if t_start is None else float(t_start)
+        self.trigger_n = float(trigger_n)
         self.strategy = strategy
         self.ramp_s = float(ramp_s)
         self.alpha = float(alpha)
+        self.tension_filter_s = float(tension_filter_s)
         self._tau_start = None
-        self._tau_ref = 0.0
+        self._tension = None
+        self._shifts = [0.0] * MANAGEMENT_DELAY_TICKS   # delta_q_c of the last ticks
 
     def __call__(self, t, measurement, output) -> ManagementCommand:
         """The management command answering the tick at `t` [s]."""
         robot, c = self.robot, self.index
-        command = ManagementCommand.nominal(measurement.stamp_ns, robot.tension_max)
-        if t < self.t_start:
-            return command
+        if self.t_start is None and (measurement.tension_measured[c] - output.tau_d[c]
+                                     > self.trigger_n):
+            self.t_start = float(t)
+        if self.t_start is None or t < self.t_start:
+            self._shifts.append(0.0)
+            return ManagementCommand.nominal(measurement.stamp_ns, robot.tension_max)
         if self._tau_start is None:
             self._tau_start = float(output.tau_d[c])
+            self._tension = float(measurement.tension_measured[c])
         progress = min((t - self.t_start) / self.ramp_s, 1.0)
         tau_max = np.array(robot.tension_max)
         tau_min = float(robot.tension_min[c])
@@ -64,10 +74,22 @@ class ScriptedStrategy:
         if self.strategy == 1:
             factor[c] = 1.0 - progress
         else:
-            self._tau_ref = max(self._tau_ref, float(measurement.tension_measured[c]))
-            payout = self.alpha * self._tau_ref * measurement.cable_lengths[c] / robot.es[c]
-            delta_q[c] = -progress * payout / robot.drum_radius[c]
+            delta_q[c] = self._strategy2_shift(measurement, output, progress)
+        self._shifts.append(float(delta_q[c]))
         return ManagementCommand(measurement.stamp_ns, delta_q, factor, tau_max)
+
+    def _strategy2_shift(self, measurement, output, progress) -> float:
+        """delta_q_c [rad] putting the winch target eq. (19)'s pay-out beyond its angle now."""
+        robot, c = self.robot, self.index
+        dt = 1e-3
+        self._tension += min(dt / self.tension_filter_s, 1.0) * (
+            float(measurement.tension_measured[c]) - self._tension)
+        excess = max(self._tension - float(robot.tension_min[c]), 0.0)
+        payout = progress * self.alpha * excess * measurement.cable_lengths[c] / robot.es[c]
+        applied = self._shifts[-MANAGEMENT_DELAY_TICKS]
+        base = output.q_d[c] - applied                  # q_d without the shift
+        target = measurement.q[c] - payout / robot.drum_radius[c]
+        return min(target - base, 0.0)
 
 
 def _pose_error(p, R, p_d, R_d):

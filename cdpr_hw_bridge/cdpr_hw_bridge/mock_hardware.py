@@ -35,6 +35,7 @@ class HardwareConfig:
     payload_linear_density_kg_per_m: float = 0.03
     payload_carried_fraction: float = 0.5
     backdrive_damping_nm_s_per_rad: float = 17.5
+    overhaul_threshold_nm: float = 0.5
     release_torque_nm: float = 0.25
     engagement_ramp_nm: float = 0.1
     encoder_counts_per_rev: int = 131072
@@ -70,7 +71,8 @@ def load_hardware(path=DEFAULT_PATH) -> HardwareConfig:
         'motor_inertia_relative', 'coulomb_friction_nm', 'viscous_relative'), 'model_error')
     reject_unknown_keys(pay, ('feed_point_m', 'attach_point_m', 'linear_density_kg_per_m',
                               'carried_fraction'), 'payload')
-    reject_unknown_keys(drive, ('backdrive_damping_nm_s_per_rad', 'release_torque_nm',
+    reject_unknown_keys(drive, ('backdrive_damping_nm_s_per_rad', 'overhaul_threshold_nm',
+                                'release_torque_nm',
                                 'engagement_ramp_nm'), 'drive')
     reject_unknown_keys(sens, ('encoder_counts_per_rev', 'velocity_filter_hz',
                                'dynamometer_noise_std_n', 'dynamometer_bias_std_n'), 'sensors')
@@ -96,6 +98,7 @@ def load_hardware(path=DEFAULT_PATH) -> HardwareConfig:
                                             min=0.0, max=1.0),
         backdrive_damping_nm_s_per_rad=get_number(drive, 'backdrive_damping_nm_s_per_rad',
                                                   'drive', min=0.0),
+        overhaul_threshold_nm=get_number(drive, 'overhaul_threshold_nm', 'drive', min=0.0),
         release_torque_nm=get_number(drive, 'release_torque_nm', 'drive', min=0.0),
         engagement_ramp_nm=get_number(drive, 'engagement_ramp_nm', 'drive', min_exclusive=0.0),
         encoder_counts_per_rev=get_int(sens, 'encoder_counts_per_rev', 'sensors', min=16),

@@ -28,13 +28,15 @@ payload:                       # unmodelled communication cable hanging from the
   linear_density_kg_per_m: 0.03
   carried_fraction: 0.5               # share of the hanging length carried by the platform
 
-drive:                         # servo drive + gearbox, non-reversible when released
-  backdrive_damping_nm_s_per_rad: 17.5  # slip damping of a released drive: a cable pushed
+drive:                         # servo drive + gearbox, non-reversible (see winch.py)
+  backdrive_damping_nm_s_per_rad: 17.5  # slip damping when backdriven: a cable pushed
                                # 5 mm/s deeper keeps ~35 N above the 5 N holding level
+  overhaul_threshold_nm: 0.5   # r_d tau - Gamma above which a holding drive is overhauled
+                               # (normal tracking: below 0.35 N m, i.e. friction only)
   release_torque_nm: 0.25      # motor torque below which the drive is "released" (normal
                                # tracking keeps Gamma ~ r_d tau_d >= 0.6 N m; Strategy 1 ends
                                # at r_d tau_min = 0.05 N m)
-  engagement_ramp_nm: 0.1      # engagement ramp at both ends of the window [0, release]
+  engagement_ramp_nm: 0.1      # ramp of each engagement condition
 
 sensors:
   encoder_counts_per_rev: 131072      # 2^17 counts per drum revolution

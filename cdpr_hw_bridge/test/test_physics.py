@@ -225,10 +225,13 @@ def test_released_drive_bleeds_a_small_excess_to_about_5_n(robot, hardware):
 
 def test_drive_is_transparent_while_the_motor_carries_the_cable(robot, hardware):
     load = _SpringLoad(robot, hardware, tension=30.0)
-    bank = load.bank
-    assert np.all(bank.brake_engagement(robot.drum_radius * 15.0) == 0.0)   # carrying
-    assert np.all(bank.brake_engagement(np.full(8, -0.5)) == 0.0)          # paying out
-    assert np.all(bank.brake_engagement(robot.drum_radius * 1.0) == 1.0)   # released
+    bank, tension = load.bank, np.full(8, 30.0)
+    carrying = robot.drum_radius * tension - 0.3
+    assert np.all(bank.brake_engagement(carrying, tension) == 0.0)
+    assert np.all(bank.brake_engagement(np.full(8, -0.5), tension) == 0.0)   # paying out
+    assert np.all(bank.brake_engagement(carrying - 0.6, tension) == 1.0)     # overhauled
+    released = robot.drum_radius * 1.0
+    assert np.all(bank.brake_engagement(released, np.full(8, 3.0)) == 1.0)
 
 
 def test_hardware_yaml_errors_name_the_field(tmp_path):
