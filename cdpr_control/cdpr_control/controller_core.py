@@ -74,6 +74,10 @@ class ControllerCore:
         self._nominal_factor = np.ones(8)
         self._previous = None   # (t, tau_d, q_dot_d) of the last tick
 
+    def set_gains(self, gains: JointGains):
+        """Use new joint PID gains from the next tick."""
+        self._joints.set_gains(gains)
+
     def reset(self):
         """Forget the previous tick and the PID integral (bumpless restart)."""
         self._previous = None

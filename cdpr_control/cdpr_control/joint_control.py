@@ -58,15 +58,21 @@ class JointController:
         """Keep the motor model of `robot` (inertia, friction, drum radius, torque limit)."""
         if not (np.isfinite(dt) and dt > 0.0):
             raise ConfigError('dt', f'must be > 0 s, got {dt}')
-        self.gains = gains
         self.dt = float(dt)
         self._inertia = np.array(robot.motor_inertia)
         self._coulomb = np.array(robot.coulomb_friction)
         self._viscous = np.array(robot.viscous_friction)
         self._drum = np.array(robot.drum_radius)
         self._limit = np.array(robot.torque_limit)
-        self._integral_bound = (self._limit / np.maximum(self._inertia * gains.ki, 1e-12))
         self._integral = np.zeros(robot.num_cables)
+        self.set_gains(gains)
+
+    def set_gains(self, gains: JointGains):
+        """Use new gains from the next tick (the integral is kept, re-bounded)."""
+        self.gains = gains
+        self._integral_bound = self._limit / np.maximum(self._inertia * gains.ki, 1e-12)
+        self._integral = np.minimum(np.maximum(self._integral, -self._integral_bound),
+                                    self._integral_bound)
 
     def reset(self):
         """Zero the integral (bumpless start)."""

@@ -1,0 +1,136 @@
+"""Node tests of the controller over real rclpy (own Context and domain)."""
+
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from cdpr_control.controller_node import ControllerNode
+from cdpr_msgs_py import names, qos
+from cdpr_msgs_py.convert import arrays_to_joint_state, stamp_to_ns
+from cdpr_msgs_py.management import ManagementCommand
+
+MS = 1_000_000
+
+
+@pytest.fixture
+def graph(ros_context, request, spin):
+    overrides = getattr(request, 'param', [])
+    controller = ControllerNode(context=ros_context, parameter_overrides=overrides)
+    driver = rclpy.create_node('driver', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(controller)
+    executor.add_node(driver)
+    received = {'torque': [], 'desired': [], 'diagnostics': []}
+    driver.create_subscription(JointState, names.TORQUE_COMMAND,
+                               lambda msg: received['torque'].append(msg), qos.STREAM)
+    driver.create_subscription(JointState, names.CABLES_DESIRED,
+                               lambda msg: received['desired'].append(msg), qos.STREAM)
+    driver.create_subscription(DiagnosticArray, names.DIAGNOSTICS,
+                               lambda msg: received['diagnostics'].append(msg), qos.DIAGNOSTICS)
+    pubs = {'joints': driver.create_publisher(JointState, names.WINCH_JOINT_STATES, qos.STREAM),
+            'mgmt': driver.create_publisher(JointState, names.MANAGEMENT_COMMAND, qos.COMMAND)}
+    assert spin(executor, lambda: all(p.get_subscription_count() for p in pubs.values())
+                      and driver.count_publishers(names.TORQUE_COMMAND))
+    yield controller, driver, executor, pubs, received, spin
+    executor.shutdown()
+    controller.destroy_node()
+    driver.destroy_node()
+
+
+def _joints(stamp_ns, q=None, names_=names.WINCH_NAMES):
+    msg = arrays_to_joint_state(stamp_ns, names.WINCH_NAMES, position=np.zeros(8),
+                                velocity=np.zeros(8))
+    if q is not None:
+        msg.position = [float(x) for x in q]    # may be non-finite: bypass the converter
+    msg.name = list(names_)
+    return msg
+
+
+def test_torque_answers_each_joint_state_with_its_stamp(graph):
+    controller, driver, executor, pubs, received, spin_until = graph
+    for k in range(5):
+        pubs['joints'].publish(_joints(k * MS))
+        assert spin_until(executor, lambda: len(received['torque']) > k)
+    assert spin_until(executor, lambda: len(received['desired']) == 5)
+    assert [stamp_to_ns(m.header.stamp) for m in received['torque']] == [k * MS for k in range(5)]
+    assert [stamp_to_ns(m.header.stamp) for m in received['desired']] == [
+        k * MS for k in range(5)]
+    torque = received['torque'][-1]
+    assert list(torque.name) == list(names.WINCH_NAMES)
+    assert len(torque.effort) == 8 and all(math.isfinite(x) for x in torque.effort)
+    assert all(1.0 <= x <= 100.0 for x in received['desired'][-1].effort)
+
+
+def test_bad_joint_states_are_counted_not_computed(graph):
+    controller, driver, executor, pubs, received, spin_until = graph
+    pubs['joints'].publish(_joints(5 * MS))
+    assert spin_until(executor, lambda: len(received['torque']) == 1)
+    bad = [
+        _joints(6 * MS, q=np.r_[np.zeros(7), np.nan]),
+        _joints(7 * MS, names_=names.CABLE_NAMES),
+        _joints(4 * MS),                                    # out of order
+        _joints(5 * MS),                                    # repeated stamp
+    ]
+    short = _joints(8 * MS)
+    short.velocity = short.velocity[:7]
+    bad.append(short)
+    for msg in bad:
+        pubs['joints'].publish(msg)
+    assert spin_until(executor, lambda: controller.refused['joint_states'] == len(bad))
+    pubs['joints'].publish(_joints(9 * MS))
+    assert spin_until(executor, lambda: len(received['torque']) == 2)
+    assert stamp_to_ns(received['torque'][1].header.stamp) == 9 * MS
+    assert controller.counters['ticks'] == 2
+
+
+@pytest.mark.parametrize('graph', [[Parameter('management_timeout_ms', value=10000.0)]],
+                         indirect=True)
+def test_waits_for_the_management_command_two_ticks_back(graph):
+    controller, driver, executor, pubs, received, spin_until = graph
+    tau_max = np.full(8, 100.0)
+    for k in range(2):                              # no arbiter yet: no waiting
+        pubs['joints'].publish(_joints(k * MS))
+        assert spin_until(executor, lambda: len(received['torque']) > k)
+    pubs['mgmt'].publish(ManagementCommand(0, np.zeros(8), np.ones(8), tau_max).to_msg())
+    assert spin_until(executor, lambda: controller._pairing.arbiter_heard)
+    pubs['joints'].publish(_joints(2 * MS))         # needs the command of t = 0: present
+    assert spin_until(executor, lambda: len(received['torque']) == 3)
+    pubs['joints'].publish(_joints(3 * MS))         # needs t = 1 ms: parked
+    assert spin_until(executor, lambda: controller._parked is not None)
+    assert not spin_until(executor, lambda: len(received['torque']) > 3, timeout_s=0.3)
+    pubs['mgmt'].publish(ManagementCommand(MS, np.zeros(8), np.ones(8), tau_max).to_msg())
+    assert spin_until(executor, lambda: len(received['torque']) == 4)
+    assert stamp_to_ns(received['torque'][3].header.stamp) == 3 * MS
+    assert controller.counters['management_misses'] == 0
+
+
+@pytest.mark.parametrize('graph', [[Parameter('input_timeout_ms', value=20.0),
+                                    Parameter('safe_hold_after_ms', value=100.0)]],
+                         indirect=True)
+def test_lost_joint_states_call_safe_hold_and_report_error(graph):
+    controller, driver, executor, pubs, received, spin_until = graph
+    calls = []
+
+    def on_safe_hold(request, response):
+        calls.append(request)
+        response.success = True
+        return response
+
+    driver.create_service(Trigger, 'hw_bridge/safe_hold', on_safe_hold)
+    assert spin_until(executor, controller._safe_hold.service_is_ready)
+    pubs['joints'].publish(_joints(0))
+    assert spin_until(executor, lambda: len(received['torque']) == 1)
+    assert spin_until(executor, lambda: calls, timeout_s=5.0)
+    status = controller.diagnostic_status()
+    assert status.level == DiagnosticStatus.ERROR
+    assert spin_until(executor, lambda: any(
+        s.level == DiagnosticStatus.ERROR for m in received['diagnostics'] for s in m.status),
+        timeout_s=3.0)
+    assert len(calls) == 1
