@@ -77,8 +77,8 @@ IDENTIFICATION_WINDOWS_S = (0.0, 0.02, 0.05, 0.1)
 def _simulated_contact(index: int, seed: int, windows) -> dict:
     """One seeded single-cable contact on the physics (management off).
 
-    Returns the true cable, the contact start [s] and, per identification window, the first
-    detection time [s] and identified / max-dtau cables (0 = none).
+    Returns the true cable, the contact start [s] and, per identification window, the
+    `cable_identified` event of a monitor with that window (None when never detected).
     """
     from cdpr_bringup.cell_core import run_cell_inprocess
     from cdpr_hw_bridge.mock_hardware import load_hardware
@@ -89,8 +89,9 @@ def _simulated_contact(index: int, seed: int, windows) -> dict:
     cable = int(rng.integers(1, 9))
     start = float(rng.uniform(1.0, 4.0))
     angle = rng.uniform(0.0, 2.0 * np.pi)
-    contact = Contact(cable=cable, start=start, duration=1.0, depth=float(rng.uniform(0.04, 0.08)),
-                      force=None, position=float(rng.uniform(0.3, 0.7)),
+    contact = Contact(cable=cable, start=start, duration=1.0,
+                      depth=float(rng.uniform(0.04, 0.08)), force=None,
+                      position=float(rng.uniform(0.3, 0.7)),
                       direction=np.array([np.cos(angle), np.sin(angle), rng.uniform(-0.3, 0.3)]),
                       rise=float(rng.uniform(0.15, 0.3)))
     scenario = Scenario(duration=start + 0.8, seed=seed + index, trajectory='craft_8phase',
@@ -105,11 +106,20 @@ def _simulated_contact(index: int, seed: int, windows) -> dict:
                 for event in monitor.step(measurement.t, measurement.tension_measured,
                                           output.tau_d, output.unit_d).events:
                     if event['event'] == 'cable_identified':
-                        found[i] = (event['t'], event['cable'], event['cable_max_dtau'])
+                        found[i] = event
 
     run_cell_inprocess(scenario, robot, load_hardware(), record=record, seed=seed + index)
-    return {'cable': cable, 'start': start,
-            'results': [f if f is not None else (None, 0, 0) for f in found]}
+    return {'cable': cable, 'start': start, 'identified': found}
+
+
+def _answer(event, rule: str) -> int:
+    """Cable 1..8 a rule gives on an identification event's dtau and g (0 = not detected)."""
+    if event is None:
+        return 0
+    if rule == 'max_dtau':
+        return event['cable_max_dtau']
+    none = np.zeros(8, dtype=bool)
+    return identify(np.array(event['dtau']), np.array(event['g']), none, rule).cable + 1
 
 
 @functools.lru_cache(maxsize=4)
@@ -117,20 +127,21 @@ def identification_suite(contacts: int = 200, seed: int = 0,
                          windows: tuple = IDENTIFICATION_WINDOWS_S, workers: int = 2) -> dict:
     """Seeded single-cable contacts on the physics simulator, every window at once.
 
-    Returns accuracy per identification window [s] for both rules, the first-detection delay
-    after contact start [ms] and how many contacts were never detected.
+    Returns the accuracy per identification window [s] of the composite rule (g ranked by
+    abs(g) and by signed g) and of the max-dtau heuristic, the first-detection delay after
+    contact start [ms] and how many contacts were never detected (counted as wrong).
     """
     with ProcessPoolExecutor(max_workers=workers) as pool:
         runs = list(pool.map(_simulated_contact, range(contacts), [seed] * contacts,
                              [windows] * contacts))
     figures = {'contacts': contacts}
     for i, window in enumerate(windows):
-        hits = [r['results'][i][1] == r['cable'] for r in runs]
-        hits_max = [r['results'][i][2] == r['cable'] for r in runs]
-        figures[f'composite_window_{window:g}s'] = float(np.mean(hits))
-        figures[f'max_dtau_window_{window:g}s'] = float(np.mean(hits_max))
-    delays = [(r['results'][0][0] - r['start']) * 1e3 for r in runs
-              if r['results'][0][0] is not None]
+        for rule in ('abs', 'signed', 'max_dtau'):
+            hits = [_answer(r['identified'][i], rule) == r['cable'] for r in runs]
+            name = 'max_dtau' if rule == 'max_dtau' else f'composite_{rule}'
+            figures[f'{name}_window_{window:g}s'] = float(np.mean(hits))
+    delays = [(r['identified'][0]['t'] - r['start']) * 1e3 for r in runs
+              if r['identified'][0] is not None]
     figures['detection_delay_ms_p50'] = float(np.median(delays)) if delays else float('nan')
     figures['missed'] = contacts - len(delays)
     return figures
@@ -138,7 +149,7 @@ def identification_suite(contacts: int = 200, seed: int = 0,
 
 def identification_accuracy_composite(contacts: int = 200, seed: int = 0) -> float:
     """Composite rule accuracy at the detection tick (paper) on the physics."""
-    return identification_suite(contacts, seed)['composite_window_0s']
+    return identification_suite(contacts, seed)['composite_abs_window_0s']
 
 
 def identification_accuracy_max_dtau(contacts: int = 200, seed: int = 0) -> float:

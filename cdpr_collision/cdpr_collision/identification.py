@@ -2,14 +2,16 @@
 
 g(x) = |sum_{i != x} u_id delta_tau_i| - |delta_tau_x| [N], vectorised from S = U_d delta_tau:
 sum_{i != x} u_id delta_tau_i = S - u_xd delta_tau_x. Ideally g(c) = 0 for the collided cable c;
-g can be negative, so cables are ranked by |g| (closest to the ideal zero), not by g.
+g can be negative, so by default cables are ranked by |g| (closest to the ideal zero);
+`ranking='signed'` ranks by g itself (the paper's "smallest g(x)" read literally), which was
+more accurate on our physics simulator (see benchmarks.identification_suite).
 
 Composite rule (0-based indices, cables under management excluded from every set):
-- A = the two largest delta_tau, B = the two smallest |g|, answer = A intersect B;
+- A = the two largest delta_tau, B = the two smallest |g| (or g), answer = A intersect B;
 - |A & B| = 1: that cable, confidence 'high';
-- |A & B| = 2 (A == B): the one with the smaller |g|, confidence 'medium';
-- empty: widen both sets to three; if they meet, the smallest |g| of the meet, else the smallest
-  |g| among cables with delta_tau > 0 (else the largest delta_tau), confidence 'low'.
+- |A & B| = 2 (A == B): the one with the smaller |g| (or g), confidence 'medium';
+- empty: widen both sets to three; if they meet, the smallest |g| (or g) of the meet, else the
+  smallest among cables with delta_tau > 0 (else the largest delta_tau), confidence 'low'.
 The max-delta_tau heuristic's answer is reported beside it (`cable_max_dtau`).
 """
 
@@ -39,23 +41,29 @@ def _smallest(values: np.ndarray, allowed: np.ndarray, count: int) -> list[int]:
     return order[:count]
 
 
-def identify(dtau: np.ndarray, g: np.ndarray, excluded: np.ndarray) -> Identification:
+RANKINGS = ('abs', 'signed')
+
+
+def identify(dtau: np.ndarray, g: np.ndarray, excluded: np.ndarray,
+             ranking: str = 'abs') -> Identification:
     """Composite criterion; dtau, g (8,) [N], excluded (8,) bool (cables already managed)."""
     allowed = ~np.asarray(excluded, dtype=bool)
     if not allowed.any():
         raise ValueError('excluded: every cable is excluded, nothing to identify')
-    abs_g = np.abs(g)
+    if ranking not in RANKINGS:
+        raise ValueError(f'ranking: expected one of {RANKINGS}, got {ranking!r}')
+    rank_g = np.abs(g) if ranking == 'abs' else np.asarray(g)
     by_dtau = _smallest(-dtau, allowed, 3)
-    by_g = _smallest(abs_g, allowed, 3)
+    by_g = _smallest(rank_g, allowed, 3)
     cable_max_dtau = by_dtau[0]
     meet = set(by_dtau[:2]) & set(by_g[:2])
     if len(meet) == 1:
         return Identification(meet.pop(), cable_max_dtau, 'high')
     if len(meet) == 2:
-        return Identification(min(meet, key=lambda i: abs_g[i]), cable_max_dtau, 'medium')
+        return Identification(min(meet, key=lambda i: rank_g[i]), cable_max_dtau, 'medium')
     meet = set(by_dtau) & set(by_g)
     if meet:
-        return Identification(min(meet, key=lambda i: abs_g[i]), cable_max_dtau, 'low')
-    positive = _smallest(abs_g, allowed & (dtau > 0.0), 1)
+        return Identification(min(meet, key=lambda i: rank_g[i]), cable_max_dtau, 'low')
+    positive = _smallest(rank_g, allowed & (dtau > 0.0), 1)
     cable = positive[0] if positive else cable_max_dtau
     return Identification(cable, cable_max_dtau, 'low')

@@ -24,7 +24,7 @@ import numpy as np
 
 from cdpr_collision.classification import EndDetector, equivalent_force
 from cdpr_collision.detection import Detector
-from cdpr_collision.identification import g_values, identify
+from cdpr_collision.identification import RANKINGS, g_values, identify
 from cdpr_msgs_py.events import make_event
 
 NUM_CABLES = 8
@@ -44,12 +44,15 @@ class MonitorParams:
     end_hold_s: float = 1.0
     recovery_time_s: float = 5.0
     secondary_holdoff_s: float = 0.3
+    g_ranking: str = 'abs'
 
     def __post_init__(self):
         for name in ('identification_window_s', 'classification_window_s', 'end_hold_s',
                      'recovery_time_s', 'secondary_holdoff_s'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
+        if self.g_ranking not in RANKINGS:
+            raise ValueError(f'g_ranking: expected one of {RANKINGS}, got {self.g_ranking!r}')
         if not self.severe_threshold_n > 0.0:
             raise ValueError(f'severe_threshold_n: expected > 0, got {self.severe_threshold_n}')
 
@@ -209,7 +212,7 @@ class CollisionMonitor:
             return
         mean_dtau = pending.dtau_sum / pending.samples
         mean_g = pending.g_sum / pending.samples
-        result = identify(mean_dtau, mean_g, excluded)
+        result = identify(mean_dtau, mean_g, excluded, self.params.g_ranking)
         pending.cable = result.cable
         pending.cable_max_dtau = result.cable_max_dtau
         pending.confidence = result.confidence

@@ -15,6 +15,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from cdpr_collision.identification import RANKINGS
 from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
 from cdpr_collision.node_common import EventSink
 from cdpr_collision.pairing import StampPairer
@@ -51,6 +52,8 @@ PARAMS = (
                   0.0, 60.0),
     ParameterSpec('recovery_time_s', 5.0, 'a cable stays excluded after its end (= arbiter)',
                   's', 0.0, 60.0),
+    ParameterSpec('g_ranking', 'abs', 'rank cables by abs(g) or by signed g (identification)',
+                  choices=RANKINGS),
     ParameterSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification', 's',
                   0.0, 10.0),
 )

@@ -15,7 +15,9 @@ def test_run_returns_finite_figures():
 def test_one_simulated_contact_is_detected_after_it_starts():
     result = benchmarks._simulated_contact(0, 0, (0.0, 0.05))
     assert 1 <= result['cable'] <= 8
-    for t_identified, cable, cable_max_dtau in result['results']:
-        assert t_identified is not None and t_identified > result['start']
-        assert 1 <= cable <= 8 and 1 <= cable_max_dtau <= 8
-    assert result['results'][1][0] >= result['results'][0][0] + 0.05 - 1e-9
+    at_detection, windowed = result['identified']
+    for event in (at_detection, windowed):
+        assert event is not None and event['t'] > result['start']
+        for rule in ('abs', 'signed', 'max_dtau'):
+            assert 1 <= benchmarks._answer(event, rule) <= 8
+    assert windowed['t'] >= at_detection['t'] + 0.05 - 1e-9

@@ -90,3 +90,12 @@ def test_composite_beats_max_dtau_on_synthetic_contacts(robot, pose, geometry, r
         hits_max += result.cable_max_dtau == cable
     assert hits_composite / trials > 0.9
     assert hits_composite > hits_max
+
+
+def test_signed_ranking_prefers_the_most_negative_g():
+    dtau = np.array([0, 0, 0, 7.0, 0, 0, 0, 9.0])
+    g = np.array([5, 5, 5, -2.0, 5, 5, 5, 0.1])
+    assert identify(dtau, g, NONE).cable == 7
+    assert identify(dtau, g, NONE, 'signed').cable == 3
+    with pytest.raises(ValueError, match='ranking'):
+        identify(dtau, g, NONE, 'sideways')
