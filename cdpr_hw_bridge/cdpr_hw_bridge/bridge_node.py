@@ -158,13 +158,13 @@ class HwBridgeNode(LifecycleNode):
         self._ticks = 0
         self._ticks_at_last_diag = 0
         self._finished = False
-        self._pub_finished.publish(Bool(data=False))
-        result = super().on_activate(state)
         try:
             self._backend.start()
         except OSError as error:
             self.get_logger().error(f'activate failed: backend: {error}')
             return TransitionCallbackReturn.FAILURE
+        self._pub_finished.publish(Bool(data=False))
+        result = super().on_activate(state)
         self._active = True
         period = 1e-3 if not self._lockstep else min(
             0.01, self.params['lockstep_timeout_ms'] * 1e-4,

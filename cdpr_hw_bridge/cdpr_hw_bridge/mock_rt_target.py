@@ -3,7 +3,8 @@
 Lockstep: tick k+1 is computed when the TORQUE answering t_k arrives; a TORQUE answering an
 older tick (a resend after a lost reply) gets the current measurement again without stepping.
 Realtime: once a bridge is heard from, ticks on its own 1 kHz wall clock (zero-order hold on
-the torque) and streams every measurement to the bridge it last heard from. STATE_REQUEST -> the latest measurement.
+the torque) and streams every measurement to the bridge it last heard from.
+STATE_REQUEST -> the latest measurement.
 Incoming lost / duplicated / reordered / malformed datagrams are counted and never applied.
 Fault injection on outgoing datagrams (seeded): --drop, --duplicate, --reorder (hold one back
 until after the next), --garbage (also send a corrupted copy). On exit (SIGINT / SIGTERM) the

@@ -4,7 +4,6 @@ import socket
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from cdpr_hw_bridge import udp_protocol as up
