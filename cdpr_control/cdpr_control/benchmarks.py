@@ -1,24 +1,22 @@
 """Timing figures of the controller hot path (functions returning numbers, no asserts)."""
 
 import time
-from pathlib import Path
 
 import numpy as np
 
 from cdpr_control.controller_core import ControllerCore
 from cdpr_control.robot import load_robot
 from cdpr_control.trajectory import Trajectory
+from cdpr_msgs_py.paths import resolve_named
 
-CRAFT_YAML = Path(__file__).resolve().parents[2] / 'cdpr_bringup' / 'config' / 'craft.yaml'
 
-
-def run(stride: int = 1, robot_file=CRAFT_YAML, trajectory='craft_8phase') -> dict:
+def run(stride: int = 1, robot_file='craft', trajectory='craft_8phase') -> dict:
     """Time ControllerCore.step along the 60 s trajectory (every `stride`-th 1 ms tick).
 
     The winch state fed back is the desired one of the previous tick (a perfect plant), so the
     figures are those of the nominal, collision-free run. Returns microseconds per step.
     """
-    robot = load_robot(robot_file)
+    robot = load_robot(resolve_named('robot', robot_file))
     core = ControllerCore(robot, Trajectory.load(trajectory, robot))
     ticks = np.arange(0, int(round(core.trajectory.duration / core.dt)) + 1, stride)
     q = core.step(0.0, np.zeros(8), np.zeros(8)).q_d

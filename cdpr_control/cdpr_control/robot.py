@@ -5,7 +5,6 @@ mass in `platform`. The simulator builds its perturbed "true" robot with `RobotP
 """
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 

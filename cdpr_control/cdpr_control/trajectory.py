@@ -16,11 +16,11 @@ import numpy as np
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.tension import TdaStatus, TensionDistributor
+from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.yaml_fields import (
     ConfigError, get_list, get_mapping, get_number, get_vector, load_yaml_mapping,
     reject_unknown_keys, to_mapping)
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / 'config'
 FEASIBILITY_STEP_S = 0.05
 
 
@@ -36,21 +36,10 @@ class TrajectorySample(NamedTuple):
 
 def resolve_trajectory_path(name_or_path) -> Path:
     """Path of a trajectory given as a YAML path or a name in cdpr_control's config folder."""
-    path = Path(name_or_path)
-    if path.suffix in ('.yaml', '.yml') or path.exists():
-        return path
-    candidates = [CONFIG_DIR / f'{name_or_path}.yaml']
     try:
-        from ament_index_python.packages import get_package_share_directory
-        share = Path(get_package_share_directory('cdpr_control'))
-        candidates.append(share / 'config' / f'{name_or_path}.yaml')
-    except (ImportError, LookupError, OSError):
-        pass   # not in an ament install: the source tree's config folder only
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate
-    raise ConfigError('trajectory', f'no trajectory named {name_or_path!r} '
-                                    f'(looked for {", ".join(map(str, candidates))})')
+        return resolve_named('trajectory', name_or_path)
+    except (FileNotFoundError, ValueError) as error:
+        raise ConfigError('trajectory', str(error).removeprefix('trajectory: ')) from None
 
 
 class Trajectory:

@@ -5,7 +5,7 @@ import pytest
 import yaml
 
 from cdpr_control.kinematics import rotation_rpy
-from cdpr_control.trajectory import CONFIG_DIR, Trajectory
+from cdpr_control.trajectory import Trajectory, resolve_trajectory_path
 from cdpr_msgs_py.yaml_fields import ConfigError
 
 
@@ -52,7 +52,7 @@ def test_loop_wraps(robot):
 
 
 def _write(tmp_path, edit):
-    doc = yaml.safe_load((CONFIG_DIR / 'craft_8phase.yaml').read_text())
+    doc = yaml.safe_load(resolve_trajectory_path('craft_8phase').read_text())
     edit(doc)
     path = tmp_path / 'trajectory.yaml'
     path.write_text(yaml.safe_dump(doc))
@@ -85,7 +85,7 @@ def test_bad_fields_are_named(robot, tmp_path, edit, message):
 
 
 def test_unknown_name_is_refused(robot):
-    with pytest.raises(ConfigError, match="^trajectory: no trajectory named 'nope'"):
+    with pytest.raises(ConfigError, match="^trajectory: no trajectory named 'nope'.*available"):
         Trajectory.load('nope', robot)
 
 
