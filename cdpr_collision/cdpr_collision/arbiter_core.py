@@ -85,7 +85,7 @@ class Arbiter:
 
     def __init__(self, robot, params: ArbiterParams | None = None):
         self.robot = robot
-        self.params = params or ArbiterParams()
+        self.params = params or ArbiterParams()    # may be replaced at run time
         self.tau_min = np.asarray(robot.tension_min, dtype=float)
         self.tau_max = np.asarray(robot.tension_max, dtype=float)
         self._dynamics = InverseDynamics(robot)
@@ -170,7 +170,7 @@ class Arbiter:
         self._managed[cable] = managed
         self._check_feasibility(t, managed, position_d, rotation_d, events)
         events.append(make_event('management_started', t, cable=cable + 1, strategy=strategy,
-                             tau_max_target=round(max(self.tau_min[cable], managed.floor), 4)))
+                                 tau_max_target=round(max(self.tau_min[cable], managed.floor), 4)))
         if strategy == 2:
             self._to_strategy2(t, managed, events, reason=None)
 

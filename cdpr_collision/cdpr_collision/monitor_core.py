@@ -203,7 +203,7 @@ class CollisionMonitor:
                 return
             self._pending = _Collision(t_detected=t, cable_max_dtau=cable, t_changed=t)
             events.append(make_event('collision_detected', t, cable_max_dtau=cable + 1,
-                                 dtau_max=round(float(dtau[cable]), 4)))
+                                     dtau_max=round(float(dtau[cable]), 4)))
         pending = self._pending
         pending.dtau_sum += dtau
         pending.g_sum += g
@@ -223,9 +223,9 @@ class CollisionMonitor:
         self._holdoff_until = t + self.params.secondary_holdoff_s
         np.maximum(pending.pattern, dtau, out=pending.pattern)
         events.append(make_event('cable_identified', t, cable=result.cable + 1,
-                             cable_max_dtau=result.cable_max_dtau + 1,
-                             confidence=result.confidence,
-                             g=np.round(mean_g, 4).tolist(), dtau=np.round(mean_dtau, 4).tolist()))
+                                 cable_max_dtau=result.cable_max_dtau + 1,
+                                 confidence=result.confidence, g=np.round(mean_g, 4).tolist(),
+                                 dtau=np.round(mean_dtau, 4).tolist()))
 
     def _classify(self, t, f_eq_norm, events) -> None:
         threshold = self.params.severe_threshold_n
@@ -237,8 +237,8 @@ class CollisionMonitor:
                     record.phase = 'managing'
                     record.t_changed = t
                     events.append(make_event('classified', t, cable=record.cable + 1,
-                                         severity=record.severity,
-                                         f_eq=round(record.f_eq_peak, 4)))
+                                             severity=record.severity,
+                                             f_eq=round(record.f_eq_peak, 4)))
             elif (record.phase == 'managing' and record.severity == 'minor'
                   and f_eq_norm > threshold):
                 record.severity = 'severe'
