@@ -80,6 +80,22 @@ class _Managed:
     escalation_checked: bool = False
 
 
+def _unchecked_command(stamp_ns: int, delta_q, feedback_factor, tau_max) -> ManagementCommand:
+    """A ManagementCommand without re-running its array validation (~10 us, the hot path).
+
+    Only for read-only arrays that are valid by construction: the validated nominal arrays,
+    or ramp values between validated nominal and targets (factor in [0, 1], ceiling >=
+    tau_min > 0, finite delta_q). Tests build the same commands through the checked
+    constructor.
+    """
+    command = object.__new__(ManagementCommand)
+    object.__setattr__(command, 'stamp_ns', int(stamp_ns))
+    object.__setattr__(command, 'delta_q', delta_q)
+    object.__setattr__(command, 'feedback_factor', feedback_factor)
+    object.__setattr__(command, 'tau_max', tau_max)
+    return command
+
+
 class Arbiter:
     """Turns the monitor verdict into one management command per tick."""
 
@@ -93,18 +109,6 @@ class Arbiter:
         self._nominal = ManagementCommand.nominal(0, self.tau_max)
         self.enabled = True
         self.reset()
-
-    def _nominal_at(self, stamp_ns: int) -> ManagementCommand:
-        """The nominal command at a stamp, sharing the validated read-only nominal arrays.
-
-        The hot idle path: building a ManagementCommand re-validates its three arrays (~10 us),
-        which the arrays of `self._nominal` have already passed.
-        """
-        command = object.__new__(ManagementCommand)
-        object.__setattr__(command, 'stamp_ns', int(stamp_ns))
-        for name in ('delta_q', 'feedback_factor', 'tau_max'):
-            object.__setattr__(command, name, getattr(self._nominal, name))
-        return command
 
     def reset(self) -> None:
         """Back to nominal; forget every managed cable."""
@@ -134,7 +138,8 @@ class Arbiter:
         stamp_ns = round(t * 1e9) if stamp_ns is None else stamp_ns
         if not self._managed and verdict.cable == 0 or not self.enabled \
                 or self.params.mode == 'off':
-            return self._nominal_at(stamp_ns), events
+            return _unchecked_command(stamp_ns, self._nominal.delta_q,
+                                      self._nominal.feedback_factor, self._nominal.tau_max), events
         phase = Phase.parse(verdict.phase).label
         if phase in ACTIVE_PHASES and verdict.cable > 0:
             self._on_collision(t, verdict.cable - 1, Severity.parse(verdict.severity).label,
@@ -258,4 +263,6 @@ class Arbiter:
             tau_max[c] = max(managed.ceiling.value(t), managed.floor)
             feedback[c] = managed.feedback.value(t)
             delta_q[c] = managed.delta_q.value(t)
-        return ManagementCommand(stamp_ns, delta_q, feedback, tau_max)
+        for array in (delta_q, feedback, tau_max):
+            array.setflags(write=False)
+        return _unchecked_command(stamp_ns, delta_q, feedback, tau_max)

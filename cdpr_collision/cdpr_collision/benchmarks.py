@@ -31,24 +31,34 @@ def _robot_and_geometry(robot_file=ROBOT_FILE):
 
 
 def collision_step_us(ticks: int = 5000, seed: int = 0) -> dict:
-    """p50 / p99 [us] of one monitor step + one arbiter step on noisy idle ticks."""
+    """Cost [us] of one monitor step + one arbiter step: idle ticks (noise only) and managing
+
+    ticks (a synthetic contact on cable 8, Strategy 1 with its LP every 0.1 s).
+    """
     robot, position, rotation, geometry = _robot_and_geometry()
-    monitor, arbiter = CollisionMonitor(robot), Arbiter(robot)
     rng = np.random.default_rng(seed)
     tau_d = np.full(8, 15.0)
-    tau_m = tau_d + rng.normal(0.0, 1.0, (ticks, 8))
+    noise = rng.normal(0.0, 1.0, (ticks, 8))
+    push = contact_residuals(geometry, position, robot.es, tau_d, 7, 0.04, 0.5,
+                             np.array([0.3, 1.0, 0.2]), 10.0, 0.0, rng)
     l_u = geometry.lengths.copy()
     unit = geometry.unit
-    costs = np.empty(ticks)
     clock = time.perf_counter_ns
-    for k in range(ticks):
-        t = k * 1e-3
-        start = clock()
-        out = monitor.step(t, tau_m[k], tau_d, unit)
-        arbiter.step(t, out.state, tau_m[k], l_u, position, rotation, k * 1_000_000)
-        costs[k] = clock() - start
-    return {'collision_step_us_p50': float(np.percentile(costs, 50) / 1e3),
-            'collision_step_us_p99': float(np.percentile(costs, 99) / 1e3)}
+    figures = {}
+    for label, offset in (('', np.zeros(8)), ('_managing', push)):
+        monitor, arbiter = CollisionMonitor(robot), Arbiter(robot)
+        costs = np.empty(ticks)
+        for k in range(ticks):
+            t = k * 1e-3
+            tau_m = tau_d + offset + noise[k]
+            start = clock()
+            out = monitor.step(t, tau_m, tau_d, unit)
+            arbiter.step(t, out.state, tau_m, l_u, position, rotation, k * 1_000_000)
+            costs[k] = clock() - start
+        figures[f'collision_step{label}_us_p50'] = float(np.percentile(costs, 50) / 1e3)
+        figures[f'collision_step{label}_us_p99'] = float(np.percentile(costs, 99) / 1e3)
+        figures[f'collision_step{label}_us_max'] = float(costs.max() / 1e3)
+    return figures
 
 
 def identification_accuracy_synthetic(trials: int = 400, noise_n: float = 0.0,

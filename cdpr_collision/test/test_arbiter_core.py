@@ -3,6 +3,7 @@ import pytest
 
 from cdpr_collision.arbiter_core import Arbiter, ArbiterParams
 from cdpr_collision.monitor_core import MonitorState
+from cdpr_msgs_py.management import ManagementCommand
 
 IDLE = MonitorState()
 TAU_M = np.full(8, 20.0)
@@ -149,3 +150,13 @@ def test_mode_off_and_disabled_stay_nominal(robot, pose):
 def test_bad_mode_is_refused():
     with pytest.raises(ValueError, match='mode'):
         ArbiterParams(mode='panic')
+
+
+def test_every_command_passes_the_checked_constructor(robot, pose):
+    arbiter = Arbiter(robot)
+    commands, _ = _run(arbiter, pose, lambda t: managing(4, 'severe') if t < 3.0 else ENDED,
+                       0.0, 9.0)
+    for _, command in commands:
+        checked = ManagementCommand(command.stamp_ns, command.delta_q, command.feedback_factor,
+                                    command.tau_max)
+        assert checked == command and not command.tau_max.flags.writeable
