@@ -55,7 +55,7 @@ PARAMETERS = (
                   max=2 ** 31 - 1),
     ParameterSpec('duration', 0.0, 'run length in sim time, 0 = the scenario duration (sim) '
                   'or unlimited (udp)', unit='s', min=0.0, max=1e6),
-    ParameterSpec('lockstep_timeout_ms', 100.0, 'wall time to wait for the command answering '
+    ParameterSpec('lockstep_timeout_ms', 1000.0, 'wall time to wait for the command answering '
                   'a tick before a deadline miss (zero-order hold)', unit='ms', min=0.5,
                   max=60000.0),
     ParameterSpec('watchdog_ms', 10.0, 'no valid command for this long (in 1 ms ticks) -> '
@@ -104,6 +104,8 @@ class HwBridgeNode(LifecycleNode):
         self._supervisor: CommandSupervisor | None = None
         self._timers = []
         self._active = False
+        self._finished = False
+        self._current = None
         if self.params['autostart']:
             if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
                 self.trigger_activate()
@@ -253,6 +255,9 @@ class HwBridgeNode(LifecycleNode):
         elif self._submitted_for_ns is None:
             if waited_ms >= self.params['lockstep_timeout_ms']:
                 self._deadline_misses += 1
+                self.get_logger().warning(
+                    f'deadline miss: no command for t = {self._current.stamp_ns * 1e-9:.3f} s '
+                    f'within {self.params["lockstep_timeout_ms"]} ms', throttle_duration_sec=1.0)
                 self._advance()
                 self._drain()
         elif waited_ms >= self.params['udp_resend_ms']:
@@ -304,6 +309,10 @@ class HwBridgeNode(LifecycleNode):
     def _on_safe_hold(self, request, response):
         if self._supervisor is None:
             response.success, response.message = False, 'not configured'
+            return response
+        if self._finished:
+            response.success = True
+            response.message = 'run finished: the bridge no longer drives the winches'
             return response
         self._supervisor.request_hold('requested via ~/safe_hold')
         self.get_logger().warning('safe hold requested')
