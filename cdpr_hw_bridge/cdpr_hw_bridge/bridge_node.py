@@ -16,6 +16,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -37,6 +38,7 @@ FINISHED = '~/finished'
 FINISHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STARTUP_REPUBLISH_S = 0.1
+RCLError = _rclpy.RCLError
 _ZERO3 = np.zeros(3)
 
 PARAMETERS = (
@@ -97,6 +99,7 @@ class HwBridgeNode(LifecycleNode):
         self.create_service(Trigger, '~/safe_hold', self._on_safe_hold)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self._guard = self.create_guard_condition(self._drain)
+        self._guard_change_state_service()
         self._messages = {
             'clock': ClockMsg(), 'joints': JointState(), 'cables': JointState(),
             'pose': PoseStamped(), 'contact': WrenchStamped(), 'point': PointStamped()}
@@ -109,6 +112,31 @@ class HwBridgeNode(LifecycleNode):
         if self.params['autostart']:
             if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
                 self.trigger_activate()
+
+    def _guard_change_state_service(self) -> None:
+        """Answer an impossible ~/change_state request with success=false instead of dying.
+
+        rclpy 7.1 raises RCLError out of the service callback (ending the process) when a
+        client requests a transition the current state does not have, e.g. configure while
+        autostart already activated the node.
+        """
+        service = getattr(self, '_service_change_state', None)
+        if service is None:  # enable_communication_interface=False
+            return
+        handle_request = service.callback
+
+        def guarded(request, response):
+            try:
+                return handle_request(request, response)
+            except RCLError as error:
+                self.get_logger().error(
+                    f'change_state refused (transition {request.transition.id} '
+                    f'{request.transition.label!r} not possible now; launched with '
+                    f'autostart:=true?): {error}')
+                response.success = False
+                return response
+
+        service.callback = guarded
 
     def _on_parameter(self, name: str, value) -> None:
         """Take an accepted change; it applies at the next configure (timeouts at once)."""

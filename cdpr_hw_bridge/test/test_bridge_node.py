@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import TransitionCallbackReturn
@@ -199,6 +201,18 @@ def test_lifecycle_transitions(graph):
     assert g.bridge.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
     assert g.bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
     assert g.bridge.trigger_shutdown() == TransitionCallbackReturn.SUCCESS
+
+
+def test_an_impossible_change_state_request_is_refused_not_fatal(graph):
+    g = graph(lockstep(), controller=False)
+    client = g.probe.create_client(ChangeState, 'hw_bridge/change_state')
+    g.spin_until(client.service_is_ready, what='change_state ready')
+    request = ChangeState.Request()
+    request.transition.id = Transition.TRANSITION_CONFIGURE
+    future = client.call_async(request)
+    g.spin_until(future.done, what='change_state answered')
+    assert future.result().success is False
+    assert g.bridge.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
 
 
 def test_lockstep_runs_to_duration_and_is_deterministic_under_load(graph):
