@@ -20,9 +20,10 @@ class ScriptedStrategy:
     """Management by script (tuning without the collision cores): the paper's Strategy 1 or 2.
 
     From `t_start` [s] (None: from the first tick where the cable's measured tension exceeds
-    its desired one by more than `trigger_n` [N], the paper's T_h) on cable `cable` (1..8), with `progress` ramping 0 -> 1 over `ramp_s`:
-    tau_max ramps linearly from the desired tension at `t_start` down to tau_min (both
-    strategies); Strategy 1 also fades the joint feedback factor from 1 to 0. Strategy 2 keeps
+    its desired one by more than `trigger_n` [N], the paper's T_h) on cable `cable` (1..8),
+    with `progress` ramping 0 -> 1 over `ramp_s`: tau_max ramps linearly from the desired
+    tension at `t_start` down to tau_min (both strategies); Strategy 1 also fades the joint
+    feedback factor from 1 to 0. Strategy 2 keeps
     the position loop on (factor 1) -- with Gamma_c faded to 0 a q_d shift would do nothing --
     and shifts q_d so that the winch target lies `progress * alpha tau_m,c l_u / ES` (eq. (19))
     of cable beyond the *current* measured winch angle, re-evaluated every tick from the

@@ -113,3 +113,18 @@ def test_scripted_strategy_refuses_bad_arguments():
         ScriptedStrategy(ROBOT, 8, 1.0, 3)
     with pytest.raises(ValueError, match='ramp_s'):
         ScriptedStrategy(ROBOT, 8, 1.0, 1, ramp_s=0.0)
+
+
+def test_collision_cores_plug_into_the_lockstep_chain():
+    monitor_core = pytest.importorskip('cdpr_collision.monitor_core')
+    arbiter_core = pytest.importorskip('cdpr_collision.arbiter_core')
+    scenario = dataclasses.replace(_scenario('fig4_detect'), duration=5.6)
+    run = run_cell_inprocess(
+        scenario, ROBOT, HARDWARE, monitor=monitor_core.CollisionMonitor(ROBOT),
+        arbiter=arbiter_core.Arbiter(ROBOT, arbiter_core.ArbiterParams(mode='off')))
+    detections = [event['t'] for output in run['monitor'] for event in output.events
+                  if event['event'] == 'collision_detected']
+    assert detections and 5.0 < detections[0] < 5.6
+    assert len(run['monitor']) == len(run['t'])
+    with pytest.raises(ValueError, match='monitor'):
+        run_cell_inprocess(scenario, ROBOT, HARDWARE, arbiter=arbiter_core.Arbiter(ROBOT))

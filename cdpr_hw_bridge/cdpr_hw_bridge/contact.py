@@ -83,12 +83,23 @@ def extra_length_and_slope(free_length: float, position: float, depth: float):
     return root_a + root_b - free_length, depth / root_a + depth / root_b
 
 
-def hand_force_magnitude(free_length: float, position: float, depth: float, tension: float):
-    """|hand force| [N] at `depth` [m] for a cable tension [N]: tension * |e_PB + e_PL|."""
+def _direction_sum(free_length: float, position: float, depth: float):
+    """|e_PB + e_PL| and its derivative with respect to depth, for a perpendicular push."""
     a = position * free_length
     b = free_length - a
-    return tension * (depth / math.sqrt(a * a + depth * depth)
-                      + depth / math.sqrt(b * b + depth * depth))
+    ra = math.sqrt(a * a + depth * depth)
+    rb = math.sqrt(b * b + depth * depth)
+    across = depth / ra + depth / rb             # component along the push normal
+    along = b / rb - a / ra                      # component along the cable
+    d_across = a * a / ra ** 3 + b * b / rb ** 3
+    d_along = depth * (a / ra ** 3 - b / rb ** 3)
+    norm = math.sqrt(across * across + along * along)
+    return norm, (across * d_across + along * d_along) / max(norm, 1e-12)
+
+
+def hand_force_magnitude(free_length: float, position: float, depth: float, tension: float):
+    """|hand force| [N] at `depth` [m] for a cable `tension` [N]: tension * |e_PB + e_PL|."""
+    return tension * _direction_sum(free_length, position, depth)[0]
 
 
 def depth_for_force(force: float, free_length: float, position: float, base_stretch: float,
@@ -108,19 +119,14 @@ def depth_for_force(force: float, free_length: float, position: float, base_stre
     for _ in range(iterations):
         extra, slope = extra_length_and_slope(free_length, position, depth)
         tension = max(stiffness * (base_stretch + extra), 0.0)
-        a = position * free_length
-        b = free_length - a
-        ra = math.sqrt(a * a + depth * depth)
-        rb = math.sqrt(b * b + depth * depth)
-        sin_sum = depth / ra + depth / rb
-        residual = tension * sin_sum - force
+        spread, d_spread = _direction_sum(free_length, position, depth)
+        residual = tension * spread - force
         if residual > 0.0:
             high = depth
         else:
             low = depth
-        d_sin = a * a / ra ** 3 + b * b / rb ** 3
         d_tension = stiffness * slope if tension > 0.0 else 0.0
-        derivative = d_tension * sin_sum + tension * d_sin
+        derivative = d_tension * spread + tension * d_spread
         step = depth - residual / derivative if derivative > 0.0 else 0.5 * (low + high)
         depth = step if low < step < high else 0.5 * (low + high)
     return depth

@@ -125,6 +125,8 @@ class CraftSimulator:
         self._anchors = np.array(self.robot.anchors)
         self._feed = np.array(hardware_config.payload_feed_point_m)
         self._attach = np.array(hardware_config.payload_attach_point_m)
+        self._com_at_origin = not np.any(self.robot.center_of_mass)
+        self._inverse_inertia = np.linalg.inv(self.robot.inertia)
         self.reset()
 
     # --- state -----------------------------------------------------------------------------
@@ -176,12 +178,13 @@ class CraftSimulator:
 
     # --- one tick ---------------------------------------------------------------------------
     def step(self, torque) -> SimMeasurement:
-        """Apply motor `torque` (8,) [N m] (saturated) for one tick; the next tick's measurement."""
+        """Apply motor `torque` (8,) [N m] (saturated) for one tick; the measurement after it."""
         torque = np.asarray(torque, dtype=float)
         if torque.shape != (self.robot.num_cables,):
             raise ValueError(f'torque: expected 8 values, got shape {torque.shape}')
-        if not np.all(np.isfinite(torque)):
-            raise ValueError(f'torque: non-finite value at cable {int(np.argmin(np.isfinite(torque))) + 1}')
+        finite = np.isfinite(torque)
+        if not finite.all():
+            raise ValueError(f'torque: non-finite value at cable {int(np.argmin(finite)) + 1}')
         self.applied = self.winches.saturate(torque)
         lengths, wrench, contact = self._tick_geometry()
         self._integrate(lengths, wrench)
@@ -227,17 +230,23 @@ class CraftSimulator:
 
     def _mass_matrix(self):
         """Inverse 6x6 mass matrix and bias wrench (6,) about the platform origin, `world`."""
-        robot = self.robot
-        com = self.R @ robot.center_of_mass
+        robot, R = self.robot, self.R
+        omega = self.v[3:]
+        bias = np.zeros(6)
+        if self._com_at_origin:
+            inverse = np.zeros((6, 6))
+            inverse[:3, :3] = np.eye(3) / robot.mass
+            inverse[3:, 3:] = R @ self._inverse_inertia @ R.T
+            bias[3:] = _cross(omega, R @ (robot.inertia @ (R.T @ omega)))
+            return inverse, bias
+        com = R @ robot.center_of_mass
         com_skew = _skew(com)
-        inertia = self.R @ robot.inertia @ self.R.T - robot.mass * com_skew @ com_skew
+        inertia = R @ robot.inertia @ R.T - robot.mass * com_skew @ com_skew
         mass = np.zeros((6, 6))
         mass[:3, :3] = robot.mass * np.eye(3)
         mass[:3, 3:] = -robot.mass * com_skew
         mass[3:, :3] = robot.mass * com_skew
         mass[3:, 3:] = inertia
-        omega = self.v[3:]
-        bias = np.empty(6)
         bias[:3] = robot.mass * _cross(omega, _cross(omega, com))
         bias[3:] = _cross(omega, inertia @ omega)
         return np.linalg.inv(mass), bias
@@ -247,33 +256,32 @@ class CraftSimulator:
         substeps = self.config.substeps
         h = self.dt / substeps
         inverse_mass, bias = self._mass_matrix()
-        drive_wrench = self._static_load() - bias
-        accel_per_tension = inverse_mass @ wrench          # (6, 8)
-        free_accel = inverse_mass @ drive_wrench           # (6,)
+        accel_per_tension = inverse_mass @ wrench                    # (6, 8)
+        free_accel = inverse_mass @ (self._static_load() - bias)     # (6,)
         wrench_t = wrench.T
         es, zero_length, drum = self._es, self._zero_length, self._drum
-        beta = self.config.cable_damping_s
+        damping = self.config.cable_damping_s
         winches = self.winches
+        winches.begin_tick(self.applied, self.tension, h)
         v = self.v
         length = lengths
-        theta = np.zeros(3)
-        position = self.p
+        length_rate = -(wrench_t @ v)
+        displacement = np.zeros(6)
         for _ in range(substeps):
             unstretched = zero_length - drum * winches.angle
             stretch = length - unstretched
-            stretch_rate = drum * winches.rate - wrench_t @ v
-            tension = es * (stretch + beta * stretch_rate) / unstretched
-            tension = np.where(stretch > 0.0, np.maximum(tension, 0.0), 0.0)
-            winches.substep(self.applied, tension, h)
+            tension = es * (stretch + damping * (length_rate + drum * winches.rate)) / unstretched
+            tension = np.maximum(tension, 0.0) * (stretch > 0.0)
+            winches.substep(tension)
             v = v + h * (accel_per_tension @ tension + free_accel)
-            length = length - h * (wrench_t @ v)
-            position = position + h * v[:3]
-            theta = theta + h * v[3:]
+            length_rate = -(wrench_t @ v)
+            length = length + h * length_rate
+            displacement += h * v
         unstretched = zero_length - drum * winches.angle
         self.tension = np.maximum(es * (length - unstretched) / unstretched, 0.0)
         self.v = v
-        self.p = position
-        self.R = _rotation_from_vector(theta) @ self.R
+        self.p = self.p + displacement[:3]
+        self.R = _rotation_from_vector(displacement[3:]) @ self.R
 
     # --- sensors ----------------------------------------------------------------------------
     def _measure(self) -> SimMeasurement:

@@ -56,13 +56,24 @@ class WinchBank:
         holding = np.clip(applied / ramp + 1.0, 0.0, 1.0)
         return np.clip(np.maximum(overhauled, released), 0.0, 1.0) * holding
 
-    def substep(self, applied, tension, h: float) -> None:
-        """Advance the drums by `h` [s] under motor torque `applied` (saturated) and `tension`."""
-        drive = applied - self.drum_radius * tension
-        free = self.rate + h * drive / self.inertia
-        stick = h * self.coulomb / self.inertia
-        slipped = np.sign(free) * np.maximum(np.abs(free) - stick, 0.0)
-        engagement = self.brake_engagement(applied, tension) * (slipped < 0.0)
-        damping = self.viscous + self.brake_damping * engagement
-        self.rate = slipped / (1.0 + h * damping / self.inertia)
-        self.angle += h * self.rate
+    def begin_tick(self, applied, tension, h: float) -> None:
+        """Fix the tick's motor torque `applied` [N m] (saturated) and substep `h` [s].
+
+        The brake engagement is evaluated once per tick from the tick-start `tension` [N].
+        """
+        inertia = self.inertia
+        self._h = h
+        self._drive_step = h * applied / inertia
+        self._tension_step = h * self.drum_radius / inertia
+        self._stick = h * self.coulomb / inertia
+        engaged = self.viscous + self.brake_damping * self.brake_engagement(applied, tension)
+        self._winding_factor = 1.0 / (1.0 + h * self.viscous / inertia)
+        self._unwinding_factor = 1.0 / (1.0 + h * engaged / inertia)
+
+    def substep(self, tension) -> None:
+        """Advance the drums by one substep under the cable `tension` (8,) [N]."""
+        free = self.rate + self._drive_step - self._tension_step * tension
+        slipped = np.sign(free) * np.maximum(np.abs(free) - self._stick, 0.0)
+        self.rate = slipped * np.where(slipped < 0.0, self._unwinding_factor,
+                                       self._winding_factor)
+        self.angle += self._h * self.rate

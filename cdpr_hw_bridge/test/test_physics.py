@@ -210,7 +210,8 @@ class _SpringLoad:
 
     def run(self, torque, seconds, h=5e-4):
         for _ in range(int(seconds / h)):
-            self.bank.substep(np.full(8, torque), self.tension(), h)
+            self.bank.begin_tick(np.full(8, torque), self.tension(), h)
+            self.bank.substep(self.tension())
         return self.tension()
 
 
