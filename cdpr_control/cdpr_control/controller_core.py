@@ -4,10 +4,13 @@ trajectory -> (p_d, R_d, v_d, v_dot_d) -> IGM (l_d, W_d, u_d) -> IDM eq. (4) -> 
 distribution eq. (5)-(6) with the management tau_max -> IGEM (q_d from l_d and tau_d) + the
 management delta_q -> joint PID eq. (1), (3) scaled by the feedback factor -> eq. (7).
 
-Desired winch rates: `q_d = (L0 - l_d / (1 + tau_d / ES)) / r_d`, so
-`q_dot_d = -(l_dot_d / s - l_d tau_dot_d / (ES s^2)) / r_d` with `s = 1 + tau_d / ES`,
-`l_dot_d = -W^T v_d` exact and `tau_dot_d` a backward difference over one tick; `q_ddot_d` is
-the backward difference of `q_dot_d` (0 when the previous tick is not exactly one `dt` back).
+Desired winch rates: `q_d = (L0 - l_u) / r_d`, `l_u = l_d / s`, `s = 1 + tau_d / ES`, so
+`q_dot_d = -(l_dot_d - l_u tau_dot_d / ES) / (s r_d)` with `l_dot_d = -W^T v_d` exact and
+`tau_dot_d` a backward difference over one tick, clamped to +-`tension_rate_limit` [N/s] so a
+step of tau_d (a management ramp restarting, a switch to the relaxed distribution) cannot kick
+the PID through its derivative term. `q_ddot_d` is the backward difference of the rigid part
+`-l_dot_d / (s r_d)` (tension steps excluded for the same reason). Both differences are 0 when
+the previous tick is not exactly one `dt` back (first tick, a jump in t).
 """
 
 import math
@@ -55,7 +58,8 @@ def _checked(values, field):
 class ControllerCore:
     """The controller of one robot along one trajectory, one `step` per tick of `dt` [s]."""
 
-    def __init__(self, robot, trajectory, gains: JointGains = JointGains(), dt: float = 1e-3):
+    def __init__(self, robot, trajectory, gains: JointGains = JointGains(), dt: float = 1e-3,
+                 tension_rate_limit: float = 50.0):
         """Build IDM, tension distributor and joint controller for `robot` (RobotParams)."""
         self.robot = robot
         self.trajectory = trajectory
@@ -66,6 +70,7 @@ class ControllerCore:
         self._inv_es = 1.0 / np.array(robot.es)
         self._inv_drum = 1.0 / np.array(robot.drum_radius)
         self._inv_dt = 1.0 / self.dt
+        self._tension_rate_limit = float(tension_rate_limit)
         self._zeros = np.zeros(8)
         self._zero_length = np.array(robot.zero_angle_length)
         self._tau_min = np.array(robot.tension_min)
@@ -73,6 +78,11 @@ class ControllerCore:
         self._nominal_delta = np.zeros(8)
         self._nominal_factor = np.ones(8)
         self._previous = None   # (t, tau_d, q_dot_d) of the last tick
+
+    @property
+    def gains(self) -> JointGains:
+        """Joint PID gains in use."""
+        return self._joints.gains
 
     def set_gains(self, gains: JointGains):
         """Use new joint PID gains from the next tick."""
@@ -109,16 +119,19 @@ class ControllerCore:
         inv_stretch = 1.0 / (1.0 + tau_d * self._inv_es)
         l_u = l_d * inv_stretch
         q_d = (self._zero_length - l_u) * self._inv_drum
+        scale = inv_stretch * self._inv_drum
+        rigid_rate = -l_dot_d * scale
         previous = self._previous
         if previous is not None and abs(t - previous[0] - self.dt) < 0.5 * self.dt:
-            # l_u = l / s, s = 1 + tau / ES: l_u_dot = (l_dot - l_u tau_dot / ES) / s
-            tau_dot_d = (tau_d - previous[1]) * self._inv_dt
-            q_dot_d = (l_u * tau_dot_d * self._inv_es - l_dot_d) * inv_stretch * self._inv_drum
-            q_ddot_d = (q_dot_d - previous[2]) * self._inv_dt
+            limit = self._tension_rate_limit
+            tau_dot_d = np.minimum(np.maximum((tau_d - previous[1]) * self._inv_dt, -limit),
+                                   limit)
+            q_dot_d = rigid_rate + l_u * tau_dot_d * self._inv_es * scale
+            q_ddot_d = (rigid_rate - previous[2]) * self._inv_dt
         else:
-            q_dot_d = -l_dot_d * inv_stretch * self._inv_drum
+            q_dot_d = rigid_rate
             q_ddot_d = self._zeros
-        self._previous = (t, tau_d, q_dot_d)
+        self._previous = (t, tau_d, rigid_rate)
         q_d = q_d + delta_q
         command = self._joints.step(q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, factor)
         return ControllerOutput(

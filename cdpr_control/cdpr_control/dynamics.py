@@ -26,12 +26,21 @@ class InverseDynamics:
         self._com = np.array(robot.center_of_mass)
         self._weight = robot.mass * np.array(robot.gravity)
         self._com_at_origin = not np.any(self._com)
+        # Isotropic inertia about a CoM at the origin: R I R^T = I and w x (I w) = 0.
+        self._isotropic = (self._com_at_origin
+                           and np.allclose(self._inertia, self._inertia[0, 0] * np.eye(3)))
 
     def required_wrench(self, rotation, twist, twist_rate, external_wrench=None) -> np.ndarray:
         """Cable wrench w_ext (6,) [N, N m] for R (3, 3), v (6,), v_dot (6,), w_e (6,) or None."""
+        wrench = np.empty(6)
+        if self._isotropic:
+            wrench[:3] = self._mass * twist_rate[:3] - self._weight
+            wrench[3:] = self._inertia[0, 0] * twist_rate[3:]
+            if external_wrench is not None:
+                wrench -= external_wrench
+            return wrench
         omega = twist[3:]
         inertia_o = rotation @ self._inertia @ rotation.T
-        wrench = np.empty(6)
         if self._com_at_origin:
             wrench[:3] = self._mass * twist_rate[:3] - self._weight
             wrench[3:] = inertia_o @ twist_rate[3:] + _cross(omega, inertia_o @ omega)

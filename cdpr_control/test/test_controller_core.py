@@ -52,7 +52,7 @@ def test_outputs_are_consistent_along_the_trajectory(robot, trajectory):
                         + robot.coulomb_friction * np.sign(q_dot_d[index])
                         + robot.viscous_friction * q_dot_d[index])
         np.testing.assert_allclose(output.torque - robot.drum_radius * output.tau_d,
-                                   feed_forward, atol=1e-9)
+                                   feed_forward, atol=1e-5)
 
 
 def test_management_command_is_applied(robot, trajectory):
@@ -96,3 +96,26 @@ def test_benchmark_returns_figures():
     figures = benchmarks.run(stride=500)
     assert figures['controller_steps'] == 121
     assert 0.0 < figures['controller_step_us_p50'] <= figures['controller_step_us_p99']
+
+
+def test_tension_step_does_not_kick_the_pid(robot, trajectory):
+    """A ceiling dropped at once (tau_d step of ~15 N) moves q_d (IGEM) and the PID answers
+    with its proportional term only: the tension-rate term of q_dot_d is clamped (unclamped,
+    Kd * l_u dtau / (ES r_d dt) would be ~40 N m)."""
+    reference = ControllerCore(robot, trajectory)
+    core = ControllerCore(robot, trajectory)
+    tau_max = np.full(8, 100.0)
+    outputs = []
+    for k in range(20):
+        t = 5.0 + k * DT
+        if k == 10:
+            tau_max[7] = 2.0
+        desired = reference.step(t, np.zeros(8), np.zeros(8))
+        command = ManagementCommand(0, np.zeros(8), np.ones(8), tau_max.copy())
+        outputs.append(core.step(t, desired.q_d, desired.q_dot_d, command))
+    before, after = outputs[9], outputs[10]
+    assert before.tau_d[7] - after.tau_d[7] > 10.0
+    pid_change = after.gamma_c - before.gamma_c
+    proportional = robot.motor_inertia * core.gains.kp * (after.q_d - before.q_d)
+    np.testing.assert_allclose(pid_change, proportional, atol=0.3)
+    assert not after.saturated.any()

@@ -36,3 +36,12 @@ def test_matches_newton_euler_with_and_without_com_offset(robot):
         np.testing.assert_allclose(
             InverseDynamics(model).required_wrench(rotation, twist, twist_rate, external),
             expected - external, atol=1e-12)
+
+
+def test_isotropic_shortcut_matches_newton_euler(robot):
+    rng = np.random.default_rng(2)
+    rotation = rotation_rpy([0.2, 0.1, -0.4])
+    twist, twist_rate = rng.normal(size=6), rng.normal(size=6)
+    expected = _newton_euler_about_com(robot, np.zeros(3), rotation, twist, twist_rate)
+    got = InverseDynamics(robot).required_wrench(rotation, twist, twist_rate)
+    np.testing.assert_allclose(got, expected, atol=1e-12)
