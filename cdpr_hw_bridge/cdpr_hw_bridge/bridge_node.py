@@ -187,6 +187,7 @@ class HwBridgeNode(LifecycleNode):
         self._target_timeouts = 0
         self._ticks = 0
         self._ticks_at_last_diag = 0
+        self._last_diag_ns = self._last_event_ns
         self._finished = False
         try:
             self._backend.start()
@@ -383,8 +384,10 @@ class HwBridgeNode(LifecycleNode):
         sup = self._supervisor
         if sup is None or not self._active:
             return
-        rate = float(self._ticks - self._ticks_at_last_diag)
-        self._ticks_at_last_diag = self._ticks
+        now_ns = self._steady.now().nanoseconds
+        elapsed_s = max(1e-9, (now_ns - self._last_diag_ns) * 1e-9)
+        rate = (self._ticks - self._ticks_at_last_diag) / elapsed_s
+        self._ticks_at_last_diag, self._last_diag_ns = self._ticks, now_ns
         if sup.state in (SupervisorState.TRIPPED, SupervisorState.HOLD_REQUESTED):
             level, message = DiagnosticStatus.ERROR, f'safe hold: {sup.hold_reason}'
         elif self._finished:

@@ -222,6 +222,7 @@ def test_lockstep_runs_to_duration_and_is_deterministic_under_load(graph):
     assert g.probe.status.message == 'finished'
     assert g.probe.value('deadline_misses') == '0'
     assert g.probe.value('state') == 'running'
+    assert float(g.probe.value('tick_rate_hz')) > 10.0
     response = g.call('safe_hold')
     assert response.success and 'finished' in response.message
     g.close()
