@@ -167,6 +167,7 @@ class HwBridgeNode(LifecycleNode):
             self.get_logger().error(f'configure failed: {type(error).__name__}: {error}')
             self._backend = None
             return TransitionCallbackReturn.FAILURE
+        self._configured = dict(p)
         self._duration_ns = round(duration * 1e9) if duration > 0 else None
         self._drum_radius = robot.drum_radius
         holding = HoldingLaw(robot.drum_radius, robot.torque_limit, p['hold_kp'], p['hold_kd'])
@@ -398,8 +399,8 @@ class HwBridgeNode(LifecycleNode):
             level, message = DiagnosticStatus.OK, 'running'
         values = {
             'state': sup.state.value, 'hold_reason': sup.hold_reason,
-            'finished': str(self._finished).lower(), 'backend': self.params['backend'],
-            'time_mode': self.params['time_mode'],
+            'finished': str(self._finished).lower(), 'backend': self._configured['backend'],
+            'time_mode': self._configured['time_mode'],
             't': '' if self._current is None else f'{self._current.stamp_ns * 1e-9:.3f}',
             'tick_rate_hz': f'{rate:.1f}', 'deadline_misses': str(self._deadline_misses),
             'target_timeouts': str(self._target_timeouts), 'watchdog_trips': str(sup.trips),
