@@ -95,6 +95,7 @@ def test_bad_inputs_are_refused(robot, trajectory, q, q_dot, message):
 def test_benchmark_returns_figures():
     figures = benchmarks.run(stride=500)
     assert figures['controller_steps'] == 121
+    assert figures['controller_step_us_p50_active_ceiling'] > 0.0
     assert 0.0 < figures['controller_step_us_p50'] <= figures['controller_step_us_p99']
 
 
