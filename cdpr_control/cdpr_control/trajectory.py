@@ -91,7 +91,8 @@ class Trajectory:
         dynamics = InverseDynamics(robot)
         bounds = f'[{robot.tension_min.min():g}, {robot.tension_max.max():g}] N'
 
-        def violation(t):
+        def excess_at(t):
+            """None when tensions in the bounds exist at time t [s], else the excess [N]."""
             sample = self.sample(t)
             geometry = cable_geometry(robot, sample.position, sample.rotation)
             w_ext = dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
@@ -99,13 +100,13 @@ class Trajectory:
             return None if result.status == TdaStatus.OK else result.max_violation
 
         for index, t in enumerate(self._starts):
-            excess = violation(t)
+            excess = excess_at(t)
             if excess is not None:
                 field = 'start' if index == 0 else f'phases.{index - 1}'
                 raise ConfigError(field, f'waypoint not wrench-feasible with tensions in '
                                          f'{bounds} (t = {t:.3f} s, excess {excess:.3g} N)')
         for t in np.arange(0.0, self.duration, step):
-            excess = violation(t)
+            excess = excess_at(t)
             if excess is not None:
                 raise ConfigError('phases', f'not wrench-feasible with tensions in {bounds} '
                                             f'at t = {t:.3f} s (excess {excess:.3g} N)')
