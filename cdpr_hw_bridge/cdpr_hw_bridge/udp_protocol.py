@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import enum
 import struct
+import time
 import zlib
 from dataclasses import dataclass
 
@@ -37,7 +38,7 @@ N_CABLES = 8
 
 _HEADER = struct.Struct('<4sBBHQq')
 _CRC = struct.Struct('<I')
-_MEASUREMENT = struct.Struct('<64dB7x')
+_MEASUREMENT = struct.Struct('<64dB7x')  # layout of the payload (its size is used)
 _TORQUE = struct.Struct('<8d')
 HEADER_SIZE = _HEADER.size
 MAX_SEQUENCE = 2 ** 64 - 1
@@ -140,6 +141,7 @@ _MEASUREMENT_FIELDS = (
     ('cable_lengths', N_CABLES), ('tension_measured', N_CABLES), ('p', 3), ('R', 9),
     ('twist', 6), ('contact_force', 3), ('contact_point', 3),
 )
+_MEASUREMENT_DOUBLES = sum(length for _, length in _MEASUREMENT_FIELDS)
 
 
 def _frame(msg_type: MessageType, seq: int, stamp_ns: int, payload: bytes) -> bytes:
@@ -162,12 +164,17 @@ def _finite_vector(name: str, values, length: int) -> np.ndarray:
 
 def encode_measurement(seq: int, m) -> bytes:
     """Encode any object with the :class:`Measurement` fields (e.g. a SimMeasurement)."""
-    values = [_finite_vector(name, getattr(m, name), length)
-              for name, length in _MEASUREMENT_FIELDS]
+    parts = [np.asarray(getattr(m, name), dtype=np.float64).reshape(-1)
+             for name, _ in _MEASUREMENT_FIELDS]
+    values = np.concatenate(parts).astype('<f8', copy=False)
+    sizes_ok = all(part.size == length for (_, length), part in zip(_MEASUREMENT_FIELDS, parts))
+    if not (sizes_ok and np.isfinite(values).all()):
+        for (name, length), part in zip(_MEASUREMENT_FIELDS, parts):
+            _finite_vector(name, part, length)
     cable = int(m.contact_cable)
     if not 0 <= cable <= N_CABLES:
         raise ValueError(f'contact_cable: expected 0..8, got {cable}')
-    payload = _MEASUREMENT.pack(*np.concatenate(values), cable)
+    payload = values.tobytes() + bytes((cable,)) + bytes(7)
     return _frame(MessageType.MEASUREMENT, seq, int(m.stamp_ns), payload)
 
 
@@ -219,13 +226,17 @@ def decode(datagram: bytes) -> tuple[Header, Measurement | Torque | None]:
 
 
 def _decode_measurement(datagram: bytes, stamp_ns: int) -> Measurement:
-    *numbers, cable = _MEASUREMENT.unpack_from(datagram, HEADER_SIZE)
-    values = np.array(numbers)
+    values = np.frombuffer(datagram, dtype='<f8', count=_MEASUREMENT_DOUBLES,
+                           offset=HEADER_SIZE).copy()
+    cable = datagram[HEADER_SIZE + 8 * _MEASUREMENT_DOUBLES]
     fields = {}
     start = 0
     for name, length in _MEASUREMENT_FIELDS:
-        fields[name] = _finite_vector(name, values[start:start + length], length)
+        fields[name] = values[start:start + length]
         start += length
+    if not np.isfinite(values).all():
+        for name, length in _MEASUREMENT_FIELDS:
+            _finite_vector(name, fields[name], length)
     if cable > N_CABLES:
         raise ProtocolError(f'contact_cable: expected 0..8, got {cable}')
     fields['R'] = fields['R'].reshape(3, 3)
@@ -273,3 +284,27 @@ class SequenceTracker:
         if age < self.WINDOW:
             self._seen_mask |= 1 << age
         return 'reordered'
+
+
+def benchmark_protocol(iterations: int = 5000) -> dict:
+    """Mean cost [us] of encoding / decoding one datagram of each kind (a figure, no assert)."""
+    sample = Measurement(
+        stamp_ns=1_000_000, q=np.ones(N_CABLES), q_dot=np.ones(N_CABLES),
+        applied_torque=np.ones(N_CABLES), cable_lengths=np.full(N_CABLES, 3.0),
+        tension_measured=np.full(N_CABLES, 20.0), p=np.ones(3), R=np.eye(3), twist=np.zeros(6),
+        contact_cable=0, contact_force=np.zeros(3), contact_point=np.zeros(3))
+    measurement = encode_measurement(1, sample)
+    torque = encode_torque(1, 0, np.ones(N_CABLES))
+
+    def mean_us(action) -> float:
+        start = time.perf_counter()
+        for _ in range(iterations):
+            action()
+        return (time.perf_counter() - start) / iterations * 1e6
+
+    return {
+        'udp_encode_measurement_us': mean_us(lambda: encode_measurement(1, sample)),
+        'udp_decode_measurement_us': mean_us(lambda: decode(measurement)),
+        'udp_encode_torque_us': mean_us(lambda: encode_torque(1, 0, sample.q)),
+        'udp_decode_torque_us': mean_us(lambda: decode(torque)),
+    }

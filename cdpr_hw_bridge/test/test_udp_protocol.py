@@ -113,3 +113,34 @@ def test_sequence_tracker_counts_loss_duplicates_and_reordering():
     assert verdicts == ['new', 'new', 'duplicate', 'new', 'reordered', 'duplicate',
                         'reordered', 'new', 'new', 'reordered']
     assert tracker.counts == {'new': 5, 'lost': 96, 'duplicate': 2, 'reordered': 3}
+
+
+@pytest.mark.parametrize('field, value, error, text', [
+    ('q', np.ones(9), up.BadLengthError, 'q: expected 8 values, got 9'),
+    ('R', np.eye(2), up.BadLengthError, 'R: expected 9 values, got 4'),
+    ('contact_point', [0.0, np.inf, 0.0], up.NonFiniteError, r'contact_point\[1\]'),
+])
+def test_bad_measurement_fields_are_refused_naming_the_field(field, value, error, text):
+    with pytest.raises(error, match=text):
+        up.encode_measurement(1, measurement(**{field: value}))
+
+
+def test_non_finite_measurement_is_refused_on_decode():
+    good = up.encode_measurement(1, measurement())
+    body = bytearray(good[:-4])
+    body[up.HEADER_SIZE + 8 * 9:up.HEADER_SIZE + 8 * 10] = struct.pack('<d', np.nan)
+    with pytest.raises(up.NonFiniteError, match=r'q_dot\[1\]'):
+        up.decode(reframe(bytes(body)))
+
+
+def test_datagram_sizes_match_the_documented_layout():
+    assert len(up.encode_measurement(1, measurement())) == 548
+    assert len(up.encode_torque(1, 0, np.zeros(8))) == 92
+    assert len(up.encode_state_request(1)) == 28
+
+
+def test_benchmark_returns_positive_figures():
+    figures = up.benchmark_protocol(iterations=50)
+    assert set(figures) == {'udp_encode_measurement_us', 'udp_decode_measurement_us',
+                            'udp_encode_torque_us', 'udp_decode_torque_us'}
+    assert all(value > 0.0 for value in figures.values())
