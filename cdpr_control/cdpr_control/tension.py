@@ -109,8 +109,8 @@ class TensionDistributor:
 
         The previous basis projected onto the new kernel, `N' = N_prev - W^T (W W^T)^-1 W
         N_prev`, orthonormalised symmetrically, `N' (N'^T N')^-1/2`, is exactly the orthogonal
-        Procrustes alignment of any new basis to N_prev. SVD on the first call or when the
-        kernel turned too far for the projection (not the case along a trajectory).
+        Procrustes alignment of any new basis to N_prev. SVD on the first call, when W W^T is
+        too ill-conditioned for an exact W^+ w_ext, or when the kernel turned too far.
         """
         previous = self._kernel
         if previous is not None:
@@ -122,7 +122,9 @@ class TensionDistributor:
             kernel = previous - back[:, 1:]
             (a, b), (_, d) = (kernel.T @ kernel).tolist()
             det = a * d - b * b
-            if info == 0 and det > 0.25:   # W W^T SPD, columns kept over half their length
+            residual = np.abs(wrench_matrix @ back[:, 0] - w_ext).max()
+            exact = residual <= 1e-10 * (1.0 + np.abs(w_ext).max())
+            if info == 0 and exact and det > 0.25:   # columns kept over half their length
                 root_det = np.sqrt(det)
                 scale = 1.0 / (np.sqrt(a + d + 2.0 * root_det) * root_det)
                 # S = [[a, b], [b, d]]: S^1/2 = (S + sqrt(det) 1) / sqrt(tr + 2 sqrt(det))
