@@ -67,6 +67,8 @@ PARAMETERS = (
     ParameterSpec('udp_resend_ms', 20.0, 'lockstep, udp backend: resend the torque when the '
                   'target has not answered for this long (a datagram was lost)', unit='ms',
                   min=0.5, max=60000.0),
+    ParameterSpec('udp_ground_truth', False, 'udp backend: also publish platform/pose and '
+                  'sim/contact from the target (true for mock_rt_target)'),
     ParameterSpec('udp_target_host', '127.0.0.1', 'real-time target address (udp backend)'),
     ParameterSpec('udp_target_port', 25001, 'real-time target UDP port', min=1, max=65535),
     ParameterSpec('udp_local_port', 0, 'UDP port the bridge binds, 0 = any free one', min=0,
@@ -168,6 +170,8 @@ class HwBridgeNode(LifecycleNode):
             self._backend = None
             return TransitionCallbackReturn.FAILURE
         self._configured = dict(p)
+        self._publish_clock = self._backend.simulated or self._lockstep
+        self._publish_truth = self._backend.simulated or p['udp_ground_truth']
         self._duration_ns = round(duration * 1e9) if duration > 0 else None
         self._drum_radius = robot.drum_radius
         holding = HoldingLaw(robot.drum_radius, robot.torque_limit, p['hold_kp'], p['hold_kd'])
@@ -362,7 +366,7 @@ class HwBridgeNode(LifecycleNode):
     def _publish(self, s) -> None:
         m = self._messages
         stamp = convert.ns_to_stamp(s.stamp_ns)
-        if self._backend.simulated:
+        if self._publish_clock:
             m['clock'].clock = stamp
             self._pub_clock.publish(m['clock'])
         convert.arrays_to_joint_state(s.stamp_ns, names.WINCH_NAMES, position=s.q,
@@ -372,7 +376,7 @@ class HwBridgeNode(LifecycleNode):
                                       velocity=-self._drum_radius * s.q_dot,
                                       effort=s.tension_measured, msg=m['cables'])
         self._pub_cables.publish(m['cables'])
-        if not self._backend.simulated:
+        if not self._publish_truth:
             return
         self._pub_pose.publish(convert.arrays_to_pose(s.stamp_ns, s.p, s.R, WORLD, msg=m['pose']))
         self._pub_contact.publish(convert.arrays_to_wrench(

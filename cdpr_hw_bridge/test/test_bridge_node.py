@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rclpy.context import Context
@@ -320,8 +321,12 @@ def rt_target():
 def test_udp_lockstep_over_faulty_loopback_matches_the_in_process_sim(graph, rt_target):
     process, port = rt_target('--drop', '0.03', '--duplicate', '0.05', '--reorder', '0.03',
                               '--garbage', '0.05', '--fault-seed', '3')
-    u = graph(lockstep(backend='udp', udp_target_port=port, udp_resend_ms=10.0))
+    u = graph(lockstep(backend='udp', udp_target_port=port, udp_resend_ms=10.0,
+                       udp_ground_truth=True))
+    poses = []
+    u.probe.create_subscription(PoseStamped, names.PLATFORM_POSE, poses.append, qos.STREAM)
     udp = record(u)
+    u.spin_until(lambda: len(poses) >= 300, what='ground-truth poses from the target')
     u.diag(lambda p: p.value('finished') == 'true', 'finished on /diagnostics')
     counts = {kv.key: int(kv.value) for kv in u.probe.status.values
               if kv.key.startswith('udp_') or kv.key == 'target_timeouts'}
