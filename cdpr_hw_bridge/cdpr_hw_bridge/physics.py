@@ -61,11 +61,18 @@ def _cross(a, b) -> np.ndarray:
 
 def _rotation_from_vector(theta) -> np.ndarray:
     """Rotation matrix of the rotation vector `theta` [rad] (Rodrigues)."""
-    angle = math.sqrt(theta @ theta)
+    x, y, z = (float(value) for value in theta)
+    angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-15:
         return np.eye(3)
-    k = _skew(theta / angle)
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+    x, y, z = x / angle, y / angle, z / angle
+    s, c = math.sin(angle), math.cos(angle)
+    v = 1.0 - c
+    return np.array([
+        [c + x * x * v, x * y * v - z * s, x * z * v + y * s],
+        [y * x * v + z * s, c + y * y * v, y * z * v - x * s],
+        [z * x * v - y * s, z * y * v + x * s, c + z * z * v],
+    ])
 
 
 def equilibrium_tensions(wrench, load, tension_min, tension_max) -> np.ndarray:
