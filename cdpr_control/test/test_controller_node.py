@@ -134,3 +134,16 @@ def test_lost_joint_states_call_safe_hold_and_report_error(graph):
         s.level == DiagnosticStatus.ERROR for m in received['diagnostics'] for s in m.status),
         timeout_s=3.0)
     assert len(calls) == 1
+
+
+def test_gain_parameters_are_validated_and_applied(graph):
+    controller = graph[0]
+    refused = controller.set_parameters([Parameter('gains.kp', value=-1.0)])[0]
+    assert not refused.successful
+    nan = controller.set_parameters([Parameter('gains.kd', value=float('nan'))])[0]
+    assert not nan.successful and 'gains.kd' in nan.reason
+    accepted = controller.set_parameters([Parameter('gains.kp', value=900.0)])[0]
+    assert accepted.successful
+    assert controller._core.gains.kp == 900.0
+    read_only = controller.set_parameters([Parameter('trajectory', value='other')])[0]
+    assert not read_only.successful
