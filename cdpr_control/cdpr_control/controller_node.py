@@ -64,12 +64,12 @@ PARAMS = (
                   0.0, 1e10),
     ParameterSpec('management_delay_ticks', 2, 'a tick uses the management command stamped '
                   'this many ticks earlier', 'ticks', 0, 100, read_only=True),
-    ParameterSpec('management_timeout_ms', 20.0, 'wall time a tick waits for its management '
+    ParameterSpec('management_timeout_ms', 200.0, 'wall time a tick waits for its management '
                   'command once an arbiter was heard (then: miss, last command held)', 'ms',
                   0.1, 10000.0),
-    ParameterSpec('input_timeout_ms', 50.0, 'wall time without a valid joint state before '
+    ParameterSpec('input_timeout_ms', 100.0, 'wall time without a valid joint state before '
                   'the node holds', 'ms', 1.0, 60000.0),
-    ParameterSpec('safe_hold_after_ms', 500.0, 'wall time without a valid joint state before '
+    ParameterSpec('safe_hold_after_ms', 2000.0, 'wall time without a valid joint state before '
                   'ERROR and the safe-hold call', 'ms', 1.0, 600000.0),
     ParameterSpec('safe_hold_service', 'hw_bridge/safe_hold',
                   'std_srvs/Trigger service of the bridge (relative to the namespace)',
