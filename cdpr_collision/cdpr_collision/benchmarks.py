@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from cdpr_collision.arbiter_core import Arbiter
-from cdpr_collision.identification import g_values, identify
+from cdpr_collision.identification import RANKINGS, g_values, identify
 from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
 from cdpr_collision.synthetic import contact_residuals
 from cdpr_control.kinematics import cable_geometry, rotation_rpy
@@ -68,17 +68,21 @@ def identification_accuracy_synthetic(trials: int = 400, noise_n: float = 0.0,
     rng = np.random.default_rng(seed)
     tau_d = np.full(8, 15.0)
     none = np.zeros(8, dtype=bool)
-    composite = max_dtau = 0
+    composite = {ranking: 0 for ranking in RANKINGS}
+    max_dtau = 0
     for _ in range(trials):
         cable = int(rng.integers(8))
         dtau = contact_residuals(geometry, position, robot.es, tau_d, cable,
                                  rng.uniform(0.02, 0.06), rng.uniform(0.2, 0.8),
                                  rng.normal(size=3), rng.uniform(6.0, 15.0), noise_n, rng)
-        result = identify(dtau, g_values(geometry.unit, dtau), none)
-        composite += result.cable == cable
-        max_dtau += result.cable_max_dtau == cable
-    return {'synthetic_identification_composite': composite / trials,
-            'synthetic_identification_max_dtau': max_dtau / trials}
+        g = g_values(geometry.unit, dtau)
+        for ranking in RANKINGS:
+            composite[ranking] += identify(dtau, g, none, ranking).cable == cable
+        max_dtau += int(np.argmax(dtau)) == cable
+    figures = {f'synthetic_identification_composite_{ranking}': hits / trials
+               for ranking, hits in composite.items()}
+    figures['synthetic_identification_max_dtau'] = max_dtau / trials
+    return figures
 
 
 IDENTIFICATION_WINDOWS_S = (0.0, 0.02, 0.05, 0.1)
@@ -146,7 +150,7 @@ def identification_suite(contacts: int = 200, seed: int = 0,
                              [windows] * contacts))
     figures = {'contacts': contacts}
     for i, window in enumerate(windows):
-        for rule in ('abs', 'signed', 'max_dtau'):
+        for rule in RANKINGS + ('max_dtau',):
             hits = [_answer(r['identified'][i], rule) == r['cable'] for r in runs]
             name = 'max_dtau' if rule == 'max_dtau' else f'composite_{rule}'
             figures[f'{name}_window_{window:g}s'] = float(np.mean(hits))

@@ -2,16 +2,19 @@
 
 g(x) = |sum_{i != x} u_id delta_tau_i| - |delta_tau_x| [N], vectorised from S = U_d delta_tau:
 sum_{i != x} u_id delta_tau_i = S - u_xd delta_tau_x. Ideally g(c) = 0 for the collided cable c;
-g can be negative, so by default cables are ranked by |g| (closest to the ideal zero);
-`ranking='signed'` ranks by g itself (the paper's "smallest g(x)" read literally), which was
-more accurate on our physics simulator (see benchmarks.identification_suite).
+Ranking: `signed` (default) takes the smallest g itself, the paper's "smallest g(x)" read
+literally (Fig. 7: the collided cable has the lowest g); `abs` takes the smallest |g| (closest
+to the ideal g(c) = 0). On 200 seeded contacts on the physics simulator at the detection tick
+the composite rule was right 70 % of the time with `signed` and 26 % with `abs` (max-delta_tau
+heuristic 68 %); `abs` wins only on the static synthetic model, where eq. (13) holds exactly
+(benchmarks.identification_suite / identification_accuracy_synthetic).
 
 Composite rule (0-based indices, cables under management excluded from every set):
-- A = the two largest delta_tau, B = the two smallest |g| (or g), answer = A intersect B;
+- A = the two largest delta_tau, B = the two smallest g (ranked as above), answer = A & B;
 - |A & B| = 1: that cable, confidence 'high';
-- |A & B| = 2 (A == B): the one with the smaller |g| (or g), confidence 'medium';
-- empty: widen both sets to three; if they meet, the smallest |g| (or g) of the meet, else the
-  smallest among cables with delta_tau > 0 (else the largest delta_tau), confidence 'low'.
+- |A & B| = 2 (A == B): the one ranked first by g, confidence 'medium';
+- empty: widen both sets to three; if they meet, the first by g of the meet, else the first by
+  g among cables with delta_tau > 0 (else the largest delta_tau), confidence 'low'.
 The max-delta_tau heuristic's answer is reported beside it (`cable_max_dtau`).
 """
 
@@ -41,11 +44,11 @@ def _smallest(values: np.ndarray, allowed: np.ndarray, count: int) -> list[int]:
     return order[:count]
 
 
-RANKINGS = ('abs', 'signed')
+RANKINGS = ('signed', 'abs')
 
 
 def identify(dtau: np.ndarray, g: np.ndarray, excluded: np.ndarray,
-             ranking: str = 'abs') -> Identification:
+             ranking: str = 'signed') -> Identification:
     """Composite criterion; dtau, g (8,) [N], excluded (8,) bool (cables already managed)."""
     allowed = ~np.asarray(excluded, dtype=bool)
     if not allowed.any():

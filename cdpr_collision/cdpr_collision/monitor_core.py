@@ -44,7 +44,7 @@ class MonitorParams:
     end_hold_s: float = 1.0
     recovery_time_s: float = 5.0
     secondary_holdoff_s: float = 0.3
-    g_ranking: str = 'abs'
+    g_ranking: str = 'signed'
 
     def __post_init__(self):
         for name in ('identification_window_s', 'classification_window_s', 'end_hold_s',

@@ -52,7 +52,7 @@ PARAMS = (
                   0.0, 60.0),
     ParameterSpec('recovery_time_s', 5.0, 'a cable stays excluded after its end (= arbiter)',
                   's', 0.0, 60.0),
-    ParameterSpec('g_ranking', 'abs', 'rank cables by abs(g) or by signed g (identification)',
+    ParameterSpec('g_ranking', 'signed', 'identification ranks cables by signed g or by abs(g)',
                   choices=RANKINGS),
     ParameterSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification', 's',
                   0.0, 10.0),

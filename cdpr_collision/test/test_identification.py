@@ -32,8 +32,11 @@ def test_single_intersection_is_high_confidence():
 def test_tie_takes_the_smaller_abs_g_even_when_g_is_negative():
     dtau = np.array([0, 0, 0, 7.0, 0, 0, 0, 9.0])
     g = np.array([5, 5, 5, 0.4, 5, 5, 5, -0.3])
-    result = identify(dtau, g, NONE)
+    result = identify(dtau, g, NONE, 'abs')
     assert (result.cable, result.confidence) == (7, 'medium')
+    g[7] = -0.5
+    assert identify(dtau, g, NONE, 'abs').cable == 3
+    assert identify(dtau, g, NONE, 'signed').cable == 7
 
 
 def test_empty_intersection_widens_to_three():
@@ -76,7 +79,8 @@ def test_answer_is_never_a_managed_cable(dtau, g, excluded):
     assert not excluded[result.cable] and not excluded[result.cable_max_dtau]
 
 
-def test_composite_beats_max_dtau_on_synthetic_contacts(robot, pose, geometry, rng):
+def test_abs_composite_beats_max_dtau_on_synthetic_contacts(robot, pose, geometry, rng):
+    """The static synthetic model satisfies eq. (13) exactly: there the |g| ranking is right."""
     tau_d = np.full(8, 15.0)
     hits_composite = hits_max = 0
     trials = 200
@@ -85,7 +89,7 @@ def test_composite_beats_max_dtau_on_synthetic_contacts(robot, pose, geometry, r
         dtau = contact_residuals(geometry, pose[0], robot.es, tau_d, cable,
                                  rng.uniform(0.02, 0.06), rng.uniform(0.2, 0.8),
                                  rng.normal(size=3), rng.uniform(6.0, 15.0), 0.0, rng)
-        result = identify(dtau, g_values(geometry.unit, dtau), NONE)
+        result = identify(dtau, g_values(geometry.unit, dtau), NONE, 'abs')
         hits_composite += result.cable == cable
         hits_max += result.cable_max_dtau == cable
     assert hits_composite / trials > 0.9
@@ -95,7 +99,7 @@ def test_composite_beats_max_dtau_on_synthetic_contacts(robot, pose, geometry, r
 def test_signed_ranking_prefers_the_most_negative_g():
     dtau = np.array([0, 0, 0, 7.0, 0, 0, 0, 9.0])
     g = np.array([5, 5, 5, -2.0, 5, 5, 5, 0.1])
-    assert identify(dtau, g, NONE).cable == 7
-    assert identify(dtau, g, NONE, 'signed').cable == 3
+    assert identify(dtau, g, NONE, 'abs').cable == 7
+    assert identify(dtau, g, NONE).cable == 3
     with pytest.raises(ValueError, match='ranking'):
         identify(dtau, g, NONE, 'sideways')

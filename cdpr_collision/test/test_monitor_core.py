@@ -6,6 +6,8 @@ from cdpr_collision.synthetic import contact_residuals
 
 TAU_D = np.full(8, 15.0)
 DT = 0.001
+# the static synthetic contacts satisfy eq. (13) exactly, where the |g| ranking identifies them
+ABS = {'g_ranking': 'abs'}
 
 
 def _contact(robot, pose, geometry, cable, rise=10.0):
@@ -32,7 +34,7 @@ def test_quiet_input_stays_idle(geometry):
 
 def test_single_collision_life_cycle(robot, pose, geometry):
     contact = _contact(robot, pose, geometry, 7)
-    monitor = CollisionMonitor(robot, MonitorParams())
+    monitor = CollisionMonitor(robot, MonitorParams(**ABS))
     events, states = _run(monitor, geometry,
                           lambda t: contact if 1.0 <= t < 3.0 else np.zeros(8), 0.0, 10.0)
     names = [e['event'] for e in events]
@@ -51,7 +53,7 @@ def test_single_collision_life_cycle(robot, pose, geometry):
 def test_minor_collision_is_reclassified_severe_later(robot, pose, geometry):
     weak = _contact(robot, pose, geometry, 3, rise=8.0)
     strong = _contact(robot, pose, geometry, 3, rise=40.0)
-    monitor = CollisionMonitor(robot, MonitorParams(severe_threshold_n=10.0))
+    monitor = CollisionMonitor(robot, MonitorParams(severe_threshold_n=10.0, **ABS))
     f_weak = np.linalg.norm(geometry.unit[:, np.arange(8) != 3] @ weak[np.arange(8) != 3])
     f_strong = np.linalg.norm(geometry.unit[:, np.arange(8) != 3] @ strong[np.arange(8) != 3])
     assert f_weak < 10.0 < f_strong
@@ -64,7 +66,7 @@ def test_minor_collision_is_reclassified_severe_later(robot, pose, geometry):
 
 
 def test_sequence_of_three_collisions(robot, pose, geometry):
-    monitor = CollisionMonitor(robot, MonitorParams())
+    monitor = CollisionMonitor(robot, MonitorParams(**ABS))
     contacts = {7: _contact(robot, pose, geometry, 7), 3: _contact(robot, pose, geometry, 3),
                 6: _contact(robot, pose, geometry, 6)}
     schedule = {7: (1.0, 2.0), 3: (10.0, 11.0), 6: (20.0, 21.0)}
@@ -81,7 +83,7 @@ def test_sequence_of_three_collisions(robot, pose, geometry):
 
 
 def test_second_collision_on_another_cable_while_the_first_is_managed(robot, pose, geometry):
-    monitor = CollisionMonitor(robot, MonitorParams())
+    monitor = CollisionMonitor(robot, MonitorParams(**ABS))
     first = _contact(robot, pose, geometry, 7)
     second = _contact(robot, pose, geometry, 0)
     events, states = _run(monitor, geometry,
@@ -93,7 +95,7 @@ def test_second_collision_on_another_cable_while_the_first_is_managed(robot, pos
 
 def test_identification_window_averages_before_answering(robot, pose, geometry):
     contact = _contact(robot, pose, geometry, 7)
-    monitor = CollisionMonitor(robot, MonitorParams(identification_window_s=0.05))
+    monitor = CollisionMonitor(robot, MonitorParams(identification_window_s=0.05, **ABS))
     events, states = _run(monitor, geometry, lambda t: contact if t >= 0.1 else np.zeros(8),
                           0.0, 0.3)
     detected, identified = events[0], events[1]
