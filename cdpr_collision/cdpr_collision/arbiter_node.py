@@ -28,7 +28,7 @@ from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_nod
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 
-NS = 1e-9
+NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S
 PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
@@ -120,7 +120,7 @@ class ArbiterNode(Node):
     def _add(self, stream: str, stamp_ns: int, sample) -> None:
         for stamp, samples in self._pairer.add(stream, stamp_ns, sample):
             measured = samples['measured']
-            command, events = self._core.step(stamp * NS, samples['residuals'],
+            command, events = self._core.step(stamp / NS_PER_S, samples['residuals'],
                                               measured['effort'], measured['position'],
                                               *samples['pose'], stamp_ns=stamp)
             self._command_pub.publish(command.to_msg())

@@ -30,7 +30,7 @@ from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_nod
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 
-NS = 1e-9
+NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S (true division: 5430000000 -> 5.43 exactly)
 PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
@@ -141,7 +141,8 @@ class MonitorNode(Node):
         position, rotation = samples['pose']
         unit = cable_geometry(self._robot, position, rotation).unit
         try:
-            out = self._core.step(stamp_ns * NS, samples['measured'], samples['desired'], unit)
+            out = self._core.step(stamp_ns / NS_PER_S, samples['measured'],
+                                  samples['desired'], unit)
         except ValueError as error:
             self._refuse('core', error)
             return
@@ -163,7 +164,7 @@ class MonitorNode(Node):
             self._last_stamp_ns, phase=state.phase, cable=state.cable,
             cable_max_dtau=state.cable_max_dtau, severity=state.severity,
             strategy=self._strategy.get(state.cable, 0), f_eq_norm=self._last_f_eq_norm,
-            t_detected=state.t_detected, t_ended=state.t_ended, t=self._last_stamp_ns * NS)
+            t_detected=state.t_detected, t_ended=state.t_ended, t=self._last_stamp_ns / NS_PER_S)
 
     def _publish_state(self) -> None:
         state = self.collision_state()
