@@ -25,7 +25,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from cdpr_control.robot import load_robot
-from cdpr_hw_bridge.backends import SimBackend, build_simulator
+from cdpr_hw_bridge.backends import Backend, SimBackend, build_simulator
 from cdpr_hw_bridge.udp_backend import UdpBackend
 from cdpr_hw_bridge.watchdog import CommandSupervisor, HoldingLaw, SupervisorState
 from cdpr_msgs_py import convert, names, qos
@@ -105,7 +105,7 @@ class HwBridgeNode(LifecycleNode):
         self._messages = {
             'clock': ClockMsg(), 'joints': JointState(), 'cables': JointState(),
             'pose': PoseStamped(), 'contact': WrenchStamped(), 'point': PointStamped()}
-        self._backend = None
+        self._backend: Backend | None = None
         self._supervisor: CommandSupervisor | None = None
         self._timers = []
         self._active = False
