@@ -33,7 +33,8 @@ from cdpr_msgs_py.management import ManagementCommand
 
 MODES = ('auto', 'off', 'strategy1', 'strategy2')
 ACTIVE_PHASES = ('detected', 'managing')
-END_PHASES = ('ended', 'recovering')
+# `idle` while cables are managed means the monitor lost its records (restart, reset): recover
+END_PHASES = ('ended', 'recovering', 'idle')
 
 
 @dataclass(frozen=True)

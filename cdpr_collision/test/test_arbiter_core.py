@@ -160,3 +160,10 @@ def test_every_command_passes_the_checked_constructor(robot, pose):
         checked = ManagementCommand(command.stamp_ns, command.delta_q, command.feedback_factor,
                                     command.tau_max)
         assert checked == command and not command.tau_max.flags.writeable
+
+
+def test_monitor_going_idle_while_managing_recovers(robot, pose):
+    arbiter = Arbiter(robot)
+    _, events = _run(arbiter, pose, lambda t: managing(8) if t < 1.0 else IDLE, 0.0, 7.0)
+    assert [e['event'] for e in events] == ['management_started', 'recovered']
+    assert arbiter.managed == {}

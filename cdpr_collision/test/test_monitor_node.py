@@ -14,6 +14,7 @@ from cdpr_collision.monitor_node import MonitorNode
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
+from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.residuals import Residuals
 
 TAU_D = np.full(8, 15.0)
@@ -73,7 +74,7 @@ def test_residuals_verdict_state_latching_and_events(graph, robot, spin):
     assert stamps == sorted(stamps) and stamps[0] == MS
     np.testing.assert_allclose(received[25].dtau, push, atol=1e-9)
     assert received[10].phase.label == 'idle'
-    assert received[19].phase.label == 'detected' and received[19].cable > 0
+    assert received[19].phase.label == 'detected' and received[19].cable == 8
     late = []
     driver.create_subscription(DiagnosticArray, names.COLLISION_STATE,
                                lambda msg: late.append(CollisionState.from_msg(msg)), qos.STATE)
@@ -102,3 +103,20 @@ def test_thresholds_change_at_run_time_and_bad_values_are_refused(graph):
     assert result.successful and monitor._core.params.detection_threshold_n == 8.0
     result = monitor.set_parameters([Parameter('end_hold_s', value=-1.0)])[0]
     assert not result.successful and monitor._core.params.end_hold_s == 1.0
+
+
+def test_strategy_shown_from_the_management_command(graph, robot, spin):
+    monitor, driver, executor, pubs, received, _ = graph
+    management = driver.create_publisher(JointState, names.MANAGEMENT_COMMAND, qos.COMMAND)
+    assert spin(executor, lambda: management.get_subscription_count() > 0)
+    delta_q = np.zeros(8)
+    delta_q[7] = -0.01
+    tau_max = np.full(8, 100.0)
+    tau_max[7] = 50.0
+    management.publish(ManagementCommand(0, delta_q, np.ones(8), tau_max).to_msg())
+    assert spin(executor, lambda: monitor._strategy == {8: 2})
+    push = np.zeros(8)
+    push[[7, 3]] = [9.0, 6.0]
+    _publish_tick(pubs, robot, 1, push)
+    assert spin(executor, lambda: received)
+    assert received[0].cable == 8 and received[0].strategy == 2
