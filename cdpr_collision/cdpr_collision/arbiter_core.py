@@ -19,6 +19,7 @@ Strategy 2.
 Modes: auto (minor -> 1, severe -> 2) | off | strategy1 | strategy2.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -141,6 +142,9 @@ class Arbiter:
                 or self.params.mode == 'off':
             return _unchecked_command(stamp_ns, self._nominal.delta_q,
                                       self._nominal.feedback_factor, self._nominal.tau_max), events
+        for name, values in (('tau_m', tau_m), ('l_u', l_u)):
+            if np.shape(values) != (8,) or not math.isfinite(np.sum(values)):
+                raise ValueError(f'{name}: expected 8 finite numbers, got {values!r}')
         phase = Phase.parse(verdict.phase).label
         if phase in ACTIVE_PHASES and verdict.cable > 0:
             self._on_collision(t, verdict.cable - 1, Severity.parse(verdict.severity).label,

@@ -167,3 +167,11 @@ def test_monitor_going_idle_while_managing_recovers(robot, pose):
     _, events = _run(arbiter, pose, lambda t: managing(8) if t < 1.0 else IDLE, 0.0, 7.0)
     assert [e['event'] for e in events] == ['management_started', 'recovered']
     assert arbiter.managed == {}
+
+
+@pytest.mark.parametrize('field', ['tau_m', 'l_u'])
+def test_non_finite_input_is_refused_naming_the_field(robot, pose, field):
+    values = {'tau_m': TAU_M.copy(), 'l_u': L_U.copy()}
+    values[field][3] = np.nan
+    with pytest.raises(ValueError, match=field):
+        Arbiter(robot).step(0.0, managing(8), values['tau_m'], values['l_u'], *pose)
