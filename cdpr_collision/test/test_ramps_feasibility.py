@@ -65,3 +65,15 @@ def test_infeasible_is_none():
     wrench = _point_anchor_wrench()
     w_ext = np.array([0, 0, 98.1, 0, 0, 0])
     assert least_feasible_tension(wrench, w_ext, 0, np.ones(8), np.full(8, 2.0)) is None
+
+
+def test_model_path_point_anchors_gives_the_same_least_tensions(robot, pose):
+    """Through the arbiter's own path: robot model W (pulley radius 0) and IDM w_ext."""
+    from cdpr_control.dynamics import InverseDynamics
+    from cdpr_control.kinematics import cable_geometry
+    point = robot.replace(pulley_radius=np.zeros(8))
+    wrench = cable_geometry(point, *pose).wrench
+    w_ext = InverseDynamics(point).required_wrench(pose[1], np.zeros(6), np.zeros(6))
+    least = [least_feasible_tension(wrench, w_ext, c, point.tension_min, point.tension_max)
+             for c in range(8)]
+    np.testing.assert_allclose(least, [2.5, 1, 4.3, 6.0, 1, 1.6, 1, 1], atol=0.15)
