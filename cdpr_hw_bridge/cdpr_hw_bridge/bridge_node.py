@@ -69,6 +69,8 @@ PARAMETERS = (
                   min=0.5, max=60000.0),
     ParameterSpec('udp_ground_truth', False, 'udp backend: also publish platform/pose and '
                   'sim/contact from the target (true for mock_rt_target)'),
+    ParameterSpec('udp_poll_ms', 0.5, 'udp backend: period of the fixed-rate poll of received '
+                  'measurements', unit='ms', min=0.05, max=10.0),
     ParameterSpec('udp_target_host', '127.0.0.1', 'real-time target address (udp backend)'),
     ParameterSpec('udp_target_port', 25001, 'real-time target UDP port', min=1, max=65535),
     ParameterSpec('udp_local_port', 0, 'UDP port the bridge binds, 0 = any free one', min=0,
@@ -100,7 +102,6 @@ class HwBridgeNode(LifecycleNode):
         self.create_subscription(JointState, names.TORQUE_COMMAND, self._on_command, stream)
         self.create_service(Trigger, '~/safe_hold', self._on_safe_hold)
         self.create_service(Trigger, '~/resume', self._on_resume)
-        self._guard = self.create_guard_condition(self._drain)
         self._guard_change_state_service()
         self._messages = {
             'clock': ClockMsg(), 'joints': JointState(), 'cables': JointState(),
@@ -163,8 +164,7 @@ class HwBridgeNode(LifecycleNode):
                 duration = duration or scenario.duration
             else:
                 self._backend = UdpBackend(p['udp_target_host'], p['udp_target_port'],
-                                           local_port=p['udp_local_port'],
-                                           on_data=self._guard.trigger)
+                                           local_port=p['udp_local_port'])
         except Exception as error:  # noqa: BLE001 - reported, and the transition fails
             self.get_logger().error(f'configure failed: {type(error).__name__}: {error}')
             self._backend = None
@@ -202,11 +202,13 @@ class HwBridgeNode(LifecycleNode):
         self._pub_finished.publish(Bool(data=False))
         result = super().on_activate(state)
         self._active = True
-        period = 1e-3 if not self._lockstep else min(
-            0.01, self.params['lockstep_timeout_ms'] * 1e-4,
-            self.params['udp_resend_ms'] * 2.5e-4)
-        if self._backend.simulated or self._lockstep:
-            self._timers.append(self.create_timer(period, self._on_timer, clock=self._steady))
+        if not self._backend.simulated:
+            period = self._configured['udp_poll_ms'] * 1e-3
+        elif not self._lockstep:
+            period = TICK_NS * 1e-9
+        else:
+            period = min(0.01, self.params['lockstep_timeout_ms'] * 1e-4)
+        self._timers.append(self.create_timer(period, self._on_timer, clock=self._steady))
         self._timers.append(self.create_timer(1.0, self._publish_diagnostics,
                                               clock=self._steady))
         self._drain()
@@ -274,9 +276,14 @@ class HwBridgeNode(LifecycleNode):
         self._backend.submit(torque, current.stamp_ns)
 
     def _on_timer(self) -> None:
+        """Fixed-rate step: UDP poll; real-time sim tick; lockstep timeouts."""
         if self._finished:
             return
-        if not self._lockstep:
+        if not self._backend.simulated:
+            self._drain()
+            if not self._lockstep:
+                return
+        elif not self._lockstep:
             late_ticks = (self._steady.now().nanoseconds - self._last_event_ns) // TICK_NS - 1
             self._deadline_misses += max(0, late_ticks)
             self._advance()

@@ -1,9 +1,9 @@
 """Bridge side of the UDP real-time-target protocol (no rclpy).
 
 A receiver thread decodes datagrams from the target; only MEASUREMENTs that are new (sequence
-tracking) and newer in stamp than the last one delivered are queued for :meth:`poll`. Lost,
-duplicated, reordered, malformed and foreign datagrams are counted, never delivered.
-``on_data`` (called from the receiver thread) lets the owner wake its executor.
+tracking) and newer in stamp than the last one delivered are queued for :meth:`poll` (the
+bridge polls at a fixed rate, ros2_control style). Lost, duplicated, reordered, malformed and
+foreign datagrams are counted, never delivered.
 """
 
 from __future__ import annotations
@@ -12,8 +12,6 @@ import collections
 import socket
 import threading
 from collections import Counter
-from typing import Callable
-
 import numpy as np
 
 from cdpr_hw_bridge import udp_protocol as up
@@ -28,11 +26,10 @@ class UdpBackend:
     simulated = False
 
     def __init__(self, target_host: str, target_port: int, local_host: str = '127.0.0.1',
-                 local_port: int = 0, on_data: Callable[[], None] | None = None):
+                 local_port: int = 0):
         """local_port 0 = any free port (see :attr:`local_address` after start)."""
         self.target = (socket.gethostbyname(target_host), int(target_port))
         self._local = (local_host, int(local_port))
-        self._on_data = on_data
         self._socket: socket.socket | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -106,30 +103,28 @@ class UdpBackend:
                 continue
             except OSError:
                 return
-            if self._handle(datagram, sender) and self._on_data is not None:
-                self._on_data()
+            self._handle(datagram, sender)
 
-    def _handle(self, datagram: bytes, sender) -> bool:
-        """Decode, check and queue one datagram; True when a measurement was queued."""
+    def _handle(self, datagram: bytes, sender) -> None:
+        """Decode, check and queue one datagram."""
         with self._lock:
             self._counts['received'] += 1
             if sender != self.target:
                 self._counts['refused_foreign_sender'] += 1
-                return False
+                return
             try:
                 header, payload = up.decode(datagram)
             except up.ProtocolError as error:
                 self._counts[f'refused_{error.reason}'] += 1
-                return False
+                return
             if header.msg_type is not up.MessageType.MEASUREMENT:
                 self._counts['refused_unexpected_type'] += 1
-                return False
+                return
             if self._tracker.accept(header.seq) != 'new':
-                return False
+                return
             if self._newest_stamp_ns is not None and payload.stamp_ns <= self._newest_stamp_ns:
                 self._counts['repeated_stamp'] += 1
-                return False
+                return
             self._newest_stamp_ns = payload.stamp_ns
             self._queue.append(payload)
             self._counts['delivered'] += 1
-            return True

@@ -1,7 +1,6 @@
 """UdpBackend against a scripted target socket: only new, newer, well-formed data is delivered."""
 
 import socket
-import threading
 import time
 from types import SimpleNamespace
 
@@ -36,10 +35,9 @@ def link():
     target = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     target.bind(('127.0.0.1', 0))
     target.settimeout(TIMEOUT_S)
-    woken = threading.Event()
-    backend = UdpBackend('127.0.0.1', target.getsockname()[1], on_data=woken.set)
+    backend = UdpBackend('127.0.0.1', target.getsockname()[1])
     backend.start()
-    yield SimpleNamespace(target=target, backend=backend, woken=woken)
+    yield SimpleNamespace(target=target, backend=backend)
     backend.close()
     target.close()
 
@@ -70,7 +68,6 @@ def test_only_new_newer_valid_measurements_are_delivered(link):
     while (sample := link.backend.poll()) is not None:
         delivered.append(sample.stamp_ns)
     assert delivered == [1_000_000, 2_000_000, 4_000_000, 5_000_000]
-    assert link.woken.is_set()
     counts = link.backend.counters()
     assert counts['seq_duplicate'] == 1 and counts['seq_reordered'] == 1
     assert counts['refused_bad_magic'] == 1 and counts['refused_bad_crc'] == 1
