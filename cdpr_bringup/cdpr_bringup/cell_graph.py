@@ -41,7 +41,8 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
     sim_time = {'use_sim_time': True}
     nodes = [
         NodeSpec('cdpr_hw_bridge', 'hw_bridge', 'hw_bridge', {
-            'backend': 'sim', 'time_mode': time_mode, 'robot_file': str(robot_file),
+            'backend': 'sim', 'autostart': False, 'time_mode': time_mode,
+            'robot_file': str(robot_file),
             'hardware_file': str(hardware_file), 'scenario_file': str(scenario_file)}),
         NodeSpec('cdpr_control', 'controller', 'controller', {
             **sim_time, 'robot_file': str(robot_file), 'scenario_file': str(scenario_file)}),
@@ -49,7 +50,7 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
             **sim_time, 'robot_file': str(robot_file), 'events_file': events}),
         NodeSpec('cdpr_collision', 'arbiter', 'arbiter', {
             **sim_time, 'robot_file': str(robot_file), 'events_file': events,
-            'management_mode': management}),
+            'mode': management}),
     ]
     if record and out_dir is not None:
         nodes.append(NodeSpec('cdpr_bringup', 'recorder', 'recorder', sim_time,
