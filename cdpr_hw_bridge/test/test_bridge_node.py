@@ -14,7 +14,6 @@ from geometry_msgs.msg import PoseStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -26,6 +25,7 @@ from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.bridge_node import FINISHED_QOS, HwBridgeNode
 from cdpr_hw_bridge.watchdog import HoldingLaw
 from cdpr_msgs_py import convert, names, qos
+from cdpr_msgs_py.node_runtime import make_executor
 from cdpr_msgs_py.paths import config_file
 
 NS = 'cdpr'
@@ -107,7 +107,7 @@ class Graph:
     def __init__(self, parameters, answer=lambda stamp_ns: True, controller=True):
         self.context = Context()
         rclpy.init(context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(context=self.context)  # what run_node spins
         overrides = [Parameter(k, value=v) for k, v in parameters.items()]
         self.bridge = HwBridgeNode(namespace=NS, context=self.context,
                                    parameter_overrides=overrides)
