@@ -9,7 +9,6 @@ hands accepted changes to the node through a post-set callback.
 
 import array
 import math
-import os
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -17,31 +16,15 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 _INT64_MIN, _INT64_MAX = -2 ** 63, 2 ** 63 - 1
 
 
-def make_executor(nodes: Sequence[Node] = (), context=None) -> Executor:
-    """The executor the cell's nodes spin in: rclpy's C++ EventsExecutor where it can serve.
-
-    At 1 kHz the Python SingleThreadedExecutor's per-callback overhead dominates each node's
-    CPU (rclpy #1223); the EventsExecutor dispatches from C++. Jazzy's EventsExecutor does not
-    support guard conditions, so nodes that use one get the SingleThreadedExecutor, as does
-    everything when ``CDPR_EXECUTOR=single`` (for comparison or debugging).
-    """
-    if (os.environ.get('CDPR_EXECUTOR', 'events') == 'single'
-            or any(node.guards for node in nodes)):
-        return SingleThreadedExecutor(context=context)
-    return EventsExecutor(context=context)
-
-
 def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> int:
-    """Init rclpy, build the node(s), spin them in one executor (:func:`make_executor`), shut
-    down.
+    """Init rclpy, build the node(s), spin them in one SingleThreadedExecutor, shut down.
 
     SIGINT and SIGTERM both shut the context down through rclpy's signal handlers (installed
     for both here), which ends the spin cleanly: the exit code is then 0. The nodes are
@@ -52,7 +35,7 @@ def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> in
     try:
         made = node_factory()
         nodes = [made] if isinstance(made, Node) else list(made)
-        executor = make_executor(nodes)
+        executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
         executor.spin()
