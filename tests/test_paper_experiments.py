@@ -85,3 +85,11 @@ def test_fig11_severe_strategy2_relieves_the_tension(runs):
     kept = fig9.tau_m[fig9.window(t_end_ramp, t_end_ramp + 1.0), 7].mean()
     assert relieved < 0.5 * kept, (relieved, kept)
     _report_deviation(run, start['t'], t_end_ramp, 'fig11')
+
+
+def test_fig12_end_of_the_severe_contact_detected_within_1_2_s(runs):
+    run = runs('fig11_severe_s2', '--no-rrd', '--no-figures')
+    contact_end = 2.0 + 6.5  # scenario fig11_severe_s2: start + duration
+    ended = [e for e in run.of('collision_ended') if e['cable'] == 8]
+    assert ended, run.events
+    assert abs(ended[0]['t'] - contact_end) <= 1.2, ended[0]['t']
