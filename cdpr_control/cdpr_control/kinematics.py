@@ -107,22 +107,32 @@ def rotation_from_quaternion(quaternion) -> np.ndarray:
     ])
 
 
-def cable_geometry(robot, position, rotation) -> CableGeometry:
-    """Swivel-pulley IGM at pose (`position` (3,) [m], `rotation` (3, 3)), all 8 cables at once.
+class _Tangency(NamedTuple):
+    """Shared swivel-pulley solution for one pose (3, 8) or N poses (N, 3, 8): vector
+    components on axis -2, cables on the last axis."""
 
-    `robot` is a `cdpr_control.robot.RobotParams`. A pulley radius of 0 gives point anchors:
-    `l = |A - B|`, `u = (A - B) / l`.
+    anchors_world: np.ndarray  # (..., 3, 8) [m] anchors B_i in `world`
+    e: np.ndarray              # (..., 3, 8) unit vector from the pulley axis towards B_i
+    cos_phi: np.ndarray        # (..., 8) leave-point angle on the pulley (from e to -axis)
+    sin_phi: np.ndarray
+    free: np.ndarray           # (..., 8) [m] straight segment leave point -> anchor
+
+
+def _tangency(robot, moment_arms, position) -> _Tangency:
+    """Solve the pulley tangency at one pose or at N poses at once.
+
+    `moment_arms` = R b_i (..., 3, 8) [m], `position` (..., 3, 1) [m] in `world`. Only
+    element-wise operations and sums over the 3 components, so one pose and a batch of
+    poses give bit-identical results.
     """
     radius = robot.pulley_radius                  # (8,)
     axis = robot.pulley_axis.T                    # (3, 8) columns per cable
-    exits = robot.exit_points.T
-    moment_arms = rotation @ robot.anchors.T      # R b_i
-    anchors_world = moment_arms + position[:, None]
-    d = anchors_world - exits                     # exit point -> anchor
-    along = _add_reduce(d * axis, axis=0)         # component along the axis (towards winch)
-    perp = d - along * axis
-    perp_norm = np.sqrt(_add_reduce(perp * perp, axis=0))
-    e = perp / np.maximum(perp_norm, _TINY)
+    anchors_world = moment_arms + position
+    d = anchors_world - robot.exit_points.T       # exit point -> anchor
+    along = _add_reduce(d * axis, axis=-2)        # component along the axis (towards winch)
+    perp = d - along[..., None, :] * axis
+    perp_norm = np.sqrt(_add_reduce(perp * perp, axis=-2))
+    e = perp / np.maximum(perp_norm, _TINY)[..., None, :]
     # Pulley-plane coordinates of the anchor relative to the pulley centre:
     # h along e, w along -axis (away from the winch side).
     h = perp_norm - radius
@@ -133,16 +143,52 @@ def cable_geometry(robot, position, rotation) -> CableGeometry:
     # psi the anchor's direction from the centre and cos(alpha) = r / dist (tangency).
     cos_phi = (h * radius - w * free) / dist_sq
     sin_phi = (w * radius + h * free) / dist_sq
+    return _Tangency(anchors_world, e, cos_phi, sin_phi, free)
+
+
+def _unit_vectors(robot, tangency: _Tangency, out: np.ndarray) -> np.ndarray:
+    """u_i = -sin(phi) e - cos(phi) a (anchor -> leave point), written into `out`."""
+    np.multiply(-tangency.sin_phi[..., None, :], tangency.e, out=out)
+    out -= tangency.cos_phi[..., None, :] * robot.pulley_axis.T
+    return out
+
+
+def cable_geometry(robot, position, rotation) -> CableGeometry:
+    """Swivel-pulley IGM at pose (`position` (3,) [m], `rotation` (3, 3)), all 8 cables at once.
+
+    `robot` is a `cdpr_control.robot.RobotParams`. A pulley radius of 0 gives point anchors:
+    `l = |A - B|`, `u = (A - B) / l`.
+    """
+    radius = robot.pulley_radius                  # (8,)
+    axis = robot.pulley_axis.T                    # (3, 8) columns per cable
+    moment_arms = rotation @ robot.anchors.T      # R b_i
+    tangency = _tangency(robot, moment_arms, position[:, None])
+    cos_phi, sin_phi = tangency.cos_phi, tangency.sin_phi
     wrap = np.pi - np.arctan2(sin_phi, cos_phi)
-    lengths = radius * wrap + free
-    leave = exits + (radius * (1.0 + cos_phi)) * e - (radius * sin_phi) * axis
+    lengths = radius * wrap + tangency.free
+    leave = (robot.exit_points.T + (radius * (1.0 + cos_phi)) * tangency.e
+             - (radius * sin_phi) * axis)
     wrench = np.empty((6, 8))
-    unit = wrench[:3]
-    np.multiply(-sin_phi, e, out=unit)            # anchor -> leave point
-    unit -= cos_phi * axis
-    ux, uy, uz = unit
+    ux, uy, uz = _unit_vectors(robot, tangency, wrench[:3])
     rx, ry, rz = moment_arms
     wrench[3] = ry * uz - rz * uy
     wrench[4] = rz * ux - rx * uz
     wrench[5] = rx * uy - ry * ux
-    return CableGeometry(lengths, unit, wrench, anchors_world.T, leave.T, wrap)
+    return CableGeometry(lengths, wrench[:3], wrench, tangency.anchors_world.T, leave.T, wrap)
+
+
+def cable_unit_vectors_batch(robot, positions, rotations) -> np.ndarray:
+    """Desired cable unit vectors at N poses: (N, 3, 8), world frame, C-contiguous.
+
+    `positions` (N, 3) [m], `rotations` (N, 3, 3). Same maths as :func:`cable_geometry` (the
+    shared :func:`_tangency`, the stacked form of the same matrix product R b_i), so `out[k]`
+    equals `cable_geometry(robot, p_k, R_k).unit` (bit for bit with NumPy's matmul).
+    """
+    positions = np.asarray(positions, dtype=float)
+    rotations = np.asarray(rotations, dtype=float)
+    n = len(positions)
+    if positions.shape != (n, 3) or rotations.shape != (n, 3, 3):
+        raise ValueError(f'positions/rotations: expected shapes (N, 3) and (N, 3, 3), got '
+                         f'{positions.shape} and {rotations.shape}')
+    tangency = _tangency(robot, np.matmul(rotations, robot.anchors.T), positions[:, :, None])
+    return _unit_vectors(robot, tangency, np.empty((n, 3, 8)))

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from cdpr_control.kinematics import (
-    angular_velocity_map, angular_velocity_map_rate, cable_geometry, quaternion_from_rotation,
-    rotation_from_quaternion, rotation_rpy, rpy_from_rotation)
+    angular_velocity_map, angular_velocity_map_rate, cable_geometry, cable_unit_vectors_batch,
+    quaternion_from_rotation, rotation_from_quaternion, rotation_rpy, rpy_from_rotation)
 
 
 def _pose(robot):
@@ -120,3 +120,27 @@ def test_angular_velocity_map_matches_rotation_derivative():
     omega_dot = (angular_velocity_map(rpy) @ rpy_ddot
                  + angular_velocity_map_rate(rpy, rpy_dot) @ rpy_dot)
     np.testing.assert_allclose(omega_dot, (omega_at(1e-4) - omega_at(-1e-4)) / 2e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize('radius_scale', [1.0, 0.0])
+def test_batched_unit_vectors_equal_cable_geometry_per_pose(robot, radius_scale):
+    model = robot.replace(pulley_radius=robot.pulley_radius * radius_scale)
+    rng = np.random.default_rng(7)
+    positions = robot.initial_position + rng.uniform(-0.3, 0.3, (200, 3))
+    rotations = np.array([rotation_rpy(rng.uniform(-0.3, 0.3, 3)) for _ in range(200)])
+    batch = cable_unit_vectors_batch(model, positions, rotations)
+    assert batch.shape == (200, 3, 8) and batch.flags['C_CONTIGUOUS']
+    single = np.array([cable_geometry(model, p, rot).unit
+                       for p, rot in zip(positions, rotations)])
+    np.testing.assert_allclose(batch, single, rtol=0.0, atol=1e-12)
+
+
+def test_batched_unit_vectors_accept_broadcast_rotation_and_refuse_bad_shapes(robot):
+    p, rot = _pose(robot)
+    positions = np.tile(p, (5, 1))
+    batch = cable_unit_vectors_batch(robot, positions, np.broadcast_to(rot, (5, 3, 3)))
+    np.testing.assert_allclose(batch[3], cable_geometry(robot, p, rot).unit, atol=1e-12)
+    assert cable_unit_vectors_batch(robot, np.empty((0, 3)), np.empty((0, 3, 3))).shape == (
+        0, 3, 8)
+    with pytest.raises(ValueError, match='positions/rotations'):
+        cable_unit_vectors_batch(robot, positions, np.tile(rot, (4, 1, 1)))
