@@ -1,6 +1,10 @@
 """Run nodes with the Jazzy spin / shutdown idiom, and declare validated parameters.
 
-``run_node`` is what every console-script ``main`` calls. ``declare_parameters`` declares each
+``run_node`` is what every console-script ``main`` calls; it spins :class:`LeanExecutor`
+(``make_executor``), a SingleThreadedExecutor whose fast path runs ready subscriptions, timers,
+services, clients and guard conditions straight from one reused wait set (no Task per callback,
+no wait-set rebuild per spin: the 1 kHz cost of rclpy's generic loop). ``declare_parameters``
+declares each
 parameter with its type (from the default), a description with its unit and a range (or a list
 of choices) in the ParameterDescriptor, rejects bad values in an on-set callback (wrong type and
 range are refused by rclpy from the descriptor; non-finite numbers and bad choices by us) and
@@ -8,6 +12,7 @@ hands accepted changes to the node through a post-set callback.
 """
 
 import array
+import inspect
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -16,15 +21,172 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import (
+    ExternalShutdownException, SingleThreadedExecutor, TimeoutObject, timeout_sec_to_nsec)
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+from rclpy.waitable import NumberOfEntities
 
 _INT64_MIN, _INT64_MAX = -2 ** 63, 2 ** 63 - 1
 
 
+class LeanExecutor(SingleThreadedExecutor):
+    """A SingleThreadedExecutor with a lean fast path for the 1 kHz nodes of the cell.
+
+    The entities of the nodes are gathered once (again whenever a node or an entity is added or
+    removed: rclpy then calls :meth:`wake`) into one reused wait set; each spin re-adds the
+    handles, waits, and calls the ready callbacks directly, synchronously: subscriptions,
+    timers, services (the response is sent), client responses (the future is completed) and
+    guard conditions. Coroutine callbacks, waitables (QoS events) and tasks (future
+    done-callbacks, ``create_task``) go through rclpy's generic machinery, so they behave as in
+    the base class. Callback groups are not consulted: one thread runs one callback at a time.
+    """
+
+    def __init__(self, *, context=None) -> None:
+        super().__init__(context=context)
+        self._stale = True
+        self._wait_set = None
+
+    def wake(self) -> None:
+        """An entity or node was added or removed: rebuild the wait set before the next wait."""
+        self._stale = True
+        super().wake()
+
+    def add_node(self, node: Node) -> bool:
+        """Add ``node``; its entities join the wait set at the next spin."""
+        self._stale = True
+        return super().add_node(node)
+
+    def remove_node(self, node: Node) -> None:
+        """Remove ``node``; its entities leave the wait set at the next spin."""
+        self._stale = True
+        super().remove_node(node)
+
+    def _rebuild(self) -> None:
+        self._stale = False
+        nodes = self.get_nodes()
+        self._subscriptions = [s for n in nodes for s in n.subscriptions]
+        self._timers = [t for n in nodes for t in n.timers]
+        self._clients = [c for n in nodes for c in n.clients]
+        self._services = [s for n in nodes for s in n.services]
+        self._node_guards = [g for n in nodes for g in n.guards]
+        self._waitables = [w for n in nodes for w in n.waitables]
+        self._guards = self._node_guards + [self._guard, self._sigint_gc]
+        count = NumberOfEntities(len(self._subscriptions), len(self._guards), len(self._timers),
+                                 len(self._clients), len(self._services))
+        for waitable in self._waitables:
+            count += waitable.get_num_entities()
+        self._wait_set = _rclpy.WaitSet(
+            count.num_subscriptions, count.num_guard_conditions, count.num_timers,
+            count.num_clients, count.num_services, count.num_events, self._context.handle)
+        self._by_pointer = {
+            kind: {entity.handle.pointer: entity for entity in entities}
+            for kind, entities in (('subscription', self._subscriptions),
+                                   ('timer', self._timers), ('client', self._clients),
+                                   ('service', self._services),
+                                   ('guard_condition', self._node_guards))}
+
+    def _spin_once_impl(self, timeout_sec=None, wait_condition=lambda: False) -> None:
+        if self._tasks:
+            super()._spin_once_impl(timeout_sec, wait_condition)
+            self._cb_iter = None     # the next spin waits afresh (with the fast path if it can)
+            with self._tasks_lock:
+                self._tasks = [task for task in self._tasks if not task[0].done()]
+            return
+        if self._stale:
+            if not self._context.ok():
+                raise ExternalShutdownException()
+            self._rebuild()
+        if isinstance(timeout_sec, TimeoutObject):
+            timeout_sec = timeout_sec.timeout
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for entity in self._subscriptions:
+            wait_set.add_subscription(entity.handle)
+        for entity in self._timers:
+            wait_set.add_timer(entity.handle)
+        for entity in self._clients:
+            wait_set.add_client(entity.handle)
+        for entity in self._services:
+            wait_set.add_service(entity.handle)
+        for entity in self._guards:
+            wait_set.add_guard_condition(entity.handle)
+        for waitable in self._waitables:
+            waitable.add_to_wait_set(wait_set)
+        wait_set.wait(timeout_sec_to_nsec(timeout_sec))
+        if self._is_shutdown:
+            return
+        if not self._context.ok():
+            raise ExternalShutdownException()
+        for waitable in self._waitables:
+            if waitable.is_ready(wait_set):
+                self.create_task(waitable.execute, waitable.take_data())
+        for kind in ('guard_condition', 'timer', 'subscription', 'service', 'client'):
+            by_pointer = self._by_pointer[kind]
+            for pointer in wait_set.get_ready_entities(kind):
+                entity = by_pointer.get(pointer)
+                if entity is not None and not self._stale:
+                    self._execute(kind, entity)
+
+    def _execute(self, kind: str, entity) -> None:
+        """Run the callback of one ready entity (a destroyed one is skipped)."""
+        handle = entity.handle
+        if kind == 'subscription':
+            taken = handle.take_message(entity.msg_type, entity.raw)
+            if taken is None:
+                return
+            if entity._callback_type is Subscription.CallbackType.MessageOnly:
+                self._call(entity.callback, taken[0])
+            else:
+                self._call(entity.callback, *taken)
+        elif kind == 'timer':
+            if handle.is_timer_ready():
+                handle.call_timer()
+                self._call(entity.callback)
+        elif kind == 'service':
+            request, header = handle.service_take_request(entity.srv_type.Request)
+            if header is not None:
+                if inspect.iscoroutinefunction(entity.callback):
+                    self.create_task(self._serve, entity, request, header)
+                else:
+                    response = entity.callback(request, entity.srv_type.Response())
+                    entity.send_response(response, header)
+        elif kind == 'client':
+            header, response = handle.take_response(entity.srv_type.Response)
+            if header is not None:
+                try:
+                    future = entity.get_pending_request(header.request_id.sequence_number)
+                except KeyError:  # the request was cancelled
+                    return
+                future._set_executor(self)
+                future.set_result(response)
+        else:
+            entity._executor_triggered = False
+            self._call(entity.callback)
+
+    def _call(self, callback, *args) -> None:
+        if callback is None:
+            return
+        if inspect.iscoroutinefunction(callback):
+            self.create_task(callback, *args)
+        else:
+            callback(*args)
+
+    @staticmethod
+    async def _serve(service, request, header) -> None:
+        response = await service.callback(request, service.srv_type.Response())
+        service.send_response(response, header)
+
+
+def make_executor(context=None) -> LeanExecutor:
+    """The executor ``run_node`` spins (tests spin their nodes in the same one)."""
+    return LeanExecutor(context=context)
+
+
 def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> int:
-    """Init rclpy, build the node(s), spin them in one SingleThreadedExecutor, shut down.
+    """Init rclpy, build the node(s), spin them in one :class:`LeanExecutor`, shut down.
 
     SIGINT and SIGTERM both shut the context down through rclpy's signal handlers (installed
     for both here), which ends the spin cleanly: the exit code is then 0. The nodes are
@@ -35,7 +197,7 @@ def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> in
     try:
         made = node_factory()
         nodes = [made] if isinstance(made, Node) else list(made)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         for node in nodes:
             executor.add_node(node)
         executor.spin()

@@ -157,3 +157,71 @@ def test_run_node_exits_cleanly_on_signal(signal_name):
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+# --- LeanExecutor: every entity kind runs, entities made while spinning join ---
+
+def _spin_until(executor, predicate, what, timeout=10.0):
+    import time
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, f'{what} not within {timeout} s'
+        executor.spin_once(timeout_sec=0.01)
+
+
+def test_lean_executor_runs_subscriptions_timers_services_clients_and_tasks(context):
+    from std_msgs.msg import Int32
+    from std_srvs.srv import SetBool
+
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    node = Node('lean_test', context=context)
+    executor = make_executor(context=context)
+    executor.add_node(node)
+    received, ticks, done = [], [], []
+    node.create_subscription(Int32, 'numbers', lambda msg: received.append(msg.data), 10)
+    publisher = node.create_publisher(Int32, 'numbers', 10)
+    timer = node.create_timer(0.005, lambda: ticks.append(1))
+
+    def serve(request, response):
+        response.success, response.message = True, f'got {request.data}'
+        return response
+
+    node.create_service(SetBool, 'toggle', serve)
+    client = node.create_client(SetBool, 'toggle')
+    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    for number in range(5):
+        publisher.publish(Int32(data=number))
+    _spin_until(executor, lambda: len(received) == 5, 'five messages')
+    assert received == [0, 1, 2, 3, 4]
+    _spin_until(executor, lambda: len(ticks) >= 3, 'three timer ticks')
+    timer.cancel()
+    _spin_until(executor, client.service_is_ready, 'service discovery')
+    future = client.call_async(SetBool.Request(data=True))
+    future.add_done_callback(lambda f: done.append(f.result().message))  # runs as a task
+    _spin_until(executor, lambda: done, 'response and its done-callback')
+    assert done == ['got True']
+
+    async def coroutine_callback():
+        done.append('coroutine')
+    executor.create_task(coroutine_callback)
+    _spin_until(executor, lambda: done[-1] == 'coroutine', 'task')
+    executor.shutdown()
+
+
+def test_lean_executor_returns_on_timeout_and_on_context_shutdown(context):
+    import time
+
+    from rclpy.executors import ExternalShutdownException
+
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    node = Node('lean_timeout', context=context)
+    executor = make_executor(context=context)
+    executor.add_node(node)
+    start = time.monotonic()
+    executor.spin_once(timeout_sec=0.05)
+    assert time.monotonic() - start < 5.0
+    rclpy.shutdown(context=context)
+    with pytest.raises(ExternalShutdownException):
+        executor.spin_once(timeout_sec=5.0)
