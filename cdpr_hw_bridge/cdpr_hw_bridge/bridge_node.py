@@ -3,8 +3,8 @@
 configure: load robot / hardware / scenario, build the backend (``sim`` or ``udp``);
 activate: arm publishers, start the backend and the tick; deactivate / cleanup / shutdown:
 release. With ``autostart`` (default) the node configures and activates itself.
-Per tick it publishes the measurement (and /clock + ground truth with the sim backend) and
-answers it with one torque from the :class:`~cdpr_hw_bridge.watchdog.CommandSupervisor`.
+Per tick it publishes the measurement (and ground truth with the sim backend; /clock every
+``clock_period_ms`` of sim time and on the last tick) and answers it with one torque from the :class:`~cdpr_hw_bridge.watchdog.CommandSupervisor`.
 Topics, services, parameters and time modes: see the package README.
 """
 
@@ -60,6 +60,9 @@ PARAMETERS = (
     ParameterSpec('lockstep_timeout_ms', 1000.0, 'wall time to wait for the command answering '
                   'a tick before a deadline miss (zero-order hold)', unit='ms', min=0.5,
                   max=60000.0),
+    ParameterSpec('clock_period_ms', 10.0, '/clock is published on the ticks whose stamp is a '
+                  'multiple of this (and on the last tick); nodes compute on header stamps',
+                  unit='ms', min=1.0, max=1000.0, read_only=True),
     ParameterSpec('watchdog_ms', 10.0, 'no valid command for this long (in 1 ms ticks) -> '
                   'safe hold', unit='ms', min=1.0, max=60000.0),
     ParameterSpec('hold_kp', 50.0, 'holding-law stiffness', unit='N m/rad', min=0.0, max=1e4),
@@ -173,6 +176,7 @@ class HwBridgeNode(LifecycleNode):
         self._publish_clock = self._backend.simulated or self._lockstep
         self._publish_truth = self._backend.simulated or p['udp_ground_truth']
         self._duration_ns = round(duration * 1e9) if duration > 0 else None
+        self._clock_period_ns = max(TICK_NS, round(p['clock_period_ms'] * 1e6))
         self._drum_radius = robot.drum_radius
         holding = HoldingLaw(robot.drum_radius, robot.torque_limit, p['hold_kp'], p['hold_kd'])
         self._supervisor = CommandSupervisor(
@@ -373,7 +377,8 @@ class HwBridgeNode(LifecycleNode):
     def _publish(self, s) -> None:
         m = self._messages
         stamp = convert.ns_to_stamp(s.stamp_ns)
-        if self._publish_clock:
+        if self._publish_clock and (s.stamp_ns % self._clock_period_ns == 0 or (
+                self._duration_ns is not None and s.stamp_ns >= self._duration_ns)):
             m['clock'].clock = stamp
             self._pub_clock.publish(m['clock'])
         convert.arrays_to_joint_state(s.stamp_ns, names.WINCH_NAMES, position=s.q,

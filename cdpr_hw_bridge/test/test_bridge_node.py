@@ -246,6 +246,18 @@ def test_lockstep_runs_to_duration_and_is_deterministic_under_load(graph):
     assert np.all(np.isfinite(first['tension'])) and np.ptp(first['q']) > 0.0
 
 
+def test_clock_every_clock_period_and_on_the_last_tick(graph):
+    from rosgraph_msgs.msg import Clock as ClockMsg
+    g = graph(lockstep(duration=0.105, clock_period_ms=20.0))
+    clocks = []
+    g.probe.create_subscription(
+        ClockMsg, names.CLOCK, lambda m: clocks.append(convert.stamp_to_ns(m.clock)), qos.CLOCK)
+    g.spin_until(lambda: g.probe.finished and 105 * MS in clocks, what='last /clock')
+    every_20_ms = {stamp * MS for stamp in (0, 20, 40, 60, 80, 100)}
+    assert set(clocks) <= every_20_ms | {105 * MS}   # early ones may precede the match
+    assert {60 * MS, 80 * MS, 100 * MS, 105 * MS} <= set(clocks)
+
+
 def test_watchdog_trips_holds_and_resumes_only_on_request(graph):
     g = graph(lockstep(duration=5.0, lockstep_timeout_ms=25.0, watchdog_ms=10.0),
               answer=lambda stamp: not 50 * MS < stamp < 80 * MS)
