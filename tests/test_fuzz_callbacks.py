@@ -1,0 +1,322 @@
+"""Property-based fuzzing of the subscription callbacks of controller, monitor, arbiter and
+hw_bridge with malformed messages.
+
+Each node is built in its own rclpy Context; its publishers are wrapped so every message it
+publishes is captured, and its callbacks are called directly. Whatever comes in, the callback
+never raises, a malformed message is counted as refused, and nothing published is NaN / inf.
+"""
+
+import array
+import math
+import os
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from hypothesis import HealthCheck, given, settings, strategies as st
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from cdpr_collision.arbiter_node import ArbiterNode
+from cdpr_collision.monitor_node import MonitorNode
+from cdpr_control.controller_node import ControllerNode
+from cdpr_control.kinematics import rotation_rpy
+from cdpr_control.robot import load_robot
+from cdpr_hw_bridge.bridge_node import HwBridgeNode
+from cdpr_msgs_py import names
+from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
+from cdpr_msgs_py.isolation import isolate_ros_environment
+from cdpr_msgs_py.management import ManagementCommand
+from cdpr_msgs_py.paths import resolve_named
+from cdpr_msgs_py.residuals import Residuals
+
+MS = 1_000_000
+ROBOT = load_robot(resolve_named('robot', 'craft'))
+FUZZ = settings(max_examples=80, deadline=None, derandomize=True,
+                suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                       HealthCheck.too_slow])
+#: mutations that make a JointState malformed (must be refused); 'shuffle' keeps it valid
+JOINT_MUTATIONS = ('nan', 'inf', 'short', 'long', 'unknown', 'missing', 'duplicate', 'empty',
+                   'no_names', 'shuffle', 'valid')
+VALID = ('shuffle', 'valid')
+
+
+def non_finite_fields(msg, prefix='') -> list[str]:
+    """Dotted names of every float field of ``msg`` (recursively) holding NaN or inf."""
+    bad = []
+    for field in msg.get_fields_and_field_types():
+        value = getattr(msg, field)
+        name = f'{prefix}{field}'
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                bad.append(name)
+        elif isinstance(value, (array.array, np.ndarray, list, tuple)):
+            for index, item in enumerate(value):
+                if isinstance(item, float) and not math.isfinite(item):
+                    bad.append(f'{name}[{index}]')
+                elif hasattr(item, 'get_fields_and_field_types'):
+                    bad += non_finite_fields(item, f'{name}[{index}].')
+        elif hasattr(value, 'get_fields_and_field_types'):
+            bad += non_finite_fields(value, f'{name}.')
+    return bad
+
+
+class Harness:
+    """One node in its own Context with every publish captured."""
+
+    def __init__(self, node_class, parameters=()):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=isolate_ros_environment(dict(os.environ)))
+        self.node = node_class(context=self.context, parameter_overrides=list(parameters))
+        self.published = []
+        self.published_count = 0
+        for publisher in self.node.publishers:
+            publisher.publish = self._capture(publisher.publish)
+        self.stamp_ns = 0
+
+    def _capture(self, publish):
+        def capture(msg):
+            self.published.append(msg)
+            self.published_count += 1
+            return publish(msg)
+        return capture
+
+    def next_stamp(self) -> int:
+        self.stamp_ns += MS
+        return self.stamp_ns
+
+    def assert_nothing_non_finite(self):
+        for msg in self.published:
+            assert not non_finite_fields(msg), (type(msg).__name__, non_finite_fields(msg))
+        self.published.clear()
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def joint_state(stamp_ns, joint_names, mutation, index, fields=('position', 'velocity',
+                                                                'effort')):
+    """A JointState of the 8 ``joint_names`` with finite values, then ``mutation`` applied."""
+    values = {f: np.linspace(1.0, 2.0, 8) + i for i, f in enumerate(fields)}
+    return mutate(arrays_to_joint_state(stamp_ns, joint_names, **values), mutation, index,
+                  fields)
+
+
+def mutate(msg, mutation, index, fields=('position', 'velocity', 'effort')):
+    """Apply one of JOINT_MUTATIONS to the ``fields`` and names of JointState ``msg``."""
+    index %= 8
+    arrays = {f: list(getattr(msg, f)) for f in fields}
+    name = list(msg.name)
+    if mutation in ('nan', 'inf'):
+        for f in fields:
+            arrays[f][index] = math.nan if mutation == 'nan' else -math.inf
+    elif mutation == 'short':
+        arrays = {f: v[:-1] for f, v in arrays.items()}
+    elif mutation == 'long':
+        arrays = {f: v + [1.0] for f, v in arrays.items()}
+    elif mutation == 'unknown':
+        name[index] = 'cable_9' if name[0].startswith('cable') else 'winch_0'
+    elif mutation == 'missing':
+        name.pop(index)
+        arrays = {f: v[:index] + v[index + 1:] for f, v in arrays.items()}
+    elif mutation == 'duplicate':
+        name[index] = name[(index + 1) % 8]
+    elif mutation == 'empty':
+        arrays = {f: [] for f in fields}
+    elif mutation == 'no_names':
+        name = []
+    elif mutation == 'shuffle':
+        order = np.roll(np.arange(8), index + 1)
+        name = [name[i] for i in order]
+        arrays = {f: [v[i] for i in order] for f, v in arrays.items()}
+    msg.name = name
+    for f, v in arrays.items():
+        setattr(msg, f, v)
+    return msg
+
+
+def pose(stamp_ns, mutation):
+    """The robot's initial pose as a PoseStamped, then ``mutation`` applied."""
+    msg = arrays_to_pose(stamp_ns, ROBOT.initial_position, rotation_rpy(ROBOT.initial_rpy))
+    if mutation == 'nan_position':
+        msg.pose.position.y = math.nan
+    elif mutation == 'inf_orientation':
+        msg.pose.orientation.w = math.inf
+    elif mutation == 'zero_quaternion':
+        msg.pose.orientation.x = msg.pose.orientation.y = 0.0
+        msg.pose.orientation.z = msg.pose.orientation.w = 0.0
+    return msg
+
+
+def residuals(stamp_ns, mutation, index):
+    """A valid Residuals message of an idle tick, then ``mutation`` applied."""
+    msg = Residuals(stamp_ns, np.zeros(8), np.zeros(8), np.zeros(3), 0, 0, 0, 0).to_msg()
+    data = list(msg.data)
+    if mutation == 'nan':
+        data[index % len(data)] = math.nan
+    elif mutation == 'short':
+        data = data[:-1]
+    elif mutation == 'relabel':
+        msg.layout.dim[index % len(msg.layout.dim)].label = 'bogus'
+    elif mutation == 'resize':
+        msg.layout.dim[index % len(msg.layout.dim)].size += 1
+    elif mutation == 'offset':
+        msg.layout.data_offset = 1
+    elif mutation == 'no_layout':
+        msg.layout.dim = []
+    elif mutation == 'bad_code':
+        data[-1] = 0.5
+    elif mutation == 'bad_cable':
+        data[-3] = 12.0
+    msg.data = data
+    return msg
+
+
+def refused_total(harness) -> int:
+    node = harness.node
+    counts = node._supervisor.refused if isinstance(node, HwBridgeNode) else node.refused
+    return sum(counts.values())
+
+
+def feed(harness, callback, msg, malformed: bool):
+    before = refused_total(harness)
+    callback(msg)
+    after = refused_total(harness)
+    if malformed:
+        assert after == before + 1, 'malformed message not counted as refused'
+    harness.assert_nothing_non_finite()
+
+
+@pytest.fixture(scope='module')
+def controller():
+    harness = Harness(ControllerNode)
+    yield harness
+    harness.close()
+
+
+@pytest.fixture(scope='module')
+def monitor():
+    harness = Harness(MonitorNode)
+    yield harness
+    harness.close()
+
+
+@pytest.fixture(scope='module')
+def arbiter():
+    harness = Harness(ArbiterNode)
+    yield harness
+    harness.close()
+
+
+@pytest.fixture(scope='module')
+def bridge():
+    harness = Harness(HwBridgeNode, [Parameter('scenario_file', value='nominal'),
+                                     Parameter('watchdog_ms', value=60000.0)])
+    assert harness.node._current is not None, 'bridge did not publish tick 0 on activate'
+    yield harness
+    harness.close()
+
+
+@FUZZ
+@given(mutation=st.sampled_from(JOINT_MUTATIONS), index=st.integers(0, 7),
+       stream=st.sampled_from(['joint_states', 'cables_measured', 'management']))
+def test_controller_callbacks(controller, mutation, index, stream):
+    node = controller.node
+    stamp = controller.next_stamp()
+    if stream == 'joint_states':
+        msg = joint_state(stamp, names.WINCH_NAMES, mutation, index, ('position', 'velocity'))
+        callback = node._on_joint_state
+    elif stream == 'cables_measured':
+        msg = joint_state(stamp, names.CABLE_NAMES, mutation, index, ('effort',))
+        callback = node._on_cables_measured
+    else:
+        msg = mutate(ManagementCommand.nominal(stamp, ROBOT.tension_max).to_msg(), mutation,
+                     index)
+        callback = node._on_management
+    feed(controller, callback, msg, mutation not in VALID)
+
+
+def test_controller_refuses_stamp_going_back(controller):
+    node = controller.node
+    stamp = controller.next_stamp()
+    node._on_joint_state(joint_state(stamp, names.WINCH_NAMES, 'valid', 0))
+    feed(controller, node._on_joint_state,
+         joint_state(stamp - 5 * MS, names.WINCH_NAMES, 'valid', 0), malformed=True)
+
+
+@FUZZ
+@given(mutation=st.sampled_from(JOINT_MUTATIONS + ('nan_position', 'inf_orientation',
+                                                   'zero_quaternion')),
+       index=st.integers(0, 7), stream=st.sampled_from(['measured', 'desired', 'pose']),
+       back=st.booleans())
+def test_monitor_callbacks(monitor, mutation, index, stream, back):
+    node = monitor.node
+    stamp = monitor.next_stamp() - (20 * MS if back else 0)
+    if stream == 'pose':
+        mutation = mutation if mutation in ('nan_position', 'inf_orientation',
+                                            'zero_quaternion') else 'valid'
+        feed(monitor, node._on_pose, pose(stamp, mutation), mutation != 'valid')
+        return
+    mutation = mutation if mutation in JOINT_MUTATIONS else 'valid'
+    msg = joint_state(stamp, names.CABLE_NAMES, mutation, index, ('effort',))
+    feed(monitor, lambda m: node._on_tensions(stream, m), msg, mutation not in VALID)
+
+
+@FUZZ
+@given(mutation=st.sampled_from(('nan', 'short', 'relabel', 'resize', 'offset', 'no_layout',
+                                 'bad_code', 'bad_cable', 'valid')),
+       joint_mutation=st.sampled_from(JOINT_MUTATIONS), index=st.integers(0, 40),
+       stream=st.sampled_from(['residuals', 'measured', 'pose']))
+def test_arbiter_callbacks(arbiter, mutation, joint_mutation, index, stream):
+    node = arbiter.node
+    stamp = arbiter.next_stamp()
+    if stream == 'residuals':
+        feed(arbiter, node._on_residuals, residuals(stamp, mutation, index),
+             mutation != 'valid')
+    elif stream == 'measured':
+        msg = joint_state(stamp, names.CABLE_NAMES, joint_mutation, index, ('position',
+                                                                             'effort'))
+        feed(arbiter, node._on_measured, msg, joint_mutation not in VALID)
+    else:
+        feed(arbiter, node._on_pose, pose(stamp, 'valid'), False)
+
+
+@FUZZ
+@given(mutation=st.sampled_from(JOINT_MUTATIONS), index=st.integers(0, 7))
+def test_bridge_command_callback(bridge, mutation, index):
+    node = bridge.node
+    stamp = node._current.stamp_ns
+    msg = joint_state(stamp, names.WINCH_NAMES, mutation, index, ('effort',))
+    msg.effort = [0.01 * v if math.isfinite(v) else v for v in msg.effort]
+    feed(bridge, node._on_command, msg, mutation not in VALID)
+
+
+def test_bridge_refuses_stamp_going_back(bridge):
+    node = bridge.node
+    stamp = node._current.stamp_ns
+    msg = joint_state(stamp, names.WINCH_NAMES, 'valid', 0, ('effort',))
+    msg.effort = [0.0] * 8
+    published = bridge.published_count
+    node._on_command(msg)
+    assert node._current.stamp_ns > stamp, 'a valid command did not advance the lockstep'
+    assert bridge.published_count > published, 'the next tick was not published'
+    feed(bridge, node._on_command, msg, malformed=True)
+
+
+def test_monitor_publishes_finite_residuals_for_a_paired_tick():
+    """The capture sees what the node publishes (a fresh node: nothing older pending)."""
+    monitor = Harness(MonitorNode)
+    try:
+        node = monitor.node
+        stamp = monitor.next_stamp()
+        for stream in ('measured', 'desired'):
+            node._on_tensions(stream, arrays_to_joint_state(stamp, names.CABLE_NAMES,
+                                                            effort=np.full(8, 40.0)))
+        node._on_pose(pose(stamp, 'valid'))
+        assert monitor.published_count > 0, 'no residuals for a complete tick'
+        monitor.assert_nothing_non_finite()
+    finally:
+        monitor.close()
