@@ -2,10 +2,11 @@
 
 ``cdpr analyze BAG --robot FILE --out DIR`` reads ``cables/measured`` (tau_m [N]),
 ``cables/desired`` (tau_d [N]) and ``platform/desired_pose`` (p_d [m], R_d, world), pairs them
-by ``header.stamp``, computes the desired cable unit vectors U_d, runs
-``cdpr_collision.monitor_core.CollisionMonitor`` tick by tick and writes ``events.jsonl``,
-``summary.json`` and ``summary.txt`` into DIR (each atomically). Event times ``t`` [s] are the
-tick stamps (sim time since the run started).
+by ``header.stamp``, computes the desired cable unit vectors U_d (all ticks at once), runs
+``cdpr_collision.monitor_core.CollisionMonitor`` through ``cdpr_collision.batch.run_offline``
+(the events of stepping it on every tick, stepping it only where it can change state) and
+writes ``events.jsonl``, ``summary.json`` and ``summary.txt`` into DIR (each atomically).
+Event times ``t`` [s] are the tick stamps (sim time since the run started).
 
 Exit codes: 0 done, 1 unreadable / empty bag or missing topics, 2 usage, 3 the bag is damaged
 (the analysis of what could be read is still written).
@@ -20,8 +21,9 @@ import sys
 import numpy as np
 
 from cdpr_bringup import bag_io
+from cdpr_collision.batch import run_offline
 from cdpr_collision.monitor_core import CollisionMonitor
-from cdpr_control.kinematics import cable_geometry
+from cdpr_control.kinematics import cable_unit_vectors_batch
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import events, names
 from cdpr_msgs_py.paths import config_file
@@ -107,11 +109,8 @@ def pair_ticks(measured: bag_io.JointArrays, desired: bag_io.JointArrays,
 
 
 def unit_vectors(robot, ticks: Ticks) -> np.ndarray:
-    """(N, 3, 8) desired cable unit vectors (world), one IGM call per tick."""
-    out = np.empty((len(ticks.t), 3, names.N_CABLES))
-    for k in range(len(ticks.t)):
-        out[k] = cable_geometry(robot, ticks.p_d[k], ticks.rotation_d[k]).unit
-    return out
+    """(N, 3, 8) desired cable unit vectors (world), the IGM vectorised over the ticks."""
+    return cable_unit_vectors_batch(robot, ticks.p_d, ticks.rotation_d)
 
 
 def finite_mask(ticks: Ticks) -> np.ndarray:
@@ -123,20 +122,12 @@ def finite_mask(ticks: Ticks) -> np.ndarray:
 def run_monitor(robot, ticks: Ticks, progress=None) -> Analysis:
     """Run the monitor over every tick; ``progress(done, total)`` is called now and then."""
     unit = unit_vectors(robot, ticks)
-    monitor = CollisionMonitor(robot)
-    n = len(ticks.t)
-    dtau, g = np.empty((n, names.N_CABLES)), np.empty((n, names.N_CABLES))
-    f_eq, phase = np.empty((n, 3)), np.empty(n, dtype=np.int8)
-    found = []
-    report_every = max(1, n // 100)
-    for k in range(n):
-        out = monitor.step(float(ticks.t[k]), ticks.tau_m[k], ticks.tau_d[k], unit[k])
-        dtau[k], g[k], f_eq[k] = out.dtau, out.g, out.f_eq
-        phase[k] = PHASE_CODES.get(out.state.phase, -1)
-        found.extend(out.events)
-        if progress is not None and (k % report_every == 0 or k == n - 1):
-            progress(k + 1, n)
-    return Analysis(ticks, dtau, g, f_eq, phase, found, collisions(found))
+    result = run_offline(CollisionMonitor(robot), ticks.t, ticks.tau_m, ticks.tau_d, unit,
+                         progress)
+    phase = np.zeros(len(ticks.t), dtype=np.int8)     # ticks not stepped are idle
+    phase[result.stepped] = [PHASE_CODES.get(s.phase, -1) for s in result.states]
+    return Analysis(ticks, result.dtau, result.g, result.f_eq, phase, result.events,
+                    collisions(result.events))
 
 
 def collisions(event_list: list) -> list[dict]:

@@ -2,13 +2,14 @@
 
 ``synthesize_bag`` writes ``cables/measured``, ``cables/desired`` and
 ``platform/desired_pose`` for a platform swaying around the initial pose, with tau_d = 30 N
-on every cable and, optionally, one hand push on a cable: the collided cable's tension rises
+on every cable and, optionally, hand pushes on cables: each collided cable's tension rises
 by ``force`` [N] (rise/fall ramps) along its real, pushed-aside direction (0.3 rad off u_cd),
 and the other cables take up the opposite force (least norm): the signature of eq. (16)
 (g(c) = 0) with |f_eq| = force.
 ``run()`` times ``analyze.analyze_bag`` on a 60 s bag and returns the figures.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 import tempfile
@@ -48,11 +49,18 @@ def _deflected(unit: np.ndarray, angle_rad: float = 0.3) -> np.ndarray:
     return np.cos(angle_rad) * unit + np.sin(angle_rad) * side
 
 
-def synthetic_ticks(robot, duration_s: float, push: Push | None, noise_n: float = 0.2,
-                    seed: int = 1):
+def _pushes(push: Push | Sequence[Push] | None) -> tuple[Push, ...]:
+    if push is None:
+        return ()
+    return (push,) if isinstance(push, Push) else tuple(push)
+
+
+def synthetic_ticks(robot, duration_s: float, push: Push | Sequence[Push] | None,
+                    noise_n: float = 0.2, seed: int = 1):
     """Return t (N,) [s], tau_m, tau_d (N, 8) [N], p_d (N, 3) [m], R_d (N, 3, 3).
 
-    ``noise_n`` [N] is the standard deviation of the tension sensor noise.
+    ``push``: none, one or several pushes (overlapping ones add up); ``noise_n`` [N] is the
+    standard deviation of the tension sensor noise.
     """
     rng = np.random.default_rng(seed)
     t = np.arange(int(round(duration_s * 1000))) * 1e-3
@@ -61,9 +69,9 @@ def synthetic_ticks(robot, duration_s: float, push: Push | None, noise_n: float 
     rotation = rotation_rpy(robot.initial_rpy)
     tau_d = np.full((len(t), names.N_CABLES), TAU_D_N)
     tau_m = tau_d + rng.normal(0.0, noise_n, tau_d.shape)
-    if push is not None:
-        c = names.cable_index(push.cable)
-        force = push.profile(t)
+    for one in _pushes(push):
+        c = names.cable_index(one.cable)
+        force = one.profile(t)
         for k in np.flatnonzero(force):
             unit = cable_geometry(robot, p_d[k], rotation).unit
             pushed = _deflected(unit[:, c])
@@ -74,14 +82,14 @@ def synthetic_ticks(robot, duration_s: float, push: Push | None, noise_n: float 
     return t, tau_m, tau_d, p_d, np.broadcast_to(rotation, (len(t), 3, 3))
 
 
-def synthesize_bag(path, duration_s: float = 8.0, push: Push | None = Push(),
+def synthesize_bag(path, duration_s: float = 8.0, push: Push | Sequence[Push] | None = Push(),
                    robot=None, storage: str = 'mcap', namespace: str = names.DEFAULT_NAMESPACE,
                    noise_n: float = 0.2, extras: bool = False):
     """Write a synthetic bag at ``path``; returns the ticks written (see synthetic_ticks).
 
     ``extras`` adds ``management/command`` (a Strategy-1-like 5 s ramp of the pushed cable's
     tau_max to tau_min and of its feedback factor to 0, from the push start) and
-    ``sim/contact`` (the hand force), for the figures and the viewer.
+    ``sim/contact`` (the hand force), for the figures and the viewer (first push only).
     """
     robot = robot or load_robot(analyze.default_robot_file())
     ticks = synthetic_ticks(robot, duration_s, push, noise_n)
@@ -102,7 +110,7 @@ def synthesize_bag(path, duration_s: float = 8.0, push: Push | None = Push(),
                              (names.DESIRED_POSE, names.POSE_STAMPED)):
             bag.add_topic(topics[key], msgtype, bag_io.make_qos(depth=50))
         if extras:
-            extra = _Extras(bag, store, robot, t, push, namespace)
+            extra = _Extras(bag, store, robot, t, next(iter(_pushes(push)), None), namespace)
         for k, stamp_ns in enumerate(np.round(t * 1e9).astype(np.int64)):
             head = header(stamp=stamp_type(sec=int(stamp_ns // 1_000_000_000),
                                            nanosec=int(stamp_ns % 1_000_000_000)),

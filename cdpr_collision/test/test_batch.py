@@ -1,0 +1,122 @@
+"""The offline driver gives exactly the monitor's per-tick events, states and residuals."""
+
+import numpy as np
+import pytest
+
+from cdpr_collision.batch import g_values_batch, residuals, run_offline
+from cdpr_collision.identification import g_values
+from cdpr_collision.monitor_core import CollisionMonitor, IDLE, MonitorParams
+from cdpr_collision.synthetic import contact_residuals
+from cdpr_control.kinematics import cable_unit_vectors_batch, rotation_rpy
+
+TAU_D_N = 15.0
+DT_S = 0.001
+# (cable 0-based, start [s], duration [s], rise of the pushed cable [N]); 4 and 7 overlap
+CONTACTS = ((7, 1.0, 2.0, 12.0), (3, 6.0, 2.0, 25.0), (6, 6.6, 1.0, 10.0),
+            (1, 13.0, 0.5, 8.0))
+
+
+def _ticks(robot, geometry, pose, duration_s=16.0, noise_n=0.3, seed=0):
+    """t, tau_m, tau_d, unit_d of a swaying platform with the CONTACTS (trapezoid ramps)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(round(duration_s / DT_S))) * DT_S
+    positions = pose[0] + np.stack([0.05 * np.sin(0.5 * t), 0.03 * np.sin(0.3 * t),
+                                    0.02 * np.sin(0.2 * t)], 1)
+    rotations = np.broadcast_to(rotation_rpy(robot.initial_rpy), (len(t), 3, 3))
+    tau_d = np.full((len(t), 8), TAU_D_N) + 2.0 * np.sin(t)[:, None]
+    dtau = rng.normal(0.0, noise_n, tau_d.shape)
+    for cable, start, duration, rise in CONTACTS:
+        pattern = contact_residuals(geometry, pose[0], robot.es, np.full(8, TAU_D_N), cable,
+                                    0.04, 0.5, np.array([0.3, 1.0, 0.2]), rise, 0.0, rng)
+        ramp = np.clip(np.minimum(t - start, start + duration - t) / 0.1, 0.0, 1.0)
+        dtau += ramp[:, None] * pattern
+    return t, tau_d + dtau, tau_d, cable_unit_vectors_batch(robot, positions, rotations)
+
+
+def _every_tick(monitor, t, tau_m, tau_d, unit_d):
+    outputs = [monitor.step(float(t[k]), tau_m[k], tau_d[k], unit_d[k]) for k in range(len(t))]
+    return outputs, [e for out in outputs for e in out.events]
+
+
+@pytest.fixture(scope='module')
+def ticks(robot, geometry, pose):
+    return _ticks(robot, geometry, pose)
+
+
+@pytest.fixture(scope='module')
+def noisy_ticks(robot, geometry, pose):
+    """Sensor noise of 2 N: many isolated ticks above T_h = 5 N on quiet stretches."""
+    return _ticks(robot, geometry, pose, noise_n=2.0, seed=3)
+
+
+PARAMS = {
+    'paper': MonitorParams(),
+    'debounced': MonitorParams(detection_samples=3, identification_window_s=0.02,
+                               end_hold_s=0.5, recovery_time_s=2.0),
+    'abs_ranking': MonitorParams(g_ranking='abs', secondary_holdoff_s=0.1),
+}
+
+
+@pytest.mark.parametrize('data', ['ticks', 'noisy_ticks'])
+@pytest.mark.parametrize('params', sorted(PARAMS))
+def test_offline_run_equals_stepping_every_tick(request, data, params):
+    t, tau_m, tau_d, unit_d = request.getfixturevalue(data)
+    outputs, expected = _every_tick(CollisionMonitor(None, PARAMS[params]), t, tau_m, tau_d,
+                                    unit_d)
+    assert sum(e['event'] == 'cable_identified' for e in expected) >= 3
+    run = run_offline(CollisionMonitor(None, PARAMS[params]), t, tau_m, tau_d, unit_d)
+    assert run.events == expected
+    states = [IDLE] * len(t)
+    for k, state in zip(run.stepped, run.states):
+        states[k] = state
+    assert states == [out.state for out in outputs]
+    for name in ('dtau', 'g', 'f_eq'):
+        full = np.array([getattr(out, name) for out in outputs])
+        np.testing.assert_allclose(getattr(run, name), full, rtol=0.0, atol=1e-12)
+        np.testing.assert_array_equal(getattr(run, name)[run.stepped], full[run.stepped])
+    if data == 'ticks':                     # quiet until the first contact: skipped
+        assert run.stepped[0] == 0 and t[run.stepped[1]] >= CONTACTS[0][1]
+
+
+def test_a_monitor_handed_in_mid_collision_carries_on(ticks):
+    t, tau_m, tau_d, unit_d = ticks
+    _, expected = _every_tick(CollisionMonitor(), t, tau_m, tau_d, unit_d)
+    monitor = CollisionMonitor()
+    middle = int(np.searchsorted(t, 6.7))      # two collisions active
+    first = run_offline(monitor, t[:middle], tau_m[:middle], tau_d[:middle], unit_d[:middle])
+    assert monitor.state.phase != 'idle'
+    second = run_offline(monitor, t[middle:], tau_m[middle:], tau_d[middle:], unit_d[middle:])
+    assert first.events + second.events == expected
+
+
+def test_vectorised_residuals_are_the_monitors_quiet_tick_outputs(ticks):
+    t, tau_m, tau_d, unit_d = ticks
+    dtau, g, f_eq = residuals(tau_m, tau_d, unit_d)
+    for k in range(0, len(t), 997):
+        np.testing.assert_array_equal(dtau[k], tau_m[k] - tau_d[k])
+        np.testing.assert_allclose(g[k], g_values(unit_d[k], dtau[k]), rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(f_eq[k], unit_d[k] @ dtau[k], rtol=0.0, atol=1e-12)
+    assert g_values_batch(unit_d[:0], dtau[:0]).shape == (0, 8)
+
+
+def test_progress_reaches_the_end(ticks):
+    t, tau_m, tau_d, unit_d = ticks
+    calls = []
+    run_offline(CollisionMonitor(), t, tau_m, tau_d, unit_d, lambda *a: calls.append(a))
+    assert calls[-1] == (len(t), len(t))
+    assert [done for done, _ in calls] == sorted(done for done, _ in calls)
+
+
+def test_bad_input_is_refused_naming_the_field(ticks):
+    t, tau_m, tau_d, unit_d = ticks
+    monitor = CollisionMonitor()
+    broken = tau_m.copy()
+    broken[500, 2] = np.nan                     # a quiet tick the driver would skip
+    with pytest.raises(ValueError, match='tau_m: expected finite'):
+        run_offline(monitor, t, broken, tau_d, unit_d)
+    with pytest.raises(ValueError, match=r'unit_d: expected shape'):
+        run_offline(monitor, t, tau_m, tau_d, unit_d[:, :2])
+    with pytest.raises(ValueError, match=r't: expected shape'):
+        run_offline(monitor, t[:-1], tau_m, tau_d, unit_d)
+    empty = run_offline(monitor, t[:0], tau_m[:0], tau_d[:0], unit_d[:0])
+    assert empty.events == [] and empty.stepped.size == 0
