@@ -5,11 +5,18 @@ the tension ceiling tau_max,c [N], the joint-feedback factor on Gamma_c [0..1] a
 desired-angle shift delta_q_c [rad].
 - Strategy 1 (paper V-A): ceiling nominal -> tau_min (or floor + margin, see below) and factor
   1 -> 0 over `management_time_s`.
-- Strategy 2 (paper V-B, eq. 19): as Strategy 1 for the ceiling, plus
-  delta_q_c = -(alpha tau_m,c l_u,c / ES) / r_d (tau_m,c and l_u,c taken when management of the
-  cable starts, i.e. at identification), ramped over the same duration; the factor goes to
-  `strategy2_feedback_factor` (default 1: the position loop must stay active, otherwise the
-  q_d shift has no effect on the motor).
+- Strategy 2 (paper V-B, eq. 19): as Strategy 1 for the ceiling, plus a pay-out of cable
+  through delta_q_c = -l_c / r_d; the factor goes to `strategy2_feedback_factor` (default 1:
+  the position loop must stay active, otherwise the q_d shift has no effect on the motor).
+  `strategy2_payout`:
+  - `fixed` (the paper): l_c = alpha tau_m,c l_u,c / ES with tau_m,c and l_u,c taken when
+    Strategy 2 starts, ramped on s(t) over `management_time_s`. A hand that keeps pushing
+    deeper is not relieved (the tension stays high).
+  - `tracking` (default): eq. (19) re-evaluated every tick on the filtered measured tension
+    above tau_min: l_c grows at the rate alpha (tau_f,c - tau_min,c)+ l_u,c / (ES T) with T =
+    `strategy2_tracking_time_s`, the rate faded in on s(t) over T (so l_c is smooth). It pays
+    out until the excess tension is gone, never winds cable back in while managing, and stops
+    at `strategy2_max_payout_m`.
 - Recovery (paper VI): once the monitor reports the end, every value ramps back to nominal
   over `recovery_time_s`, then the cable is idle (`recovered`).
 Beyond the paper: release feasibility (LP) limits the ceiling to the least feasible tension +
@@ -25,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdpr_collision.feasibility import least_feasible_tension
-from cdpr_collision.ramps import Ramp
+from cdpr_collision.ramps import Ramp, smoothstep_quintic
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import cable_geometry
 from cdpr_msgs_py.collision_state import Phase, Severity
@@ -33,6 +40,7 @@ from cdpr_msgs_py.events import make_event
 from cdpr_msgs_py.management import ManagementCommand
 
 MODES = ('auto', 'off', 'strategy1', 'strategy2')
+PAYOUTS = ('tracking', 'fixed')
 ACTIVE_PHASES = ('detected', 'managing')
 # `idle` while cables are managed means the monitor lost its records (restart, reset): recover
 END_PHASES = ('ended', 'recovering', 'idle')
@@ -50,12 +58,22 @@ class ArbiterParams:
     release_margin_n: float = 1.0
     feasibility_period_s: float = 0.1
     escalation_min_drop_n: float = 2.0
+    strategy2_payout: str = 'tracking'
+    strategy2_tracking_time_s: float = 0.25
+    strategy2_max_payout_m: float = 0.3
+    tension_filter_s: float = 0.02
 
     def __post_init__(self):
         if self.mode not in MODES:
             raise ValueError(f'mode: expected one of {MODES}, got {self.mode!r}')
+        if self.strategy2_payout not in PAYOUTS:
+            raise ValueError(f'strategy2_payout: expected one of {PAYOUTS}, '
+                             f'got {self.strategy2_payout!r}')
+        for name in ('strategy2_tracking_time_s', 'tension_filter_s'):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f'{name}: expected > 0, got {getattr(self, name)}')
         for name in ('management_time_s', 'recovery_time_s', 'alpha', 'release_margin_n',
-                     'feasibility_period_s'):
+                     'feasibility_period_s', 'strategy2_max_payout_m'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
         if not 0.0 <= self.strategy2_feedback_factor <= 1.0:
@@ -80,6 +98,11 @@ class _Managed:
     limited: bool = False
     t_checked: float = -np.inf
     escalation_checked: bool = False
+    tracking: bool = False      # Strategy 2 pay-out tracks the measured tension
+    t_tracking: float = 0.0     # [s] start of the tracking pay-out
+    payout_m: float = 0.0       # [m] tracked pay-out so far
+    tension_f: float = 0.0      # [N] filtered measured tension of the cable
+    t_last: float = 0.0         # [s] last tick seen
 
 
 def _unchecked_command(stamp_ns: int, delta_q, feedback_factor, tau_max) -> ManagementCommand:
@@ -152,7 +175,7 @@ class Arbiter:
         elif phase in END_PHASES:
             self._on_end(t, events)
         for managed in list(self._managed.values()):
-            self._advance(t, managed, tau_m, position_d, rotation_d, events)
+            self._advance(t, managed, tau_m, l_u, position_d, rotation_d, events)
         return self._command(t, stamp_ns), events
 
     def _on_collision(self, t, cable, severity, tau_m, l_u, position_d, rotation_d, events):
@@ -190,11 +213,18 @@ class Arbiter:
         `reason` None: Strategy 2 from the start (no event); else an `escalated` event.
         """
         c = managed.cable
-        pay_out = self.params.alpha * managed.tau_m_start * managed.l_u_start / self.robot.es[c]
-        target = -pay_out / self.robot.drum_radius[c]
         duration = self.params.management_time_s
         from_strategy, managed.strategy = managed.strategy, 2
-        managed.delta_q = Ramp(managed.delta_q.value(t), target, t, duration)
+        if self.params.strategy2_payout == 'tracking':
+            managed.tracking, managed.t_tracking = True, t
+            managed.payout_m = -managed.delta_q.value(t) * self.robot.drum_radius[c]
+            managed.tension_f, managed.t_last = managed.tau_m_start, t
+            target = -self.params.strategy2_max_payout_m / self.robot.drum_radius[c]
+        else:
+            pay_out = (self.params.alpha * managed.tau_m_start * managed.l_u_start
+                       / self.robot.es[c])
+            target = -pay_out / self.robot.drum_radius[c]
+            managed.delta_q = Ramp(managed.delta_q.value(t), target, t, duration)
         managed.feedback = Ramp(managed.feedback.value(t), self.params.strategy2_feedback_factor,
                                 t, duration)
         if reason:
@@ -208,19 +238,22 @@ class Arbiter:
             if managed.phase != 'managing':
                 continue
             managed.phase = 'recovering'
+            managed.tracking = False
             managed.ceiling = Ramp(max(managed.ceiling.value(t), managed.floor),
                                    self.tau_max[managed.cable], t, duration)
             managed.feedback = Ramp(managed.feedback.value(t), 1.0, t, duration)
             managed.delta_q = Ramp(managed.delta_q.value(t), 0.0, t, duration)
             managed.floor = self.tau_min[managed.cable]
 
-    def _advance(self, t, managed, tau_m, position_d, rotation_d, events):
+    def _advance(self, t, managed, tau_m, l_u, position_d, rotation_d, events):
         c = managed.cable
         if managed.phase == 'recovering':
             if managed.ceiling.done(t) and managed.feedback.done(t) and managed.delta_q.done(t):
                 del self._managed[c]
                 events.append(make_event('recovered', t, cable=c + 1))
             return
+        if managed.tracking:
+            self._track_payout(t, managed, float(tau_m[c]), float(l_u[c]))
         if t - managed.t_checked >= self.params.feasibility_period_s:
             self._check_feasibility(t, managed, position_d, rotation_d, events)
         if (managed.strategy == 1 and self.params.mode == 'auto'
@@ -230,6 +263,19 @@ class Arbiter:
             if drop < self.params.escalation_min_drop_n:
                 self._to_strategy2(t, managed, events, reason='no_tension_drop',
                                    tension_drop_n=round(drop, 4))
+
+    def _track_payout(self, t, managed, tau_m, l_u):
+        """Grow the Strategy 2 pay-out [m] by eq. (19) on the filtered excess tension."""
+        params, c = self.params, managed.cable
+        dt = max(t - managed.t_last, 0.0)
+        managed.t_last = t
+        managed.tension_f += min(dt / params.tension_filter_s, 1.0) * (tau_m - managed.tension_f)
+        excess = max(managed.tension_f - self.tau_min[c], 0.0)
+        fade = smoothstep_quintic((t - managed.t_tracking) / params.strategy2_tracking_time_s)
+        rate = fade * params.alpha * excess * l_u / (self.robot.es[c]
+                                                     * params.strategy2_tracking_time_s)
+        managed.payout_m = min(managed.payout_m + rate * dt, params.strategy2_max_payout_m)
+        managed.delta_q = Ramp.hold(-managed.payout_m / self.robot.drum_radius[c])
 
     def _check_feasibility(self, t, managed, position_d, rotation_d, events):
         """LP at the desired pose; other managed cables bounded by their current ceilings.

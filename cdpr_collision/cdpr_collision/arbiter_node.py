@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from cdpr_collision.arbiter_core import MODES, Arbiter, ArbiterParams
+from cdpr_collision.arbiter_core import MODES, PAYOUTS, Arbiter, ArbiterParams
 from cdpr_collision.node_common import EventSink
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
@@ -49,6 +49,15 @@ PARAMS = (
                   0.0, 10.0),
     ParameterSpec('escalation_min_drop_n', 2.0, 'Strategy 1 must lower tau_m,c by this', 'N',
                   -1000.0, 1000.0),
+    ParameterSpec('strategy2_payout', 'tracking', 'Strategy 2 pay-out: eq. (19) re-evaluated '
+                  'on the measured tension (tracking) or fixed at its start (paper)',
+                  choices=PAYOUTS),
+    ParameterSpec('strategy2_tracking_time_s', 0.25, 'time constant of the tracking pay-out',
+                  's', 0.001, 10.0),
+    ParameterSpec('strategy2_max_payout_m', 0.3, 'bound of the Strategy 2 pay-out', 'm',
+                  0.0, 2.0),
+    ParameterSpec('tension_filter_s', 0.02, 'low-pass time constant of the measured tension',
+                  's', 0.001, 1.0),
 )
 _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(ArbiterParams))
 

@@ -53,8 +53,8 @@ def test_strategy1_ramps_ceiling_and_feedback_over_five_seconds(robot, pose):
     assert np.all(np.diff(ceilings) <= 1e-9)
 
 
-def test_strategy2_pays_out_eq19_and_keeps_feedback(robot, pose):
-    arbiter = Arbiter(robot)
+def test_fixed_strategy2_pays_out_eq19_and_keeps_feedback(robot, pose):
+    arbiter = Arbiter(robot, ArbiterParams(strategy2_payout='fixed'))
     commands, events = _run(arbiter, pose,
                             lambda t: managing(8, 'severe') if t >= 1.0 else IDLE, 0, 7)
     assert events[0]['strategy'] == 2
@@ -63,6 +63,52 @@ def test_strategy2_pays_out_eq19_and_keeps_feedback(robot, pose):
     assert end.delta_q[7] == pytest.approx(expected)
     assert end.feedback_factor[7] == 1.0 and end.tau_max[7] == pytest.approx(1.0)
     assert _at(commands, 3.5).delta_q[7] == pytest.approx(expected / 2, rel=0.02)
+
+
+def _payout_m(robot, command):
+    return -command.delta_q[7] * robot.drum_radius[7]
+
+
+def test_tracking_strategy2_pays_out_while_the_tension_stays_high(robot, pose):
+    arbiter = Arbiter(robot)
+    commands, _ = _run(arbiter, pose, lambda t: managing(8, 'severe') if t >= 1.0 else IDLE,
+                       0, 3)
+    fixed_eq19 = 1.5 * 20.0 * 3.2 / robot.es[7]
+    payouts = [_payout_m(robot, c) for _, c in commands]
+    assert np.all(np.diff(payouts) >= 0.0)          # never winds back in
+    # a held 20 N keeps the pay-out growing, well past the fixed eq. (19) amount
+    assert _payout_m(robot, _at(commands, 2.9)) > 3.0 * fixed_eq19
+    assert _payout_m(robot, _at(commands, 1.0)) == 0.0
+
+
+def test_tracking_strategy2_stops_when_the_tension_is_gone_and_is_bounded(robot, pose):
+    verdict = lambda t: managing(8, 'severe') if t >= 1.0 else IDLE      # noqa: E731
+    relieved = np.where(np.arange(8) == 7, 1.0, 20.0)     # tau_min: no excess
+    arbiter = Arbiter(robot)
+    commands, _ = _run(arbiter, pose, verdict, 0, 4,
+                       tau_m_at=lambda t: TAU_M if t < 2.0 else relieved)
+    assert _payout_m(robot, _at(commands, 3.9)) == pytest.approx(
+        _payout_m(robot, _at(commands, 2.2)), rel=1e-3)
+    bounded = Arbiter(robot, ArbiterParams(strategy2_max_payout_m=0.002))
+    commands, _ = _run(bounded, pose, verdict, 0, 4)
+    assert _payout_m(robot, _at(commands, 3.9)) == pytest.approx(0.002)
+
+
+def test_tracking_pay_out_ramps_back_to_zero_on_recovery(robot, pose):
+    arbiter = Arbiter(robot)
+    commands, events = _run(
+        arbiter, pose, lambda t: managing(8, 'severe') if 1.0 <= t < 2.0 else ENDED, 0, 8)
+    assert _at(commands, 2.0).delta_q[7] < 0.0
+    assert _at(commands, 7.9).is_nominal(robot.tension_max)
+    assert events[-1]['event'] == 'recovered'
+
+
+@pytest.mark.parametrize('field, value', [('strategy2_payout', 'sometimes'),
+                                          ('strategy2_tracking_time_s', 0.0),
+                                          ('strategy2_max_payout_m', -0.1)])
+def test_bad_payout_parameters_are_refused(field, value):
+    with pytest.raises(ValueError, match=field):
+        ArbiterParams(**{field: value})
 
 
 def test_end_recovers_to_nominal(robot, pose):
