@@ -20,13 +20,13 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from cdpr_bringup import bag_io
 from cdpr_msgs_py import names
+from cdpr_msgs_py.node_runtime import make_executor
 from cdpr_msgs_py.qos import qos_for
 
 SUMMARY_FILE = 'recording_summary.json'
@@ -136,7 +136,7 @@ def record(output: str, storage: str, namespace: str, duration_s: float | None,
     node = None
     try:
         node = RecorderNode(output, storage, namespace=namespace)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         end = None if duration_s is None else time.monotonic() + duration_s
         while not stop and (end is None or time.monotonic() < end):
