@@ -1,0 +1,107 @@
+"""Every command line with bad arguments: non-zero exit, one clear error line (no traceback),
+and no half-written output (an --out directory is left absent or empty)."""
+
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+BIN = Path(sys.executable).parent
+FIXTURES = Path('/work/shared/fixtures/rosbag2')
+WRONG_FORMAT = FIXTURES / 'sqlite3_wrong_serialization_format'
+EMPTY_BAG = FIXTURES / 'sqlite3_empty_bag'
+ROBOT = str(Path(__file__).resolve().parents[1] / 'cdpr_bringup' / 'config' / 'craft.yaml')
+OUT = '{out}'          # replaced by the case's own output directory
+BAD_YAML = '{bad_yaml}'
+NO_METADATA = '{no_metadata}'
+BROKEN_METADATA = '{broken_metadata}'
+
+#: id -> argv (program first); {out} and the bad-input placeholders are filled per case
+CASES = {
+    'sim_unknown_scenario': ['cdpr', 'sim', '--scenario', 'no_such_scenario', '--out', OUT],
+    'sim_garbage_scenario': ['cdpr', 'sim', '--scenario', BAD_YAML, '--out', OUT],
+    'sim_missing_robot': ['cdpr', 'sim', '--scenario', 'nominal', '--robot', 'missing.yaml',
+                          '--out', OUT],
+    'sim_no_out': ['cdpr', 'sim', '--scenario', 'nominal'],
+    'cell_unknown_scenario': ['cell', '--scenario', 'no_such_scenario', '--out', OUT],
+    'analyze_missing_bag': ['cdpr', 'analyze', 'no_such_bag', '--robot', ROBOT, '--out', OUT],
+    'analyze_wrong_format': ['cdpr', 'analyze', str(WRONG_FORMAT), '--robot', ROBOT,
+                             '--out', OUT],
+    'analyze_empty_bag': ['cdpr', 'analyze', str(EMPTY_BAG), '--robot', ROBOT, '--out', OUT],
+    'analyze_no_metadata': ['cdpr', 'analyze', NO_METADATA, '--robot', ROBOT, '--out', OUT],
+    'analyze_broken_metadata': ['cdpr', 'analyze', BROKEN_METADATA, '--robot', ROBOT,
+                                '--out', OUT],
+    'analyze_garbage_robot': ['cdpr', 'analyze', str(EMPTY_BAG), '--robot', BAD_YAML,
+                              '--out', OUT],
+    'replay_missing_bag': ['cdpr', 'replay', 'no_such_bag'],
+    'replay_wrong_format': ['cdpr', 'replay', str(WRONG_FORMAT)],
+    'replay_rate_not_a_number': ['cdpr', 'replay', str(WRONG_FORMAT), '--rate', 'fast'],
+    'record_duration_not_a_number': ['cdpr', 'record', '--duration', 'long', '-o', OUT],
+    'record_bad_storage': ['cdpr', 'record', '--storage', 'tape', '-o', OUT],
+    'view_wrong_format': ['cdpr', 'view', str(WRONG_FORMAT), '--save', OUT + '/run.rrd'],
+    'view_missing_bag': ['cdpr', 'view', 'no_such_bag', '--save', OUT + '/run.rrd'],
+    'figures_wrong_format': ['cdpr', 'figures', str(WRONG_FORMAT), '--out', OUT],
+    'figures_missing_source': ['cdpr', 'figures', 'no_such_run', '--out', OUT],
+    'bench_unknown_group': ['cdpr', 'bench', '--only', 'bogus'],
+    'unknown_subcommand': ['cdpr', 'simulate'],
+    'mock_rt_target_port_not_a_number': ['mock_rt_target', '--port', 'abc'],
+    'mock_rt_target_unknown_scenario': ['mock_rt_target', '--scenario', 'no_such_scenario'],
+    'mock_rt_target_bad_probability': ['mock_rt_target', '--drop', '2'],
+}
+
+
+def _inputs(root: Path) -> dict[str, str]:
+    bad_yaml = root / 'bad.yaml'
+    bad_yaml.write_text('duration: [1, 2\nseed: x\n')
+    no_metadata = root / 'no_metadata_bag'
+    no_metadata.mkdir()
+    (no_metadata / 'data_0.db3').write_bytes(b'not a database')
+    broken = root / 'broken_metadata_bag'
+    broken.mkdir()
+    (broken / 'metadata.yaml').write_text('rosbag2_bagfile_information: {version: [\n')
+    return {'bad_yaml': str(bad_yaml), 'no_metadata': str(no_metadata),
+            'broken_metadata': str(broken)}
+
+
+def _run(case: str, root: Path, inputs: dict[str, str]):
+    out = root / case / 'out'
+    out.parent.mkdir()
+    program, *rest = CASES[case]
+    argv = [str(BIN / program)] + [a.format(out=out, **inputs) for a in rest]
+    env = dict(os.environ, PYTHONWARNINGS='ignore')
+    result = subprocess.run(argv, capture_output=True, text=True, timeout=60, env=env,
+                            cwd=root / case, stdin=subprocess.DEVNULL)
+    return result, out
+
+
+@pytest.fixture(scope='module')
+def results(tmp_path_factory):
+    root = tmp_path_factory.mktemp('cli')
+    inputs = _inputs(root)
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        futures = {case: pool.submit(_run, case, root, inputs) for case in CASES}
+        return {case: future.result() for case, future in futures.items()}
+
+
+def _error_lines(stderr: str) -> list[str]:
+    """Lines of ``stderr`` that report an error (argparse usage lines and ROS log lines are
+    not errors of the command line)."""
+    return [line for line in stderr.splitlines()
+            if line.strip() and not line.startswith((' ', 'usage:', '['))]
+
+
+@pytest.mark.parametrize('case', sorted(CASES))
+def test_bad_arguments_fail_cleanly(results, case):
+    result, out = results[case]
+    program = CASES[case][0]
+    assert result.returncode != 0, f'exit 0 on bad input\n{result.stderr}'
+    assert 'Traceback' not in result.stderr, result.stderr
+    errors = _error_lines(result.stderr)
+    assert len(errors) == 1, f'expected one error line, got:\n{result.stderr}'
+    prefix = 'cdpr' if program == 'cell' else program   # `cell` is `cdpr sim` under the hood
+    assert errors[0].startswith(prefix), errors[0]
+    assert not out.exists() or not any(out.iterdir()), \
+        f'partial output left: {sorted(p.name for p in out.iterdir())}'
