@@ -10,11 +10,13 @@ twists are ``[p_dot (3) [m/s], omega (3) [rad/s]]``.
 import array
 import math
 import operator
+import struct
 import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 NS_PER_S = 1_000_000_000
@@ -118,14 +120,7 @@ def stamp_to_ns(stamp) -> int:
 
 def ns_to_stamp(ns: int, msg_stamp=None) -> Time:
     """Write integer nanoseconds into ``msg_stamp`` (a new Time if None) and return it."""
-    try:
-        ns = operator.index(ns)
-    except TypeError:
-        raise TypeError(f'stamp_ns: expected an integer number of nanoseconds, got {ns!r}') \
-            from None
-    sec, nanosec = divmod(ns, NS_PER_S)
-    if not _INT32_MIN <= sec <= _INT32_MAX:
-        raise OutOfRangeError('stamp.sec', f'stamp.sec: {sec} does not fit in int32')
+    sec, nanosec = _split_stamp(ns)
     stamp = Time() if msg_stamp is None else msg_stamp
     stamp.sec = sec
     stamp.nanosec = nanosec
@@ -202,6 +197,96 @@ def arrays_to_joint_state(stamp_ns: int, names, position=None, velocity=None, ef
         else:
             setattr(msg, field, _to_double_array(checked_vector(values, field, count, names)))
     return msg
+
+
+# --- JointState as serialised CDR (the 1 kHz streams: no message object per tick) ---
+
+_STAMP = struct.Struct('<iI')
+_STAMP_OFFSET = 4           # after the 4-byte CDR encapsulation header
+_MARKERS = {field: 1e300 * (index + 1) for index, field in enumerate(JOINT_STATE_FIELDS)}
+
+
+class JointStateCdr:
+    """The fixed CDR layout of a JointState with ``names`` and the ``fields`` filled (n each).
+
+    Built by rclpy's own serialiser (frame_id '', the other fields empty), so the bytes are
+    exactly what ``serialize_message`` gives. :meth:`encode` writes a stamp and arrays into it;
+    :meth:`decode` reads a message in this layout with one slice comparison per constant part
+    and ``numpy.frombuffer`` per field, and falls back to ``deserialize_message`` +
+    :func:`joint_state_to_arrays` for any other layout (names reordered, other lengths or
+    frame_id), so every message is validated exactly as there.
+    """
+
+    def __init__(self, names, fields=JOINT_STATE_FIELDS):
+        self.names = tuple(names)
+        self.fields = tuple(fields)
+        count = len(self.names)
+        template = JointState(name=list(self.names))
+        for field in self.fields:
+            setattr(template, field, [_MARKERS[field]] * count)
+        self._template = serialize_message(template)
+        self._offsets = {}
+        for field in self.fields:
+            marker = struct.pack(f'<{count}d', *[_MARKERS[field]] * count)
+            self._offsets[field] = self._template.index(marker)
+        bounds = sorted(self._offsets.values())
+        starts = [_STAMP_OFFSET + _STAMP.size] + [b + 8 * count for b in bounds]
+        ends = bounds + [len(self._template)]
+        self._constant = [(a, b, self._template[a:b]) for a, b in zip(starts, ends) if b > a]
+        self._buffer = bytearray(self._template)
+        self._views = {field: np.frombuffer(self._buffer, np.float64, count, offset)
+                       for field, offset in self._offsets.items()}
+        self._count = count
+
+    def encode(self, stamp_ns: int, **arrays) -> bytes:
+        """Serialised JointState of ``stamp_ns`` and one finite (n,) array per field.
+
+        Raises like :func:`arrays_to_joint_state` (a field of the layout missing: KeyError).
+        """
+        sec, nanosec = _split_stamp(stamp_ns)
+        buffer = self._buffer
+        _STAMP.pack_into(buffer, _STAMP_OFFSET, sec, nanosec)
+        for field in self.fields:
+            self._views[field][:] = checked_vector(arrays[field], field, self._count,
+                                                   self.names)
+        return bytes(buffer)
+
+    def decode(self, raw: bytes, fields=None) -> tuple[int, dict]:
+        """Return (stamp_ns, {field: (n,) float64 array in ``names`` order}) of a raw message.
+
+        ``fields`` (default: the layout's) are required; raises a :class:`MessageError`
+        subclass naming the field for a malformed message.
+        """
+        fields = self.fields if fields is None else fields
+        if len(raw) == len(self._template) and all(
+                raw[a:b] == constant for a, b, constant in self._constant):
+            sec, nanosec = _STAMP.unpack_from(raw, _STAMP_OFFSET)
+            arrays = {}
+            for field in fields:
+                offset = self._offsets.get(field)
+                if offset is None:
+                    break
+                vector = np.frombuffer(raw, np.float64, self._count, offset).copy()
+                if not math.isfinite(vector.sum()):
+                    break
+                arrays[field] = vector
+            else:
+                if nanosec < NS_PER_S:
+                    return sec * NS_PER_S + nanosec, arrays
+        msg = deserialize_message(raw, JointState)
+        return stamp_to_ns(msg.header.stamp), joint_state_to_arrays(msg, self.names, fields)
+
+
+def _split_stamp(ns: int) -> tuple[int, int]:
+    try:
+        ns = operator.index(ns)
+    except TypeError:
+        raise TypeError(f'stamp_ns: expected an integer number of nanoseconds, got {ns!r}') \
+            from None
+    sec, nanosec = divmod(ns, NS_PER_S)
+    if not _INT32_MIN <= sec <= _INT32_MAX:
+        raise OutOfRangeError('stamp.sec', f'stamp.sec: {sec} does not fit in int32')
+    return sec, nanosec
 
 
 # --- PoseStamped ---
@@ -392,8 +477,15 @@ def benchmark_converters(iterations: int = 2000) -> dict:
         arrays_to_wrench(1, p, p, msg=wrench)
         wrench_to_arrays(wrench)
 
+    layout = JointStateCdr(names)
+    raw = layout.encode(1, position=values, velocity=values, effort=values)
+
     return {
         'joint_state_round_trip_us': _round_trip_us(joint_state_round_trip, iterations),
+        'joint_state_cdr_encode_us': _round_trip_us(
+            lambda: layout.encode(1, position=values, velocity=values, effort=values),
+            iterations),
+        'joint_state_cdr_decode_us': _round_trip_us(lambda: layout.decode(raw), iterations),
         'joint_state_reordered_read_us': _round_trip_us(
             lambda: joint_state_to_arrays(shuffled, names), iterations),
         'pose_round_trip_us': _round_trip_us(pose_round_trip, iterations),

@@ -219,3 +219,61 @@ def test_benchmark_returns_figures():
     figures = cv.benchmark_converters(iterations=50)
     assert set(figures) >= {'joint_state_round_trip_us', 'pose_round_trip_us'}
     assert all(value > 0 for value in figures.values())
+
+
+# --- JointStateCdr: the serialised fast path is byte-exact and validates like the slow one ---
+
+@settings(max_examples=50, deadline=None)
+@given(stamp=stamps.filter(lambda ns: ns >= 0), q=vector8, v=vector8, e=vector8)
+def test_cdr_encode_is_the_rclpy_serialisation_and_decodes_back(stamp, q, v, e):
+    from rclpy.serialization import serialize_message
+    full = cv.JointStateCdr(WINCH_NAMES)
+    raw = full.encode(stamp, position=q, velocity=v, effort=e)
+    assert raw == serialize_message(cv.arrays_to_joint_state(stamp, WINCH_NAMES, q, v, e))
+    stamp_ns, arrays = full.decode(raw)
+    assert stamp_ns == stamp
+    for field, values in (('position', q), ('velocity', v), ('effort', e)):
+        np.testing.assert_array_equal(arrays[field], values)
+    torque = cv.JointStateCdr(WINCH_NAMES, ('effort',))
+    assert torque.encode(stamp, effort=e) == serialize_message(
+        cv.arrays_to_joint_state(stamp, WINCH_NAMES, effort=e))
+
+
+def test_cdr_decode_of_another_layout_goes_through_the_validating_converter():
+    from rclpy.serialization import serialize_message
+    layout = cv.JointStateCdr(CABLE_NAMES)
+    shuffled = JointState(name=list(reversed(CABLE_NAMES)), effort=[float(i) for i in range(8)])
+    shuffled.header.frame_id = 'world'
+    stamp_ns, arrays = layout.decode(serialize_message(shuffled), ('effort',))
+    np.testing.assert_array_equal(arrays['effort'], np.arange(8.0)[::-1])
+    with pytest.raises(cv.WrongLengthError, match='position: expected 8 values, got 0'):
+        layout.decode(serialize_message(shuffled), ('position',))
+
+
+@pytest.mark.parametrize('field', ['position', 'velocity', 'effort'])
+def test_cdr_decode_refuses_non_finite_values_naming_field_and_cable(field):
+    values = {f: np.zeros(8) for f in ('position', 'velocity', 'effort')}
+    layout = cv.JointStateCdr(CABLE_NAMES)
+    raw = bytearray(layout.encode(7, **values))
+    offset = layout._offsets[field] + 3 * 8
+    raw[offset:offset + 8] = np.float64(math.nan).tobytes()
+    with pytest.raises(cv.NonFiniteError, match=rf'{field}\[3\] \(cable_4\) is NaN'):
+        layout.decode(bytes(raw))
+
+
+def test_cdr_encode_refuses_what_arrays_to_joint_state_refuses():
+    layout = cv.JointStateCdr(WINCH_NAMES, ('effort',))
+    with pytest.raises(cv.WrongLengthError, match='effort: expected 8 values, got 7'):
+        layout.encode(0, effort=np.zeros(7))
+    with pytest.raises(cv.NonFiniteError, match=r'effort\[0\] \(winch_1\) is inf'):
+        layout.encode(0, effort=[math.inf] + [0.0] * 7)
+    with pytest.raises(cv.OutOfRangeError, match='stamp.sec'):
+        layout.encode(2 ** 40 * cv.NS_PER_S, effort=np.zeros(8))
+
+
+def test_cdr_decode_refuses_a_bad_nanosec():
+    layout = cv.JointStateCdr(WINCH_NAMES, ('effort',))
+    raw = bytearray(layout.encode(0, effort=np.zeros(8)))
+    raw[8:12] = (cv.NS_PER_S).to_bytes(4, 'little')
+    with pytest.raises(cv.OutOfRangeError, match='stamp.nanosec'):
+        layout.decode(bytes(raw))
