@@ -102,13 +102,16 @@ class HwBridgeNode(LifecycleNode):
         self._pub_diag = self.create_lifecycle_publisher(
             DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._pub_finished = self.create_publisher(Bool, FINISHED, FINISHED_QOS)
-        self.create_subscription(JointState, names.TORQUE_COMMAND, self._on_command, stream)
+        self.create_subscription(JointState, names.TORQUE_COMMAND, self._on_command, stream,
+                                 raw=True)
         self.create_service(Trigger, '~/safe_hold', self._on_safe_hold)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self._guard_change_state_service()
-        self._messages = {
-            'clock': ClockMsg(), 'joints': JointState(), 'cables': JointState(),
-            'pose': PoseStamped(), 'contact': WrenchStamped(), 'point': PointStamped()}
+        self._messages = {'clock': ClockMsg(), 'pose': PoseStamped(),
+                          'contact': WrenchStamped(), 'point': PointStamped()}
+        self._joints_cdr = convert.JointStateCdr(names.WINCH_NAMES)
+        self._cables_cdr = convert.JointStateCdr(names.CABLE_NAMES)
+        self._command_cdr = convert.JointStateCdr(names.WINCH_NAMES, ('effort',))
         self._backend: Backend | None = None
         self._supervisor: CommandSupervisor | None = None
         self._timers = []
@@ -326,7 +329,8 @@ class HwBridgeNode(LifecycleNode):
         self._publish_diagnostics()
 
     # ------------------------------------------------------------------ commands
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, raw: bytes) -> None:
+        """A serialised JointState (effort = Gamma [N m] per winch_1..8)."""
         if self._finished:
             return
         if not self._active or self._current is None:
@@ -334,9 +338,8 @@ class HwBridgeNode(LifecycleNode):
                 self._supervisor.refuse('not_ticking')
             return
         try:
-            torque = convert.joint_state_to_arrays(msg, names.WINCH_NAMES,
-                                                   fields=('effort',))['effort']
-            stamp_ns = convert.stamp_to_ns(msg.header.stamp)
+            stamp_ns, arrays = self._command_cdr.decode(raw, ('effort',))
+            torque = arrays['effort']
         except convert.MessageError as error:
             self._supervisor.refuse(_reason(error))
             self.get_logger().warning(f'torque command refused: {error}',
@@ -376,18 +379,15 @@ class HwBridgeNode(LifecycleNode):
     # ------------------------------------------------------------------ publishing
     def _publish(self, s) -> None:
         m = self._messages
-        stamp = convert.ns_to_stamp(s.stamp_ns)
         if self._publish_clock and (s.stamp_ns % self._clock_period_ns == 0 or (
                 self._duration_ns is not None and s.stamp_ns >= self._duration_ns)):
-            m['clock'].clock = stamp
+            convert.ns_to_stamp(s.stamp_ns, m['clock'].clock)
             self._pub_clock.publish(m['clock'])
-        convert.arrays_to_joint_state(s.stamp_ns, names.WINCH_NAMES, position=s.q,
-                                      velocity=s.q_dot, effort=s.applied_torque, msg=m['joints'])
-        self._pub_joints.publish(m['joints'])
-        convert.arrays_to_joint_state(s.stamp_ns, names.CABLE_NAMES, position=s.cable_lengths,
-                                      velocity=-self._drum_radius * s.q_dot,
-                                      effort=s.tension_measured, msg=m['cables'])
-        self._pub_cables.publish(m['cables'])
+        self._pub_joints.publish(self._joints_cdr.encode(
+            s.stamp_ns, position=s.q, velocity=s.q_dot, effort=s.applied_torque))
+        self._pub_cables.publish(self._cables_cdr.encode(
+            s.stamp_ns, position=s.cable_lengths, velocity=-self._drum_radius * s.q_dot,
+            effort=s.tension_measured))
         if not self._publish_truth:
             return
         self._pub_pose.publish(convert.arrays_to_pose(s.stamp_ns, s.p, s.R, WORLD, msg=m['pose']))
