@@ -1,0 +1,130 @@
+"""Helpers of the fault-injection and two-host tests: start the cell's nodes as separate
+processes (so a test can kill and restart one), watch the graph, and read diagnostics."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import signal
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+from sensor_msgs.msg import JointState
+
+from cdpr_bringup.cell_graph import NodeSpec, cell_nodes, write_params_file
+from cdpr_bringup.graph_watch import GraphWatcher
+from cdpr_bringup.processes import ProcessGroup, resolve_executable
+from cdpr_msgs_py import qos
+from cdpr_msgs_py.paths import config_file, resolve_named
+
+NAMESPACE = 'cdpr'
+SCENARIOS = Path(__file__).resolve().parent / 'scenarios'
+
+
+def node_argv(spec: NodeSpec, params: Path, namespace: str = NAMESPACE) -> list[str]:
+    """Command line of one cell node, as the cell runner builds it."""
+    return [resolve_executable(spec.package, spec.executable), *spec.arguments, '--ros-args',
+            '-r', f'__ns:=/{namespace}', '-r', f'__node:={spec.name}',
+            '--params-file', str(params)]
+
+
+def cell_specs(scenario: str, out: Path, overrides: dict[str, dict] | None = None,
+               record: bool = False) -> list[NodeSpec]:
+    """The cell's nodes for ``scenario`` (a file in tests/scenarios or a shipped name), with
+    per-node parameter ``overrides`` ({node name: {parameter: value}})."""
+    local = SCENARIOS / f'{scenario}.yaml'
+    scenario_file = local if local.is_file() else resolve_named('scenario', scenario)
+    specs = cell_nodes(scenario_file, config_file('cdpr_bringup', 'craft.yaml'),
+                       config_file('cdpr_hw_bridge', 'mock_hardware.yaml'), out, record=record)
+    overrides = overrides or {}
+    return [dataclasses.replace(s, parameters={**s.parameters, **overrides.get(s.name, {})})
+            for s in specs]
+
+
+def activate_bridge(watcher: GraphWatcher, check=None, namespace: str = NAMESPACE,
+                    timeout: float = 30.0) -> None:
+    """Configure and activate the hw_bridge lifecycle node; raise when it refuses."""
+    for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+        request = ChangeState.Request()
+        request.transition.id = transition
+        response = watcher.call(ChangeState, f'/{namespace}/hw_bridge/change_state', request,
+                                timeout=timeout, check=check)
+        assert response.success, f'hw_bridge refused lifecycle transition {transition}'
+
+
+class CellUnderTest:
+    """The cell's nodes as child processes plus a GraphWatcher recording their streams."""
+
+    def __init__(self, specs: list[NodeSpec], out: Path, env: dict[str, str] | None = None):
+        self.specs = {s.name: s for s in specs}
+        self.out = out
+        self.params = write_params_file(out / 'params.yaml', specs)
+        self.group = ProcessGroup(out / 'logs', env)
+        self.watcher: GraphWatcher | None = None
+        self.streams: dict[str, list] = {}
+        self.diagnostics: dict[str, DiagnosticArray] = {}
+
+    def start(self, names: list[str] | None = None) -> None:
+        """Start the nodes ``names`` (default: all)."""
+        for name in names or list(self.specs):
+            self.group.start(name, node_argv(self.specs[name], self.params))
+
+    def watch(self, topics: dict[str, type]) -> GraphWatcher:
+        """Open the watcher; record ``topics`` ({relative name: type}) and /diagnostics."""
+        self.watcher = GraphWatcher('cdpr_fault_watcher')
+        for topic, msg_type in topics.items():
+            self.streams[topic] = self.watcher.collect(f'/{NAMESPACE}/{topic}', msg_type,
+                                                       qos.STREAM)
+        self.watcher.collect('/diagnostics', DiagnosticArray, qos.DIAGNOSTICS,
+                             callback=self._on_diagnostics)
+        return self.watcher
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.name.strip('/')] = status
+
+    def status_values(self, name: str) -> dict[str, str]:
+        """Key/values of the latest diagnostics status ``name`` ({} before the first)."""
+        status = self.diagnostics.get(name)
+        return {} if status is None else {kv.key: kv.value for kv in status.values}
+
+    def kill(self, name: str) -> None:
+        """SIGKILL node ``name`` and wait for it to be gone."""
+        child = self.group.children[name]
+        os.killpg(child.popen.pid, signal.SIGKILL)
+        assert self.group.wait_exit(name, 10.0) is not None, f'{name} survived SIGKILL'
+
+    def restart(self, name: str) -> None:
+        """Start node ``name`` again (a new process with the same arguments)."""
+        old = self.group.children.pop(name)
+        old.log_file.close()
+        self.group.children[f'{name}_killed'] = old
+        self.group.start(name, node_argv(self.specs[name], self.params))
+
+    def check_alive(self, names: list[str]) -> None:
+        """Raise NodeDiedError when one of ``names`` exited."""
+        self.group.check_alive(names)
+
+    def close(self) -> None:
+        """Close the watcher and stop every process."""
+        if self.watcher is not None:
+            self.watcher.close()
+        self.group.stop(grace=5.0)
+
+
+def stamp_ns(msg) -> int:
+    """Integer nanoseconds of a stamped message's header."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def non_finite_joint_states(messages: list[JointState]) -> list[str]:
+    """'<stamp> <field>[i]' for every non-finite value in a list of JointState."""
+    bad = []
+    for msg in messages:
+        for field in ('position', 'velocity', 'effort'):
+            bad += [f'{stamp_ns(msg)} {field}[{i}]' for i, v in enumerate(getattr(msg, field))
+                    if not math.isfinite(v)]
+    return bad

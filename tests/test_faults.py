@@ -1,0 +1,122 @@
+"""Fault injection on the whole cell (real processes over DDS, lockstep): a node is killed
+with SIGKILL mid-run and the rest of the cell must react as documented.
+
+- controller killed -> hw_bridge trips its watchdog and reports safe hold (ERROR,
+  state `tripped`) and nothing non-finite was ever published;
+- monitor or arbiter killed -> the controller carries on (torque commands keep coming, the
+  lockstep keeps ticking, each tick held after `management_timeout_ms`), reports WARN with
+  `management_misses` on /diagnostics; restarted, the node resumes and the misses stop.
+"""
+
+import time
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from sensor_msgs.msg import JointState
+
+from fault_utils import CellUnderTest, activate_bridge, cell_specs, non_finite_joint_states, \
+    stamp_ns
+from cdpr_msgs_py import names
+
+pytestmark = [pytest.mark.graph, pytest.mark.timeout(120)]
+CELL = ['hw_bridge', 'controller', 'monitor', 'arbiter']
+LOCKSTEP_TIMEOUT_MS = 50.0     # bridge: a dead controller costs 50 ms wall per tick
+WATCHDOG_MS = 10.0             # bridge default: 10 ticks without a valid command
+MANAGEMENT_TIMEOUT_MS = 20.0   # controller: wait per tick for a missing management command
+STREAMS = {names.TORQUE_COMMAND: JointState, names.WINCH_JOINT_STATES: JointState,
+           names.CABLES_MEASURED: JointState, names.CABLES_DESIRED: JointState,
+           names.MANAGEMENT_COMMAND: JointState}
+
+
+@pytest.fixture
+def cell(tmp_path):
+    specs = cell_specs('fault_hold', tmp_path, {
+        'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS, 'watchdog_ms': WATCHDOG_MS},
+        'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS}})
+    cell = CellUnderTest(specs, tmp_path)
+    try:
+        cell.start()
+        watcher = cell.watch(STREAMS)
+        watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
+        activate_bridge(watcher, cell.group.check_alive)
+        torque = cell.streams[names.TORQUE_COMMAND]
+        mgmt = cell.streams[names.MANAGEMENT_COMMAND]
+        watcher.wait_until(lambda: len(torque) >= 100 and len(mgmt) >= 50, 60,
+                           '100 lockstep ticks with management', cell.group.check_alive)
+        yield cell
+    finally:
+        cell.close()
+
+
+def _count(cell, topic):
+    return len(cell.streams[topic])
+
+
+def _assert_all_finite(cell):
+    for topic in STREAMS:
+        bad = non_finite_joint_states(cell.streams[topic])
+        assert not bad, f'{topic}: non-finite values published: {bad[:5]}'
+
+
+def test_controller_killed_bridge_enters_safe_hold(cell):
+    watcher = cell.watcher
+    bridge = 'cdpr/hw_bridge'
+    assert cell.status_values(bridge).get('watchdog_trips', '0') == '0'
+    cell.kill('controller')
+    killed_at = time.monotonic()
+    last_command = stamp_ns(cell.streams[names.TORQUE_COMMAND][-1])
+    # Watchdog: WATCHDOG_MS ticks, each LOCKSTEP_TIMEOUT_MS of wall without an answer; the
+    # bridge reports at 1 Hz.
+    bound_s = WATCHDOG_MS * LOCKSTEP_TIMEOUT_MS * 1e-3 + 1.0 + 2.0
+    watcher.wait_until(lambda: cell.status_values(bridge).get('state') == 'tripped', 15,
+                       'hw_bridge safe hold', lambda: cell.check_alive(['hw_bridge']))
+    assert time.monotonic() - killed_at < bound_s + 5.0
+    status = cell.diagnostics[bridge]
+    values = cell.status_values(bridge)
+    assert status.level == DiagnosticStatus.ERROR
+    assert int(values['watchdog_trips']) == 1
+    assert int(values['deadline_misses']) >= WATCHDOG_MS
+    # The bridge keeps publishing measurements while it holds; they stay finite.
+    ticks = _count(cell, names.WINCH_JOINT_STATES)
+    watcher.wait_until(lambda: _count(cell, names.WINCH_JOINT_STATES) > ticks + 5, 10,
+                       'measurements during safe hold', lambda: cell.check_alive(['hw_bridge']))
+    assert stamp_ns(cell.streams[names.WINCH_JOINT_STATES][-1]) > last_command
+    _assert_all_finite(cell)
+
+
+@pytest.mark.parametrize('victim', ['arbiter', 'monitor'])
+def test_collision_node_killed_controller_carries_on_then_resumes(cell, victim):
+    watcher = cell.watcher
+    controller = 'cdpr/controller'
+    alive = [n for n in CELL if n != victim]
+    cell.kill(victim)
+    torque = _count(cell, names.TORQUE_COMMAND)
+    # Lockstep keeps ticking on held management commands: at least 50 more torque commands.
+    watcher.wait_until(lambda: _count(cell, names.TORQUE_COMMAND) > torque + 50, 30,
+                       f'torque commands without the {victim}', lambda: cell.check_alive(alive))
+    killed_commands = _count(cell, names.MANAGEMENT_COMMAND)   # what was in flight has landed
+    watcher.wait_until(
+        lambda: int(cell.status_values(controller).get('management_misses', '0')) > 10, 10,
+        'the controller reporting management misses', lambda: cell.check_alive(alive))
+    assert cell.diagnostics[controller].level == DiagnosticStatus.WARN
+    assert _count(cell, names.MANAGEMENT_COMMAND) == killed_commands
+    assert cell.status_values('cdpr/hw_bridge').get('state') == 'running'
+
+    cell.restart(victim)
+    watcher.wait_for_nodes([f'/cdpr/{victim}'], 30, lambda: cell.check_alive(CELL))
+    commands = _count(cell, names.MANAGEMENT_COMMAND)
+    watcher.wait_until(lambda: _count(cell, names.MANAGEMENT_COMMAND) > commands + 100, 30,
+                       f'management commands after restarting the {victim}',
+                       lambda: cell.check_alive(CELL))
+    # Resumed: ticks are paired with fresh commands again, misses stop growing.
+    misses = int(cell.status_values(controller)['management_misses'])
+    torque = _count(cell, names.TORQUE_COMMAND)
+    watcher.wait_until(lambda: _count(cell, names.TORQUE_COMMAND) > torque + 200, 30,
+                       '200 more ticks after the restart', lambda: cell.check_alive(CELL))
+    watcher.spin_for(0.0)
+    stamps = [stamp_ns(m) for m in cell.streams[names.MANAGEMENT_COMMAND][-50:]]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+    latest_misses = int(cell.status_values(controller)['management_misses'])
+    assert latest_misses - misses < 20, (misses, latest_misses)
+    _assert_all_finite(cell)
+
