@@ -34,9 +34,7 @@ from cdpr_control.robot import load_robot
 from cdpr_control.tension import TdaStatus
 from cdpr_control.trajectory import Trajectory
 from cdpr_msgs_py import names, qos
-from cdpr_msgs_py.convert import (
-    MessageError, arrays_to_joint_state, arrays_to_pose, array_to_twist, joint_state_to_arrays,
-    stamp_to_ns)
+from cdpr_msgs_py.convert import JointStateCdr, MessageError, arrays_to_pose, array_to_twist
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
@@ -111,8 +109,10 @@ class ControllerNode(Node):
         self.counters = {'ticks': 0, 'management_misses': 0, 'tda_relaxed': 0,
                          'tda_fallback': 0, 'saturated_ticks': 0, 'cables_measured': 0}
         self._period_counters = {'ticks': 0, 'step_us_max': 0.0}
-        self._torque_msg = JointState()
-        self._desired_msg = JointState()
+        self._joint_states_cdr = JointStateCdr(names.WINCH_NAMES)
+        self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
+        self._torque_cdr = JointStateCdr(names.WINCH_NAMES, ('effort',))
+        self._desired_cdr = JointStateCdr(names.CABLE_NAMES)
         self._pose_msg = PoseStamped()
         self._twist_msg = TwistStamped()
         self._torque_pub = self.create_publisher(JointState, names.TORQUE_COMMAND, qos.STREAM)
@@ -122,9 +122,9 @@ class ControllerNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
         self.create_subscription(JointState, names.WINCH_JOINT_STATES, self._on_joint_state,
-                                 qos.STREAM)
+                                 qos.STREAM, raw=True)
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_cables_measured,
-                                 qos.STREAM)
+                                 qos.STREAM, raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
                                  qos.COMMAND)
         self._safe_hold = self.create_client(Trigger, values['safe_hold_service'])
@@ -156,10 +156,10 @@ class ControllerNode(Node):
         self.refused[stream] += 1
         self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, raw: bytes) -> None:
+        """A serialised JointState: q [rad], q_dot [rad/s] per winch_1..8."""
         try:
-            arrays = joint_state_to_arrays(msg, names.WINCH_NAMES, ('position', 'velocity'))
-            stamp_ns = stamp_to_ns(msg.header.stamp)
+            stamp_ns, arrays = self._joint_states_cdr.decode(raw, ('position', 'velocity'))
         except MessageError as error:
             self._refuse('joint_states', error)
             return
@@ -182,9 +182,9 @@ class ControllerNode(Node):
             return
         self._compute(stamp_ns, arrays['position'], arrays['velocity'], command)
 
-    def _on_cables_measured(self, msg: JointState) -> None:
+    def _on_cables_measured(self, raw: bytes) -> None:
         try:
-            joint_state_to_arrays(msg, names.CABLE_NAMES, ('effort',))
+            self._measured_cdr.decode(raw, ('effort',))
         except MessageError as error:
             self._refuse('cables_measured', error)
             return
@@ -231,11 +231,9 @@ class ControllerNode(Node):
             self._refuse('core', error)
             return
         self._last_stamp_ns = stamp_ns
-        self._torque_pub.publish(arrays_to_joint_state(
-            stamp_ns, names.WINCH_NAMES, effort=out.torque, msg=self._torque_msg))
-        self._desired_pub.publish(arrays_to_joint_state(
-            stamp_ns, names.CABLE_NAMES, position=out.l_d, velocity=out.l_dot_d,
-            effort=out.tau_d, msg=self._desired_msg))
+        self._torque_pub.publish(self._torque_cdr.encode(stamp_ns, effort=out.torque))
+        self._desired_pub.publish(self._desired_cdr.encode(
+            stamp_ns, position=out.l_d, velocity=out.l_dot_d, effort=out.tau_d))
         self._pose_pub.publish(arrays_to_pose(stamp_ns, out.p_d, out.R_d, msg=self._pose_msg))
         self._twist_pub.publish(array_to_twist(stamp_ns, out.twist_d, msg=self._twist_msg))
         counters = self.counters
