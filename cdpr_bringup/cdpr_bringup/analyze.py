@@ -124,8 +124,9 @@ def run_monitor(robot, ticks: Ticks, progress=None) -> Analysis:
     unit = unit_vectors(robot, ticks)
     result = run_offline(CollisionMonitor(robot), ticks.t, ticks.tau_m, ticks.tau_d, unit,
                          progress)
-    phase = np.zeros(len(ticks.t), dtype=np.int8)     # ticks not stepped are idle
-    phase[result.stepped] = [PHASE_CODES.get(s.phase, -1) for s in result.states]
+    codes = np.array([PHASE_CODES.get(s.phase, -1) for s in result.states], dtype=np.int8)
+    # a tick the driver skipped has the state of the last stepped tick before it
+    phase = codes[np.searchsorted(result.stepped, np.arange(len(ticks.t)), side='right') - 1]
     return Analysis(ticks, result.dtau, result.g, result.f_eq, phase, result.events,
                     collisions(result.events))
 
@@ -159,6 +160,102 @@ def collisions(event_list: list) -> list[dict]:
     return rows
 
 
+_MCAP_MAGIC = b'\x89MCAP0\r\n'
+_MCAP_MESSAGE_HEADER = 9 + 22      # opcode, length, channel, sequence, log and publish times
+
+
+class _NotIndexed(Exception):
+    """The MCAP file is not one the indexed fast path reads (the generic reader is used)."""
+
+
+def _mcap_file(reader: bag_io.BagReader) -> Path | None:
+    """The bag's single MCAP storage file when it is intact (metadata present), else None."""
+    path = reader.path
+    if reader.info.storage != 'mcap' or reader.info.notes:
+        return None
+    if path.is_file():
+        return path
+    files = bag_io.metadata(path).get('relative_file_paths') or []
+    return path / Path(files[0]).name if len(files) == 1 else None
+
+
+def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
+    """Raw CDR messages of ``topics`` from an intact, uncompressed MCAP file, in bag order.
+
+    Uses each chunk's message index (MCAP spec: chunk 0x06, message index 0x07, channel 0x04,
+    message 0x05) instead of visiting every record; raises :class:`_NotIndexed` on anything
+    else (compressed chunks, missing index, truncation), which the generic reader handles.
+    """
+    with open(path, 'rb') as file:
+        data = file.read()
+    end = len(data) - len(_MCAP_MAGIC)
+    if data[:8] != _MCAP_MAGIC or data[end:] != _MCAP_MAGIC:
+        raise _NotIndexed('no MCAP magic at both ends')
+    channels: dict[int, str] = {}
+    chunks: list[tuple[int, list[tuple[int, np.ndarray]]]] = []   # records start, indexes
+    pos = 8
+    while pos < end:
+        opcode, length = data[pos], int.from_bytes(data[pos + 1:pos + 9], 'little')
+        body = pos + 9
+        if body + length > end:
+            raise _NotIndexed(f'record at byte {pos} runs past the end')
+        if opcode == 0x04:
+            size = int.from_bytes(data[body + 4:body + 8], 'little')
+            topic = data[body + 8:body + 8 + size].decode()
+            size_encoding = int.from_bytes(data[body + 8 + size:body + 12 + size], 'little')
+            if data[body + 12 + size:body + 12 + size + size_encoding] != b'cdr':
+                raise _NotIndexed(f'channel {topic!r} is not CDR')
+            channels[int.from_bytes(data[body:body + 2], 'little')] = topic
+        elif opcode == 0x06:
+            size = int.from_bytes(data[body + 28:body + 32], 'little')
+            if size:
+                raise _NotIndexed('compressed chunk')
+            chunks.append((body + 32 + 8, []))
+        elif opcode == 0x07 and chunks:
+            count = int.from_bytes(data[body + 2:body + 6], 'little') // 16
+            entries = np.frombuffer(data, '<u8', 2 * count, body + 6).reshape(count, 2)
+            chunks[-1][1].append((int.from_bytes(data[body:body + 2], 'little'), entries))
+        elif opcode == 0x02:
+            break
+        pos = body + length
+    wanted = {cid: topic for cid, topic in channels.items() if topic in topics}
+    if set(wanted.values()) != set(topics) or any(not index for _, index in chunks):
+        raise _NotIndexed('a topic has no channel or a chunk no message index')
+    buffer = np.frombuffer(data, np.uint8)
+    out: dict[str, list[bytes]] = {}
+    for topic in topics:
+        ids = [cid for cid, name in wanted.items() if name == topic]
+        entries = [(start + e[:, 1].astype(np.int64), e[:, 0]) for start, index in chunks
+                   for cid, e in index if cid in ids]
+        offsets = np.concatenate([o for o, _ in entries]) if entries else np.zeros(0, np.int64)
+        log_times = np.concatenate([t for _, t in entries]) if entries else np.zeros(0, '<u8')
+        offsets = offsets[np.argsort(log_times, kind='stable')]
+        if offsets.size and (offsets.max() + _MCAP_MESSAGE_HEADER > end
+                             or (buffer[offsets] != 0x05).any()):
+            raise _NotIndexed(f'{topic}: message index points outside the messages')
+        lengths = buffer[offsets[:, None] + np.arange(1, 9)].copy().view('<u8')[:, 0]
+        starts = offsets + _MCAP_MESSAGE_HEADER
+        stops = offsets + 9 + lengths.astype(np.int64)
+        out[topic] = [data[a:b] for a, b in zip(starts.tolist(), stops.tolist())]
+    return out
+
+
+def read_inputs_raw(reader: bag_io.BagReader, topics: list[str]
+                    ) -> tuple[dict[str, list[bytes]], bag_io.BagCorruptError | None]:
+    """Raw messages of ``topics`` and the damage, if any (as ``bag_io.read_topics_raw``).
+
+    An intact uncompressed MCAP bag is read through its message index (about 10x faster
+    than record by record); anything else goes through ``bag_io.read_topics_raw``.
+    """
+    path = _mcap_file(reader)
+    if path is not None:
+        try:
+            return _indexed_mcap_raw(path, topics), None
+        except (_NotIndexed, ValueError, OSError):
+            pass
+    return bag_io.read_topics_raw(reader, topics)
+
+
 def analyze_bag(bag: str | os.PathLike, robot, namespace: str = names.DEFAULT_NAMESPACE,
                 progress=None, warn=None) -> Analysis:
     """Read the three input topics of ``bag`` and run the monitor over them.
@@ -168,7 +265,7 @@ def analyze_bag(bag: str | os.PathLike, robot, namespace: str = names.DEFAULT_NA
     """
     reader = bag_io.open_bag(bag, warn=warn)
     topics = [names.full_name(t, namespace) for t in INPUT_TOPICS]
-    raws, damage = bag_io.read_topics_raw(reader, topics)
+    raws, damage = read_inputs_raw(reader, topics)
     missing = [t for t in topics if not raws[t]]
     if missing:
         found = ', '.join(sorted(reader.info.topics)) or 'none'

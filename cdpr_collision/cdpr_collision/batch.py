@@ -5,16 +5,18 @@ tick with no collision on record: eq. (8) `dtau = tau_m - tau_d`, eq. (16) `g` a
 `f_eq = U_d dtau` (no cable left out) [N], `U_d` the desired unit vectors (world).
 
 :func:`run_offline` gives exactly the events and states of calling `CollisionMonitor.step` on
-every tick, but steps the monitor only where it can change state. Why that is exact: with
-nothing on record (state `idle`) and no `delta_tau_i` above `T_h` (the monitor's
-`params.detection_threshold_n`), `step` takes its fast path: it only clears the detector's
-debounce count and reports idle with the residuals above and no event. Call the monitor's
-state after such a step *at rest*; a fast-path step from rest leaves it at rest. So once the
-monitor is at rest, quiet ticks are skipped (their outputs are the vectorised residuals) until
-the next tick with some `delta_tau_i > T_h`; every tick from there on is stepped until a step
-is again a fast path (idle before it, quiet tick). The only monitor internals relied on are
-that fast path and that `state.phase == 'idle'` means nothing on record; the equivalence tests
-in test_batch.py guard both.
+every tick, but steps the monitor only where it can change state. Why that is exact: call a
+tick *quiet* when no `delta_tau_i` exceeds `T_h` (the monitor's `params.detection_threshold_n`).
+With no collision pending (detected, not yet identified) and none active (identified, not yet
+ended), a quiet step only clears the detector's debounce count, reports `U_d dtau` as f_eq
+and leaves the state as it is (idle, or recovering records waiting out `recovery_time_s`),
+with no event. Such a *waiting* monitor stays waiting over quiet ticks, so they are skipped
+(their outputs are the vectorised residuals, their state the last stepped one) until the next
+tick above T_h or until a recovering record is due to retire (stepped from `RETIRE_MARGIN_S`
+before `t_ended + recovery_time_s` to as long after). Pending and active collisions are
+followed through the monitor's own events (`collision_detected`, `cable_identified`,
+`collision_ended`); a monitor handed in with a collision on record is stepped every tick until
+it is idle after a step. The equivalence tests in test_batch.py guard these assumptions.
 """
 
 from dataclasses import dataclass
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 NUM_CABLES = 8
+RETIRE_MARGIN_S = 0.01    # recovering records: step every tick this close to retirement
 
 
 @dataclass
@@ -30,7 +33,8 @@ class OfflineRun:
 
     dtau, g (N, 8) and f_eq (N, 3) [N] as the monitor reported them; `stepped` (K,) the tick
     indices where the monitor was stepped, `states` (K,) its MonitorState after each of them
-    (every other tick is idle); `events` in tick order.
+    (a skipped tick has the state of the last stepped tick before it; tick 0 is always
+    stepped); `events` in tick order.
     """
 
     dtau: np.ndarray
@@ -75,12 +79,43 @@ def _residuals(tau_m, tau_d, unit_d):
     return dtau, g_values_batch(unit_d, dtau), np.matmul(unit_d, dtau[:, :, None])[:, :, 0]
 
 
+class _Lifecycle:
+    """Pending / active collisions and retirement times [s], followed through the events."""
+
+    def __init__(self, recovery_time_s: float) -> None:
+        self.recovery_time_s = recovery_time_s
+        self.pending = False
+        self.active: set[int] = set()
+        self.retire_at: list[float] = []
+
+    def update(self, events: list) -> None:
+        for event in events:
+            kind = event['event']
+            if kind == 'collision_detected':
+                self.pending = True
+            elif kind == 'cable_identified':
+                self.pending = False
+                self.active.add(event['cable'])
+            elif kind == 'collision_ended':
+                self.active.discard(event['cable'])
+                self.retire_at.append(event['t'] + self.recovery_time_s)
+
+    @property
+    def waiting(self) -> bool:
+        return not (self.pending or self.active)
+
+    def next_wake_s(self, t: float) -> float:
+        """Earliest time [s] after `t` from which every tick must be stepped (retirement)."""
+        self.retire_at = [r for r in self.retire_at if r + RETIRE_MARGIN_S >= t]
+        return min(self.retire_at, default=np.inf) - RETIRE_MARGIN_S
+
+
 def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     """Feed N ticks to `monitor` (a `CollisionMonitor`); same events as stepping every tick.
 
     t (N,) [s] increasing; tau_m, tau_d (N, 8) [N]; unit_d (N, 3, 8) desired unit vectors
     (world). `progress(done, total)` is called about 100 times. The monitor is left in the
-    state of the last tick (at rest when that was skipped).
+    state of its last stepped tick (the same as after the last tick).
     """
     t = np.asarray(t, dtype=float)
     tau_m, tau_d, unit_d = _check(tau_m, tau_d, unit_d)
@@ -90,24 +125,31 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
         raise ValueError(f't: expected shape ({len(dtau)},), got {t.shape}')
     hot = dtau.max(axis=1) > monitor.params.detection_threshold_n if n else np.zeros(0, bool)
     hot_ticks = np.flatnonzero(hot)
+    life = _Lifecycle(monitor.params.recovery_time_s)
+    known = monitor.state.phase == 'idle'      # idle: nothing on record, life is exact
     stepped, states, found = [], [], []
     report_every = max(1, n // 100)
     next_report = report_every
-    at_rest = False                 # a monitor handed in may hold anything: step tick 0
+    skip = False
     k = 0
     while k < n:
-        if at_rest:
+        if skip:
             j = int(np.searchsorted(hot_ticks, k))
-            k = int(hot_ticks[j]) if j < len(hot_ticks) else n
+            wake = int(np.searchsorted(t, life.next_wake_s(float(t[k - 1])), side='left'))
+            k = min(int(hot_ticks[j]) if j < len(hot_ticks) else n, max(wake, k))
             if k == n:
                 break
-        idle_before = monitor.state.phase == 'idle'
+        waiting_before = known and life.waiting
         out = monitor.step(float(t[k]), tau_m[k], tau_d[k], unit_d[k])
         dtau[k], g[k], f_eq[k] = out.dtau, out.g, out.f_eq
         stepped.append(k)
         states.append(out.state)
         found.extend(out.events)
-        at_rest = idle_before and not hot[k]
+        life.update(out.events)
+        if not known and out.state.phase == 'idle':    # nothing on record any more
+            known, life.pending = True, False
+            life.active.clear()
+        skip = waiting_before and not hot[k]
         k += 1
         if progress is not None and k >= next_report:
             progress(k, n)

@@ -5,7 +5,7 @@ import pytest
 
 from cdpr_collision.batch import g_values_batch, residuals, run_offline
 from cdpr_collision.identification import g_values
-from cdpr_collision.monitor_core import CollisionMonitor, IDLE, MonitorParams
+from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
 from cdpr_collision.synthetic import contact_residuals
 from cdpr_control.kinematics import cable_unit_vectors_batch, rotation_rpy
 
@@ -31,6 +31,12 @@ def _ticks(robot, geometry, pose, duration_s=16.0, noise_n=0.3, seed=0):
         ramp = np.clip(np.minimum(t - start, start + duration - t) / 0.1, 0.0, 1.0)
         dtau += ramp[:, None] * pattern
     return t, tau_d + dtau, tau_d, cable_unit_vectors_batch(robot, positions, rotations)
+
+
+def states_per_tick(run, n):
+    """A skipped tick has the state of the last stepped tick before it."""
+    last = np.searchsorted(run.stepped, np.arange(n), side='right') - 1
+    return [run.states[i] for i in last]
 
 
 def _every_tick(monitor, t, tau_m, tau_d, unit_d):
@@ -66,10 +72,7 @@ def test_offline_run_equals_stepping_every_tick(request, data, params):
     assert sum(e['event'] == 'cable_identified' for e in expected) >= 3
     run = run_offline(CollisionMonitor(None, PARAMS[params]), t, tau_m, tau_d, unit_d)
     assert run.events == expected
-    states = [IDLE] * len(t)
-    for k, state in zip(run.stepped, run.states):
-        states[k] = state
-    assert states == [out.state for out in outputs]
+    assert states_per_tick(run, len(t)) == [out.state for out in outputs]
     for name in ('dtau', 'g', 'f_eq'):
         full = np.array([getattr(out, name) for out in outputs])
         np.testing.assert_allclose(getattr(run, name), full, rtol=0.0, atol=1e-12)
