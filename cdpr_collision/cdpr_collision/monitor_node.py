@@ -23,7 +23,7 @@ from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
-from cdpr_msgs_py.convert import MessageError, joint_state_to_arrays, pose_to_arrays
+from cdpr_msgs_py.convert import JointStateCdr, MessageError, pose_to_arrays
 from cdpr_msgs_py.convert import stamp_to_ns
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
@@ -86,10 +86,13 @@ class MonitorNode(Node):
                                                 qos.STATE)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
+        self._tensions_cdr = JointStateCdr(names.CABLE_NAMES)
         self.create_subscription(JointState, names.CABLES_MEASURED,
-                                 lambda msg: self._on_tensions('measured', msg), qos.STREAM)
+                                 lambda raw: self._on_tensions('measured', raw), qos.STREAM,
+                                 raw=True)
         self.create_subscription(JointState, names.CABLES_DESIRED,
-                                 lambda msg: self._on_tensions('desired', msg), qos.STREAM)
+                                 lambda raw: self._on_tensions('desired', raw), qos.STREAM,
+                                 raw=True)
         self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
                                  qos.COMMAND)
@@ -104,10 +107,11 @@ class MonitorNode(Node):
         self.refused[stream] += 1
         self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
 
-    def _on_tensions(self, stream: str, msg: JointState) -> None:
+    def _on_tensions(self, stream: str, raw: bytes) -> None:
+        """A serialised JointState; effort = tension [N] per cable_1..8."""
         try:
-            effort = joint_state_to_arrays(msg, names.CABLE_NAMES, fields=('effort',))['effort']
-            stamp_ns = stamp_to_ns(msg.header.stamp)
+            stamp_ns, arrays = self._tensions_cdr.decode(raw, ('effort',))
+            effort = arrays['effort']
         except MessageError as error:
             self._refuse(stream, error)
             return
