@@ -61,6 +61,7 @@ class CellUnderTest:
     def __init__(self, specs: list[NodeSpec], out: Path, env: dict[str, str] | None = None):
         self.specs = {s.name: s for s in specs}
         self.out = out
+        out.mkdir(parents=True, exist_ok=True)
         self.params = write_params_file(out / 'params.yaml', specs)
         self.group = ProcessGroup(out / 'logs', env)
         self.watcher: GraphWatcher | None = None
@@ -128,3 +129,20 @@ def non_finite_joint_states(messages: list[JointState]) -> list[str]:
             bad += [f'{stamp_ns(msg)} {field}[{i}]' for i, v in enumerate(getattr(msg, field))
                     if not math.isfinite(v)]
     return bad
+
+
+def drive(namespace: str = NAMESPACE, nodes: tuple[str, ...] = ('hw_bridge', 'controller',
+                                                                  'monitor', 'arbiter'),
+          timeout: float = 120.0) -> None:
+    """Wait for the cell's nodes, activate the bridge and return once it reports finished
+    (run as a process of its own, e.g. inside a network namespace)."""
+    from std_msgs.msg import Bool
+
+    from cdpr_hw_bridge.bridge_node import FINISHED_QOS
+
+    with GraphWatcher('cdpr_cell_driver') as watcher:
+        finished = watcher.collect(f'/{namespace}/hw_bridge/finished', Bool, FINISHED_QOS)
+        watcher.wait_for_nodes([f'/{namespace}/{n}' for n in nodes], timeout)
+        activate_bridge(watcher, namespace=namespace, timeout=timeout)
+        watcher.wait_until(lambda: any(m.data for m in finished), timeout,
+                           'hw_bridge finished')
