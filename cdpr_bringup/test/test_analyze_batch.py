@@ -1,0 +1,96 @@
+"""The fast offline analysis equals the per-tick monitor; the indexed MCAP read equals rosbags."""
+
+from pathlib import Path
+import shutil
+
+import numpy as np
+import pytest
+
+from cdpr_bringup import analyze, bag_io, bench_analysis
+from cdpr_bringup.bench_analysis import Push
+from cdpr_collision.batch import run_offline
+from cdpr_collision.monitor_core import CollisionMonitor
+from cdpr_control.kinematics import cable_geometry, cable_unit_vectors_batch
+from cdpr_control.robot import load_robot
+from cdpr_msgs_py import names
+
+BRINGUP = Path(__file__).resolve().parents[1]
+ROBOT = load_robot(analyze.default_robot_file())
+TOPICS = [names.full_name(t) for t in analyze.INPUT_TOPICS]
+# cable 8, then 3 with 6 overlapping it, then a short weak push on 1 (pattern of Table I)
+PUSHES = (Push(cable=8, start_s=1.0, duration_s=2.0), Push(cable=3, start_s=5.0, force_n=20.0),
+          Push(cable=6, start_s=5.6, duration_s=1.5, force_n=9.0),
+          Push(cable=1, start_s=10.5, duration_s=0.6, force_n=8.0))
+
+
+def _every_tick(ticks: analyze.Ticks):
+    """The reference: cable_geometry and CollisionMonitor.step on every tick."""
+    monitor = CollisionMonitor(ROBOT)
+    outputs = [monitor.step(float(ticks.t[k]), ticks.tau_m[k], ticks.tau_d[k],
+                            cable_geometry(ROBOT, ticks.p_d[k], ticks.rotation_d[k]).unit)
+               for k in range(len(ticks.t))]
+    return outputs, [e for out in outputs for e in out.events]
+
+
+@pytest.fixture(scope='module')
+def pushes_bag(tmp_path_factory):
+    bag = tmp_path_factory.mktemp('pushes') / 'bag'
+    bench_analysis.synthesize_bag(bag, 13.0, PUSHES, ROBOT, noise_n=0.3)
+    return bag
+
+
+def test_analysis_of_several_pushes_equals_the_per_tick_monitor(pushes_bag):
+    analysis = analyze.analyze_bag(pushes_bag, ROBOT)
+    outputs, expected = _every_tick(analysis.ticks)
+    assert [e['cable'] for e in expected if e['event'] == 'cable_identified'][:2] == [8, 3]
+    assert sum(e['event'] == 'collision_ended' for e in expected) >= 3
+    assert analysis.events == expected
+    phases = [analyze.PHASE_CODES[out.state.phase] for out in outputs]
+    np.testing.assert_array_equal(analysis.phase, phases)
+    for name in ('dtau', 'g', 'f_eq'):
+        np.testing.assert_allclose(getattr(analysis, name),
+                                   [getattr(out, name) for out in outputs], rtol=0, atol=1e-12)
+
+
+def test_indexed_mcap_read_equals_the_generic_reader(pushes_bag):
+    reader = bag_io.open_bag(pushes_bag)
+    fast, damage = analyze.read_inputs_raw(reader, TOPICS)
+    generic, _ = bag_io.read_topics_raw(reader, TOPICS)
+    assert damage is None and fast == generic and len(fast[TOPICS[0]]) == 13000
+
+
+def test_sqlite_and_damaged_bags_take_the_generic_reader(pushes_bag, tmp_path):
+    bag = tmp_path / 'sqlite'
+    bench_analysis.synthesize_bag(bag, 3.0, Push(cable=8, start_s=1.0), ROBOT, storage='sqlite3')
+    assert analyze._mcap_file(bag_io.open_bag(bag)) is None
+    assert [e['event'] for e in analyze.analyze_bag(bag, ROBOT).events][:2] == [
+        'collision_detected', 'cable_identified']
+    cut = tmp_path / 'cut'
+    shutil.copytree(pushes_bag, cut)
+    storage = next(cut.glob('*.mcap'))
+    storage.write_bytes(storage.read_bytes()[:storage.stat().st_size // 2])
+    with pytest.raises(analyze._NotIndexed):
+        analyze._indexed_mcap_raw(storage, TOPICS)
+    assert analyze.analyze_bag(cut, ROBOT).damage
+
+
+def test_cell_run_offline_equals_the_per_tick_monitor():
+    from cdpr_bringup.cell_core import run_cell_inprocess
+    from cdpr_hw_bridge.mock_hardware import load_hardware
+    from cdpr_msgs_py.scenario import load_scenario
+
+    scenario = load_scenario(BRINGUP / 'scenarios' / 'table1_sequence.yaml')
+    poses = {}
+
+    def record(k, measurement, output, command):
+        poses[k] = (output.p_d, output.R_d)
+
+    run = run_cell_inprocess(scenario, ROBOT, load_hardware(), record=record, duration=6.0)
+    ticks = analyze.Ticks(run['t'], run['tau_m'], run['tau_d'],
+                          np.array([poses[k][0] for k in range(len(run['t']))]),
+                          np.array([poses[k][1] for k in range(len(run['t']))]))
+    _, expected = _every_tick(ticks)
+    assert [e['cable'] for e in expected if e['event'] == 'cable_identified'] == [8]
+    unit = cable_unit_vectors_batch(ROBOT, ticks.p_d, ticks.rotation_d)
+    result = run_offline(CollisionMonitor(ROBOT), ticks.t, ticks.tau_m, ticks.tau_d, unit)
+    assert result.events == expected
