@@ -209,10 +209,12 @@ _MARKERS = {field: 1e300 * (index + 1) for index, field in enumerate(JOINT_STATE
 class JointStateCdr:
     """The fixed CDR layout of a JointState with ``names`` and the ``fields`` filled (n each).
 
-    Built by rclpy's own serialiser (frame_id '', the other fields empty), so the bytes are
-    exactly what ``serialize_message`` gives. :meth:`encode` writes a stamp and arrays into it;
-    :meth:`decode` reads a message in this layout with one slice comparison per constant part
-    and ``numpy.frombuffer`` per field, and falls back to ``deserialize_message`` +
+    The layout (frame_id '', the other fields empty) is walked here and checked against
+    rclpy's own serialiser at construction (whose total size, trailing padding included, the
+    encoded messages keep). :meth:`encode` writes a stamp and arrays into it
+    (alignment padding zeroed); :meth:`decode` reads a message in this layout with one slice
+    comparison per constant run (padding, whose bytes a serialiser may leave undefined, is
+    skipped) and ``numpy.frombuffer`` per field, and falls back to ``deserialize_message`` +
     :func:`joint_state_to_arrays` for any other layout (names reordered, other lengths or
     frame_id), so every message is validated exactly as there.
     """
@@ -224,16 +226,19 @@ class JointStateCdr:
         template = JointState(name=list(self.names))
         for field in self.fields:
             setattr(template, field, [_MARKERS[field]] * count)
-        self._template = serialize_message(template)
-        self._offsets = {}
-        for field in self.fields:
+        serialised = serialize_message(template)
+        constant, self._offsets, size = _joint_state_layout(self.names, self.fields)
+        for field, offset in self._offsets.items():
             marker = struct.pack(f'<{count}d', *[_MARKERS[field]] * count)
-            self._offsets[field] = self._template.index(marker)
-        bounds = sorted(self._offsets.values())
-        starts = [_STAMP_OFFSET + _STAMP.size] + [b + 8 * count for b in bounds]
-        ends = bounds + [len(self._template)]
-        self._constant = [(a, b, self._template[a:b]) for a, b in zip(starts, ends) if b > a]
-        self._buffer = bytearray(self._template)
+            if serialised[offset:offset + 8 * count] != marker or size > len(serialised):
+                raise RuntimeError('JointState CDR layout differs from the serialiser\'s')
+        self._end = size                 # the serialiser may add trailing padding after it
+        size = len(serialised)
+        self._constant = [(a, b, serialised[a:b]) for a, b in constant]
+        self._buffer = bytearray(size)
+        self._buffer[:_STAMP_OFFSET] = serialised[:_STAMP_OFFSET]
+        for a, b, run in self._constant:
+            self._buffer[a:b] = run
         self._views = {field: np.frombuffer(self._buffer, np.float64, count, offset)
                        for field, offset in self._offsets.items()}
         self._count = count
@@ -258,7 +263,7 @@ class JointStateCdr:
         subclass naming the field for a malformed message.
         """
         fields = self.fields if fields is None else fields
-        if len(raw) == len(self._template) and all(
+        if len(raw) >= self._end and all(
                 raw[a:b] == constant for a, b, constant in self._constant):
             sec, nanosec = _STAMP.unpack_from(raw, _STAMP_OFFSET)
             arrays = {}
@@ -275,6 +280,40 @@ class JointStateCdr:
                     return sec * NS_PER_S + nanosec, arrays
         msg = deserialize_message(raw, JointState)
         return stamp_to_ns(msg.header.stamp), joint_state_to_arrays(msg, self.names, fields)
+
+
+def _joint_state_layout(names, fields) -> tuple[list, dict, int]:
+    """Walk the CDR of a JointState: (constant byte runs, {field: offset of its doubles}, size).
+
+    Offsets count from the start of the serialised message (4-byte encapsulation header
+    first; alignment is relative to the end of that header).
+    """
+    runs, offsets = [], {}
+    position = 8                                    # header.stamp: sec, nanosec
+
+    def take(length: int, alignment: int = 4) -> int:
+        nonlocal position
+        position += -position % alignment
+        start = position
+        position += length
+        return start
+
+    def constant(length: int) -> None:
+        start = take(length) + _STAMP_OFFSET
+        if runs and runs[-1][1] == start:
+            runs[-1] = (runs[-1][0], start + length)
+        else:
+            runs.append((start, start + length))
+
+    constant(4 + 1)                                 # frame_id: length 1, '\0'
+    constant(4)                                     # name: count
+    for name in names:
+        constant(4 + len(name.encode()) + 1)
+    for field in JOINT_STATE_FIELDS:
+        constant(4)                                 # the field's count
+        if field in fields:
+            offsets[field] = take(8 * len(names), 8) + _STAMP_OFFSET
+    return runs, offsets, position + _STAMP_OFFSET
 
 
 def _split_stamp(ns: int) -> tuple[int, int]:

@@ -226,17 +226,38 @@ def test_benchmark_returns_figures():
 @settings(max_examples=50, deadline=None)
 @given(stamp=stamps.filter(lambda ns: ns >= 0), q=vector8, v=vector8, e=vector8)
 def test_cdr_encode_is_the_rclpy_serialisation_and_decodes_back(stamp, q, v, e):
-    from rclpy.serialization import serialize_message
+    from rclpy.serialization import deserialize_message
     full = cv.JointStateCdr(WINCH_NAMES)
     raw = full.encode(stamp, position=q, velocity=v, effort=e)
-    assert raw == serialize_message(cv.arrays_to_joint_state(stamp, WINCH_NAMES, q, v, e))
+    assert deserialize_message(raw, JointState) == cv.arrays_to_joint_state(
+        stamp, WINCH_NAMES, q, v, e)
     stamp_ns, arrays = full.decode(raw)
     assert stamp_ns == stamp
     for field, values in (('position', q), ('velocity', v), ('effort', e)):
         np.testing.assert_array_equal(arrays[field], values)
     torque = cv.JointStateCdr(WINCH_NAMES, ('effort',))
-    assert torque.encode(stamp, effort=e) == serialize_message(
-        cv.arrays_to_joint_state(stamp, WINCH_NAMES, effort=e))
+    assert deserialize_message(torque.encode(stamp, effort=e), JointState) == \
+        cv.arrays_to_joint_state(stamp, WINCH_NAMES, effort=e)
+
+
+def test_cdr_decode_skips_padding_whatever_its_bytes(monkeypatch):
+    from rclpy.serialization import serialize_message
+    layout = cv.JointStateCdr(CABLE_NAMES)
+    raw = bytearray(serialize_message(cv.arrays_to_joint_state(
+        9, CABLE_NAMES, np.arange(8.0), -np.arange(8.0), np.ones(8))))
+    covered = set(range(12))
+    for a, b, _ in layout._constant:
+        covered |= set(range(a, b))
+    for offset in layout._offsets.values():
+        covered |= set(range(offset, offset + 64))
+    padding = sorted(set(range(len(raw))) - covered)
+    assert padding                         # after frame_id and before the doubles
+    for index in padding:
+        raw[index] = 0xA5
+    monkeypatch.setattr(cv, 'deserialize_message', None)    # the fast path must not need it
+    stamp_ns, arrays = layout.decode(bytes(raw))
+    assert stamp_ns == 9
+    np.testing.assert_array_equal(arrays['velocity'], -np.arange(8.0))
 
 
 def test_cdr_decode_of_another_layout_goes_through_the_validating_converter():
