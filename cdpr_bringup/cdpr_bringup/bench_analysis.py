@@ -6,7 +6,8 @@ on every cable and, optionally, hand pushes on cables: each collided cable's ten
 by ``force`` [N] (rise/fall ramps) along its real, pushed-aside direction (0.3 rad off u_cd),
 and the other cables take up the opposite force (least norm): the signature of eq. (16)
 (g(c) = 0) with |f_eq| = force.
-``run()`` times ``analyze.analyze_bag`` on a 60 s bag and returns the figures.
+``run()`` times ``analyze.analyze_bag`` on a 60 s bag and returns the figures (the
+``cdpr bench --only analysis`` group).
 """
 
 from collections.abc import Sequence
@@ -18,6 +19,8 @@ import time
 import numpy as np
 
 from cdpr_bringup import analyze, bag_io
+from cdpr_collision.batch import run_offline
+from cdpr_collision.monitor_core import CollisionMonitor
 from cdpr_control.kinematics import cable_geometry, quaternion_from_rotation, rotation_rpy
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names
@@ -166,33 +169,57 @@ class _Extras:
                        bag_io.serialize(msg, names.WRENCH_STAMPED, self.store))
 
 
-def run(duration_s: float = 60.0) -> dict:
-    """Time the offline analysis of a synthetic ``duration_s`` bag; returns the figures."""
+def _timed(function, *args):
+    """(result, wall [s], CPU [s]) of one call."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = function(*args)
+    return result, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def run(duration_s: float = 60.0, repeats: int = 3) -> dict:
+    """Time the offline analysis of a synthetic ``duration_s`` bag; returns the figures.
+
+    ``offline_analysis_s`` is the best wall time of ``repeats`` full ``analyze_bag`` calls
+    (read, decode, pair, batched IGM, offline monitor) and ``offline_analysis_cpu_s`` the CPU
+    time of that call (less sensitive to a loaded machine). The stage figures come from one
+    more pass; the per-tick figures are the cost of the former tick-by-tick loop.
+    """
     robot = load_robot(analyze.default_robot_file())
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bench'
-        synthesize_bag(bag, duration_s, Push(cable=8, start_s=10.0), robot)
-        start = time.perf_counter()
-        analysis = analyze.analyze_bag(bag, robot)
-        total = time.perf_counter() - start
+        synthesize_bag(bag, duration_s, Push(cable=8, start_s=min(10.0, duration_s / 4)), robot)
+        best = min((_timed(analyze.analyze_bag, bag, robot) for _ in range(repeats)),
+                   key=lambda timing: timing[1])
+        analysis, total, total_cpu = best
+        reader = bag_io.open_bag(bag)
+        topics = [names.full_name(t) for t in analyze.INPUT_TOPICS]
+        _, read_s, _ = _timed(analyze.read_inputs_raw, reader, topics)
     ticks = analysis.ticks
-    start = time.perf_counter()
-    analyze.unit_vectors(robot, ticks)
-    geometry = time.perf_counter() - start
-    start = time.perf_counter()
-    unit = cable_geometry(robot, ticks.p_d[0], ticks.rotation_d[0]).unit
-    monitor = analyze.CollisionMonitor(robot)
-    for k in range(len(ticks.t)):
-        monitor.step(float(ticks.t[k]), ticks.tau_m[k], ticks.tau_d[k], unit)
-    monitor_s = time.perf_counter() - start
+    n = len(ticks.t)
+    unit, geometry_s, _ = _timed(analyze.unit_vectors, robot, ticks)
+    offline, monitor_s, _ = _timed(run_offline, CollisionMonitor(robot), ticks.t, ticks.tau_m,
+                                   ticks.tau_d, unit)
+    sample = range(0, n, max(1, n // 2000))
+    _, per_tick_igm_s, _ = _timed(lambda: [cable_geometry(robot, ticks.p_d[k],
+                                                          ticks.rotation_d[k]) for k in sample])
+    monitor = CollisionMonitor(robot)
+    outputs, per_tick_monitor_s, _ = _timed(lambda: [
+        monitor.step(float(ticks.t[k]), ticks.tau_m[k], ticks.tau_d[k], unit[k])
+        for k in range(n)])
     return {
         'bag_duration_s': duration_s,
-        'ticks': int(len(ticks.t)),
+        'ticks': n,
         'offline_analysis_s': round(total, 3),
+        'offline_analysis_cpu_s': round(total_cpu, 3),
         'offline_analysis_realtime_factor': round(duration_s / total, 1),
-        'igm_per_tick_us': round(geometry / len(ticks.t) * 1e6, 2),
-        'monitor_step_per_tick_us': round(monitor_s / len(ticks.t) * 1e6, 2),
-        'read_decode_and_loop_s': round(max(total - geometry - monitor_s, 0.0), 3),
+        'offline_analysis_realtime_factor_cpu': round(duration_s / max(total_cpu, 1e-9), 1),
+        'bag_read_s': round(read_s, 3),
+        'igm_batch_per_tick_us': round(geometry_s / n * 1e6, 3),
+        'monitor_offline_s': round(monitor_s, 3),
+        'monitor_stepped_ticks': int(len(offline.stepped)),
+        'igm_per_tick_us': round(per_tick_igm_s / len(sample) * 1e6, 2),
+        'monitor_step_per_tick_us': round(per_tick_monitor_s / n * 1e6, 2),
+        'same_events_as_per_tick': offline.events == [e for out in outputs for e in out.events],
         'collisions_found': [row['cable'] for row in analysis.collisions],
     }
 

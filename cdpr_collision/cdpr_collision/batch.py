@@ -13,8 +13,11 @@ and leaves the state as it is (idle, or recovering records waiting out `recovery
 with no event. Such a *waiting* monitor stays waiting over quiet ticks, so they are skipped
 (their outputs are the vectorised residuals, their state the last stepped one) until the next
 tick above T_h or until a recovering record is due to retire (stepped from `RETIRE_MARGIN_S`
-before `t_ended + recovery_time_s` to as long after). Pending and active collisions are
-followed through the monitor's own events (`collision_detected`, `cable_identified`,
+before `t_ended + recovery_time_s` to as long after). The monitor keeps a history of dtau on
+every tick (its learned baseline before a detection): every tick within that history's span
+(:func:`history_span_s`, plus `WARM_UP_MARGIN_S`) before a tick above T_h is stepped too, so
+the history the monitor sees at a detection holds the same ticks. Pending and active
+collisions are followed through the monitor's own events (`collision_detected`, `cable_identified`,
 `collision_ended`); a monitor handed in with a collision on record is stepped every tick until
 it is idle after a step. The equivalence tests in test_batch.py guard these assumptions.
 """
@@ -25,6 +28,8 @@ import numpy as np
 
 NUM_CABLES = 8
 RETIRE_MARGIN_S = 0.01    # recovering records: step every tick this close to retirement
+WARM_UP_MARGIN_S = 0.01   # history: step this much more than its span before a hot tick
+HISTORY_PARAMS = ('baseline_gap_s', 'baseline_window_s')    # MonitorParams, when present
 
 
 @dataclass
@@ -79,6 +84,12 @@ def _residuals(tau_m, tau_d, unit_d):
     return dtau, g_values_batch(unit_d, dtau), np.matmul(unit_d, dtau[:, :, None])[:, :, 0]
 
 
+def history_span_s(params) -> float:
+    """How far back [s] the monitor's residual history reaches: the baseline of a detection
+    at t is learned from the ticks in [t - gap - window, t - gap] (0 without a baseline)."""
+    return sum(float(getattr(params, name, 0.0)) for name in HISTORY_PARAMS)
+
+
 class _Lifecycle:
     """Pending / active collisions and retirement times [s], followed through the events."""
 
@@ -126,6 +137,7 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     hot = dtau.max(axis=1) > monitor.params.detection_threshold_n if n else np.zeros(0, bool)
     hot_ticks = np.flatnonzero(hot)
     life = _Lifecycle(monitor.params.recovery_time_s)
+    warm_up_s = history_span_s(monitor.params) + WARM_UP_MARGIN_S
     known = monitor.state.phase == 'idle'      # idle: nothing on record, life is exact
     stepped, states, found = [], [], []
     report_every = max(1, n // 100)
@@ -136,8 +148,10 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
         if skip:
             j = int(np.searchsorted(hot_ticks, k))
             wake = int(np.searchsorted(t, life.next_wake_s(float(t[k - 1])), side='left'))
-            k = min(int(hot_ticks[j]) if j < len(hot_ticks) else n, max(wake, k))
-            if k == n:
+            if j < len(hot_ticks):          # step from the history span before the hot tick
+                wake = min(wake, int(np.searchsorted(t, t[hot_ticks[j]] - warm_up_s)))
+            k = max(k, wake)
+            if k >= n:
                 break
         waiting_before = known and life.waiting
         out = monitor.step(float(t[k]), tau_m[k], tau_d[k], unit_d[k])

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from cdpr_collision.batch import g_values_batch, residuals, run_offline
+from cdpr_collision.batch import (
+    g_values_batch, history_span_s, residuals, run_offline, WARM_UP_MARGIN_S)
 from cdpr_collision.identification import g_values
 from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
 from cdpr_collision.synthetic import contact_residuals
@@ -65,26 +66,27 @@ PARAMS = {
 
 @pytest.mark.parametrize('data', ['ticks', 'noisy_ticks'])
 @pytest.mark.parametrize('params', sorted(PARAMS))
-def test_offline_run_equals_stepping_every_tick(request, data, params):
+def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
     t, tau_m, tau_d, unit_d = request.getfixturevalue(data)
-    outputs, expected = _every_tick(CollisionMonitor(None, PARAMS[params]), t, tau_m, tau_d,
+    outputs, expected = _every_tick(CollisionMonitor(robot, PARAMS[params]), t, tau_m, tau_d,
                                     unit_d)
     assert sum(e['event'] == 'cable_identified' for e in expected) >= 3
-    run = run_offline(CollisionMonitor(None, PARAMS[params]), t, tau_m, tau_d, unit_d)
+    run = run_offline(CollisionMonitor(robot, PARAMS[params]), t, tau_m, tau_d, unit_d)
     assert run.events == expected
     assert states_per_tick(run, len(t)) == [out.state for out in outputs]
     for name in ('dtau', 'g', 'f_eq'):
         full = np.array([getattr(out, name) for out in outputs])
         np.testing.assert_allclose(getattr(run, name), full, rtol=0.0, atol=1e-12)
         np.testing.assert_array_equal(getattr(run, name)[run.stepped], full[run.stepped])
-    if data == 'ticks':                     # quiet until the first contact: skipped
-        assert run.stepped[0] == 0 and t[run.stepped[1]] >= CONTACTS[0][1]
+    if data == 'ticks':     # quiet until the first contact (less the history span): skipped
+        warm_up_s = history_span_s(PARAMS[params]) + WARM_UP_MARGIN_S
+        assert run.stepped[0] == 0 and t[run.stepped[1]] >= CONTACTS[0][1] - warm_up_s
 
 
-def test_a_monitor_handed_in_mid_collision_carries_on(ticks):
+def test_a_monitor_handed_in_mid_collision_carries_on(robot, ticks):
     t, tau_m, tau_d, unit_d = ticks
-    _, expected = _every_tick(CollisionMonitor(), t, tau_m, tau_d, unit_d)
-    monitor = CollisionMonitor()
+    _, expected = _every_tick(CollisionMonitor(robot), t, tau_m, tau_d, unit_d)
+    monitor = CollisionMonitor(robot)
     middle = int(np.searchsorted(t, 6.7))      # two collisions active
     first = run_offline(monitor, t[:middle], tau_m[:middle], tau_d[:middle], unit_d[:middle])
     assert monitor.state.phase != 'idle'
@@ -102,17 +104,17 @@ def test_vectorised_residuals_are_the_monitors_quiet_tick_outputs(ticks):
     assert g_values_batch(unit_d[:0], dtau[:0]).shape == (0, 8)
 
 
-def test_progress_reaches_the_end(ticks):
+def test_progress_reaches_the_end(robot, ticks):
     t, tau_m, tau_d, unit_d = ticks
     calls = []
-    run_offline(CollisionMonitor(), t, tau_m, tau_d, unit_d, lambda *a: calls.append(a))
+    run_offline(CollisionMonitor(robot), t, tau_m, tau_d, unit_d, lambda *a: calls.append(a))
     assert calls[-1] == (len(t), len(t))
     assert [done for done, _ in calls] == sorted(done for done, _ in calls)
 
 
-def test_bad_input_is_refused_naming_the_field(ticks):
+def test_bad_input_is_refused_naming_the_field(robot, ticks):
     t, tau_m, tau_d, unit_d = ticks
-    monitor = CollisionMonitor()
+    monitor = CollisionMonitor(robot)
     broken = tau_m.copy()
     broken[500, 2] = np.nan                     # a quiet tick the driver would skip
     with pytest.raises(ValueError, match='tau_m: expected finite'):
