@@ -2,8 +2,10 @@
 hw_bridge with malformed messages.
 
 Each node is built in its own rclpy Context; its publishers are wrapped so every message it
-publishes is captured, and its callbacks are called directly. Whatever comes in, the callback
-never raises, a malformed message is counted as refused, and nothing published is NaN / inf.
+publishes is captured, and each message is handed to the callback of the node's own
+subscription of that topic (serialised first when the node subscribes raw CDR). Whatever comes
+in, the callback never raises, a malformed message is counted as refused, and nothing
+published is NaN / inf.
 """
 
 import array
@@ -17,6 +19,7 @@ from geometry_msgs.msg import PoseStamped
 from hypothesis import HealthCheck, given, settings, strategies as st
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from cdpr_collision.arbiter_node import ArbiterNode
@@ -73,15 +76,28 @@ class Harness:
         self.published = []
         self.published_count = 0
         for publisher in self.node.publishers:
-            publisher.publish = self._capture(publisher.publish)
+            publisher.publish = self._capture(publisher)
+        self.subscriptions = {sub.topic_name.lstrip('/'): sub for sub in self.node.subscriptions}
         self.stamp_ns = 0
 
-    def _capture(self, publish):
+    def _capture(self, publisher):
+        publish = publisher.publish
+
         def capture(msg):
+            if isinstance(msg, bytes):
+                msg = deserialize_message(msg, publisher.msg_type)
             self.published.append(msg)
             self.published_count += 1
             return publish(msg)
         return capture
+
+    def deliver(self, topic: str, msg) -> None:
+        """Hand ``msg`` (a message, or bytes for a raw subscription) to the node's callback of
+        ``topic`` (relative name)."""
+        sub = self.subscriptions[topic]
+        if sub.raw and not isinstance(msg, bytes):
+            msg = serialize_message(msg)
+        sub.callback(msg)
 
     def next_stamp(self) -> int:
         self.stamp_ns += MS
@@ -181,9 +197,9 @@ def refused_total(harness) -> int:
     return sum(counts.values())
 
 
-def feed(harness, callback, msg, malformed: bool):
+def feed(harness, topic, msg, malformed: bool):
     before = refused_total(harness)
-    callback(msg)
+    harness.deliver(topic, msg)
     after = refused_total(harness)
     if malformed:
         assert after == before + 1, 'malformed message not counted as refused'
@@ -224,26 +240,25 @@ def bridge():
 @given(mutation=st.sampled_from(JOINT_MUTATIONS), index=st.integers(0, 7),
        stream=st.sampled_from(['joint_states', 'cables_measured', 'management']))
 def test_controller_callbacks(controller, mutation, index, stream):
-    node = controller.node
     stamp = controller.next_stamp()
     if stream == 'joint_states':
         msg = joint_state(stamp, names.WINCH_NAMES, mutation, index, ('position', 'velocity'))
-        callback = node._on_joint_state
+        topic = names.WINCH_JOINT_STATES
     elif stream == 'cables_measured':
         msg = joint_state(stamp, names.CABLE_NAMES, mutation, index, ('effort',))
-        callback = node._on_cables_measured
+        topic = names.CABLES_MEASURED
     else:
         msg = mutate(ManagementCommand.nominal(stamp, ROBOT.tension_max).to_msg(), mutation,
                      index)
-        callback = node._on_management
-    feed(controller, callback, msg, mutation not in VALID)
+        topic = names.MANAGEMENT_COMMAND
+    feed(controller, topic, msg, mutation not in VALID)
 
 
 def test_controller_refuses_stamp_going_back(controller):
-    node = controller.node
     stamp = controller.next_stamp()
-    node._on_joint_state(joint_state(stamp, names.WINCH_NAMES, 'valid', 0))
-    feed(controller, node._on_joint_state,
+    controller.deliver(names.WINCH_JOINT_STATES,
+                       joint_state(stamp, names.WINCH_NAMES, 'valid', 0))
+    feed(controller, names.WINCH_JOINT_STATES,
          joint_state(stamp - 5 * MS, names.WINCH_NAMES, 'valid', 0), malformed=True)
 
 
@@ -253,16 +268,16 @@ def test_controller_refuses_stamp_going_back(controller):
        index=st.integers(0, 7), stream=st.sampled_from(['measured', 'desired', 'pose']),
        back=st.booleans())
 def test_monitor_callbacks(monitor, mutation, index, stream, back):
-    node = monitor.node
     stamp = monitor.next_stamp() - (20 * MS if back else 0)
     if stream == 'pose':
         mutation = mutation if mutation in ('nan_position', 'inf_orientation',
                                             'zero_quaternion') else 'valid'
-        feed(monitor, node._on_pose, pose(stamp, mutation), mutation != 'valid')
+        feed(monitor, names.DESIRED_POSE, pose(stamp, mutation), mutation != 'valid')
         return
     mutation = mutation if mutation in JOINT_MUTATIONS else 'valid'
     msg = joint_state(stamp, names.CABLE_NAMES, mutation, index, ('effort',))
-    feed(monitor, lambda m: node._on_tensions(stream, m), msg, mutation not in VALID)
+    topic = names.CABLES_MEASURED if stream == 'measured' else names.CABLES_DESIRED
+    feed(monitor, topic, msg, mutation not in VALID)
 
 
 @FUZZ
@@ -271,17 +286,16 @@ def test_monitor_callbacks(monitor, mutation, index, stream, back):
        joint_mutation=st.sampled_from(JOINT_MUTATIONS), index=st.integers(0, 40),
        stream=st.sampled_from(['residuals', 'measured', 'pose']))
 def test_arbiter_callbacks(arbiter, mutation, joint_mutation, index, stream):
-    node = arbiter.node
     stamp = arbiter.next_stamp()
     if stream == 'residuals':
-        feed(arbiter, node._on_residuals, residuals(stamp, mutation, index),
+        feed(arbiter, names.COLLISION_RESIDUALS, residuals(stamp, mutation, index),
              mutation != 'valid')
     elif stream == 'measured':
         msg = joint_state(stamp, names.CABLE_NAMES, joint_mutation, index, ('position',
                                                                              'effort'))
-        feed(arbiter, node._on_measured, msg, joint_mutation not in VALID)
+        feed(arbiter, names.CABLES_MEASURED, msg, joint_mutation not in VALID)
     else:
-        feed(arbiter, node._on_pose, pose(stamp, 'valid'), False)
+        feed(arbiter, names.DESIRED_POSE, pose(stamp, 'valid'), False)
 
 
 @FUZZ
@@ -291,7 +305,7 @@ def test_bridge_command_callback(bridge, mutation, index):
     stamp = node._current.stamp_ns
     msg = joint_state(stamp, names.WINCH_NAMES, mutation, index, ('effort',))
     msg.effort = [0.01 * v if math.isfinite(v) else v for v in msg.effort]
-    feed(bridge, node._on_command, msg, mutation not in VALID)
+    feed(bridge, names.TORQUE_COMMAND, msg, mutation not in VALID)
 
 
 def test_bridge_refuses_stamp_going_back(bridge):
@@ -300,23 +314,23 @@ def test_bridge_refuses_stamp_going_back(bridge):
     msg = joint_state(stamp, names.WINCH_NAMES, 'valid', 0, ('effort',))
     msg.effort = [0.0] * 8
     published = bridge.published_count
-    node._on_command(msg)
+    bridge.deliver(names.TORQUE_COMMAND, msg)
     assert node._current.stamp_ns > stamp, 'a valid command did not advance the lockstep'
     assert bridge.published_count > published, 'the next tick was not published'
-    feed(bridge, node._on_command, msg, malformed=True)
+    feed(bridge, names.TORQUE_COMMAND, msg, malformed=True)
 
 
 def test_monitor_publishes_finite_residuals_for_a_paired_tick():
     """The capture sees what the node publishes (a fresh node: nothing older pending)."""
     monitor = Harness(MonitorNode)
     try:
-        node = monitor.node
         stamp = monitor.next_stamp()
-        for stream in ('measured', 'desired'):
-            node._on_tensions(stream, arrays_to_joint_state(stamp, names.CABLE_NAMES,
-                                                            effort=np.full(8, 40.0)))
-        node._on_pose(pose(stamp, 'valid'))
+        for topic in (names.CABLES_MEASURED, names.CABLES_DESIRED):
+            monitor.deliver(topic, arrays_to_joint_state(stamp, names.CABLE_NAMES,
+                                                         effort=np.full(8, 40.0)))
+        monitor.deliver(names.DESIRED_POSE, pose(stamp, 'valid'))
         assert monitor.published_count > 0, 'no residuals for a complete tick'
         monitor.assert_nothing_non_finite()
     finally:
         monitor.close()
+
