@@ -14,6 +14,7 @@ hands accepted changes to the node through a post-set callback.
 import array
 import inspect
 import math
+import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -39,15 +40,22 @@ class LeanExecutor(SingleThreadedExecutor):
     removed: rclpy then calls :meth:`wake`) into one reused wait set; each spin re-adds the
     handles, waits, and calls the ready callbacks directly, synchronously: subscriptions,
     timers, services (the response is sent), client responses (the future is completed) and
-    guard conditions. Coroutine callbacks, waitables (QoS events) and tasks (future
-    done-callbacks, ``create_task``) go through rclpy's generic machinery, so they behave as in
-    the base class. Callback groups are not consulted: one thread runs one callback at a time.
+    guard conditions. Coroutine callbacks, waitables and tasks (future done-callbacks,
+    ``create_task``) go through rclpy's generic machinery, so they behave as in the base class.
+    The waitables (in our nodes: the QoS-event handlers rclpy gives every publisher and
+    subscription, e.g. 'incompatible QoS' warnings) join the wait set at most every
+    ``waitable_period_s`` of wall time (their status stays set until taken, so none is lost:
+    they are handled that much later), because re-adding and polling them per spin cost more
+    than the 1 kHz callbacks. Callback groups are not consulted: one thread runs one callback
+    at a time.
     """
 
-    def __init__(self, *, context=None) -> None:
+    def __init__(self, *, context=None, waitable_period_s: float = 0.05) -> None:
         super().__init__(context=context)
         self._stale = True
         self._wait_set = None
+        self._waitable_period_ns = int(waitable_period_s * 1e9)
+        self._next_waitables_ns = 0
 
     def wake(self) -> None:
         """An entity or node was added or removed: rebuild the wait set before the next wait."""
@@ -113,16 +121,21 @@ class LeanExecutor(SingleThreadedExecutor):
             wait_set.add_service(entity.handle)
         for entity in self._guards:
             wait_set.add_guard_condition(entity.handle)
-        for waitable in self._waitables:
-            waitable.add_to_wait_set(wait_set)
+        now_ns = time.monotonic_ns()
+        with_waitables = now_ns >= self._next_waitables_ns
+        if with_waitables:
+            self._next_waitables_ns = now_ns + self._waitable_period_ns
+            for waitable in self._waitables:
+                waitable.add_to_wait_set(wait_set)
         wait_set.wait(timeout_sec_to_nsec(timeout_sec))
         if self._is_shutdown:
             return
         if not self._context.ok():
             raise ExternalShutdownException()
-        for waitable in self._waitables:
-            if waitable.is_ready(wait_set):
-                self.create_task(waitable.execute, waitable.take_data())
+        if with_waitables:
+            for waitable in self._waitables:
+                if waitable.is_ready(wait_set):
+                    self.create_task(waitable.execute, waitable.take_data())
         for kind in ('guard_condition', 'timer', 'subscription', 'service', 'client'):
             by_pointer = self._by_pointer[kind]
             for pointer in wait_set.get_ready_entities(kind):

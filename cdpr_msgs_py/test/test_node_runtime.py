@@ -225,3 +225,24 @@ def test_lean_executor_returns_on_timeout_and_on_context_shutdown(context):
     rclpy.shutdown(context=context)
     with pytest.raises(ExternalShutdownException):
         executor.spin_once(timeout_sec=5.0)
+
+
+def test_lean_executor_delivers_qos_events_to_their_handlers(context):
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Int32
+
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    node = Node('lean_events', context=context)
+    executor = make_executor(context=context)
+    executor.add_node(node)
+    events = []
+    node.create_subscription(
+        Int32, 'mismatch', lambda msg: None,
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
+        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=events.append))
+    node.create_publisher(Int32, 'mismatch',
+                          QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    _spin_until(executor, lambda: events, 'incompatible-QoS event')
+    assert events[0].total_count >= 1
