@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 _TINY = 1e-12
+_BATCH_CHUNK = 1024     # poses per vectorised step of the batched IGM (cache-sized arrays)
 _add_reduce = np.add.reduce
 
 
@@ -190,5 +191,10 @@ def cable_unit_vectors_batch(robot, positions, rotations) -> np.ndarray:
     if positions.shape != (n, 3) or rotations.shape != (n, 3, 3):
         raise ValueError(f'positions/rotations: expected shapes (N, 3) and (N, 3, 3), got '
                          f'{positions.shape} and {rotations.shape}')
-    tangency = _tangency(robot, np.matmul(rotations, robot.anchors.T), positions[:, :, None])
-    return _unit_vectors(robot, tangency, np.empty((n, 3, 8)))
+    out = np.empty((n, 3, 8))
+    for start in range(0, n, _BATCH_CHUNK):      # chunks that stay in the CPU cache
+        chunk = slice(start, start + _BATCH_CHUNK)
+        tangency = _tangency(robot, np.matmul(rotations[chunk], robot.anchors.T),
+                             positions[chunk, :, None])
+        _unit_vectors(robot, tangency, out[chunk])
+    return out

@@ -126,10 +126,11 @@ def test_angular_velocity_map_matches_rotation_derivative():
 def test_batched_unit_vectors_equal_cable_geometry_per_pose(robot, radius_scale):
     model = robot.replace(pulley_radius=robot.pulley_radius * radius_scale)
     rng = np.random.default_rng(7)
-    positions = robot.initial_position + rng.uniform(-0.3, 0.3, (200, 3))
-    rotations = np.array([rotation_rpy(rng.uniform(-0.3, 0.3, 3)) for _ in range(200)])
+    count = 2100                                  # more than two chunks of the batch
+    positions = robot.initial_position + rng.uniform(-0.3, 0.3, (count, 3))
+    rotations = np.array([rotation_rpy(rng.uniform(-0.3, 0.3, 3)) for _ in range(count)])
     batch = cable_unit_vectors_batch(model, positions, rotations)
-    assert batch.shape == (200, 3, 8) and batch.flags['C_CONTIGUOUS']
+    assert batch.shape == (count, 3, 8) and batch.flags['C_CONTIGUOUS']
     single = np.array([cable_geometry(model, p, rot).unit
                        for p, rot in zip(positions, rotations)])
     np.testing.assert_allclose(batch, single, rtol=0.0, atol=1e-12)
