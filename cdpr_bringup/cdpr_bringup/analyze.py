@@ -82,6 +82,8 @@ def rotations_from_quaternions(quat: np.ndarray) -> np.ndarray:
 
 
 def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if (stamps[1:] > stamps[:-1]).all():       # the usual case: increasing, no repeat
+        return stamps, np.arange(len(stamps))
     unique, index = np.unique(stamps, return_index=True)
     return unique, index
 
@@ -91,7 +93,11 @@ def pair_ticks(measured: bag_io.JointArrays, desired: bag_io.JointArrays,
     """Keep the stamps present on all three streams (first message of a repeated stamp)."""
     (sm, im), (sd, id_), (sp, ip) = (_first_of_each(a.stamps_ns)
                                      for a in (measured, desired, pose))
-    common = np.intersect1d(np.intersect1d(sm, sd, assume_unique=True), sp, assume_unique=True)
+    if np.array_equal(sm, sd) and np.array_equal(sm, sp):
+        common = sm
+    else:
+        common = np.intersect1d(np.intersect1d(sm, sd, assume_unique=True), sp,
+                                assume_unique=True)
     if common.size == 0:
         raise AnalysisError('no tick stamp is common to cables/measured, cables/desired and '
                             'platform/desired_pose')
@@ -169,14 +175,14 @@ class _NotIndexed(Exception):
 
 
 def _mcap_file(reader: bag_io.BagReader) -> Path | None:
-    """The bag's single MCAP storage file when it is intact (metadata present), else None."""
+    """The bag's only MCAP storage file when the bag is intact (metadata present), else None."""
     path = reader.path
     if reader.info.storage != 'mcap' or reader.info.notes:
         return None
     if path.is_file():
         return path
-    files = bag_io.metadata(path).get('relative_file_paths') or []
-    return path / Path(files[0]).name if len(files) == 1 else None
+    files = list(path.glob('*.mcap'))
+    return files[0] if len(files) == 1 else None
 
 
 def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
@@ -250,9 +256,12 @@ def read_inputs_raw(reader: bag_io.BagReader, topics: list[str]
     path = _mcap_file(reader)
     if path is not None:
         try:
-            return _indexed_mcap_raw(path, topics), None
+            raws = _indexed_mcap_raw(path, topics)
         except (_NotIndexed, ValueError, OSError):
-            pass
+            raws = None
+        # the file holds every message the bag's index counts on these topics
+        if raws is not None and all(len(raws[t]) == reader.info.counts.get(t) for t in topics):
+            return raws, None
     return bag_io.read_topics_raw(reader, topics)
 
 
