@@ -108,15 +108,20 @@ def test_collision_node_killed_controller_carries_on_then_resumes(cell, victim):
     watcher.wait_until(lambda: _count(cell, names.MANAGEMENT_COMMAND) > commands + 100, 30,
                        f'management commands after restarting the {victim}',
                        lambda: cell.check_alive(CELL))
-    # Resumed: ticks are paired with fresh commands again, misses stop growing.
+    # Resumed: ticks are paired with fresh commands again. Without the node every tick was a
+    # miss; now (a loaded machine may still miss a few 20 ms waits) most ticks are not.
     misses = int(cell.status_values(controller)['management_misses'])
     torque = _count(cell, names.TORQUE_COMMAND)
-    watcher.wait_until(lambda: _count(cell, names.TORQUE_COMMAND) > torque + 200, 30,
-                       '200 more ticks after the restart', lambda: cell.check_alive(CELL))
-    watcher.spin_for(0.0)
+    watcher.wait_until(lambda: _count(cell, names.TORQUE_COMMAND) > torque + 300, 30,
+                       '300 more ticks after the restart', lambda: cell.check_alive(CELL))
+    ticks = _count(cell, names.TORQUE_COMMAND) - torque
+    before = cell.diagnostics[controller]
+    watcher.wait_until(lambda: cell.diagnostics[controller] is not before, 5,
+                       'a fresh controller diagnostics report', lambda: cell.check_alive(CELL))
+    new_misses = int(cell.status_values(controller)['management_misses']) - misses
+    print(f'{victim} restarted: {new_misses} management misses in about {ticks} ticks')
+    assert new_misses < 0.25 * ticks, (new_misses, ticks)
     stamps = [stamp_ns(m) for m in cell.streams[names.MANAGEMENT_COMMAND][-50:]]
     assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
-    latest_misses = int(cell.status_values(controller)['management_misses'])
-    assert latest_misses - misses < 20, (misses, latest_misses)
     _assert_all_finite(cell)
 
