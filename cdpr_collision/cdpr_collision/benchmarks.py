@@ -13,6 +13,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from cdpr_collision.arbiter_core import Arbiter
 from cdpr_collision.identification import RANKINGS, g_values, identify
@@ -85,99 +86,164 @@ def identification_accuracy_synthetic(trials: int = 400, noise_n: float = 0.0,
     return figures
 
 
-IDENTIFICATION_WINDOWS_S = (0.0, 0.02, 0.05, 0.1)
+TRAJECTORY_FILE = (Path(__file__).resolve().parents[2] / 'cdpr_control' / 'config'
+                   / 'craft_8phase.yaml')
+# Monitors compared on every simulated contact; the first is the default.
+SUITE_VARIANTS = {
+    'default': {},
+    'composite': {'identification_method': 'composite'},
+    'paper': {'identification_method': 'composite', 'identification_window_s': 0.0,
+              'baseline_window_s': 0.0},
+}
+CONTACT_LEAD_S = (0.6, 1.2)      # contact start after the (re)start of the trajectory [s]
+CONTACT_FOLLOW_S = 0.7           # simulated time after the contact start [s]
+MINOR_DEPTH_M = (0.04, 0.07)
+SEVERE_DEPTH_M = (0.10, 0.18)
 
 
-def _simulated_contact(index: int, seed: int, windows) -> dict:
-    """One seeded single-cable contact on the physics (management off).
+def trajectory_from(robot, t0: float, trajectory_file=TRAJECTORY_FILE):
+    """The 8-phase trajectory restarted at rest at its pose of time `t0` [s].
 
-    Returns the true cable, the contact start [s] and, per identification window, the
-    `cable_identified` event of a monitor with that window (None when never detected).
+    Runs from that pose to the end of its phase (at least 1 s, else from the next waypoint)
+    and on through the next phase, so a short run sees the platform moving anywhere along the
+    60 s trajectory (the simulator starts at rest).
     """
-    from cdpr_bringup.cell_core import run_cell_inprocess
-    from cdpr_hw_bridge.mock_hardware import load_hardware
-    from cdpr_msgs_py.scenario import Contact, Scenario
+    from cdpr_control.trajectory import Trajectory
+
+    full = Trajectory.load(trajectory_file, robot)
+    phases = yaml.safe_load(Path(trajectory_file).read_text())['phases']
+    durations = [float(phase['duration_s']) for phase in phases]
+    waypoints = [np.r_[phase['position_m'], phase['rpy_rad']] for phase in phases]
+    ends = np.cumsum(durations)
+    k = min(int(np.searchsorted(ends, t0, side='right')), len(phases) - 1)
+    sample = full.sample(t0)
+    if ends[k] - t0 >= 1.0:
+        points = [np.r_[sample.position, sample.rpy], waypoints[k]]
+        times = [ends[k] - t0]
+    else:
+        points, times = [waypoints[k]], []
+    nxt = (k + 1) % len(phases)
+    points.append(waypoints[nxt])
+    times.append(durations[nxt])
+    return Trajectory(points, times)
+
+
+def _contact_case(index: int, seed: int):
+    """Seeded contact `index`: cables in turn, minor / severe in turn every 8 contacts."""
+    from cdpr_msgs_py.scenario import Contact
 
     rng = np.random.default_rng([seed, index])
+    cable = index % 8 + 1
+    severe = bool(index // 8 % 2)
+    depth = rng.uniform(*(SEVERE_DEPTH_M if severe else MINOR_DEPTH_M))
+    t0 = float(rng.uniform(0.0, 58.0))
+    contact = Contact(cable=cable, start=float(rng.uniform(*CONTACT_LEAD_S)), duration=2.0,
+                      depth=float(depth), force=None, position=float(rng.uniform(0.2, 0.8)),
+                      direction=rng.normal(size=3), rise=float(rng.uniform(0.1, 0.4)))
+    return t0, contact, severe
+
+
+def _simulated_contact(index: int, seed: int) -> dict:
+    """One seeded single-cable contact on the physics (management off), paired with the same
+    run without contact.
+
+    Returns the true cable, the contact start as trajectory time `t` and run time `start`
+    [s], severe flag, the
+    first `collision_detected` and `cable_identified` events per SUITE_VARIANTS monitor (None
+    when none) and the detection delay [ms] of the default monitor after the true tension
+    increment (true tension minus its collision-free value) crosses T_h (None: never).
+    """
+    from cdpr_bringup.cell_core import run_cell_inprocess
+    from cdpr_control.controller_core import ControllerCore
+    from cdpr_hw_bridge.mock_hardware import load_hardware
+    from cdpr_msgs_py.scenario import Scenario
+
     robot = load_robot(ROBOT_FILE)
-    cable = int(rng.integers(1, 9))
-    start = float(rng.uniform(1.0, 4.0))
-    angle = rng.uniform(0.0, 2.0 * np.pi)
-    contact = Contact(cable=cable, start=start, duration=1.0,
-                      depth=float(rng.uniform(0.04, 0.08)), force=None,
-                      position=float(rng.uniform(0.3, 0.7)),
-                      direction=np.array([np.cos(angle), np.sin(angle), rng.uniform(-0.3, 0.3)]),
-                      rise=float(rng.uniform(0.15, 0.3)))
-    scenario = Scenario(duration=start + 0.8, seed=seed + index, trajectory='craft_8phase',
-                        collisions=(contact,), management='off')
-    monitors = [CollisionMonitor(robot, MonitorParams(identification_window_s=w))
-                for w in windows]
-    found = [None] * len(windows)
+    hardware = load_hardware()
+    t0, contact, severe = _contact_case(index, seed)
+    run_seed = seed * 100_003 + index
+    duration = contact.start + CONTACT_FOLLOW_S
+    monitors = {name: CollisionMonitor(robot, MonitorParams(**fields))
+                for name, fields in SUITE_VARIANTS.items()}
+    found = {name: {} for name in monitors}
 
     def record(k, measurement, output, command):
-        for i, monitor in enumerate(monitors):
-            if found[i] is None:
-                for event in monitor.step(measurement.t, measurement.tension_measured,
-                                          output.tau_d, output.unit_d).events:
-                    if event['event'] == 'cable_identified':
-                        found[i] = event
+        for name, monitor in monitors.items():
+            for event in monitor.step(measurement.t, measurement.tension_measured,
+                                      output.tau_d, output.unit_d).events:
+                found[name].setdefault(event['event'], event)
 
-    run_cell_inprocess(scenario, robot, load_hardware(), record=record, seed=seed + index)
-    return {'cable': cable, 'start': start, 'identified': found}
-
-
-def _answer(event, rule: str) -> int:
-    """Cable 1..8 a rule gives on an identification event's dtau and g (0 = not detected)."""
-    if event is None:
-        return 0
-    if rule == 'max_dtau':
-        return event['cable_max_dtau']
-    none = np.zeros(8, dtype=bool)
-    return identify(np.array(event['dtau']), np.array(event['g']), none, rule).cable + 1
+    tensions = []
+    for contacts, callback in (((contact,), record), ((), None)):
+        scenario = Scenario(duration=duration, seed=run_seed, trajectory='craft_8phase',
+                            collisions=contacts, management='off')
+        controller = ControllerCore(robot, trajectory_from(robot, t0))
+        out = run_cell_inprocess(scenario, robot, hardware, record=callback, seed=run_seed,
+                                 controller=controller)
+        tensions.append(out['tension_true'][:, contact.cable - 1])
+    increment = tensions[0] - tensions[1]
+    crossing = np.flatnonzero(increment > MonitorParams().detection_threshold_n)
+    detected = found['default'].get('collision_detected')
+    delay = (None if detected is None or not len(crossing)
+             else (detected['t'] - out['t'][crossing[0]]) * 1e3)
+    return {'cable': contact.cable, 't': t0 + contact.start, 'start': contact.start,
+            'severe': severe,
+            'detected': {n: f.get('collision_detected') for n, f in found.items()},
+            'identified': {n: f.get('cable_identified') for n, f in found.items()},
+            'delay_ms': delay}
 
 
 @functools.lru_cache(maxsize=4)
-def identification_suite(contacts: int = 200, seed: int = 0,
-                         windows: tuple = IDENTIFICATION_WINDOWS_S, workers: int = 2) -> dict:
-    """Seeded single-cable contacts on the physics simulator, every window at once.
+def identification_suite(contacts: int = 200, seed: int = 0, workers: int = 2) -> dict:
+    """Seeded single-cable contacts on the physics simulator, every SUITE_VARIANTS monitor.
 
-    Returns the accuracy per identification window [s] of the composite rule (g ranked by
-    abs(g) and by signed g) and of the max-dtau heuristic, the first-detection delay after
-    contact start [ms] and how many contacts were never detected (counted as wrong).
+    Contacts: cables in turn, minor (depth 0.04-0.07 m) and severe (0.10-0.18 m) in turn,
+    along the whole 60 s trajectory (`trajectory_from`), positions 0.2-0.8, random push
+    directions (the simulator keeps their part perpendicular to the cable), rise 0.1-0.4 s.
+    Returns per variant the share identified right (`accuracy_<variant>`, undetected counts
+    as wrong), the max-dtau heuristic at the detection tick (`accuracy_max_dtau`), the number
+    never detected, the detection delay p50 / max [ms] after the true tension increment
+    crosses T_h, and detections before the contact started (`early_detections`).
     """
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        runs = list(pool.map(_simulated_contact, range(contacts), [seed] * contacts,
-                             [windows] * contacts))
+        runs = list(pool.map(_simulated_contact, range(contacts), [seed] * contacts))
     figures = {'contacts': contacts}
-    for i, window in enumerate(windows):
-        for rule in RANKINGS + ('max_dtau',):
-            hits = [_answer(r['identified'][i], rule) == r['cable'] for r in runs]
-            name = 'max_dtau' if rule == 'max_dtau' else f'composite_{rule}'
-            figures[f'{name}_window_{window:g}s'] = float(np.mean(hits))
-    delays = [(r['identified'][0]['t'] - r['start']) * 1e3 for r in runs
-              if r['identified'][0] is not None]
+    for name in SUITE_VARIANTS:
+        hits = [r['identified'][name] is not None and r['identified'][name]['cable'] == r['cable']
+                for r in runs]
+        figures[f'accuracy_{name}'] = float(np.mean(hits))
+        for severe, label in ((False, 'minor'), (True, 'severe')):
+            subset = [h for h, r in zip(hits, runs) if r['severe'] == severe]
+            figures[f'accuracy_{name}_{label}'] = float(np.mean(subset)) if subset else 0.0
+    paper = [r['identified']['paper'] for r in runs]
+    figures['accuracy_max_dtau'] = float(np.mean(
+        [e is not None and e['cable_max_dtau'] == r['cable'] for e, r in zip(paper, runs)]))
+    figures['missed'] = sum(r['detected']['default'] is None for r in runs)
+    figures['early_detections'] = sum(r['detected']['default'] is not None
+                                      and r['detected']['default']['t'] <= r['start']
+                                      for r in runs)
+    delays = [r['delay_ms'] for r in runs if r['delay_ms'] is not None]
     figures['detection_delay_ms_p50'] = float(np.median(delays)) if delays else float('nan')
-    figures['missed'] = contacts - len(delays)
+    figures['detection_delay_ms_max'] = float(np.max(delays)) if delays else float('nan')
     return figures
 
 
 def identification_accuracy_composite(contacts: int = 200, seed: int = 0) -> float:
-    """Composite rule accuracy at the detection tick (paper) on the physics."""
-    return identification_suite(contacts, seed)['composite_abs_window_0s']
+    """Share of seeded physics contacts the default identification method gets right."""
+    return identification_suite(contacts, seed)['accuracy_default']
 
 
 def identification_accuracy_max_dtau(contacts: int = 200, seed: int = 0) -> float:
     """Max-delta_tau heuristic accuracy at the detection tick on the physics."""
-    return identification_suite(contacts, seed)['max_dtau_window_0s']
+    return identification_suite(contacts, seed)['accuracy_max_dtau']
 
 
 def detection_delay_ms_p50(contacts: int = 200, seed: int = 0) -> float:
-    """Median delay [ms] from contact start to detection on the physics."""
+    """Median delay [ms] from the true tension increment crossing T_h to detection."""
     return identification_suite(contacts, seed)['detection_delay_ms_p50']
 
 
-def false_alarms_nominal(duration_s: float = 60.0, seed: int = 0) -> int:
-    """Detections during a contact-free run of `duration_s` of the trajectory."""
+def _nominal_detections(seed: int, duration_s: float) -> int:
     from cdpr_bringup.cell_core import run_cell_inprocess
     from cdpr_hw_bridge.mock_hardware import load_hardware
     from cdpr_msgs_py.scenario import Scenario
@@ -188,6 +254,14 @@ def false_alarms_nominal(duration_s: float = 60.0, seed: int = 0) -> int:
     out = run_cell_inprocess(scenario, robot, load_hardware(), monitor=CollisionMonitor(robot),
                              seed=seed)
     return sum(e['event'] == 'collision_detected' for o in out['monitor'] for e in o.events)
+
+
+def false_alarms_nominal(runs: int = 10, duration_s: float = 60.0, seed: int = 0,
+                         workers: int = 2) -> int:
+    """Detections of the default monitor over `runs` seeded contact-free runs of the trajectory."""
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        counts = pool.map(_nominal_detections, range(seed, seed + runs), [duration_s] * runs)
+    return int(sum(counts))
 
 
 def run() -> dict:

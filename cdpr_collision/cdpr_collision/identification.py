@@ -18,9 +18,12 @@ Composite rule (0-based indices, cables under management excluded from every set
 The max-delta_tau heuristic's answer is reported beside it (`cable_max_dtau`).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from cdpr_control.kinematics import cable_geometry
 
 
 @dataclass(frozen=True)
@@ -70,3 +73,88 @@ def identify(dtau: np.ndarray, g: np.ndarray, excluded: np.ndarray,
     positive = _smallest(rank_g, allowed & (dtau > 0.0), 1)
     cable = positive[0] if positive else cable_max_dtau
     return Identification(cable, cable_max_dtau, 'low')
+
+
+# --- Wrench-consistency rule (beyond the paper, default of the monitor) --------------------
+#
+# With the platform held (Assumption 2) a contact on cable c changes the tensions by
+# - a tension pattern that keeps the cable wrench unchanged: the stretch of cable c spread by
+#   the platform's stiffness, P e_c with P = I - W^+ W the projector on the kernel of W
+#   (internal-force mode); it is nearly the same for diagonal partners (1-5, 2-6, 3-7, 4-8);
+# - the wrench of the redirected cable c, tau_c (u_cd - u_cr): a force f through the anchor
+#   B_c of cable c, i.e. W delta_tau = [f; b_c x f] (b_c = R_d b_c about the platform origin).
+# Candidate c explains delta_tau by delta_tau ~ a P e_c + W^+ [f; b_c x f] (a > 0 and f: four
+# unknowns, least squares over the eight cables); the collided cable leaves the smallest
+# residual. The 3 moment rows tell the diagonal partners apart, which the 3-row g(x) cannot.
+
+WRENCH_CONFIDENCE_RATIOS = (2.0, 1.2)   # second / best residual: above 'high', above 'medium'
+
+
+def wrench_residuals(wrench: np.ndarray, moment_arms: np.ndarray,
+                     dtau: np.ndarray) -> np.ndarray:
+    """Residual norm [N] (8,) of the fit of each candidate cable; inf when its a <= 0.
+
+    wrench (6, 8) desired wrench matrix, moment_arms (3, 8) R_d b_i [m] (world), dtau (8,) [N].
+    """
+    pinv = np.linalg.pinv(wrench)                       # (8, 6)
+    kernel = np.eye(wrench.shape[1]) - pinv @ wrench    # (8, 8)
+    force_part = pinv[:, :3]                            # W^+ [f; 0]
+    moment_part = pinv[:, 3:]                           # W^+ [0; m]
+    residuals = np.empty(wrench.shape[1])
+    for c in range(wrench.shape[1]):
+        bx, by, bz = moment_arms[:, c]
+        arm_skew = np.array([[0.0, -bz, by], [bz, 0.0, -bx], [-by, bx, 0.0]])
+        columns = np.column_stack((kernel[:, c], force_part + moment_part @ arm_skew))
+        solution = np.linalg.lstsq(columns, dtau, rcond=None)[0]
+        error = columns @ solution - dtau
+        residuals[c] = math.sqrt(error @ error) if solution[0] > 0.0 else np.inf
+    return residuals
+
+
+def identify_wrench(dtau: np.ndarray, wrench: np.ndarray, moment_arms: np.ndarray,
+                    excluded: np.ndarray) -> Identification:
+    """Cable with the smallest wrench-fit residual among allowed cables with dtau > 0.
+
+    Confidence from the ratio of the second-best residual to the best one. Falls back to the
+    largest dtau (confidence 'low') when no candidate fits with a > 0.
+    """
+    allowed = ~np.asarray(excluded, dtype=bool)
+    if not allowed.any():
+        raise ValueError('excluded: every cable is excluded, nothing to identify')
+    cable_max_dtau = _smallest(-dtau, allowed, 1)[0]
+    residuals = np.where(allowed & (dtau > 0.0), wrench_residuals(wrench, moment_arms, dtau),
+                         np.inf)
+    best, second = np.sort(residuals)[:2]
+    if not math.isfinite(best):
+        return Identification(cable_max_dtau, cable_max_dtau, 'low')
+    ratio = second / max(best, 1e-12)
+    high, medium = WRENCH_CONFIDENCE_RATIOS
+    confidence = 'high' if ratio > high else 'medium' if ratio > medium else 'low'
+    return Identification(int(np.argmin(residuals)), cable_max_dtau, confidence)
+
+
+def pose_from_unit_vectors(robot, unit_d: np.ndarray, iterations: int = 3):
+    """Desired pose (p (3,) [m], R (3, 3)) and its CableGeometry recovered from U_d (3, 8).
+
+    Solves B_i-side closure L_i = p + R b_i + s_i u_i (linear in p, R, s_i; leave points L_i
+    from the swivel-pulley IGM of the previous estimate, first the exit points), R made a
+    rotation by SVD. Exact to ~1e-8 on the nominal model after 3 iterations.
+    """
+    anchors = robot.anchors
+    num = anchors.shape[0]
+    matrix = np.zeros((3 * num, 12 + num))
+    for i in range(num):
+        rows = slice(3 * i, 3 * i + 3)
+        matrix[rows, 0:3] = np.eye(3)
+        for axis in range(3):
+            matrix[3 * i + axis, 3 + 3 * axis:6 + 3 * axis] = anchors[i]
+        matrix[rows, 12 + i] = unit_d[:, i]
+    leave = robot.exit_points
+    for _ in range(iterations):
+        solution = np.linalg.lstsq(matrix, leave.reshape(-1), rcond=None)[0]
+        left, _, right = np.linalg.svd(solution[3:12].reshape(3, 3))
+        rotation = left @ np.diag([1.0, 1.0, np.linalg.det(left @ right)]) @ right
+        position = solution[:3]
+        geometry = cable_geometry(robot, position, rotation)
+        leave = geometry.leave_points
+    return position, rotation, geometry

@@ -24,11 +24,17 @@ import numpy as np
 
 from cdpr_collision.classification import EndDetector, equivalent_force
 from cdpr_collision.detection import Detector
-from cdpr_collision.identification import RANKINGS, g_values, identify
+from cdpr_collision.identification import (
+    RANKINGS, g_values, identify, identify_wrench, pose_from_unit_vectors)
 from cdpr_msgs_py.events import make_event
 
 NUM_CABLES = 8
 TIME_EPS_S = 1e-9    # ticks are float seconds: windows end at the tick within this
+NOMINAL_TICK_S = 1e-3   # sizes the residual history (faster ticks shorten the baseline)
+IDENTIFICATION_METHODS = ('wrench', 'composite')
+# The paper's rule as printed: composite criterion on the detection tick, no baseline.
+PAPER_IDENTIFICATION = {'identification_method': 'composite', 'identification_window_s': 0.0,
+                        'baseline_window_s': 0.0}
 
 
 @dataclass(frozen=True)
@@ -37,7 +43,7 @@ class MonitorParams:
 
     detection_threshold_n: float = 5.0
     detection_samples: int = 1
-    identification_window_s: float = 0.0
+    identification_window_s: float = 0.04
     severe_threshold_n: float = 10.0
     classification_window_s: float = 0.2
     end_threshold_n: float = 5.0
@@ -45,12 +51,20 @@ class MonitorParams:
     recovery_time_s: float = 5.0
     secondary_holdoff_s: float = 0.3
     g_ranking: str = 'signed'
+    reclassification_hold_s: float = 0.05
+    identification_method: str = 'wrench'
+    baseline_window_s: float = 0.2
+    baseline_gap_s: float = 0.2
 
     def __post_init__(self):
         for name in ('identification_window_s', 'classification_window_s', 'end_hold_s',
-                     'recovery_time_s', 'secondary_holdoff_s'):
+                     'recovery_time_s', 'secondary_holdoff_s', 'reclassification_hold_s',
+                     'baseline_window_s', 'baseline_gap_s'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
+        if self.identification_method not in IDENTIFICATION_METHODS:
+            raise ValueError(f'identification_method: expected one of '
+                             f'{IDENTIFICATION_METHODS}, got {self.identification_method!r}')
         if self.g_ranking not in RANKINGS:
             raise ValueError(f'g_ranking: expected one of {RANKINGS}, got {self.g_ranking!r}')
         if not self.severe_threshold_n > 0.0:
@@ -98,9 +112,10 @@ class _Collision:
     t_ended: float | None = None
     f_eq_peak: float = 0.0
     t_changed: float = 0.0
+    t_above: float | None = None    # [s] since when abs(f_eq) is above the severe threshold
     pattern: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     dtau_sum: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
-    g_sum: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
+    baseline: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     samples: int = 0
 
     def state(self) -> MonitorState:
@@ -125,6 +140,11 @@ class CollisionMonitor:
         self.params = params
         self._detector = Detector(params.detection_threshold_n, params.detection_samples)
         self._end = EndDetector(params.end_threshold_n, params.end_hold_s)
+        ticks = math.ceil((params.baseline_gap_s + params.baseline_window_s)
+                          / NOMINAL_TICK_S) + 1
+        self._history_dtau = np.zeros((ticks, NUM_CABLES))
+        self._history_t = np.full(ticks, -np.inf)
+        self._history_next = 0
 
     def reset(self) -> None:
         """Forget every collision."""
@@ -159,6 +179,10 @@ class CollisionMonitor:
         if not math.isfinite(g.sum()):     # NaN / inf in tau_m, tau_d or unit_d reach g
             field = 'unit_d' if math.isfinite(dtau.sum()) else 'tau_m/tau_d'
             raise ValueError(f'{field}: expected finite numbers')
+        slot = self._history_next
+        self._history_dtau[slot] = dtau
+        self._history_t[slot] = t
+        self._history_next = (slot + 1) % len(self._history_t)
         if (not self._records and self._pending is None
                 and dtau.max() <= self.params.detection_threshold_n):
             self._detector.reset()      # fast path: nothing on record, nothing above T_h
@@ -166,7 +190,7 @@ class CollisionMonitor:
             return MonitorOutput(dtau, g, unit_d @ dtau, IDLE, [])
         events: list = []
         self._retire(t)
-        self._detect_and_identify(t, dtau, g, events)
+        self._detect_and_identify(t, dtau, unit_d, events)
         f_eq = equivalent_force(unit_d, dtau, self._mask(('detected', 'managing')))
         f_eq_norm = math.sqrt(f_eq @ f_eq)
         self._classify(t, f_eq_norm, events)
@@ -187,7 +211,28 @@ class CollisionMonitor:
         self._records = [r for r in self._records if r.phase != 'recovering'
                          or t < r.t_ended + self.params.recovery_time_s - TIME_EPS_S]
 
-    def _detect_and_identify(self, t, dtau, g, events) -> None:
+    def _baseline(self, t_detected: float) -> np.ndarray:
+        """Median dtau (8,) [N] over the baseline window ending baseline_gap_s before t [s]."""
+        params = self.params
+        if params.baseline_window_s <= 0.0:
+            return np.zeros(NUM_CABLES)
+        end = t_detected - params.baseline_gap_s
+        inside = ((self._history_t > end - params.baseline_window_s - TIME_EPS_S)
+                  & (self._history_t <= end + TIME_EPS_S))
+        if not inside.any():
+            return np.zeros(NUM_CABLES)
+        return np.median(self._history_dtau[inside], axis=0)
+
+    def _identify(self, dtau, unit_d, excluded):
+        if self.params.identification_method == 'wrench':
+            if self.robot is None:
+                raise ValueError("identification_method: 'wrench' needs the robot model")
+            _, rotation, geometry = pose_from_unit_vectors(self.robot, unit_d)
+            return identify_wrench(dtau, geometry.wrench, rotation @ self.robot.anchors.T,
+                                   excluded)
+        return identify(dtau, g_values(unit_d, dtau), excluded, self.params.g_ranking)
+
+    def _detect_and_identify(self, t, dtau, unit_d, events) -> None:
         excluded = self._mask(('detected', 'managing', 'ended', 'recovering'))
         active = [r for r in self._records if r.phase in ('detected', 'managing')]
         if active and t < self._holdoff_until - TIME_EPS_S:
@@ -201,18 +246,18 @@ class CollisionMonitor:
             cable = self._detector.update(residual, excluded)
             if cable is None:
                 return
-            self._pending = _Collision(t_detected=t, cable_max_dtau=cable, t_changed=t)
+            self._pending = _Collision(t_detected=t, cable_max_dtau=cable, t_changed=t,
+                                       baseline=self._baseline(t))
             events.append(make_event('collision_detected', t, cable_max_dtau=cable + 1,
                                      dtau_max=round(float(dtau[cable]), 4)))
         pending = self._pending
         pending.dtau_sum += dtau
-        pending.g_sum += g
         pending.samples += 1
         if t - pending.t_detected < self.params.identification_window_s - TIME_EPS_S:
             return
-        mean_dtau = pending.dtau_sum / pending.samples
-        mean_g = pending.g_sum / pending.samples
-        result = identify(mean_dtau, mean_g, excluded, self.params.g_ranking)
+        mean_dtau = pending.dtau_sum / pending.samples - pending.baseline
+        mean_g = g_values(unit_d, mean_dtau)
+        result = self._identify(mean_dtau, unit_d, excluded)
         pending.cable = result.cable
         pending.cable_max_dtau = result.cable_max_dtau
         pending.confidence = result.confidence
@@ -239,8 +284,14 @@ class CollisionMonitor:
                     events.append(make_event('classified', t, cable=record.cable + 1,
                                              severity=record.severity,
                                              f_eq=round(record.f_eq_peak, 4)))
-            elif (record.phase == 'managing' and record.severity == 'minor'
-                  and f_eq_norm > threshold):
+            elif record.phase == 'managing' and record.severity == 'minor':
+                if f_eq_norm <= threshold:
+                    record.t_above = None
+                    continue
+                if record.t_above is None:
+                    record.t_above = t
+                if t - record.t_above < self.params.reclassification_hold_s - TIME_EPS_S:
+                    continue
                 record.severity = 'severe'
                 record.t_changed = t
                 events.append(make_event('classified', t, cable=record.cable + 1,

@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from cdpr_collision.identification import RANKINGS
-from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
+from cdpr_collision.monitor_core import IDENTIFICATION_METHODS, CollisionMonitor, MonitorParams
 from cdpr_collision.node_common import EventSink
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.kinematics import cable_geometry
@@ -40,8 +40,16 @@ PARAMS = (
     ParameterSpec('detection_threshold_n', 5.0, 'T_h, eq. (9)', 'N', 0.1, 1000.0),
     ParameterSpec('detection_samples', 1, 'consecutive ticks above T_h (1 = paper)', 'ticks',
                   1, 1000),
-    ParameterSpec('identification_window_s', 0.0, 'averaging after detection (0 = paper)', 's',
-                  0.0, 5.0),
+    ParameterSpec('identification_window_s', 0.04, 'averaging after detection (0 = paper)',
+                  's', 0.0, 5.0),
+    ParameterSpec('identification_method', 'wrench', 'wrench-consistency fit or the paper '
+                  'composite rule', choices=IDENTIFICATION_METHODS),
+    ParameterSpec('baseline_window_s', 0.2, 'median dtau over this window is subtracted before '
+                  'identifying (0 = none)', 's', 0.0, 2.0),
+    ParameterSpec('baseline_gap_s', 0.2, 'the baseline window ends this long before detection',
+                  's', 0.0, 2.0),
+    ParameterSpec('reclassification_hold_s', 0.05, 'minor -> severe needs |f_eq| above the '
+                  'threshold this long', 's', 0.0, 5.0),
     ParameterSpec('severe_threshold_n', 10.0, '|f_eq| above which a collision is severe', 'N',
                   0.1, 1000.0),
     ParameterSpec('classification_window_s', 0.2, 'max |f_eq| window after identification',

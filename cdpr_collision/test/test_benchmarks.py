@@ -1,5 +1,7 @@
 import math
 
+import numpy as np
+
 from cdpr_collision import benchmarks
 
 
@@ -12,12 +14,20 @@ def test_run_returns_finite_figures():
     assert figures['collision_step_us_p99'] >= figures['collision_step_us_p50']
 
 
-def test_one_simulated_contact_is_detected_after_it_starts():
-    result = benchmarks._simulated_contact(0, 0, (0.0, 0.05))
-    assert 1 <= result['cable'] <= 8
-    at_detection, windowed = result['identified']
-    for event in (at_detection, windowed):
-        assert event is not None and event['t'] > result['start']
-        for rule in ('abs', 'signed', 'max_dtau'):
-            assert 1 <= benchmarks._answer(event, rule) <= 8
-    assert windowed['t'] >= at_detection['t'] + 0.05 - 1e-9
+def test_restarted_trajectory_starts_at_rest_on_the_full_trajectory(robot):
+    from cdpr_control.trajectory import Trajectory
+
+    full = Trajectory.load(benchmarks.TRAJECTORY_FILE, robot)
+    for t0 in (0.0, 20.3, 44.0, 59.5):
+        part = benchmarks.trajectory_from(robot, t0)
+        start = part.sample(0.0)
+        assert not start.twist.any()
+        if t0 < 59.0:
+            np.testing.assert_allclose(start.position, full.sample(t0).position, atol=1e-12)
+
+
+def test_small_physics_suite_identifies_and_detects_in_time():
+    figures = benchmarks.identification_suite(contacts=16)
+    assert figures['missed'] == 0 and figures['early_detections'] == 0
+    assert figures['accuracy_default'] >= 0.9
+    assert figures['detection_delay_ms_max'] <= 10.0

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cdpr_collision.identification import g_values, identify
+from cdpr_collision.identification import (
+    g_values, identify, identify_wrench, pose_from_unit_vectors, wrench_residuals)
 from cdpr_collision.synthetic import contact_residuals
 
 NONE = np.zeros(8, dtype=bool)
@@ -103,3 +104,37 @@ def test_signed_ranking_prefers_the_most_negative_g():
     assert identify(dtau, g, NONE).cable == 3
     with pytest.raises(ValueError, match='ranking'):
         identify(dtau, g, NONE, 'sideways')
+
+
+def test_pose_is_recovered_from_the_desired_unit_vectors(robot):
+    from cdpr_control.kinematics import cable_geometry, rotation_rpy
+
+    position = robot.initial_position + np.array([0.2, -0.15, 0.1])
+    rotation = rotation_rpy(robot.initial_rpy + np.array([0.03, -0.04, 0.08]))
+    unit = cable_geometry(robot, position, rotation).unit
+    found_p, found_r, geometry = pose_from_unit_vectors(robot, unit)
+    np.testing.assert_allclose(found_p, position, atol=1e-6)
+    np.testing.assert_allclose(found_r, rotation, atol=1e-6)
+    np.testing.assert_allclose(geometry.unit, unit, atol=1e-6)
+
+
+def test_wrench_rule_tells_diagonal_partners_apart(robot, pose, geometry):
+    rng = np.random.default_rng(3)
+    arms = pose[1] @ robot.anchors.T
+    none = np.zeros(8, dtype=bool)
+    for cable in range(8):
+        dtau = contact_residuals(geometry, pose[0], robot.es, np.full(8, 15.0), cable, 0.05,
+                                 0.4, rng.normal(size=3), 10.0, 0.0, rng)
+        residuals = wrench_residuals(geometry.wrench, arms, dtau)
+        partner = (cable + 4) % 8
+        assert residuals[cable] < 0.2 * residuals[partner]
+        result = identify_wrench(dtau, geometry.wrench, arms, none)
+        assert result.cable == cable and result.confidence == 'high'
+        excluded = np.arange(8) == cable
+        assert identify_wrench(dtau, geometry.wrench, arms, excluded).cable != cable
+
+
+def test_wrench_rule_refuses_all_excluded(geometry, pose, robot):
+    with pytest.raises(ValueError, match='excluded'):
+        identify_wrench(np.ones(8), geometry.wrench, pose[1] @ robot.anchors.T,
+                        np.ones(8, dtype=bool))

@@ -1,13 +1,14 @@
 import numpy as np
 import pytest
 
-from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
+from cdpr_collision.monitor_core import PAPER_IDENTIFICATION, CollisionMonitor, MonitorParams
 from cdpr_collision.synthetic import contact_residuals
 
 TAU_D = np.full(8, 15.0)
 DT = 0.001
 # the static synthetic contacts satisfy eq. (13) exactly, where the |g| ranking identifies them
-ABS = {'g_ranking': 'abs'}
+# (paper's composite rule, detection tick, no baseline)
+ABS = {'g_ranking': 'abs', **PAPER_IDENTIFICATION}
 
 
 def _contact(robot, pose, geometry, cable, rise=10.0):
@@ -95,7 +96,7 @@ def test_second_collision_on_another_cable_while_the_first_is_managed(robot, pos
 
 def test_identification_window_averages_before_answering(robot, pose, geometry):
     contact = _contact(robot, pose, geometry, 7)
-    monitor = CollisionMonitor(robot, MonitorParams(identification_window_s=0.05, **ABS))
+    monitor = CollisionMonitor(robot, MonitorParams(**{**ABS, 'identification_window_s': 0.05}))
     events, states = _run(monitor, geometry, lambda t: contact if t >= 0.1 else np.zeros(8),
                           0.0, 0.3)
     detected, identified = events[0], events[1]
@@ -112,3 +113,55 @@ def test_bad_input_is_refused(geometry, tau_m):
 def test_bad_parameters_name_the_field():
     with pytest.raises(ValueError, match='classification_window_s'):
         MonitorParams(classification_window_s=-1.0)
+
+
+def test_default_wrench_rule_identifies_each_cable(robot, pose, geometry):
+    for cable in range(8):
+        contact = _contact(robot, pose, geometry, cable)
+        events, _ = _run(CollisionMonitor(robot), geometry,
+                         lambda t: contact if t >= 0.5 else np.zeros(8), 0.0, 0.6)
+        identified = [e for e in events if e['event'] == 'cable_identified']
+        assert [e['cable'] for e in identified] == [cable + 1]
+        assert identified[0]['t'] == pytest.approx(0.54, abs=1.5e-3)     # 0.04 s window
+
+
+def test_baseline_removes_a_collision_free_bias_before_identifying(robot, pose, geometry):
+    bias = np.array([4.5, -4.0, 3.0, -2.0, 4.0, -4.5, 2.5, -3.5])    # model error, < T_h
+    contact = _contact(robot, pose, geometry, 1)
+    params = {'without': MonitorParams(baseline_window_s=0.0), 'with': MonitorParams()}
+    found = {}
+    for name, values in params.items():
+        events, _ = _run(CollisionMonitor(robot, values), geometry,
+                         lambda t: bias + (contact if t >= 0.5 else 0.0), 0.0, 0.6)
+        found[name] = [e for e in events if e['event'] == 'cable_identified'][0]
+    assert found['with']['cable'] == 2
+    np.testing.assert_allclose(found['with']['dtau'], contact, atol=1e-3)
+    np.testing.assert_allclose(found['without']['dtau'], contact + bias, atol=1e-3)
+
+
+def test_wrench_rule_needs_the_robot(geometry):
+    monitor = CollisionMonitor(None, MonitorParams())
+    with pytest.raises(ValueError, match='identification_method'):
+        _run(monitor, geometry, lambda t: np.full(8, 6.0), 0.0, 0.1)
+
+
+def test_reclassification_needs_the_force_to_hold(robot, pose, geometry):
+    weak = _contact(robot, pose, geometry, 3, rise=8.0)
+    strong = _contact(robot, pose, geometry, 3, rise=40.0)
+
+    def spiky(t):           # one tick in 10 ms strong: noise, not a harder push
+        return strong if t >= 1.0 and round(t * 1000) % 10 == 0 else weak
+    events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS)), geometry, spiky, 0.0, 1.5)
+    assert [e['severity'] for e in events if e['event'] == 'classified'] == ['minor']
+    events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS)), geometry,
+                     lambda t: strong if t >= 1.0 else weak, 0.0, 1.5)
+    reclassified = [e for e in events if e.get('reclassified')]
+    assert reclassified[0]['t'] == pytest.approx(1.05, abs=1.5e-3)
+
+
+@pytest.mark.parametrize('field, value', [('identification_method', 'guess'),
+                                          ('baseline_window_s', -0.1),
+                                          ('reclassification_hold_s', -1.0)])
+def test_bad_identification_parameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        MonitorParams(**{field: value})

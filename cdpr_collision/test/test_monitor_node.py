@@ -10,6 +10,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from cdpr_collision.monitor_core import PAPER_IDENTIFICATION
 from cdpr_collision.monitor_node import MonitorNode
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.collision_state import CollisionState
@@ -25,8 +26,10 @@ MS = 1_000_000
 def graph(tmp_path, ros_context, spin):
     context = ros_context
     events_file = tmp_path / 'events.jsonl'
+    # the paper's rule answers on the detection tick of these hand-made residuals
     monitor = MonitorNode(context=context, parameter_overrides=[
-        Parameter('events_file', value=str(events_file))])
+        Parameter('events_file', value=str(events_file))] + [
+        Parameter(name, value=value) for name, value in PAPER_IDENTIFICATION.items()])
     driver = rclpy.create_node('driver', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(monitor)
