@@ -1,18 +1,20 @@
 """Helpers of the fault-injection and two-host tests: start the cell's nodes as separate
-processes (so a test can kill and restart one), watch the graph, and read diagnostics."""
+processes (so a test can kill and restart one), watch the graph, read diagnostics, and find
+non-finite values in what was published."""
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import math
 import os
 import signal
 from pathlib import Path
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
-from sensor_msgs.msg import JointState
 
 from cdpr_bringup.cell_graph import NodeSpec, cell_nodes, write_params_file
 from cdpr_bringup.graph_watch import GraphWatcher
@@ -121,15 +123,29 @@ def stamp_ns(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def non_finite_joint_states(messages: list[JointState]) -> list[str]:
-    """'<stamp> <field>[i]' for every non-finite value in a list of JointState."""
+def non_finite_fields(msg, prefix='') -> list[str]:
+    """Dotted names of every float field of ``msg`` (recursively) holding NaN or inf."""
     bad = []
-    for msg in messages:
-        for field in ('position', 'velocity', 'effort'):
-            bad += [f'{stamp_ns(msg)} {field}[{i}]' for i, v in enumerate(getattr(msg, field))
-                    if not math.isfinite(v)]
+    for field in msg.get_fields_and_field_types():
+        value = getattr(msg, field)
+        name = f'{prefix}{field}'
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                bad.append(name)
+        elif isinstance(value, (array.array, np.ndarray, list, tuple)):
+            for index, item in enumerate(value):
+                if isinstance(item, float) and not math.isfinite(item):
+                    bad.append(f'{name}[{index}]')
+                elif hasattr(item, 'get_fields_and_field_types'):
+                    bad += non_finite_fields(item, f'{name}[{index}].')
+        elif hasattr(value, 'get_fields_and_field_types'):
+            bad += non_finite_fields(value, f'{name}.')
     return bad
 
+
+def non_finite_in(messages: list) -> list[str]:
+    """'<index> <field>' for every NaN / inf float field in a list of messages."""
+    return [f'{i} {field}' for i, msg in enumerate(messages) for field in non_finite_fields(msg)]
 
 def drive(namespace: str = NAMESPACE, nodes: tuple[str, ...] = ('hw_bridge', 'controller',
                                                                   'monitor', 'arbiter'),

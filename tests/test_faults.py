@@ -12,9 +12,11 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
-from fault_utils import CellUnderTest, activate_bridge, cell_specs, non_finite_joint_states, \
+from fault_utils import CellUnderTest, activate_bridge, cell_specs, non_finite_in, \
     stamp_ns
 from cdpr_msgs_py import names
 
@@ -25,7 +27,8 @@ WATCHDOG_MS = 10.0             # bridge default: 10 ticks without a valid comman
 MANAGEMENT_TIMEOUT_MS = 20.0   # controller: wait per tick for a missing management command
 STREAMS = {names.TORQUE_COMMAND: JointState, names.WINCH_JOINT_STATES: JointState,
            names.CABLES_MEASURED: JointState, names.CABLES_DESIRED: JointState,
-           names.MANAGEMENT_COMMAND: JointState}
+           names.MANAGEMENT_COMMAND: JointState, names.DESIRED_POSE: PoseStamped,
+           names.PLATFORM_POSE: PoseStamped, names.COLLISION_RESIDUALS: Float64MultiArray}
 
 
 @pytest.fixture
@@ -54,7 +57,7 @@ def _count(cell, topic):
 
 def _assert_all_finite(cell):
     for topic in STREAMS:
-        bad = non_finite_joint_states(cell.streams[topic])
+        bad = non_finite_in(cell.streams[topic])
         assert not bad, f'{topic}: non-finite values published: {bad[:5]}'
 
 

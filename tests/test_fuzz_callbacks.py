@@ -8,7 +8,6 @@ in, the callback never raises, a malformed message is counted as refused, and no
 published is NaN / inf.
 """
 
-import array
 import math
 import os
 
@@ -34,6 +33,7 @@ from cdpr_msgs_py.isolation import isolate_ros_environment
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
+from fault_utils import non_finite_fields
 
 MS = 1_000_000
 ROBOT = load_robot(resolve_named('robot', 'craft'))
@@ -44,26 +44,6 @@ FUZZ = settings(max_examples=80, deadline=None, derandomize=True,
 JOINT_MUTATIONS = ('nan', 'inf', 'short', 'long', 'unknown', 'missing', 'duplicate', 'empty',
                    'no_names', 'shuffle', 'valid')
 VALID = ('shuffle', 'valid')
-
-
-def non_finite_fields(msg, prefix='') -> list[str]:
-    """Dotted names of every float field of ``msg`` (recursively) holding NaN or inf."""
-    bad = []
-    for field in msg.get_fields_and_field_types():
-        value = getattr(msg, field)
-        name = f'{prefix}{field}'
-        if isinstance(value, float):
-            if not math.isfinite(value):
-                bad.append(name)
-        elif isinstance(value, (array.array, np.ndarray, list, tuple)):
-            for index, item in enumerate(value):
-                if isinstance(item, float) and not math.isfinite(item):
-                    bad.append(f'{name}[{index}]')
-                elif hasattr(item, 'get_fields_and_field_types'):
-                    bad += non_finite_fields(item, f'{name}[{index}].')
-        elif hasattr(value, 'get_fields_and_field_types'):
-            bad += non_finite_fields(value, f'{name}.')
-    return bad
 
 
 class Harness:
