@@ -14,6 +14,7 @@ Exit codes: 0 done, 1 unreadable / empty bag or missing topics, 2 usage, 3 the b
 
 from dataclasses import dataclass, field
 import io
+import mmap
 import os
 from pathlib import Path
 import sys
@@ -74,11 +75,17 @@ def rotations_from_quaternions(quat: np.ndarray) -> np.ndarray:
     if not (np.isfinite(norm).all() and (norm > 0.0).all()):
         raise AnalysisError('platform/desired_pose: orientation is zero or not finite')
     x, y, z, w = (quat / norm[:, None]).T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], axis=1)
+    rotation = np.empty((len(quat), 3, 3))
+    rotation[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    rotation[:, 0, 1] = 2 * (x * y - z * w)
+    rotation[:, 0, 2] = 2 * (x * z + y * w)
+    rotation[:, 1, 0] = 2 * (x * y + z * w)
+    rotation[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    rotation[:, 1, 2] = 2 * (y * z - x * w)
+    rotation[:, 2, 0] = 2 * (x * z - y * w)
+    rotation[:, 2, 1] = 2 * (y * z + x * w)
+    rotation[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return rotation
 
 
 def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -192,8 +199,8 @@ def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
     message 0x05) instead of visiting every record; raises :class:`_NotIndexed` on anything
     else (compressed chunks, missing index, truncation), which the generic reader handles.
     """
-    with open(path, 'rb') as file:
-        data = file.read()
+    with open(path, 'rb') as file:      # mapped: only the pages of the records read are loaded
+        data = mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ)
     end = len(data) - len(_MCAP_MAGIC)
     if data[:8] != _MCAP_MAGIC or data[end:] != _MCAP_MAGIC:
         raise _NotIndexed('no MCAP magic at both ends')

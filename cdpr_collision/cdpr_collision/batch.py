@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 NUM_CABLES = 8
+_CHUNK = 2048             # ticks per vectorised step (cache-sized temporaries)
 RETIRE_MARGIN_S = 0.01    # recovering records: step every tick this close to retirement
 WARM_UP_MARGIN_S = 0.01   # history: step this much more than its span before a hot tick
 HISTORY_PARAMS = ('baseline_gap_s', 'baseline_window_s')    # MonitorParams, when present
@@ -81,7 +82,12 @@ def residuals(tau_m, tau_d, unit_d) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def _residuals(tau_m, tau_d, unit_d):
     dtau = tau_m - tau_d
-    return dtau, g_values_batch(unit_d, dtau), np.matmul(unit_d, dtau[:, :, None])[:, :, 0]
+    g, f_eq = np.empty_like(dtau), np.empty((len(dtau), 3))
+    for start in range(0, len(dtau), _CHUNK):      # chunks that stay in the CPU cache
+        chunk = slice(start, start + _CHUNK)
+        g[chunk] = g_values_batch(unit_d[chunk], dtau[chunk])
+        f_eq[chunk] = np.matmul(unit_d[chunk], dtau[chunk, :, None])[:, :, 0]
+    return dtau, g, f_eq
 
 
 def history_span_s(params) -> float:
