@@ -34,7 +34,7 @@ from cdpr_control.robot import load_robot
 from cdpr_control.tension import TdaStatus
 from cdpr_control.trajectory import Trajectory
 from cdpr_msgs_py import names, qos
-from cdpr_msgs_py.convert import JointStateCdr, MessageError, arrays_to_pose, array_to_twist
+from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr, TwistStampedCdr
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
@@ -113,8 +113,9 @@ class ControllerNode(Node):
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._torque_cdr = JointStateCdr(names.WINCH_NAMES, ('effort',))
         self._desired_cdr = JointStateCdr(names.CABLE_NAMES)
-        self._pose_msg = PoseStamped()
-        self._twist_msg = TwistStamped()
+        self._management_cdr = JointStateCdr(names.CABLE_NAMES)
+        self._pose_cdr = PoseStampedCdr()
+        self._twist_cdr = TwistStampedCdr()
         self._torque_pub = self.create_publisher(JointState, names.TORQUE_COMMAND, qos.STREAM)
         self._desired_pub = self.create_publisher(JointState, names.CABLES_DESIRED, qos.STREAM)
         self._pose_pub = self.create_publisher(PoseStamped, names.DESIRED_POSE, qos.STREAM)
@@ -126,7 +127,7 @@ class ControllerNode(Node):
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_cables_measured,
                                  qos.STREAM, raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
-                                 qos.COMMAND)
+                                 qos.COMMAND, raw=True)
         self._safe_hold = self.create_client(Trigger, values['safe_hold_service'])
         self._wait_timer = self.create_timer(values['management_timeout_ms'] * 1e-3,
                                              self._on_wait_timeout, clock=self._steady,
@@ -191,9 +192,12 @@ class ControllerNode(Node):
         self.counters['cables_measured'] += 1
         self._last_measured_wall = time.monotonic()
 
-    def _on_management(self, msg: JointState) -> None:
+    def _on_management(self, raw: bytes) -> None:
+        """A serialised management JointState (layout: cdpr_msgs_py.management)."""
         try:
-            command = ManagementCommand.from_msg(msg)
+            stamp_ns, arrays = self._management_cdr.decode(raw)
+            command = ManagementCommand(stamp_ns, arrays['position'], arrays['velocity'],
+                                        arrays['effort'])
         except MessageError as error:
             self._refuse('management', error)
             return
@@ -234,8 +238,8 @@ class ControllerNode(Node):
         self._torque_pub.publish(self._torque_cdr.encode(stamp_ns, effort=out.torque))
         self._desired_pub.publish(self._desired_cdr.encode(
             stamp_ns, position=out.l_d, velocity=out.l_dot_d, effort=out.tau_d))
-        self._pose_pub.publish(arrays_to_pose(stamp_ns, out.p_d, out.R_d, msg=self._pose_msg))
-        self._twist_pub.publish(array_to_twist(stamp_ns, out.twist_d, msg=self._twist_msg))
+        self._pose_pub.publish(self._pose_cdr.encode(stamp_ns, out.p_d, out.R_d))
+        self._twist_pub.publish(self._twist_cdr.encode(stamp_ns, out.twist_d))
         counters = self.counters
         counters['ticks'] += 1
         if out.tda_flag == TdaStatus.RELAXED:

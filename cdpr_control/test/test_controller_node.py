@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -15,6 +14,7 @@ from cdpr_control.controller_node import ControllerNode
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import arrays_to_joint_state, stamp_to_ns
 from cdpr_msgs_py.management import ManagementCommand
+from cdpr_msgs_py.node_runtime import make_executor
 
 MS = 1_000_000
 
@@ -24,7 +24,7 @@ def graph(ros_context, request, spin):
     overrides = getattr(request, 'param', [])
     controller = ControllerNode(context=ros_context, parameter_overrides=overrides)
     driver = rclpy.create_node('driver', context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
+    executor = make_executor(context=ros_context)   # what run_node spins
     executor.add_node(controller)
     executor.add_node(driver)
     received = {'torque': [], 'desired': [], 'diagnostics': []}
@@ -147,3 +147,19 @@ def test_gain_parameters_are_validated_and_applied(graph):
     assert controller._core.gains.kp == 900.0
     read_only = controller.set_parameters([Parameter('trajectory', value='other')])[0]
     assert not read_only.successful
+
+
+def test_bad_management_commands_are_counted_not_applied(graph):
+    controller, driver, executor, pubs, received, spin_until = graph
+    tau_max = controller._robot.tension_max
+    good = ManagementCommand(0, np.zeros(8), np.ones(8), tau_max).to_msg()
+    nan_shift = ManagementCommand(0, np.zeros(8), np.ones(8), tau_max).to_msg()
+    nan_shift.position = [math.nan] + [0.0] * 7
+    factor = ManagementCommand(0, np.zeros(8), np.ones(8), tau_max).to_msg()
+    factor.velocity = [2.0] + [1.0] * 7
+    reordered = ManagementCommand(MS, np.zeros(8), np.ones(8), tau_max).to_msg()
+    reordered.name = list(reversed(reordered.name))
+    for msg in (nan_shift, factor, good, reordered):
+        pubs['mgmt'].publish(msg)
+    assert spin_until(executor, lambda: controller._pairing.arbiter_heard)
+    assert spin_until(executor, lambda: controller.refused['management'] == 2)

@@ -282,6 +282,85 @@ class JointStateCdr:
         return stamp_to_ns(msg.header.stamp), joint_state_to_arrays(msg, self.names, fields)
 
 
+class StampedDoublesCdr:
+    """The CDR layout of a stamped message whose body is ``count`` float64 and nothing else.
+
+    PoseStamped (7: position x y z, orientation x y z w), TwistStamped (6: linear, angular),
+    WrenchStamped (6: force, torque) with a fixed ``frame_id``. :meth:`encode_values` /
+    :meth:`decode_values` move the stamp and the doubles; a message of any other layout
+    (another frame_id) is deserialised instead, so nothing is ever misread.
+    """
+
+    def __init__(self, msg_type, count: int, frame_id: str = 'world'):
+        self.msg_type = msg_type
+        self.frame_id = frame_id
+        template = msg_type()
+        template.header.frame_id = frame_id
+        serialised = serialize_message(template)
+        text = frame_id.encode() + b'\0'
+        start = _STAMP_OFFSET + _STAMP.size
+        body = 8 + 4 + len(text)
+        body += -body % 8
+        self._run = (start, start + 4 + len(text), serialised[start:start + 4 + len(text)])
+        self._offset = body + _STAMP_OFFSET
+        self._end = self._offset + 8 * count
+        if len(serialised) < self._end or serialised[start + 4:start + 4 + len(text)] != text:
+            raise RuntimeError(f'{msg_type.__name__} CDR layout differs from the serialiser\'s')
+        self._buffer = bytearray(serialised)
+        self._view = np.frombuffer(self._buffer, np.float64, count, self._offset)
+        self._count = count
+
+    def encode_values(self, stamp_ns: int, values) -> bytes:
+        """Serialised message of ``stamp_ns`` and ``count`` doubles (checked by the caller)."""
+        _STAMP.pack_into(self._buffer, _STAMP_OFFSET, *_split_stamp(stamp_ns))
+        self._view[:] = values
+        return bytes(self._buffer)
+
+    def decode_values(self, raw: bytes):
+        """Return (stamp_ns, (count,) doubles) in this layout, or (None, message) otherwise."""
+        a, b, run = self._run
+        if len(raw) >= self._end and raw[a:b] == run:
+            sec, nanosec = _STAMP.unpack_from(raw, _STAMP_OFFSET)
+            if nanosec < NS_PER_S:
+                return sec * NS_PER_S + nanosec, np.frombuffer(raw, np.float64, self._count,
+                                                               self._offset)
+        return None, deserialize_message(raw, self.msg_type)
+
+
+class PoseStampedCdr(StampedDoublesCdr):
+    """Serialised PoseStamped <-> (stamp_ns, p (3,) [m], R (3, 3)), validated as the others."""
+
+    def __init__(self, frame_id: str = 'world'):
+        super().__init__(PoseStamped, 7, frame_id)
+
+    def encode(self, stamp_ns: int, p, R) -> bytes:
+        """Like :func:`arrays_to_pose`, as bytes."""
+        position = checked_vector(p, 'p', 3).tolist()
+        return self.encode_values(stamp_ns, position + list(matrix_to_quaternion(R)))
+
+    def decode(self, raw: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
+        """Like :func:`pose_to_arrays` (MessageError subclasses naming the field)."""
+        stamp_ns, values = self.decode_values(raw)
+        if stamp_ns is None:
+            return stamp_to_ns(values.header.stamp), pose_to_arrays(values)
+        x, y, z, qx, qy, qz, qw = values.tolist()
+        if not math.isfinite(x + y + z):
+            _check_scalars('pose.position', x=x, y=y, z=z)
+        return stamp_ns, (np.array((x, y, z)),
+                          quaternion_to_matrix(qx, qy, qz, qw, 'pose.orientation'))
+
+
+class TwistStampedCdr(StampedDoublesCdr):
+    """Serialised TwistStamped of v (6,) = [p_dot [m/s], omega [rad/s]] (encode only)."""
+
+    def __init__(self, frame_id: str = 'world'):
+        super().__init__(TwistStamped, 6, frame_id)
+
+    def encode(self, stamp_ns: int, v) -> bytes:
+        """Like :func:`array_to_twist`, as bytes."""
+        return self.encode_values(stamp_ns, checked_vector(v, 'v', 6))
+
+
 def _joint_state_layout(names, fields) -> tuple[list, dict, int]:
     """Walk the CDR of a JointState: (constant byte runs, {field: offset of its doubles}, size).
 

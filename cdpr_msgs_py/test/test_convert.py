@@ -298,3 +298,36 @@ def test_cdr_decode_refuses_a_bad_nanosec():
     raw[8:12] = (cv.NS_PER_S).to_bytes(4, 'little')
     with pytest.raises(cv.OutOfRangeError, match='stamp.nanosec'):
         layout.decode(bytes(raw))
+
+
+@settings(max_examples=30, deadline=None)
+@given(stamp=stamps.filter(lambda ns: ns >= 0), p=hnp.arrays(np.float64, 3, elements=finite),
+       q=quaternions(), v=hnp.arrays(np.float64, 6, elements=finite))
+def test_pose_and_twist_cdr_match_the_message_converters(stamp, p, q, v):
+    from rclpy.serialization import deserialize_message, serialize_message
+    rotation = cv.quaternion_to_matrix(*q)
+    pose = cv.PoseStampedCdr()
+    raw = pose.encode(stamp, p, rotation)
+    assert deserialize_message(raw, PoseStamped) == cv.arrays_to_pose(stamp, p, rotation)
+    stamp_ns, (position, matrix) = pose.decode(raw)
+    assert stamp_ns == stamp
+    np.testing.assert_array_equal(position, p)
+    np.testing.assert_allclose(matrix, rotation, atol=1e-12)
+    other = serialize_message(cv.arrays_to_pose(stamp, p, rotation, frame_id='platform'))
+    assert pose.decode(other)[0] == stamp                   # another layout: deserialised
+    assert deserialize_message(cv.TwistStampedCdr().encode(stamp, v), TwistStamped) == \
+        cv.array_to_twist(stamp, v)
+
+
+def test_pose_cdr_decode_refuses_what_pose_to_arrays_refuses():
+    pose = cv.PoseStampedCdr()
+    raw = bytearray(pose.encode(0, np.zeros(3), np.eye(3)))
+    raw[pose._offset + 8:pose._offset + 16] = np.float64(math.nan).tobytes()
+    with pytest.raises(cv.NonFiniteError, match='pose.position.y is NaN'):
+        pose.decode(bytes(raw))
+    raw = bytearray(pose.encode(0, np.zeros(3), np.eye(3)))
+    raw[pose._offset + 48:pose._offset + 56] = np.float64(2.0).tobytes()     # w = 2
+    with pytest.raises(cv.QuaternionError, match='pose.orientation: quaternion norm'):
+        pose.decode(bytes(raw))
+    with pytest.raises(cv.QuaternionError):
+        pose.encode(0, np.zeros(3), 2 * np.eye(3))
