@@ -140,6 +140,8 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     n = len(t)
     if t.shape != (n,) or n != len(dtau):
         raise ValueError(f't: expected shape ({len(dtau)},), got {t.shape}')
+    if not (t[1:] > t[:-1]).all():
+        raise ValueError('t: expected strictly increasing tick times')
     hot = dtau.max(axis=1) > monitor.params.detection_threshold_n if n else np.zeros(0, bool)
     hot_ticks = np.flatnonzero(hot)
     life = _Lifecycle(monitor.params.recovery_time_s)

@@ -123,5 +123,7 @@ def test_bad_input_is_refused_naming_the_field(robot, ticks):
         run_offline(monitor, t, tau_m, tau_d, unit_d[:, :2])
     with pytest.raises(ValueError, match=r't: expected shape'):
         run_offline(monitor, t[:-1], tau_m, tau_d, unit_d)
+    with pytest.raises(ValueError, match=r't: expected strictly increasing'):
+        run_offline(monitor, t[::-1], tau_m, tau_d, unit_d)
     empty = run_offline(monitor, t[:0], tau_m[:0], tau_d[:0], unit_d[:0])
     assert empty.events == [] and empty.stepped.size == 0
