@@ -14,12 +14,10 @@ import os
 import numpy as np
 import pytest
 import rclpy
-from geometry_msgs.msg import PoseStamped
 from hypothesis import HealthCheck, given, settings, strategies as st
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import JointState
 
 from cdpr_collision.arbiter_node import ArbiterNode
 from cdpr_collision.monitor_node import MonitorNode
