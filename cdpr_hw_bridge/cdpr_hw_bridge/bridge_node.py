@@ -107,8 +107,10 @@ class HwBridgeNode(LifecycleNode):
         self.create_service(Trigger, '~/safe_hold', self._on_safe_hold)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self._guard_change_state_service()
-        self._messages = {'clock': ClockMsg(), 'pose': PoseStamped(),
-                          'contact': WrenchStamped(), 'point': PointStamped()}
+        self._clock_msg = ClockMsg()
+        self._pose_cdr = convert.PoseStampedCdr(WORLD)
+        self._contact_cdr = convert.WrenchStampedCdr(WORLD)
+        self._point_cdr = convert.PointStampedCdr(WORLD)
         self._joints_cdr = convert.JointStateCdr(names.WINCH_NAMES)
         self._cables_cdr = convert.JointStateCdr(names.CABLE_NAMES)
         self._command_cdr = convert.JointStateCdr(names.WINCH_NAMES, ('effort',))
@@ -378,11 +380,10 @@ class HwBridgeNode(LifecycleNode):
 
     # ------------------------------------------------------------------ publishing
     def _publish(self, s) -> None:
-        m = self._messages
         if self._publish_clock and (s.stamp_ns % self._clock_period_ns == 0 or (
                 self._duration_ns is not None and s.stamp_ns >= self._duration_ns)):
-            convert.ns_to_stamp(s.stamp_ns, m['clock'].clock)
-            self._pub_clock.publish(m['clock'])
+            convert.ns_to_stamp(s.stamp_ns, self._clock_msg.clock)
+            self._pub_clock.publish(self._clock_msg)
         self._pub_joints.publish(self._joints_cdr.encode(
             s.stamp_ns, position=s.q, velocity=s.q_dot, effort=s.applied_torque))
         self._pub_cables.publish(self._cables_cdr.encode(
@@ -390,12 +391,10 @@ class HwBridgeNode(LifecycleNode):
             effort=s.tension_measured))
         if not self._publish_truth:
             return
-        self._pub_pose.publish(convert.arrays_to_pose(s.stamp_ns, s.p, s.R, WORLD, msg=m['pose']))
-        self._pub_contact.publish(convert.arrays_to_wrench(
-            s.stamp_ns, s.contact_force, _ZERO3, WORLD, msg=m['contact']))
+        self._pub_pose.publish(self._pose_cdr.encode(s.stamp_ns, s.p, s.R))
+        self._pub_contact.publish(self._contact_cdr.encode(s.stamp_ns, s.contact_force, _ZERO3))
         if s.contact_cable:
-            self._pub_contact_point.publish(convert.array_to_point(
-                s.stamp_ns, s.contact_point, WORLD, msg=m['point']))
+            self._pub_contact_point.publish(self._point_cdr.encode(s.stamp_ns, s.contact_point))
 
     def _publish_diagnostics(self) -> None:
         sup = self._supervisor

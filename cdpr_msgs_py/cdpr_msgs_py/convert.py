@@ -361,6 +361,29 @@ class TwistStampedCdr(StampedDoublesCdr):
         return self.encode_values(stamp_ns, checked_vector(v, 'v', 6))
 
 
+class WrenchStampedCdr(StampedDoublesCdr):
+    """Serialised WrenchStamped of force (3,) [N] and torque (3,) [N m] (encode only)."""
+
+    def __init__(self, frame_id: str = 'world'):
+        super().__init__(WrenchStamped, 6, frame_id)
+
+    def encode(self, stamp_ns: int, force, torque) -> bytes:
+        """Like :func:`arrays_to_wrench`, as bytes."""
+        return self.encode_values(stamp_ns, checked_vector(force, 'force', 3).tolist()
+                                  + checked_vector(torque, 'torque', 3).tolist())
+
+
+class PointStampedCdr(StampedDoublesCdr):
+    """Serialised PointStamped of p (3,) [m] (encode only)."""
+
+    def __init__(self, frame_id: str = 'world'):
+        super().__init__(PointStamped, 3, frame_id)
+
+    def encode(self, stamp_ns: int, p) -> bytes:
+        """Like :func:`array_to_point`, as bytes."""
+        return self.encode_values(stamp_ns, checked_vector(p, 'p', 3))
+
+
 def _joint_state_layout(names, fields) -> tuple[list, dict, int]:
     """Walk the CDR of a JointState: (constant byte runs, {field: offset of its doubles}, size).
 

@@ -317,6 +317,10 @@ def test_pose_and_twist_cdr_match_the_message_converters(stamp, p, q, v):
     assert pose.decode(other)[0] == stamp                   # another layout: deserialised
     assert deserialize_message(cv.TwistStampedCdr().encode(stamp, v), TwistStamped) == \
         cv.array_to_twist(stamp, v)
+    assert deserialize_message(cv.WrenchStampedCdr().encode(stamp, v[:3], v[3:]),
+                               WrenchStamped) == cv.arrays_to_wrench(stamp, v[:3], v[3:])
+    assert deserialize_message(cv.PointStampedCdr().encode(stamp, p), PointStamped) == \
+        cv.array_to_point(stamp, p)
 
 
 def test_pose_cdr_decode_refuses_what_pose_to_arrays_refuses():
