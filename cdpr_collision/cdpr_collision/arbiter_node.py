@@ -22,8 +22,7 @@ from cdpr_collision.node_common import EventSink
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
-from cdpr_msgs_py.convert import MessageError, joint_state_to_arrays, pose_to_arrays
-from cdpr_msgs_py.convert import stamp_to_ns
+from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
 from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
@@ -85,9 +84,13 @@ class ArbiterNode(Node):
                                                       qos.DIAGNOSTICS)
         self.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
                                  self._on_residuals, qos.STREAM)
+        self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
+        self._pose_cdr = PoseStampedCdr()
+        self._command_cdr = JointStateCdr(names.CABLE_NAMES)
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_measured,
-                                 qos.STREAM)
-        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM)
+                                 qos.STREAM, raw=True)
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM,
+                                 raw=True)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -108,19 +111,19 @@ class ArbiterNode(Node):
             return
         self._add('residuals', residuals.stamp_ns, residuals)
 
-    def _on_measured(self, msg: JointState) -> None:
+    def _on_measured(self, raw: bytes) -> None:
+        """A serialised JointState: encoder length [m], tau_m [N] per cable_1..8."""
         try:
-            arrays = joint_state_to_arrays(msg, names.CABLE_NAMES, fields=('position', 'effort'))
-            stamp_ns = stamp_to_ns(msg.header.stamp)
+            stamp_ns, arrays = self._measured_cdr.decode(raw, ('position', 'effort'))
         except MessageError as error:
             self._refuse('measured', error)
             return
         self._add('measured', stamp_ns, arrays)
 
-    def _on_pose(self, msg: PoseStamped) -> None:
+    def _on_pose(self, raw: bytes) -> None:
+        """A serialised PoseStamped: p_d [m], R_d in world."""
         try:
-            pose = pose_to_arrays(msg)
-            stamp_ns = stamp_to_ns(msg.header.stamp)
+            stamp_ns, pose = self._pose_cdr.decode(raw)
         except MessageError as error:
             self._refuse('pose', error)
             return
@@ -132,7 +135,9 @@ class ArbiterNode(Node):
             command, events = self._core.step(stamp / NS_PER_S, samples['residuals'],
                                               measured['effort'], measured['position'],
                                               *samples['pose'], stamp_ns=stamp)
-            self._command_pub.publish(command.to_msg())
+            self._command_pub.publish(self._command_cdr.encode(
+                command.stamp_ns, position=command.delta_q, velocity=command.feedback_factor,
+                effort=command.tau_max))
             self.commands_sent += 1
             self._events.write(events)
 

@@ -23,8 +23,7 @@ from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
-from cdpr_msgs_py.convert import JointStateCdr, MessageError, pose_to_arrays
-from cdpr_msgs_py.convert import stamp_to_ns
+from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
@@ -48,8 +47,8 @@ PARAMS = (
                   'identifying (0 = none)', 's', 0.0, 2.0),
     ParameterSpec('baseline_gap_s', 0.2, 'the baseline window ends this long before detection',
                   's', 0.0, 2.0),
-    ParameterSpec('reclassification_hold_s', 0.05, 'minor -> severe needs |f_eq| above the '
-                  'threshold this long', 's', 0.0, 5.0),
+    ParameterSpec('severe_hold_s', 0.05, 'severe needs |f_eq| above severe_threshold_n this '
+                  'long', 's', 0.0, 5.0),
     ParameterSpec('severe_threshold_n', 10.0, '|f_eq| above which a collision is severe', 'N',
                   0.1, 1000.0),
     ParameterSpec('classification_window_s', 0.2, 'max |f_eq| window after identification',
@@ -101,9 +100,12 @@ class MonitorNode(Node):
         self.create_subscription(JointState, names.CABLES_DESIRED,
                                  lambda raw: self._on_tensions('desired', raw), qos.STREAM,
                                  raw=True)
-        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM)
+        self._pose_cdr = PoseStampedCdr()
+        self._management_cdr = JointStateCdr(names.CABLE_NAMES)
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM,
+                                 raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
-                                 qos.COMMAND)
+                                 qos.COMMAND, raw=True)
         self.create_timer(0.1, self._publish_state)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -125,18 +127,21 @@ class MonitorNode(Node):
             return
         self._add(stream, stamp_ns, effort)
 
-    def _on_pose(self, msg: PoseStamped) -> None:
+    def _on_pose(self, raw: bytes) -> None:
+        """A serialised PoseStamped: p_d [m], R_d in world."""
         try:
-            pose = pose_to_arrays(msg)
-            stamp_ns = stamp_to_ns(msg.header.stamp)
+            stamp_ns, pose = self._pose_cdr.decode(raw)
         except MessageError as error:
             self._refuse('pose', error)
             return
         self._add('pose', stamp_ns, pose)
 
-    def _on_management(self, msg: JointState) -> None:
+    def _on_management(self, raw: bytes) -> None:
+        """A serialised management JointState (layout: cdpr_msgs_py.management)."""
         try:
-            command = ManagementCommand.from_msg(msg)
+            stamp_ns, arrays = self._management_cdr.decode(raw)
+            command = ManagementCommand(stamp_ns, arrays['position'], arrays['velocity'],
+                                        arrays['effort'])
         except MessageError as error:
             self._refuse('management', error)
             return
