@@ -18,6 +18,9 @@ import sys
 import time
 from pathlib import Path
 
+import yaml
+
+from cdpr_msgs_py.events import atomic_write_text
 from cdpr_msgs_py.isolation import isolate_ros_environment
 from cdpr_msgs_py.paths import resolve_named, share_dir
 from cdpr_msgs_py.scenario import load_scenario
@@ -65,18 +68,17 @@ def run(args: argparse.Namespace) -> int:
         robot_path = resolve_named('robot', args.robot)
         hardware_path = (Path(args.hardware) if args.hardware else
                          share_dir('cdpr_hw_bridge') / 'config' / 'mock_hardware.yaml')
-        if not hardware_path.is_file():
-            raise ConfigError(f'--hardware: no such file {hardware_path}')
-    except (ConfigError, FileNotFoundError) as error:
+        _validate_inputs(scenario, robot_path, hardware_path)
+    except (ConfigError, FileNotFoundError, ValueError) as error:
         print(f'cdpr sim: {error}', file=sys.stderr)
         return 2
     out: Path = args.out
-    _prepare_out_dir(out, scenario_path)
+    _prepare_out_dir(out, scenario)
     env = dict(os.environ)
     domain = isolate_ros_environment(env)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     nodes = cell_nodes(out / 'scenario.yaml', robot_path, hardware_path, out,
-                       time_mode='realtime' if args.realtime else 'lockstep',
+                       time_mode='realtime' if args.realtime or scenario.realtime else 'lockstep',
                        management=scenario.management)
     params = write_params_file(out / 'params.yaml', nodes)
     print(f'cdpr sim: scenario {scenario_path.name} ({scenario.duration:.1f} s), '
@@ -87,7 +89,22 @@ def run(args: argparse.Namespace) -> int:
     return _post_process(out, args)
 
 
-def _prepare_out_dir(out: Path, scenario_path: Path) -> None:
+def _validate_inputs(scenario, robot_path: Path, hardware_path: Path) -> None:
+    """Load every file the nodes will load, so a bad one is named before anything starts."""
+    from cdpr_control.robot import load_robot
+    from cdpr_control.trajectory import Trajectory
+    from cdpr_hw_bridge.mock_hardware import load_hardware
+
+    robot = load_robot(robot_path)
+    if not hardware_path.is_file():
+        raise ConfigError('--hardware', f'no such file {hardware_path}')
+    load_hardware(hardware_path)
+    Trajectory.load(scenario.trajectory, robot)
+
+
+def _prepare_out_dir(out: Path, scenario) -> None:
+    """Empty the outputs of an earlier run in ``out``; write the scenario the nodes will read
+    (with its trajectory path resolved, so the copy does not depend on where it lies)."""
     out.mkdir(parents=True, exist_ok=True)
     for name in RUN_OUTPUTS:
         target = out / name
@@ -95,7 +112,8 @@ def _prepare_out_dir(out: Path, scenario_path: Path) -> None:
             shutil.rmtree(target)
         elif target.exists():
             target.unlink()
-    shutil.copyfile(scenario_path, out / 'scenario.yaml')
+    atomic_write_text(out / 'scenario.yaml',
+                      yaml.safe_dump(scenario.to_mapping(), sort_keys=False))
 
 
 def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: float) -> int:
