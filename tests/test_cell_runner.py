@@ -33,6 +33,19 @@ def test_bad_scenario_field_is_named_and_nothing_starts(tmp_path):
     assert not (tmp_path / 'out').exists()
 
 
+@pytest.mark.parametrize('extra,named', [
+    (['--hardware', '/nonexistent/mock.yaml'], '--hardware'),
+    (['--robot', '/nonexistent/robot.yaml'], 'robot.yaml'),
+])
+def test_bad_file_is_named_before_anything_starts(tmp_path, extra, named):
+    result = subprocess.run([CDPR, 'sim', '--scenario', 'fig4_detect', '--out',
+                             str(tmp_path / 'out'), *extra],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert named in result.stderr and 'Traceback' not in result.stderr
+    assert not (tmp_path / 'out').exists()
+
+
 def _children_of_run(out: Path) -> list[psutil.Process]:
     """Processes whose command line mentions the run directory (the cell's nodes)."""
     found = []
