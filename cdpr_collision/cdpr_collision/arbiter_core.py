@@ -59,7 +59,7 @@ class ArbiterParams:
     feasibility_period_s: float = 0.1
     escalation_min_drop_n: float = 2.0
     strategy2_payout: str = 'tracking'
-    strategy2_tracking_time_s: float = 0.25
+    strategy2_tracking_time_s: float = 0.1
     strategy2_max_payout_m: float = 0.3
     tension_filter_s: float = 0.02
 

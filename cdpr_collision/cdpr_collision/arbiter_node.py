@@ -51,7 +51,7 @@ PARAMS = (
     ParameterSpec('strategy2_payout', 'tracking', 'Strategy 2 pay-out: eq. (19) re-evaluated '
                   'on the measured tension (tracking) or fixed at its start (paper)',
                   choices=PAYOUTS),
-    ParameterSpec('strategy2_tracking_time_s', 0.25, 'time constant of the tracking pay-out',
+    ParameterSpec('strategy2_tracking_time_s', 0.1, 'time constant of the tracking pay-out',
                   's', 0.001, 10.0),
     ParameterSpec('strategy2_max_payout_m', 0.3, 'bound of the Strategy 2 pay-out', 'm',
                   0.0, 2.0),

@@ -51,14 +51,14 @@ class MonitorParams:
     recovery_time_s: float = 5.0
     secondary_holdoff_s: float = 0.3
     g_ranking: str = 'signed'
-    reclassification_hold_s: float = 0.05
+    severe_hold_s: float = 0.05
     identification_method: str = 'wrench'
     baseline_window_s: float = 0.2
     baseline_gap_s: float = 0.2
 
     def __post_init__(self):
         for name in ('identification_window_s', 'classification_window_s', 'end_hold_s',
-                     'recovery_time_s', 'secondary_holdoff_s', 'reclassification_hold_s',
+                     'recovery_time_s', 'secondary_holdoff_s', 'severe_hold_s',
                      'baseline_window_s', 'baseline_gap_s'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
@@ -113,6 +113,7 @@ class _Collision:
     f_eq_peak: float = 0.0
     t_changed: float = 0.0
     t_above: float | None = None    # [s] since when abs(f_eq) is above the severe threshold
+    severe_seen: bool = False       # abs(f_eq) held above it for severe_hold_s in the window
     pattern: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     dtau_sum: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     baseline: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
@@ -272,26 +273,30 @@ class CollisionMonitor:
                                  confidence=result.confidence, g=np.round(mean_g, 4).tolist(),
                                  dtau=np.round(mean_dtau, 4).tolist()))
 
+    def _held_above(self, record, t, f_eq_norm) -> bool:
+        """True once abs(f_eq) [N] has stayed above the severe threshold for severe_hold_s."""
+        if f_eq_norm <= self.params.severe_threshold_n:
+            record.t_above = None
+            return False
+        if record.t_above is None:
+            record.t_above = t
+        return t - record.t_above >= self.params.severe_hold_s - TIME_EPS_S
+
     def _classify(self, t, f_eq_norm, events) -> None:
-        threshold = self.params.severe_threshold_n
         for record in self._records:
             if record.phase == 'detected':
                 record.f_eq_peak = max(record.f_eq_peak, f_eq_norm)
+                record.severe_seen |= self._held_above(record, t, f_eq_norm)
                 if t - record.t_identified >= self.params.classification_window_s - TIME_EPS_S:
-                    record.severity = 'severe' if record.f_eq_peak > threshold else 'minor'
+                    record.severity = 'severe' if record.severe_seen else 'minor'
                     record.phase = 'managing'
                     record.t_changed = t
+                    record.t_above = None
                     events.append(make_event('classified', t, cable=record.cable + 1,
                                              severity=record.severity,
                                              f_eq=round(record.f_eq_peak, 4)))
-            elif record.phase == 'managing' and record.severity == 'minor':
-                if f_eq_norm <= threshold:
-                    record.t_above = None
-                    continue
-                if record.t_above is None:
-                    record.t_above = t
-                if t - record.t_above < self.params.reclassification_hold_s - TIME_EPS_S:
-                    continue
+            elif (record.phase == 'managing' and record.severity == 'minor'
+                  and self._held_above(record, t, f_eq_norm)):
                 record.severity = 'severe'
                 record.t_changed = t
                 events.append(make_event('classified', t, cable=record.cable + 1,
@@ -304,8 +309,7 @@ class CollisionMonitor:
             return
         for record in active:
             if record.phase == 'detected':
-                record.severity = 'severe' if record.f_eq_peak > self.params.severe_threshold_n \
-                    else 'minor'
+                record.severity = 'severe' if record.severe_seen else 'minor'
             record.phase = 'ended'
             record.t_ended = record.t_changed = t
             events.append(make_event('collision_ended', t, cable=record.cable + 1))

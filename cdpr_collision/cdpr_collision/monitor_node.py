@@ -47,8 +47,8 @@ PARAMS = (
                   'identifying (0 = none)', 's', 0.0, 2.0),
     ParameterSpec('baseline_gap_s', 0.2, 'the baseline window ends this long before detection',
                   's', 0.0, 2.0),
-    ParameterSpec('reclassification_hold_s', 0.05, 'minor -> severe needs |f_eq| above the '
-                  'threshold this long', 's', 0.0, 5.0),
+    ParameterSpec('severe_hold_s', 0.05, 'severe needs |f_eq| above severe_threshold_n this '
+                  'long', 's', 0.0, 5.0),
     ParameterSpec('severe_threshold_n', 10.0, '|f_eq| above which a collision is severe', 'N',
                   0.1, 1000.0),
     ParameterSpec('classification_window_s', 0.2, 'max |f_eq| window after identification',

@@ -154,6 +154,9 @@ def test_reclassification_needs_the_force_to_hold(robot, pose, geometry):
     events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS)), geometry, spiky, 0.0, 1.5)
     assert [e['severity'] for e in events if e['event'] == 'classified'] == ['minor']
     events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS)), geometry,
+                     lambda t: spiky(t + 1.0), 0.0, 0.5)        # spikes in the window
+    assert [e['severity'] for e in events if e['event'] == 'classified'] == ['minor']
+    events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS)), geometry,
                      lambda t: strong if t >= 1.0 else weak, 0.0, 1.5)
     reclassified = [e for e in events if e.get('reclassified')]
     assert reclassified[0]['t'] == pytest.approx(1.05, abs=1.5e-3)
@@ -161,7 +164,7 @@ def test_reclassification_needs_the_force_to_hold(robot, pose, geometry):
 
 @pytest.mark.parametrize('field, value', [('identification_method', 'guess'),
                                           ('baseline_window_s', -0.1),
-                                          ('reclassification_hold_s', -1.0)])
+                                          ('severe_hold_s', -1.0)])
 def test_bad_identification_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         MonitorParams(**{field: value})
