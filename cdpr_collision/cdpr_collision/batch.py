@@ -131,8 +131,8 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     """Feed N ticks to `monitor` (a `CollisionMonitor`); same events as stepping every tick.
 
     t (N,) [s] increasing; tau_m, tau_d (N, 8) [N]; unit_d (N, 3, 8) desired unit vectors
-    (world). `progress(done, total)` is called about 100 times. The monitor is left in the
-    state of its last stepped tick (the same as after the last tick).
+    (world). `progress(done, total)` is called about 100 times. The monitor is left as after
+    stepping every tick (its history included), so a run can go on with the next ticks.
     """
     t = np.asarray(t, dtype=float)
     tau_m, tau_d, unit_d = _check(tau_m, tau_d, unit_d)
@@ -142,10 +142,12 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
         raise ValueError(f't: expected shape ({len(dtau)},), got {t.shape}')
     if not (t[1:] > t[:-1]).all():
         raise ValueError('t: expected strictly increasing tick times')
-    hot = dtau.max(axis=1) > monitor.params.detection_threshold_n if n else np.zeros(0, bool)
+    hot = dtau.max(axis=1) > monitor.params.detection_threshold_n
     hot_ticks = np.flatnonzero(hot)
     life = _Lifecycle(monitor.params.recovery_time_s)
     warm_up_s = history_span_s(monitor.params) + WARM_UP_MARGIN_S
+    # the last history span is stepped too: the monitor ends as after stepping every tick
+    last_span = int(np.searchsorted(t, t[-1] - warm_up_s)) if n else 0
     known = monitor.state.phase == 'idle'      # idle: nothing on record, life is exact
     stepped, states, found = [], [], []
     report_every = max(1, n // 100)
@@ -158,9 +160,7 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
             wake = int(np.searchsorted(t, life.next_wake_s(float(t[k - 1])), side='left'))
             if j < len(hot_ticks):          # step from the history span before the hot tick
                 wake = min(wake, int(np.searchsorted(t, t[hot_ticks[j]] - warm_up_s)))
-            k = max(k, wake)
-            if k >= n:
-                break
+            k = max(k, min(wake, last_span))
         waiting_before = known and life.waiting
         out = monitor.step(float(t[k]), tau_m[k], tau_d[k], unit_d[k])
         dtau[k], g[k], f_eq[k] = out.dtau, out.g, out.f_eq

@@ -83,13 +83,16 @@ def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
         assert run.stepped[0] == 0 and t[run.stepped[1]] >= CONTACTS[0][1] - warm_up_s
 
 
-def test_a_monitor_handed_in_mid_collision_carries_on(robot, ticks):
+@pytest.mark.parametrize('split_s, phase', [(0.95, 'idle'), (6.7, 'detected')])
+def test_a_run_carries_on_with_the_same_monitor(robot, ticks, split_s, phase):
+    """Split just before the first contact (its baseline spans both parts) or in the middle
+    of two collisions."""
     t, tau_m, tau_d, unit_d = ticks
     _, expected = _every_tick(CollisionMonitor(robot), t, tau_m, tau_d, unit_d)
     monitor = CollisionMonitor(robot)
-    middle = int(np.searchsorted(t, 6.7))      # two collisions active
+    middle = int(np.searchsorted(t, split_s))
     first = run_offline(monitor, t[:middle], tau_m[:middle], tau_d[:middle], unit_d[:middle])
-    assert monitor.state.phase != 'idle'
+    assert monitor.state.phase == phase
     second = run_offline(monitor, t[middle:], tau_m[middle:], tau_d[middle:], unit_d[middle:])
     assert first.events + second.events == expected
 
