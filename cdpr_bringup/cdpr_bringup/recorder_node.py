@@ -32,6 +32,10 @@ from cdpr_msgs_py.qos import qos_for
 SUMMARY_FILE = 'recording_summary.json'
 QUEUE_DEPTH = 1000
 DRAIN_QUIET_S = 0.2
+#: pause between spins [s]: the 1 kHz streams queue meanwhile (writer history 50, reader
+#: ``queue_depth``) and are drained in one spin, so the recorder wakes ~200 times a second
+#: instead of ~13 000 (it competes with the lockstep chain for the cores)
+BATCH_S = 0.005
 DRAIN_LIMIT_S = 3.0
 
 
@@ -136,11 +140,12 @@ def record(output: str, storage: str, namespace: str, duration_s: float | None,
     node = None
     try:
         node = RecorderNode(output, storage, namespace=namespace)
-        executor = make_executor()
+        executor = make_executor(take_all=True)
         executor.add_node(node)
         end = None if duration_s is None else time.monotonic() + duration_s
         while not stop and (end is None or time.monotonic() < end):
             executor.spin_once(timeout_sec=0.1)
+            time.sleep(BATCH_S)     # let a few ticks queue: one wake-up per batch, not per message
         drain(executor, node)
         summary = node.finish()
         return 0 if summary['lost'] == 0 else 1

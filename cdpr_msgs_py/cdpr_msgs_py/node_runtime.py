@@ -46,12 +46,15 @@ class LeanExecutor(SingleThreadedExecutor):
     subscription, e.g. 'incompatible QoS' warnings) join the wait set at most every
     ``waitable_period_s`` of wall time (their status stays set until taken, so none is lost:
     they are handled that much later), because re-adding and polling them per spin cost more
-    than the 1 kHz callbacks. Callback groups are not consulted: one thread runs one callback
-    at a time.
+    than the 1 kHz callbacks. With ``take_all`` a ready subscription is drained (every queued
+    message taken in one go; rclpy takes one per wait), which suits a recorder. Callback groups
+    are not consulted: one thread runs one callback at a time.
     """
 
-    def __init__(self, *, context=None, waitable_period_s: float = 0.05) -> None:
+    def __init__(self, *, context=None, waitable_period_s: float = 0.05,
+                 take_all: bool = False) -> None:
         super().__init__(context=context)
+        self._take_limit = 1_000_000 if take_all else 1
         self._stale = True
         self._wait_set = None
         self._waitable_period_ns = int(waitable_period_s * 1e9)
@@ -147,13 +150,15 @@ class LeanExecutor(SingleThreadedExecutor):
         """Run the callback of one ready entity (a destroyed one is skipped)."""
         handle = entity.handle
         if kind == 'subscription':
-            taken = handle.take_message(entity.msg_type, entity.raw)
-            if taken is None:
-                return
-            if entity._callback_type is Subscription.CallbackType.MessageOnly:
-                self._call(entity.callback, taken[0])
-            else:
-                self._call(entity.callback, *taken)
+            message_only = entity._callback_type is Subscription.CallbackType.MessageOnly
+            for _ in range(self._take_limit):
+                taken = handle.take_message(entity.msg_type, entity.raw)
+                if taken is None:
+                    return
+                if message_only:
+                    self._call(entity.callback, taken[0])
+                else:
+                    self._call(entity.callback, *taken)
         elif kind == 'timer':
             if handle.is_timer_ready():
                 handle.call_timer()
@@ -193,9 +198,9 @@ class LeanExecutor(SingleThreadedExecutor):
         service.send_response(response, header)
 
 
-def make_executor(context=None) -> LeanExecutor:
+def make_executor(context=None, take_all: bool = False) -> LeanExecutor:
     """The executor ``run_node`` spins (tests spin their nodes in the same one)."""
-    return LeanExecutor(context=context)
+    return LeanExecutor(context=context, take_all=take_all)
 
 
 def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> int:

@@ -246,3 +246,21 @@ def test_lean_executor_delivers_qos_events_to_their_handlers(context):
                           QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     _spin_until(executor, lambda: events, 'incompatible-QoS event')
     assert events[0].total_count >= 1
+
+
+def test_lean_executor_take_all_drains_a_subscription_in_one_spin(context):
+    from std_msgs.msg import Int32
+
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    node = Node('lean_take_all', context=context)
+    executor = make_executor(context=context, take_all=True)
+    executor.add_node(node)
+    received = []
+    node.create_subscription(Int32, 'burst', lambda msg: received.append(msg.data), 10)
+    publisher = node.create_publisher(Int32, 'burst', 10)
+    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    for number in range(5):
+        publisher.publish(Int32(data=number))
+    _spin_until(executor, lambda: received, 'the burst')
+    assert received == [0, 1, 2, 3, 4]     # intra-process delivery: all queued at the first wait
