@@ -4,7 +4,9 @@ configure: load robot / hardware / scenario, build the backend (``sim`` or ``udp
 activate: arm publishers, start the backend and the tick; deactivate / cleanup / shutdown:
 release. With ``autostart`` (default) the node configures and activates itself.
 Per tick it publishes the measurement (and ground truth with the sim backend; /clock every
-``clock_period_ms`` of sim time and on the last tick) and answers it with one torque from the :class:`~cdpr_hw_bridge.watchdog.CommandSupervisor`.
+``clock_period_ms`` of sim time and on the last tick) and answers it with one torque from the
+:class:`~cdpr_hw_bridge.watchdog.CommandSupervisor`. The 1 kHz streams go out as serialised
+CDR (``convert.JointStateCdr`` and friends: no message object per tick).
 Topics, services, parameters and time modes: see the package README.
 """
 
