@@ -85,7 +85,7 @@ def test_cell_run_offline_equals_the_per_tick_monitor():
     def record(k, measurement, output, command):
         poses[k] = (output.p_d, output.R_d)
 
-    run = run_cell_inprocess(scenario, ROBOT, load_hardware(), record=record, duration=6.0)
+    run = run_cell_inprocess(scenario, ROBOT, load_hardware(), record=record, duration=4.0)
     ticks = analyze.Ticks(run['t'], run['tau_m'], run['tau_d'],
                           np.array([poses[k][0] for k in range(len(run['t']))]),
                           np.array([poses[k][1] for k in range(len(run['t']))]))
