@@ -59,6 +59,21 @@ def test_indexed_mcap_read_equals_the_generic_reader(pushes_bag):
     assert damage is None and fast == generic and len(fast[TOPICS[0]]) == 13000
 
 
+def test_indexed_read_skips_other_topics(tmp_path, monkeypatch):
+    bag = tmp_path / 'extras'
+    bench_analysis.synthesize_bag(bag, 2.0, Push(cable=8, start_s=0.5), ROBOT, extras=True)
+    reader = bag_io.open_bag(bag)
+    assert len(reader.info.topics) == 5
+    generic, _ = bag_io.read_topics_raw(reader, TOPICS)
+
+    def refuse(*args):
+        raise AssertionError('the generic reader was used')
+
+    monkeypatch.setattr(bag_io, 'read_topics_raw', refuse)
+    fast, damage = analyze.read_inputs_raw(reader, TOPICS)
+    assert damage is None and fast == generic
+
+
 def test_sqlite_and_damaged_bags_take_the_generic_reader(pushes_bag, tmp_path):
     bag = tmp_path / 'sqlite'
     bench_analysis.synthesize_bag(bag, 3.0, Push(cable=8, start_s=1.0), ROBOT, storage='sqlite3')
