@@ -348,7 +348,8 @@ def write_outputs(analysis: Analysis, bag: str, out: Path) -> dict:
     events.write_json_atomic(out / 'summary.json', report)
     events.atomic_write_text(out / 'summary.txt', summary_text(report))
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, t=analysis.ticks.t, dtau=analysis.dtau, g=analysis.g,
+    # uncompressed: zlib takes about twice the whole analysis for a 30 % smaller file
+    np.savez(buffer, t=analysis.ticks.t, dtau=analysis.dtau, g=analysis.g,
                         f_eq=analysis.f_eq, phase=analysis.phase, tau_m=analysis.ticks.tau_m,
                         tau_d=analysis.ticks.tau_d)
     events.atomic_write_bytes(out / 'residuals.npz', buffer.getvalue())

@@ -181,8 +181,10 @@ def run(duration_s: float = 60.0, repeats: int = 3) -> dict:
 
     ``offline_analysis_s`` is the best wall time of ``repeats`` full ``analyze_bag`` calls
     (read, decode, pair, batched IGM, offline monitor) and ``offline_analysis_cpu_s`` the CPU
-    time of that call (less sensitive to a loaded machine). The stage figures come from one
-    more pass; the per-tick figures are the cost of the former tick-by-tick loop.
+    time of that call (less sensitive to a loaded machine); ``cdpr analyze`` also writes its
+    outputs (``write_outputs_s``, in ``analyze_command_realtime_factor``). The stage figures
+    come from one more pass; the per-tick figures are the cost of the former tick-by-tick
+    loop.
     """
     robot = load_robot(analyze.default_robot_file())
     with tempfile.TemporaryDirectory() as tmp:
@@ -194,6 +196,7 @@ def run(duration_s: float = 60.0, repeats: int = 3) -> dict:
         reader = bag_io.open_bag(bag)
         topics = [names.full_name(t) for t in analyze.INPUT_TOPICS]
         _, read_s, _ = _timed(analyze.read_inputs_raw, reader, topics)
+        _, write_s, _ = _timed(analyze.write_outputs, analysis, str(bag), Path(tmp) / 'out')
     ticks = analysis.ticks
     n = len(ticks.t)
     unit, geometry_s, _ = _timed(analyze.unit_vectors, robot, ticks)
@@ -213,6 +216,8 @@ def run(duration_s: float = 60.0, repeats: int = 3) -> dict:
         'offline_analysis_cpu_s': round(total_cpu, 3),
         'offline_analysis_realtime_factor': round(duration_s / total, 1),
         'offline_analysis_realtime_factor_cpu': round(duration_s / max(total_cpu, 1e-9), 1),
+        'write_outputs_s': round(write_s, 3),
+        'analyze_command_realtime_factor': round(duration_s / (total + write_s), 1),
         'bag_read_s': round(read_s, 3),
         'igm_batch_per_tick_us': round(geometry_s / n * 1e6, 3),
         'monitor_offline_s': round(monitor_s, 3),
