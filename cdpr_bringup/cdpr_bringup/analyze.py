@@ -5,8 +5,9 @@
 by ``header.stamp``, computes the desired cable unit vectors U_d (all ticks at once), runs
 ``cdpr_collision.monitor_core.CollisionMonitor`` through ``cdpr_collision.batch.run_offline``
 (the events of stepping it on every tick, stepping it only where it can change state) and
-writes ``events.jsonl``, ``summary.json`` and ``summary.txt`` into DIR (each atomically).
-Event times ``t`` [s] are the tick stamps (sim time since the run started).
+writes ``events.jsonl``, ``summary.json``, ``summary.txt`` and ``residuals.npz`` into DIR
+(each atomically). Event times ``t`` [s] are the tick stamps (sim time since the run started).
+An intact uncompressed MCAP bag is read through its message index, only the three topics.
 
 Exit codes: 0 done, 1 unreadable / empty bag or missing topics, 2 usage, 3 the bag is damaged
 (the analysis of what could be read is still written).
