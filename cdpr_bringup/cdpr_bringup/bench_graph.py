@@ -3,8 +3,9 @@
 Runs the cell as a user would (``cdpr sim --scenario <nominal, cut to duration_s> --out <tmp>
 --no-rrd --no-figures``: six processes in lockstep over Fast DDS) and times the subprocess.
 The figure is sim seconds per wall second, start-up (imports, discovery, activation) and
-shutdown included; the scenario is the nominal one (collision-free, seed 7) cut to
-``duration_s`` so that the benchmark stays short at today's speed.
+shutdown included; the scenario is the nominal one (collision-free, seed 7), by default its
+full 60 s (about 3 min of wall time on the loaded 2-core machine), cut to ``duration_s`` if
+asked.
 """
 
 import subprocess
@@ -18,7 +19,7 @@ import yaml
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.scenario import load_scenario
 
-DEFAULT_DURATION_S = 20.0
+DEFAULT_DURATION_S = 60.0
 TIMEOUT_FACTOR = 30.0       # wall s allowed per sim s before the run counts as hung
 
 
