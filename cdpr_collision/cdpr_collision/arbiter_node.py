@@ -10,6 +10,7 @@ Core: `arbiter_core.Arbiter`.
 
 import dataclasses
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
@@ -22,7 +23,8 @@ from cdpr_collision.node_common import EventSink
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
-from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
+from cdpr_msgs_py.convert import (
+    Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
@@ -82,8 +84,10 @@ class ArbiterNode(Node):
                                                   qos.COMMAND)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
+        zero8, zero3 = np.zeros(8), np.zeros(3)
+        self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, zero8, zero8, zero3).to_msg())
         self.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
-                                 self._on_residuals, qos.STREAM)
+                                 self._on_residuals, qos.STREAM, raw=True)
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._pose_cdr = PoseStampedCdr()
         self._command_cdr = JointStateCdr(names.CABLE_NAMES)
@@ -103,9 +107,10 @@ class ArbiterNode(Node):
         self.refused[stream] += 1
         self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
 
-    def _on_residuals(self, msg: Float64MultiArray) -> None:
+    def _on_residuals(self, raw: bytes) -> None:
+        """Serialised residuals (layout: cdpr_msgs_py.residuals), validated by from_msg."""
         try:
-            residuals = Residuals.from_msg(msg)
+            residuals = Residuals.from_msg(self._residuals_cdr.decode(raw))
         except MessageError as error:
             self._refuse('residuals', error)
             return

@@ -23,12 +23,14 @@ from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
-from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
+from cdpr_msgs_py.convert import (
+    Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 
+_ZERO8, _ZERO3 = np.zeros(8), np.zeros(3)
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S (true division: 5430000000 -> 5.43 exactly)
 PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
@@ -87,6 +89,8 @@ class MonitorNode(Node):
         self._last_f_eq_norm = 0.0
         self._published_state = None
         self._strategy = {}
+        self._residuals_msg = Float64MultiArray()
+        self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, _ZERO8, _ZERO8, _ZERO3).to_msg())
         self._residuals_pub = self.create_publisher(
             Float64MultiArray, names.COLLISION_RESIDUALS, qos.STREAM)
         self._state_pub = self.create_publisher(DiagnosticArray, names.COLLISION_STATE,
@@ -167,7 +171,8 @@ class MonitorNode(Node):
         residuals = Residuals(stamp_ns, out.dtau, out.g, out.f_eq, int(Phase.parse(state.phase)),
                               state.cable, int(Severity.parse(state.severity)),
                               self._strategy.get(state.cable, 0))
-        self._residuals_pub.publish(residuals.to_msg())
+        self._residuals_pub.publish(
+            self._residuals_cdr.encode(residuals.to_msg(self._residuals_msg).data))
         self._last_stamp_ns = stamp_ns
         self._last_f_eq_norm = float(np.linalg.norm(out.f_eq))
         self._events.write(out.events)

@@ -384,6 +384,71 @@ class PointStampedCdr(StampedDoublesCdr):
         return self.encode_values(stamp_ns, checked_vector(p, 'p', 3))
 
 
+class Float64MultiArrayCdr:
+    """The CDR layout of a Float64MultiArray with a fixed layout and ``len(template.data)`` data.
+
+    :meth:`encode` writes the data into the template's bytes; :meth:`decode` fills (and
+    returns) one reused message with the data of a message in this layout, else returns the
+    deserialised message, for the caller's own validation either way (e.g.
+    ``Residuals.from_msg``).
+    """
+
+    def __init__(self, template):
+        from std_msgs.msg import Float64MultiArray
+        self.msg_type = Float64MultiArray
+        count = len(template.data)
+        runs, offset, end = _multi_array_layout(template.layout, count)
+        serialised = serialize_message(template)
+        if len(serialised) < end:
+            raise RuntimeError('Float64MultiArray CDR layout differs from the serialiser\'s')
+        self._constant = [(a, b, serialised[a:b]) for a, b in runs]
+        self._offset, self._end, self._count = offset, end, count
+        self._buffer = bytearray(serialised)
+        self._view = np.frombuffer(self._buffer, np.float64, count, offset)
+        self._message = Float64MultiArray()
+        self._message.layout = deserialize_message(serialised, Float64MultiArray).layout
+
+    def encode(self, data) -> bytes:
+        """Serialised message of this layout with ``data`` (checked by the caller)."""
+        self._view[:] = data
+        return bytes(self._buffer)
+
+    def decode(self, raw: bytes):
+        """Return a message with the data of ``raw`` (the reused one when the layout matches)."""
+        if len(raw) >= self._end and all(raw[a:b] == run for a, b, run in self._constant):
+            data = array.array('d')
+            data.frombytes(raw[self._offset:self._end])
+            self._message.data = data
+            return self._message
+        return deserialize_message(raw, self.msg_type)
+
+
+def _multi_array_layout(layout, count: int) -> tuple[list, int, int]:
+    """Walk the CDR of a Float64MultiArray: (constant byte runs, offset of the data, end)."""
+    runs = []
+    position = 0
+
+    def constant(length: int, alignment: int = 4) -> None:
+        nonlocal position
+        position += -position % alignment
+        start = position + _STAMP_OFFSET
+        position += length
+        if runs and runs[-1][1] == start:
+            runs[-1] = (runs[-1][0], start + length)
+        else:
+            runs.append((start, start + length))
+
+    constant(4)                                     # dim: count
+    for dim in layout.dim:
+        constant(4 + len(dim.label.encode()) + 1)   # label
+        constant(8)                                 # size, stride
+    constant(4)                                     # data_offset
+    constant(4)                                     # data: count
+    position += -position % 8
+    offset = position + _STAMP_OFFSET
+    return runs, offset, offset + 8 * count
+
+
 def _joint_state_layout(names, fields) -> tuple[list, dict, int]:
     """Walk the CDR of a JointState: (constant byte runs, {field: offset of its doubles}, size).
 

@@ -335,3 +335,22 @@ def test_pose_cdr_decode_refuses_what_pose_to_arrays_refuses():
         pose.decode(bytes(raw))
     with pytest.raises(cv.QuaternionError):
         pose.encode(0, np.zeros(3), 2 * np.eye(3))
+
+
+def test_multi_array_cdr_round_trips_and_leaves_other_layouts_to_the_caller():
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    template = Float64MultiArray(data=[0.0] * 5)
+    template.layout.dim = [MultiArrayDimension(label='dtau', size=3, stride=3),
+                           MultiArrayDimension(label='g', size=2, stride=2)]
+    layout = cv.Float64MultiArrayCdr(template)
+    raw = bytearray(layout.encode(np.arange(5.0)))
+    assert deserialize_message(bytes(raw), Float64MultiArray).data.tolist() == [0, 1, 2, 3, 4]
+    raw[4 + 4 + 4 + 5] = 0xA5                     # padding after 'dtau\0' does not matter
+    decoded = layout.decode(bytes(raw))
+    assert decoded.data.tolist() == [0, 1, 2, 3, 4]
+    assert [d.label for d in decoded.layout.dim] == ['dtau', 'g']
+    other = Float64MultiArray(data=[1.0] * 5)
+    other.layout.dim = [MultiArrayDimension(label='dtaU', size=3, stride=3),
+                        MultiArrayDimension(label='g', size=2, stride=2)]
+    assert layout.decode(serialize_message(other)).layout.dim[0].label == 'dtaU'
