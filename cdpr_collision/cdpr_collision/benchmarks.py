@@ -8,6 +8,7 @@
 """
 
 import functools
+import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -99,6 +100,13 @@ CONTACT_LEAD_S = (0.6, 1.2)      # contact start after the (re)start of the traj
 CONTACT_FOLLOW_S = 0.7           # simulated time after the contact start [s]
 MINOR_DEPTH_M = (0.04, 0.07)
 SEVERE_DEPTH_M = (0.10, 0.18)
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    """Worker processes started by a fork server (forking a multi-threaded caller, e.g. one
+    with rclpy loaded, may deadlock)."""
+    return ProcessPoolExecutor(max_workers=workers,
+                               mp_context=multiprocessing.get_context('forkserver'))
 
 
 def trajectory_from(robot, t0: float, trajectory_file=TRAJECTORY_FILE):
@@ -205,7 +213,7 @@ def identification_suite(contacts: int = 200, seed: int = 0, workers: int = 2) -
     never detected, the detection delay p50 / max [ms] after the true tension increment
     crosses T_h, and detections before the contact started (`early_detections`).
     """
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with _pool(workers) as pool:
         runs = list(pool.map(_simulated_contact, range(contacts), [seed] * contacts))
     figures = {'contacts': contacts}
     for name in SUITE_VARIANTS:
@@ -259,7 +267,7 @@ def _nominal_detections(seed: int, duration_s: float) -> int:
 def false_alarms_nominal(runs: int = 10, duration_s: float = 60.0, seed: int = 0,
                          workers: int = 2) -> int:
     """Detections of the default monitor over `runs` seeded contact-free runs of the trajectory."""
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with _pool(workers) as pool:
         counts = pool.map(_nominal_detections, range(seed, seed + runs), [duration_s] * runs)
     return int(sum(counts))
 

@@ -1,4 +1,5 @@
-"""Collided-cable identification: paper eq. (16) and the composite criterion of section III-C.
+"""Collided-cable identification: paper eq. (16) and the composite criterion of section III-C,
+and the wrench-consistency rule (`identify_wrench`, the monitor's default; see below).
 
 g(x) = |sum_{i != x} u_id delta_tau_i| - |delta_tau_x| [N], vectorised from S = U_d delta_tau:
 sum_{i != x} u_id delta_tau_i = S - u_xd delta_tau_x. Ideally g(c) = 0 for the collided cable c;
