@@ -91,9 +91,11 @@ def identify(dtau: np.ndarray, g: np.ndarray, excluded: np.ndarray,
 WRENCH_CONFIDENCE_RATIOS = (2.0, 1.2)   # second / best residual: above 'high', above 'medium'
 
 
-def wrench_residuals(wrench: np.ndarray, moment_arms: np.ndarray,
-                     dtau: np.ndarray) -> np.ndarray:
+def wrench_residuals(wrench: np.ndarray, moment_arms: np.ndarray, dtau: np.ndarray,
+                     positive: bool = True) -> np.ndarray:
     """Residual norm [N] (8,) of the fit of each candidate cable; inf when its a <= 0.
+
+    `positive` False: any sign of a (a contact that eases, e.g. under a Strategy 2 pay-out).
 
     wrench (6, 8) desired wrench matrix, moment_arms (3, 8) R_d b_i [m] (world), dtau (8,) [N].
     """
@@ -108,7 +110,8 @@ def wrench_residuals(wrench: np.ndarray, moment_arms: np.ndarray,
         columns = np.column_stack((kernel[:, c], force_part + moment_part @ arm_skew))
         solution = np.linalg.lstsq(columns, dtau, rcond=None)[0]
         error = columns @ solution - dtau
-        residuals[c] = math.sqrt(error @ error) if solution[0] > 0.0 else np.inf
+        residuals[c] = math.sqrt(error @ error) if solution[0] > 0.0 or not positive \
+            else np.inf
     return residuals
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from cdpr_collision.classification import EndDetector, equivalent_force
 from cdpr_collision.detection import Detector
 from cdpr_collision.identification import (
-    RANKINGS, g_values, identify, identify_wrench, pose_from_unit_vectors)
+    RANKINGS, g_values, identify, identify_wrench, pose_from_unit_vectors, wrench_residuals)
 from cdpr_msgs_py.events import make_event
 
 NUM_CABLES = 8
@@ -55,11 +55,12 @@ class MonitorParams:
     identification_method: str = 'wrench'
     baseline_window_s: float = 0.2
     baseline_gap_s: float = 0.2
+    secondary_fit_ratio: float = 0.0
 
     def __post_init__(self):
         for name in ('identification_window_s', 'classification_window_s', 'end_hold_s',
                      'recovery_time_s', 'secondary_holdoff_s', 'severe_hold_s',
-                     'baseline_window_s', 'baseline_gap_s'):
+                     'baseline_window_s', 'baseline_gap_s', 'secondary_fit_ratio'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
         if self.identification_method not in IDENTIFICATION_METHODS:
@@ -117,6 +118,7 @@ class _Collision:
     pattern: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     dtau_sum: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     baseline: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
+    dtau_max: float = 0.0           # [N] dtau of cable_max_dtau at detection
     samples: int = 0
 
     def state(self) -> MonitorState:
@@ -248,9 +250,9 @@ class CollisionMonitor:
             if cable is None:
                 return
             self._pending = _Collision(t_detected=t, cable_max_dtau=cable, t_changed=t,
-                                       baseline=self._baseline(t))
-            events.append(make_event('collision_detected', t, cable_max_dtau=cable + 1,
-                                     dtau_max=round(float(dtau[cable]), 4)))
+                                       baseline=self._baseline(t), dtau_max=float(dtau[cable]))
+            if not active:
+                events.append(self._detected_event(self._pending))
         pending = self._pending
         pending.dtau_sum += dtau
         pending.samples += 1
@@ -258,6 +260,12 @@ class CollisionMonitor:
             return
         mean_dtau = pending.dtau_sum / pending.samples - pending.baseline
         mean_g = g_values(unit_d, mean_dtau)
+        if active:
+            if self._explained_by_active(mean_dtau, unit_d, active, dtau):
+                self._pending = None
+                self._holdoff_until = t + self.params.secondary_holdoff_s
+                return
+            events.append(self._detected_event(pending))
         result = self._identify(mean_dtau, unit_d, excluded)
         pending.cable = result.cable
         pending.cable_max_dtau = result.cable_max_dtau
@@ -272,6 +280,36 @@ class CollisionMonitor:
                                  cable_max_dtau=result.cable_max_dtau + 1,
                                  confidence=result.confidence, g=np.round(mean_g, 4).tolist(),
                                  dtau=np.round(mean_dtau, 4).tolist()))
+
+    @staticmethod
+    def _detected_event(pending) -> dict:
+        return make_event('collision_detected', pending.t_detected,
+                          cable_max_dtau=pending.cable_max_dtau + 1,
+                          dtau_max=round(pending.dtau_max, 4))
+
+    def _explained_by_active(self, mean_dtau, unit_d, active, dtau) -> bool:
+        """Wrench rule only: is the change since the baseline an active collision evolving?
+
+        True when an active cable's fit (either sign: under a Strategy 2 pay-out it eases)
+        leaves less than `secondary_fit_ratio` times the residual of the best new candidate;
+        then its pattern is raised to the current dtau and no record is made (a second
+        collision's `collision_detected` waits for this check). A push on an active cable's
+        diagonal partner fits both about equally, so it is taken for the first one evolving.
+        """
+        ratio = self.params.secondary_fit_ratio
+        if self.params.identification_method != 'wrench' or ratio <= 0.0:
+            return False
+        _, rotation, geometry = pose_from_unit_vectors(self.robot, unit_d)
+        arms = rotation @ self.robot.anchors.T
+        eased = wrench_residuals(geometry.wrench, arms, mean_dtau, positive=False)
+        new = wrench_residuals(geometry.wrench, arms, mean_dtau)
+        candidates = (~self._mask(('detected', 'managing', 'ended', 'recovering'))
+                      & (mean_dtau > 0.0))
+        record = min(active, key=lambda r: eased[r.cable])
+        if eased[record.cable] >= ratio * new[candidates].min(initial=np.inf):
+            return False
+        np.maximum(record.pattern, dtau, out=record.pattern)
+        return True
 
     def _held_above(self, record, t, f_eq_norm) -> bool:
         """True once abs(f_eq) [N] has stayed above the severe threshold for severe_hold_s."""

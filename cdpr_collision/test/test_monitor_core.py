@@ -168,3 +168,27 @@ def test_reclassification_needs_the_force_to_hold(robot, pose, geometry):
 def test_bad_identification_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         MonitorParams(**{field: value})
+
+
+def test_second_collision_detected_and_deepening_first_is_not(robot, pose, geometry):
+    first = _contact(robot, pose, geometry, 7)
+    second = _contact(robot, pose, geometry, 0)
+    found = {}
+    for name, later in (('second', first + second), ('deeper', 1.8 * first)):
+        events, _ = _run(CollisionMonitor(robot), geometry,
+                         lambda t: first if t < 1.0 else later, 0.0, 1.3)
+        found[name] = [e['cable'] for e in events if e['event'] == 'cable_identified']
+        detections = [e for e in events if e['event'] == 'collision_detected']
+        assert len(detections) == len(found[name])
+    assert found == {'second': [8, 1], 'deeper': [8]}
+
+
+def test_a_change_the_first_collision_fits_is_not_a_second_one(robot, pose, geometry):
+    first = _contact(robot, pose, geometry, 7)
+    eased = first + 9.6 * (np.eye(8)[3] - np.eye(8)[7])    # 8 eases, partner 4 takes it up
+    found = {}
+    for ratio in (0.0, 1.5):
+        events, _ = _run(CollisionMonitor(robot, MonitorParams(secondary_fit_ratio=ratio)),
+                         geometry, lambda t: first if t < 1.0 else eased, 0.0, 1.3)
+        found[ratio] = [e['cable'] for e in events if e['event'] == 'cable_identified']
+    assert found[1.5] == [8] and len(found[0.0]) == 2
