@@ -5,6 +5,8 @@
 - `identification_accuracy_composite` / `identification_accuracy_max_dtau`,
   `detection_delay_ms_p50`, `false_alarms_nominal`: on the physics simulator
   (`cdpr_hw_bridge.physics.CraftSimulator` through `cdpr_bringup.cell_core`), when installed.
+  They run in fork-server worker processes: call them from a script's
+  `if __name__ == '__main__':` block.
 """
 
 import functools
