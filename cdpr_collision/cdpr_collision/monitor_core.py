@@ -1,5 +1,9 @@
 """Collision monitor core (no rclpy): detect, identify, classify and detect the end.
 
+Identification (default `wrench`, `identification.identify_wrench`) runs on the mean dtau over
+`identification_window_s` after detection minus a collision-free baseline (median dtau of a
+window ending `baseline_gap_s` before detection, from a per-tick history of dtau).
+
 One `step` per 1 kHz tick. Each collision has its own record, so a sequence (cable 8, then 4,
 then 7) and overlapping collisions on two cables are followed separately. A record lives
 through the phases `detected` (until classified), `managing` (classified, contact ongoing),
