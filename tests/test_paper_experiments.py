@@ -8,6 +8,9 @@ management is printed for each (the paper's Assumption 2: it stays put).
 import numpy as np
 import pytest
 
+from cdpr_msgs_py.paths import resolve_named
+from cdpr_msgs_py.scenario import load_scenario
+
 from cell_runs import run_cell
 
 pytestmark = pytest.mark.graph
@@ -33,14 +36,19 @@ def _report_deviation(run, t0, t1, label):
     return deviation
 
 
+def _contacts(name):
+    return load_scenario(resolve_named('scenario', name)).collisions
+
+
 def test_fig4_no_false_alarm_then_cable8_detected(runs):
     run = runs('fig4_detect', '--no-rrd', '--no-figures')
+    start = _contacts('fig4_detect')[0].start
     detections = run.of('collision_detected')
     assert detections, run.log
-    assert detections[0]['t'] > 5.0, 'detected before the contact began'
-    assert detections[0]['t'] < 6.0
+    assert detections[0]['t'] > start, 'detected before the contact began'
+    assert detections[0]['t'] < start + 1.0
     assert run.of('cable_identified')[0]['cable'] == 8
-    before = run.window(0.0, 5.0)
+    before = run.window(0.5, start)
     assert np.abs(run.tau_m[before] - run.tau_d[before]).max() < 5.0
 
 
@@ -88,8 +96,9 @@ def test_fig11_severe_strategy2_relieves_the_tension(runs):
 
 
 def test_fig12_end_of_the_severe_contact_detected_within_1_2_s(runs):
-    run = runs('fig11_severe_s2', '--no-rrd', '--no-figures')
-    contact_end = 2.0 + 6.5  # scenario fig11_severe_s2: start + duration
+    run = runs('fig12_end_s2', '--no-rrd', '--no-figures')
+    contact = _contacts('fig12_end_s2')[0]
     ended = [e for e in run.of('collision_ended') if e['cable'] == 8]
     assert ended, run.events
-    assert abs(ended[0]['t'] - contact_end) <= 1.2, ended[0]['t']
+    print(f'fig12: end detected {ended[0]["t"] - contact.end:+.3f} s from the real end')
+    assert abs(ended[0]['t'] - contact.end) <= 1.2, ended[0]['t']

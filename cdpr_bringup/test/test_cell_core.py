@@ -57,14 +57,16 @@ def test_management_is_applied_two_ticks_later():
 
 
 def test_push_on_cable_8_is_detected():
-    scenario = dataclasses.replace(_scenario('fig4_detect'), duration=6.5)
+    scenario = _scenario('fig4_detect')
+    start = scenario.collisions[0].start
+    scenario = dataclasses.replace(scenario, duration=start + 1.5)
     run = run_cell_inprocess(scenario, ROBOT, HARDWARE)
     dtau = run['tau_m'] - run['tau_d']
-    pushed = (run['t'] > 5.0) & (run['t'] < 6.5)
+    pushed = (run['t'] > start) & (run['t'] < start + 1.5)
     assert dtau[pushed, 7].max() > 2.0 * THRESHOLD_N - 2.0
     crossing = run['t'][pushed][np.argmax(dtau[pushed, 7] > THRESHOLD_N)]
-    assert 5.05 < crossing < 5.6                        # the paper: 0.255 s after contact
-    assert np.all(run['contact_cable'][run['t'] > 5.01] == 8)
+    assert start + 0.05 < crossing < start + 0.6        # the paper: 0.255 s after contact
+    assert np.all(run['contact_cable'][run['t'] > start + 0.01] == 8)
 
 
 def _managed(name, strategy):
@@ -118,13 +120,15 @@ def test_scripted_strategy_refuses_bad_arguments():
 def test_collision_cores_plug_into_the_lockstep_chain():
     monitor_core = pytest.importorskip('cdpr_collision.monitor_core')
     arbiter_core = pytest.importorskip('cdpr_collision.arbiter_core')
-    scenario = dataclasses.replace(_scenario('fig4_detect'), duration=5.6)
+    scenario = _scenario('fig4_detect')
+    start = scenario.collisions[0].start
+    scenario = dataclasses.replace(scenario, duration=start + 0.6)
     run = run_cell_inprocess(
         scenario, ROBOT, HARDWARE, monitor=monitor_core.CollisionMonitor(ROBOT),
         arbiter=arbiter_core.Arbiter(ROBOT, arbiter_core.ArbiterParams(mode='off')))
     detections = [event['t'] for output in run['monitor'] for event in output.events
                   if event['event'] == 'collision_detected']
-    assert detections and 5.0 < detections[0] < 5.6
+    assert detections and start < detections[0] < start + 0.6
     assert len(run['monitor']) == len(run['t'])
     with pytest.raises(ValueError, match='monitor'):
         run_cell_inprocess(scenario, ROBOT, HARDWARE, arbiter=arbiter_core.Arbiter(ROBOT))

@@ -59,7 +59,7 @@ class MonitorParams:
     identification_method: str = 'wrench'
     baseline_window_s: float = 0.2
     baseline_gap_s: float = 0.2
-    secondary_fit_ratio: float = 0.0
+    secondary_fit_ratio: float = 1.5
 
     def __post_init__(self):
         for name in ('identification_window_s', 'classification_window_s', 'end_hold_s',

@@ -49,7 +49,7 @@ PARAMS = (
                   'identifying (0 = none)', 's', 0.0, 2.0),
     ParameterSpec('baseline_gap_s', 0.2, 'the baseline window ends this long before detection',
                   's', 0.0, 2.0),
-    ParameterSpec('secondary_fit_ratio', 0.0, 'a second detection an active collision fits '
+    ParameterSpec('secondary_fit_ratio', 1.5, 'a second detection an active collision fits '
                   'this much as well as a new cable is that collision evolving (0 = off)', '',
                   0.0, 100.0),
     ParameterSpec('severe_hold_s', 0.05, 'severe needs |f_eq| above severe_threshold_n this '

@@ -56,11 +56,16 @@ def noisy_ticks(robot, geometry, pose):
     return _ticks(robot, geometry, pose, noise_n=2.0, seed=3)
 
 
+# secondary_fit_ratio 0: every overlapping contact of the data opens its own record, so the
+# driver is exercised on overlapping collisions too (the default merges what the active
+# collision explains)
 PARAMS = {
-    'paper': MonitorParams(),
+    'paper': MonitorParams(secondary_fit_ratio=0.0),
+    'default': MonitorParams(),
     'debounced': MonitorParams(detection_samples=3, identification_window_s=0.02,
-                               end_hold_s=0.5, recovery_time_s=2.0),
-    'abs_ranking': MonitorParams(g_ranking='abs', secondary_holdoff_s=0.1),
+                               end_hold_s=0.5, recovery_time_s=2.0, secondary_fit_ratio=0.0),
+    'abs_ranking': MonitorParams(g_ranking='abs', secondary_holdoff_s=0.1,
+                                 secondary_fit_ratio=0.0),
 }
 
 
@@ -70,7 +75,8 @@ def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
     t, tau_m, tau_d, unit_d = request.getfixturevalue(data)
     outputs, expected = _every_tick(CollisionMonitor(robot, PARAMS[params]), t, tau_m, tau_d,
                                     unit_d)
-    assert sum(e['event'] == 'cable_identified' for e in expected) >= 3
+    identified = sum(e['event'] == 'cable_identified' for e in expected)
+    assert identified >= (2 if params == 'default' else 3)
     run = run_offline(CollisionMonitor(robot, PARAMS[params]), t, tau_m, tau_d, unit_d)
     assert run.events == expected
     assert states_per_tick(run, len(t)) == [out.state for out in outputs]
