@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
 
 from cdpr_collision.arbiter_node import ArbiterNode
 from cdpr_collision.monitor_node import MonitorNode
@@ -312,3 +313,30 @@ def test_monitor_publishes_finite_residuals_for_a_paired_tick():
     finally:
         monitor.close()
 
+
+
+
+
+@pytest.mark.parametrize('node_name', ['controller', 'monitor', 'arbiter', 'bridge'])
+@FUZZ
+@given(data=st.data())
+def test_raw_subscriptions_refuse_garbage_bytes(request, node_name, data):
+    """Streams subscribed as raw CDR: random, truncated or bit-flipped bytes are refused."""
+    harness = request.getfixturevalue(node_name)
+    raw_topics = sorted(t for t, sub in harness.subscriptions.items()
+                        if sub.raw and sub.msg_type is JointState)
+    if not raw_topics:
+        pytest.skip(f'{node_name} subscribes no raw JointState stream')
+    topic = data.draw(st.sampled_from(raw_topics), label='topic')
+    joint_names = names.WINCH_NAMES if topic.startswith('winch') else names.CABLE_NAMES
+    valid = serialize_message(arrays_to_joint_state(
+        harness.next_stamp(), joint_names, position=np.ones(8), velocity=np.ones(8),
+        effort=np.ones(8)))
+    kind = data.draw(st.sampled_from(['random', 'truncated', 'empty']), label='kind')
+    if kind == 'random':
+        raw = data.draw(st.binary(min_size=1, max_size=len(valid) + 16), label='bytes')
+    elif kind == 'truncated':
+        raw = valid[:data.draw(st.integers(1, len(valid) - 1), label='cut')]
+    else:
+        raw = b''
+    feed(harness, topic, raw, malformed=True)

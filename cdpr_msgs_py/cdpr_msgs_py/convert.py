@@ -64,6 +64,16 @@ class QuaternionError(MessageError):
     """A quaternion is zero or not of unit norm, or a matrix is not a rotation."""
 
 
+def deserialize_raw(raw: bytes, msg_type: type):
+    """``rclpy.serialization.deserialize_message`` that raises a MessageError (field ``raw``)
+    instead of the middleware's error when the bytes are not a serialised ``msg_type``."""
+    try:
+        return deserialize_message(raw, msg_type)
+    except Exception as error:  # RMWError and friends: all mean "not this message"
+        raise MessageError('raw', f'not a serialised {msg_type.__name__} '
+                                  f'({len(raw)} bytes): {type(error).__name__}') from None
+
+
 class LayoutError(MessageError):
     """A multi-array layout or a diagnostic status does not match the documented one."""
 
@@ -278,7 +288,7 @@ class JointStateCdr:
             else:
                 if nanosec < NS_PER_S:
                     return sec * NS_PER_S + nanosec, arrays
-        msg = deserialize_message(raw, JointState)
+        msg = deserialize_raw(raw, JointState)
         return stamp_to_ns(msg.header.stamp), joint_state_to_arrays(msg, self.names, fields)
 
 
@@ -324,7 +334,7 @@ class StampedDoublesCdr:
             if nanosec < NS_PER_S:
                 return sec * NS_PER_S + nanosec, np.frombuffer(raw, np.float64, self._count,
                                                                self._offset)
-        return None, deserialize_message(raw, self.msg_type)
+        return None, deserialize_raw(raw, self.msg_type)
 
 
 class PoseStampedCdr(StampedDoublesCdr):
@@ -420,7 +430,7 @@ class Float64MultiArrayCdr:
             data.frombytes(raw[self._offset:self._end])
             self._message.data = data
             return self._message
-        return deserialize_message(raw, self.msg_type)
+        return deserialize_raw(raw, self.msg_type)
 
 
 def _multi_array_layout(layout, count: int) -> tuple[list, int, int]:
