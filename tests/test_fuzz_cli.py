@@ -40,6 +40,7 @@ CASES = {
     'replay_wrong_format': ['cdpr', 'replay', str(WRONG_FORMAT)],
     'replay_rate_not_a_number': ['cdpr', 'replay', str(WRONG_FORMAT), '--rate', 'fast'],
     'record_duration_not_a_number': ['cdpr', 'record', '--duration', 'long', '-o', OUT],
+    'record_duration_negative': ['cdpr', 'record', '--duration', '-1', '-o', OUT],
     'record_bad_storage': ['cdpr', 'record', '--storage', 'tape', '-o', OUT],
     'view_wrong_format': ['cdpr', 'view', str(WRONG_FORMAT), '--save', OUT + '/run.rrd'],
     'view_missing_bag': ['cdpr', 'view', 'no_such_bag', '--save', OUT + '/run.rrd'],

@@ -11,6 +11,7 @@ written) into the bag directory; the same counts are logged.
 """
 
 import argparse
+import math
 from datetime import datetime, timezone
 import json
 import os
@@ -168,6 +169,17 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
+def _positive_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected seconds, got {text!r}') from None
+    if not math.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(f'expected seconds > 0, got {text}')
+    return value
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments shared by ``cdpr record`` and the ``recorder`` console script."""
     parser.add_argument('--output', '-o', default=None,
@@ -175,7 +187,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--storage', choices=sorted(bag_io.STORAGES), default='mcap')
     parser.add_argument('--namespace', default=names.DEFAULT_NAMESPACE,
                         help='namespace of the cell (default: %(default)s)')
-    parser.add_argument('--duration', type=float, default=None,
+    parser.add_argument('--duration', type=_positive_seconds, default=None,
                         help='stop after this many seconds of wall time (default: until '
                              'SIGINT / SIGTERM)')
 
