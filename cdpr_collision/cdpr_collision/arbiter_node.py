@@ -8,7 +8,6 @@ encoder lengths in `position` are used as the unstretched lengths l_u of eq. 19)
 Core: `arbiter_core.Arbiter`.
 """
 
-import dataclasses
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -19,7 +18,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from cdpr_collision.arbiter_core import MODES, PAYOUTS, Arbiter, ArbiterParams
-from cdpr_collision.node_common import EventSink
+from cdpr_collision.node_common import EventSink, core_params
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
@@ -60,11 +59,6 @@ PARAMS = (
     ParameterSpec('tension_filter_s', 0.02, 'low-pass time constant of the measured tension',
                   's', 0.001, 1.0),
 )
-_CORE_FIELDS = tuple(f.name for f in dataclasses.fields(ArbiterParams))
-
-
-def _arbiter_params(values: dict) -> ArbiterParams:
-    return ArbiterParams(**{name: values[name] for name in _CORE_FIELDS})
 
 
 class ArbiterNode(Node):
@@ -75,7 +69,7 @@ class ArbiterNode(Node):
         self._values = declare_parameters(self, PARAMS, self._on_param)
         values = self._values
         robot = load_robot(resolve_named('robot', values['robot_file']))
-        self._core = Arbiter(robot, _arbiter_params(values))
+        self._core = Arbiter(robot, core_params(ArbiterParams, values))
         self._pairer = StampPairer(('residuals', 'measured', 'pose'), values['pairing_depth'])
         self._events = EventSink(self, values['events_file'])
         self.refused = {'residuals': 0, 'measured': 0, 'pose': 0}
@@ -101,7 +95,7 @@ class ArbiterNode(Node):
 
     def _on_param(self, name: str, value) -> None:
         self._values[name] = value
-        self._core.params = _arbiter_params(self._values)
+        self._core.params = core_params(ArbiterParams, self._values)
 
     def _refuse(self, stream: str, error: Exception) -> None:
         self.refused[stream] += 1

@@ -6,7 +6,6 @@ strategy). Publishes `collision/residuals` every paired tick, `collision/state` 
 change and at 10 Hz, `/diagnostics` at 1 Hz. Core: `monitor_core.CollisionMonitor`.
 """
 
-import dataclasses
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -17,7 +16,7 @@ from std_msgs.msg import Float64MultiArray
 
 from cdpr_collision.identification import RANKINGS
 from cdpr_collision.monitor_core import IDENTIFICATION_METHODS, CollisionMonitor, MonitorParams
-from cdpr_collision.node_common import EventSink
+from cdpr_collision.node_common import EventSink, core_params
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
@@ -69,11 +68,6 @@ PARAMS = (
     ParameterSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification', 's',
                   0.0, 10.0),
 )
-_CORE_FIELDS = tuple(f.name for f in dataclasses.fields(MonitorParams))
-
-
-def _monitor_params(values: dict) -> MonitorParams:
-    return MonitorParams(**{name: values[name] for name in _CORE_FIELDS})
 
 
 class MonitorNode(Node):
@@ -84,7 +78,7 @@ class MonitorNode(Node):
         self._values = declare_parameters(self, PARAMS, self._on_param)
         values = self._values
         self._robot = load_robot(resolve_named('robot', values['robot_file']))
-        self._core = CollisionMonitor(self._robot, _monitor_params(values))
+        self._core = CollisionMonitor(self._robot, core_params(MonitorParams, values))
         self._pairer = StampPairer(('measured', 'desired', 'pose'), values['pairing_depth'])
         self._events = EventSink(self, values['events_file'])
         self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'management': 0, 'core': 0}
@@ -118,7 +112,7 @@ class MonitorNode(Node):
 
     def _on_param(self, name: str, value) -> None:
         self._values[name] = value
-        self._core.set_params(_monitor_params(self._values))
+        self._core.set_params(core_params(MonitorParams, self._values))
 
     def _refuse(self, stream: str, error: Exception) -> None:
         self.refused[stream] += 1

@@ -1,6 +1,15 @@
-"""Shared piece of the monitor and arbiter nodes: the events sink."""
+"""Shared pieces of the monitor and arbiter nodes: core parameters from node parameters, and
+the events sink."""
+
+import dataclasses
 
 from cdpr_msgs_py.events import EventWriter
+
+
+def core_params(params_class, values: dict):
+    """The core's parameter dataclass built from the node's declared parameter ``values``
+    (every field of ``params_class`` is declared under the same name)."""
+    return params_class(**{f.name: values[f.name] for f in dataclasses.fields(params_class)})
 
 
 class EventSink:
