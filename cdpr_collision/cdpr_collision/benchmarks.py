@@ -274,15 +274,18 @@ def false_alarms_nominal(runs: int = 10, duration_s: float = 60.0, seed: int = 0
     return int(sum(counts))
 
 
-def run() -> dict:
+def run(physics: bool = True) -> dict:
     """Every figure of ``cdpr bench --only collision``: step cost, the synthetic
-    identification check, and the physics suite (200 contacts, 10 nominal 60 s runs; a few
-    minutes on 2 cores). ``identification_accuracy_composite`` is the monitor's default
-    identification (the wrench fit); ``identification_accuracy_paper_rule`` the paper's rule."""
+    identification check and, with ``physics``, the physics suite (200 contacts, 10 nominal
+    60 s runs; about 11 minutes on 2 cores). ``identification_accuracy_composite`` is the
+    monitor's default identification (the wrench fit); ``identification_accuracy_paper_rule``
+    the paper's rule."""
     figures = collision_step_us()
     for noise in (0.0, 0.2):
         for key, value in identification_accuracy_synthetic(noise_n=noise).items():
             figures[f'{key}_noise_{noise:g}n'] = value
+    if not physics:
+        return figures
     suite = identification_suite(200)
     figures.update({
         'identification_contacts': suite['contacts'],

@@ -6,7 +6,7 @@ from cdpr_collision import benchmarks
 
 
 def test_run_returns_finite_figures():
-    figures = benchmarks.run()
+    figures = benchmarks.run(physics=False)  # the physics part has its own smaller test
     for key in ('collision_step_us_p50', 'collision_step_us_p99',
                 'synthetic_identification_composite_abs_noise_0n',
                 'synthetic_identification_max_dtau_noise_0n'):
