@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 BIN = Path(sys.executable).parent
-FIXTURES = Path('/work/shared/fixtures/rosbag2')
+FIXTURES = Path(__file__).resolve().parents[1] / '..' / 'shared' / 'fixtures' / 'rosbag2'
 WRONG_FORMAT = FIXTURES / 'sqlite3_wrong_serialization_format'
 EMPTY_BAG = FIXTURES / 'sqlite3_empty_bag'
 ROBOT = str(Path(__file__).resolve().parents[1] / 'cdpr_bringup' / 'config' / 'craft.yaml')

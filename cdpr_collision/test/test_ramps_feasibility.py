@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
@@ -5,7 +7,8 @@ import yaml
 from cdpr_collision.feasibility import least_feasible_tension
 from cdpr_collision.ramps import Ramp, smoothstep_quintic
 
-GEOMETRY_FILE = '/work/shared/reference/craft_geometry.yaml'
+GEOMETRY_FILE = (Path(__file__).resolve().parents[2] / '..' / 'shared' / 'reference'
+                 / 'craft_geometry.yaml')
 
 
 def test_quintic_ends_and_midpoint():
