@@ -117,4 +117,4 @@ def test_bridge_on_another_host_collision_detected_and_managed(tmp_path):
     assert identified and identified[0]['cable'] == 8, events
     started = [e for e in events if e['event'] == 'management_started']
     assert started and started[0]['cable'] == 8 and started[0]['strategy'] == 1, events
-    assert 1.0 < started[0]['t'] < 2.5
+    assert 1.5 < started[0]['t'] < 3.0
