@@ -18,7 +18,10 @@ import rclpy
 from rclpy.node import Node
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
-from cdpr_msgs_py.qos import STREAM
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+# the recorder is under test, not the writer's history: keep every sample until acknowledged
+# (the cell's streams keep 50; a recorder stalled longer than that loses the oldest)
+STREAM = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 count = int(sys.argv[1])
 rclpy.init()
