@@ -10,7 +10,7 @@ Core: `arbiter_core.Arbiter`.
 
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -18,7 +18,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from cdpr_collision.arbiter_core import MODES, PAYOUTS, Arbiter, ArbiterParams
-from cdpr_collision.node_common import EventSink, core_params
+from cdpr_collision.node_common import EventSink, core_params, publish_status
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
@@ -161,15 +161,9 @@ class ArbiterNode(Node):
                   'managed': self._core.managed,
                   **{f'refused_{k}': v for k, v in self.refused.items()}}
         bad = self._pairer.dropped or any(self.refused.values()) or not self._core.enabled
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK,
-            name=self.get_fully_qualified_name(),
-            message='disabled' if not self._core.enabled else
-            'inputs refused or dropped' if bad else 'ok',
-            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics_pub.publish(msg)
+        publish_status(self, self._diagnostics_pub, bad,
+                       'disabled' if not self._core.enabled else
+                       'inputs refused or dropped' if bad else 'ok', values)
 
     def destroy_node(self):
         self._events.close()

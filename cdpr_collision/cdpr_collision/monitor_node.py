@@ -8,7 +8,7 @@ change and at 10 Hz, `/diagnostics` at 1 Hz. Core: `monitor_core.CollisionMonito
 
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -16,7 +16,7 @@ from std_msgs.msg import Float64MultiArray
 
 from cdpr_collision.identification import RANKINGS
 from cdpr_collision.monitor_core import IDENTIFICATION_METHODS, CollisionMonitor, MonitorParams
-from cdpr_collision.node_common import EventSink, core_params
+from cdpr_collision.node_common import EventSink, core_params, publish_status
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
@@ -195,13 +195,8 @@ class MonitorNode(Node):
                   **{f'refused_{k}': v for k, v in self.refused.items()},
                   'phase': self._core.state.phase}
         bad = self._pairer.dropped or any(self.refused.values())
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK,
-            name=f'{self.get_fully_qualified_name()}', message='inputs refused or dropped'
-            if bad else 'ok', values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics_pub.publish(msg)
+        publish_status(self, self._diagnostics_pub, bad,
+                       'inputs refused or dropped' if bad else 'ok', values)
 
     def destroy_node(self):
         self._events.close()

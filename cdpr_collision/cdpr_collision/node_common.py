@@ -3,6 +3,8 @@ the events sink."""
 
 import dataclasses
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
 from cdpr_msgs_py.events import EventWriter
 
 
@@ -28,3 +30,14 @@ class EventSink:
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
+
+
+def publish_status(node, publisher, warn: bool, message: str, values: dict) -> None:
+    """Publish one /diagnostics status named after ``node``: WARN when ``warn``, else OK."""
+    status = DiagnosticStatus(
+        level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+        name=node.get_fully_qualified_name(), message=message,
+        values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = node.get_clock().now().to_msg()
+    publisher.publish(msg)
