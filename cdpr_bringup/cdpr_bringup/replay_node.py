@@ -7,11 +7,14 @@ time (the recorded ``/clock`` topic itself is not republished), so nodes with
 ``use_sim_time`` (the live monitor and arbiter) run on the recorded data. Options: rate factor,
 start offset [s of bag time], loop, topic filter. On a loop the clock jumps back: a
 ``clock reset`` line is logged. Types that cannot be imported are skipped with one clear line
-each; a wrong serialisation format is refused; an empty bag says so (exit 1).
+each; a wrong serialisation format is refused; an empty bag says so (exit 1). Publishers
+keep 1 s of history for a lagging reliable subscriber and, before the node exits, wait for
+every subscriber to acknowledge the last messages.
 
 The pacing plan (:class:`ReplayPlan`) has no rclpy import and is tested on its own.
 """
 
+import copy
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 import signal
@@ -22,6 +25,8 @@ from cdpr_bringup import bag_io
 from cdpr_msgs_py import names
 
 EXIT_OK, EXIT_ERROR, EXIT_DAMAGED = 0, 1, 3
+REPLAY_HISTORY_DEPTH = 1000   # samples a slow reliable subscriber may lag (1 s at 1 kHz)
+ACK_TIMEOUT_S = 5.0   # wall s to wait at the end for subscribers to acknowledge the last messages
 
 
 @dataclass(frozen=True)
@@ -138,9 +143,10 @@ def replay(bag: str, rate: float, start_offset_s: float, loops: int,
         publishers = {}
         for topic, cls in classes.items():
             try:
-                profile = qos_for(topic)
+                profile = copy.copy(qos_for(topic))
             except KeyError:
-                profile = QoSProfile(depth=50)
+                profile = QoSProfile(depth=REPLAY_HISTORY_DEPTH)
+            profile.depth = max(profile.depth, REPLAY_HISTORY_DEPTH)
             publishers[topic] = node.create_publisher(cls, topic, profile)
         clock_pub = node.create_publisher(Clock, names.CLOCK, CLOCK)
         log = node.get_logger()
@@ -150,6 +156,9 @@ def replay(bag: str, rate: float, start_offset_s: float, loops: int,
         log.info(f'replaying {len(plan.messages)} messages on {len(publishers)} topics from '
                  f'{bag} at {rate}x ({plan.span_s:.3f} s of bag time per loop)')
         published = run_plan(plan, publishers, clock_pub, Clock, log, stop)
+        if not all_acknowledged([*publishers.values(), clock_pub], ACK_TIMEOUT_S):
+            log.warning(f'not every subscriber acknowledged the last messages within '
+                        f'{ACK_TIMEOUT_S} s')
         log.info(f'replay done: {published} messages published')
         return EXIT_DAMAGED if damage else EXIT_OK
     finally:
@@ -168,6 +177,15 @@ def wait_for_subscribers(node, publishers, timeout_s: float, stop) -> bool:
             return timeout_s <= 0.0
         rclpy.spin_once(node, timeout_sec=0.05)
     return True
+
+
+def all_acknowledged(publishers, timeout_s: float) -> bool:
+    """Wait until every matched reliable subscriber acknowledged what was published (so the
+    last messages are not lost when the process exits); True when all did within timeout_s."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout_s
+    return all(p.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+               for p in publishers)
 
 
 def run_plan(plan: ReplayPlan, publishers, clock_pub, clock_type, log, stop) -> int:
