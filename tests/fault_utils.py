@@ -46,9 +46,11 @@ def cell_specs(scenario: str, out: Path, overrides: dict[str, dict] | None = Non
             for s in specs]
 
 
-def activate_bridge(watcher: GraphWatcher, check=None, namespace: str = NAMESPACE,
-                    timeout: float = 30.0) -> None:
-    """Configure and activate the hw_bridge lifecycle node; raise when it refuses."""
+def activate_bridge(watcher: GraphWatcher, specs: list[NodeSpec], check=None,
+                    namespace: str = NAMESPACE, timeout: float = 30.0) -> None:
+    """Wait until the data streams of ``specs`` are in the graph (as the cell runner does),
+    then configure and activate the hw_bridge lifecycle node; raise when it refuses."""
+    watcher.wait_for_streams(specs, timeout, check)
     for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
         request = ChangeState.Request()
         request.transition.id = transition
@@ -159,6 +161,8 @@ def drive(namespace: str = NAMESPACE, nodes: tuple[str, ...] = ('hw_bridge', 'co
     with GraphWatcher('cdpr_cell_driver') as watcher:
         finished = watcher.collect(f'/{namespace}/hw_bridge/finished', Bool, FINISHED_QOS)
         watcher.wait_for_nodes([f'/{namespace}/{n}' for n in nodes], timeout)
-        activate_bridge(watcher, namespace=namespace, timeout=timeout)
+        # the cell's nodes run under their executable names
+        activate_bridge(watcher, [NodeSpec('', n, n) for n in nodes], namespace=namespace,
+                        timeout=timeout)
         watcher.wait_until(lambda: any(m.data for m in finished), timeout,
                            'hw_bridge finished')

@@ -41,7 +41,7 @@ def cell(tmp_path):
         cell.start()
         watcher = cell.watch(STREAMS)
         watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
-        activate_bridge(watcher, cell.group.check_alive)
+        activate_bridge(watcher, specs, cell.group.check_alive)
         torque = cell.streams[names.TORQUE_COMMAND]
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
         watcher.wait_until(lambda: len(torque) >= 100 and len(mgmt) >= 50, 60,

@@ -1,8 +1,9 @@
 """``cdpr sim`` / ``ros2 run cdpr_bringup cell``: run the simulated CRAFT cell for one scenario.
 
 Every node runs as its own process (``cell_graph.cell_nodes``) in a ROS domain of its own with
-discovery on localhost. The runner waits until all nodes are up, activates the hardware bridge
-(a lifecycle node), shows progress in simulated time, and stops everything cleanly at the end,
+discovery on localhost. The runner waits until all nodes are up and every data stream of
+``cell_graph.STREAM_ENDPOINTS`` is in the graph (so no node misses the first ticks),
+activates the hardware bridge (a lifecycle node), shows progress in simulated time, and stops everything cleanly at the end,
 on Ctrl-C, or when a node dies (then it exits 1 and names the node with its last log lines).
 The output directory receives ``events.jsonl``, ``bag/``, ``run.rrd``, ``figures/``, the
 parameter file used and one log per node (``logs/``).
@@ -135,6 +136,7 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
         with GraphWatcher('cdpr_cell_runner') as watcher:
             watcher.wait_for_nodes([f'/{NAMESPACE}/{s.name}' for s in nodes], timeout=60,
                                    check=group.check_alive)
+            watcher.wait_for_streams(nodes, timeout=30, check=group.check_alive)
             watcher.collect('/clock', Clock, qos_profile_sensor_data,
                             callback=lambda m: latest.update(t=m.clock.sec + m.clock.nanosec * 1e-9))
             for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):

@@ -12,8 +12,27 @@ from pathlib import Path
 
 import yaml
 
+from cdpr_msgs_py import names
 from cdpr_msgs_py.names import DEFAULT_NAMESPACE
 from cdpr_msgs_py.paths import share_dir
+
+#: The per-tick data streams each cell executable publishes and subscribes (relative names).
+#: The runner waits until the graph shows all of them before the bridge ticks, so no node
+#: misses the first ticks; tests/test_cell_runner.py checks the table against the live graph.
+STREAM_ENDPOINTS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    'hw_bridge': ((names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.PLATFORM_POSE,
+                   names.SIM_CONTACT, names.SIM_CONTACT_POINT), (names.TORQUE_COMMAND,)),
+    'controller': ((names.TORQUE_COMMAND, names.CABLES_DESIRED, names.DESIRED_POSE,
+                    names.DESIRED_TWIST),
+                   (names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.MANAGEMENT_COMMAND)),
+    'monitor': ((names.COLLISION_RESIDUALS,),
+                (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE,
+                 names.MANAGEMENT_COMMAND)),
+    'arbiter': ((names.MANAGEMENT_COMMAND,),
+                (names.CABLES_MEASURED, names.COLLISION_RESIDUALS, names.DESIRED_POSE)),
+    'recorder': ((), tuple(spec.name for spec in names.TOPICS
+                           if spec.qos in (names.QOS_STREAM, names.QOS_COMMAND))),
+}
 
 
 @dataclass(frozen=True)
@@ -26,6 +45,31 @@ class NodeSpec:
     name: str
     parameters: dict = field(default_factory=dict)
     arguments: tuple[str, ...] = ()
+
+    @property
+    def publishes(self) -> tuple[str, ...]:
+        """Relative names of the data streams this node publishes (STREAM_ENDPOINTS)."""
+        return STREAM_ENDPOINTS.get(self.executable, ((), ()))[0]
+
+    @property
+    def subscribes(self) -> tuple[str, ...]:
+        """Relative names of the data streams this node subscribes (STREAM_ENDPOINTS)."""
+        return STREAM_ENDPOINTS.get(self.executable, ((), ()))[1]
+
+
+def missing_endpoints(specs: list[NodeSpec], publishers, subscribers,
+                      namespace: str = DEFAULT_NAMESPACE) -> list[str]:
+    """What the graph still lacks of the cell's data streams: 'node publishes|subscribes topic'
+    for every endpoint of STREAM_ENDPOINTS not yet seen. ``publishers(topic)`` and
+    ``subscribers(topic)`` give the fully qualified node names on an absolute topic."""
+    missing = []
+    for spec in specs:
+        node = f'/{namespace}/{spec.name}'
+        for verb, topics, seen in (('publishes', spec.publishes, publishers),
+                                   ('subscribes', spec.subscribes, subscribers)):
+            missing += [f'{node} {verb} {topic}' for topic in topics
+                        if node not in seen(names.full_name(topic, namespace))]
+    return missing
 
 
 def default_params_file() -> Path:

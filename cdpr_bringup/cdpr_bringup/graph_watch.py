@@ -48,28 +48,51 @@ class GraphWatcher:
         """Process callbacks for up to ``seconds`` (returns early when nothing is pending)."""
         self.executor.spin_once(timeout_sec=seconds)
 
-    def wait_until(self, predicate: Callable[[], bool], timeout: float, what: str,
+    def wait_until(self, predicate: Callable[[], bool], timeout: float,
+                   what: str | Callable[[], str],
                    check: Callable[[], None] | None = None) -> None:
-        """Spin until ``predicate()`` holds; raise GraphTimeout naming ``what`` after timeout."""
+        """Spin until ``predicate()`` holds; raise GraphTimeout naming ``what`` (a text, or a
+        function giving it at the time of the timeout) after ``timeout`` [s]."""
         deadline = time.monotonic() + timeout
         while not predicate():
             if check is not None:
                 check()
             if time.monotonic() > deadline:
+                what = what() if callable(what) else what
                 raise GraphTimeout(f'timed out after {timeout:.0f} s waiting for {what}')
             self.executor.spin_once(timeout_sec=0.05)
 
     def node_names(self) -> set[str]:
         """Fully qualified names of the nodes currently in the graph."""
-        return {f'{ns.rstrip("/")}/{name}'
-                for name, ns in self.node.get_node_names_and_namespaces()}
+        return {_qualified(ns, name) for name, ns in self.node.get_node_names_and_namespaces()}
 
     def wait_for_nodes(self, names: list[str], timeout: float = 30.0,
                        check: Callable[[], None] | None = None) -> None:
         """Wait until every fully qualified node name in ``names`` is in the graph."""
         wanted = set(names)
         self.wait_until(lambda: wanted <= self.node_names(), timeout,
-                        f'nodes {sorted(wanted - self.node_names())}', check)
+                        lambda: f'nodes {sorted(wanted - self.node_names())}', check)
+
+    def publisher_nodes(self, topic: str) -> set[str]:
+        """Fully qualified names of the nodes publishing the absolute ``topic``."""
+        return {_qualified(i.node_namespace, i.node_name)
+                for i in self.node.get_publishers_info_by_topic(topic)}
+
+    def subscriber_nodes(self, topic: str) -> set[str]:
+        """Fully qualified names of the nodes subscribing the absolute ``topic``."""
+        return {_qualified(i.node_namespace, i.node_name)
+                for i in self.node.get_subscriptions_info_by_topic(topic)}
+
+    def wait_for_streams(self, specs, timeout: float = 30.0,
+                         check: Callable[[], None] | None = None) -> None:
+        """Wait until every data stream endpoint of the cell nodes ``specs`` (NodeSpec list,
+        see cell_graph.STREAM_ENDPOINTS) is in the graph."""
+        from cdpr_bringup.cell_graph import missing_endpoints
+
+        def missing():
+            return missing_endpoints(specs, self.publisher_nodes, self.subscriber_nodes)
+        self.wait_until(lambda: not missing(), timeout,
+                        lambda: f'stream endpoints {missing()}', check)
 
     def collect(self, topic: str, msg_type: type, qos: QoSProfile | int = 10,
                 callback: Callable[[Any], None] | None = None) -> list[Any]:
@@ -95,3 +118,7 @@ class GraphWatcher:
             return future.result()
         finally:
             self.node.destroy_client(client)
+
+
+def _qualified(namespace: str, name: str) -> str:
+    return f'{namespace.rstrip("/")}/{name}'

@@ -1,0 +1,51 @@
+"""The cell runner's table of data streams (cell_graph.STREAM_ENDPOINTS) against the live
+graph: the runner waits for exactly these endpoints before the bridge ticks, so a stream a node
+uses but the table lacks could lose its first ticks again."""
+
+import pytest
+
+from cdpr_bringup.cell_graph import STREAM_ENDPOINTS, NodeSpec, missing_endpoints
+from cdpr_msgs_py import names
+from fault_utils import NAMESPACE, CellUnderTest, cell_specs
+
+DATA_STREAMS = {names.full_name(spec.name) for spec in names.TOPICS
+                if spec.qos in (names.QOS_STREAM, names.QOS_COMMAND)}
+
+
+def test_missing_endpoints_names_node_verb_and_topic():
+    specs = [NodeSpec('cdpr_collision', 'monitor', 'monitor'),
+             NodeSpec('cdpr_hw_bridge', 'hw_bridge', 'hw_bridge')]
+    seen_sub = {names.full_name(t): {'/cdpr/monitor'} for t in STREAM_ENDPOINTS['monitor'][1]}
+    seen_pub = {names.full_name(t): {'/cdpr/hw_bridge'} for t in STREAM_ENDPOINTS['hw_bridge'][0]}
+    seen_pub['/cdpr/collision/residuals'] = {'/cdpr/monitor'}
+    seen_sub['/cdpr/winch/torque_command'] = {'/cdpr/monitor'}     # the wrong node
+
+    def lookup(table):
+        return lambda topic: table.get(topic, set())
+    assert missing_endpoints(specs, lookup(seen_pub), lookup(seen_sub)) == \
+        ['/cdpr/hw_bridge subscribes winch/torque_command']
+    seen_sub['/cdpr/winch/torque_command'].add('/cdpr/hw_bridge')
+    assert missing_endpoints(specs, lookup(seen_pub), lookup(seen_sub)) == []
+
+
+@pytest.mark.graph
+def test_every_node_has_exactly_the_streams_of_the_table(tmp_path):
+    specs = cell_specs('fault_hold', tmp_path, record=True)
+    cell = CellUnderTest(specs, tmp_path)
+    try:
+        cell.start()
+        watcher = cell.watch({})
+        watcher.wait_for_nodes([f'/{NAMESPACE}/{s.name}' for s in specs], 60,
+                               cell.group.check_alive)
+        watcher.wait_for_streams(specs, 30, cell.group.check_alive)
+        graph = watcher.node
+        for spec in specs:
+            published = {topic for topic, _ in graph.get_publisher_names_and_types_by_node(
+                spec.name, f'/{NAMESPACE}')} & DATA_STREAMS
+            subscribed = {topic for topic, _ in graph.get_subscriber_names_and_types_by_node(
+                spec.name, f'/{NAMESPACE}')} & DATA_STREAMS
+            table_pub, table_sub = STREAM_ENDPOINTS[spec.executable]
+            assert published == {names.full_name(t) for t in table_pub}, spec.name
+            assert subscribed == {names.full_name(t) for t in table_sub}, spec.name
+    finally:
+        cell.close()
