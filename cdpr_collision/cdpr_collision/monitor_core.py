@@ -242,6 +242,9 @@ class CollisionMonitor:
     def _detect_and_identify(self, t, dtau, unit_d, events) -> None:
         excluded = self._mask(('detected', 'managing', 'ended', 'recovering'))
         active = [r for r in self._records if r.phase in ('detected', 'managing')]
+        # Every record on file is a cable under management (recovery included); its own
+        # tension change moves the other cables' dtau about as a hand on it would.
+        managed = list(self._records)
         if active and t < self._holdoff_until - TIME_EPS_S:
             np.maximum(active[-1].pattern, dtau, out=active[-1].pattern)
             return
@@ -255,7 +258,7 @@ class CollisionMonitor:
                 return
             self._pending = _Collision(t_detected=t, cable_max_dtau=cable, t_changed=t,
                                        baseline=self._baseline(t), dtau_max=float(dtau[cable]))
-            if not active:
+            if not managed:
                 events.append(self._detected_event(self._pending))
         pending = self._pending
         pending.dtau_sum += dtau
@@ -264,8 +267,8 @@ class CollisionMonitor:
             return
         mean_dtau = pending.dtau_sum / pending.samples - pending.baseline
         mean_g = g_values(unit_d, mean_dtau)
-        if active:
-            if self._explained_by_active(mean_dtau, unit_d, active, dtau):
+        if managed:
+            if self._explained_by_active(mean_dtau, unit_d, managed, dtau):
                 self._pending = None
                 self._holdoff_until = t + self.params.secondary_holdoff_s
                 return
@@ -292,9 +295,10 @@ class CollisionMonitor:
                           dtau_max=round(pending.dtau_max, 4))
 
     def _explained_by_active(self, mean_dtau, unit_d, active, dtau) -> bool:
-        """Wrench rule only: is the change since the baseline an active collision evolving?
+        """Wrench rule only: is the change since the baseline a managed cable evolving (its
+        collision, or its own tension while it is relieved or recovers)?
 
-        True when an active cable's fit (either sign: under a Strategy 2 pay-out it eases)
+        True when a managed cable's fit (either sign: under a Strategy 2 pay-out it eases)
         leaves less than `secondary_fit_ratio` times the residual of the best new candidate;
         then its pattern is raised to the current dtau and no record is made (a second
         collision's `collision_detected` waits for this check). A push on an active cable's
