@@ -24,9 +24,11 @@ from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
-from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
+from cdpr_msgs_py.node_runtime import (
+    TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
+from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S
 PARAMS = (
@@ -58,6 +60,7 @@ PARAMS = (
                   0.0, 2.0),
     ParameterSpec('tension_filter_s', 0.02, 'low-pass time constant of the measured tension',
                   's', 0.001, 1.0),
+    TIME_JUMP_TOLERANCE,
 )
 
 
@@ -72,6 +75,7 @@ class ArbiterNode(Node):
         self._core = Arbiter(robot, core_params(ArbiterParams, values))
         self._pairer = StampPairer(('residuals', 'measured', 'pose'), values['pairing_depth'])
         self._events = EventSink(self, values['events_file'])
+        self._time_guard = TimeJumpGuard.from_seconds(values['time_jump_tolerance_s'])
         self.refused = {'residuals': 0, 'measured': 0, 'pose': 0}
         self.commands_sent = 0
         self._command_pub = self.create_publisher(JointState, names.MANAGEMENT_COMMAND,
@@ -129,6 +133,13 @@ class ArbiterNode(Node):
         self._add('pose', stamp_ns, pose)
 
     def _add(self, stream: str, stamp_ns: int, sample) -> None:
+        verdict = self._time_guard.check(stamp_ns)
+        if verdict is StampVerdict.STALE:
+            return
+        if verdict is StampVerdict.JUMP:
+            self.get_logger().warning(self._time_guard.describe(stamp_ns))
+            self._core.reset()
+            self._pairer.reset()
         for stamp, samples in self._pairer.add(stream, stamp_ns, sample):
             measured = samples['measured']
             command, events = self._core.step(stamp / NS_PER_S, samples['residuals'],
@@ -157,6 +168,7 @@ class ArbiterNode(Node):
 
     def _publish_diagnostics(self) -> None:
         values = {'commands': self.commands_sent, 'unpaired_dropped': self._pairer.dropped,
+                  'time_jumps': self._time_guard.jumps, 'stale_dropped': self._time_guard.stale,
                   'enabled': self._core.enabled, 'mode': self._core.params.mode,
                   'managed': self._core.managed,
                   **{f'refused_{k}': v for k, v in self.refused.items()}}

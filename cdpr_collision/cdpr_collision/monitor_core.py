@@ -154,7 +154,8 @@ class CollisionMonitor:
         self._history_next = 0
 
     def reset(self) -> None:
-        """Forget every collision."""
+        """Forget every collision and the residual history."""
+        self._history_t.fill(-np.inf)
         self._records: list[_Collision] = []
         self._pending: _Collision | None = None
         self._detector.reset()

@@ -25,9 +25,11 @@ from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.management import ManagementCommand
-from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
+from cdpr_msgs_py.node_runtime import (
+    TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
+from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
 _ZERO8, _ZERO3 = np.zeros(8), np.zeros(3)
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S (true division: 5430000000 -> 5.43 exactly)
@@ -67,6 +69,7 @@ PARAMS = (
                   choices=RANKINGS),
     ParameterSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification', 's',
                   0.0, 10.0),
+    TIME_JUMP_TOLERANCE,
 )
 
 
@@ -81,6 +84,7 @@ class MonitorNode(Node):
         self._core = CollisionMonitor(self._robot, core_params(MonitorParams, values))
         self._pairer = StampPairer(('measured', 'desired', 'pose'), values['pairing_depth'])
         self._events = EventSink(self, values['events_file'])
+        self._time_guard = TimeJumpGuard.from_seconds(values['time_jump_tolerance_s'])
         self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'management': 0, 'core': 0}
         self._last_stamp_ns = 0
         self._last_f_eq_norm = 0.0
@@ -146,12 +150,29 @@ class MonitorNode(Node):
         except MessageError as error:
             self._refuse('management', error)
             return
+        if not self._in_time(stamp_ns):
+            return
         nominal = self._robot.tension_max
         self._strategy = {c + 1: 2 if command.delta_q[c] != 0.0 else 1 for c in range(8)
                           if command.delta_q[c] != 0.0 or command.tau_max[c] < nominal[c]
                           or command.feedback_factor[c] < 1.0}
 
+    def _in_time(self, stamp_ns: int) -> bool:
+        """Guard an input stamp [ns]: reset on a backward jump; False for a straggler."""
+        verdict = self._time_guard.check(stamp_ns)
+        if verdict is StampVerdict.JUMP:
+            self.get_logger().warning(self._time_guard.describe(stamp_ns))
+            self._core.reset()
+            self._pairer.reset()
+            self._strategy = {}
+            self._last_stamp_ns = stamp_ns
+            self._last_f_eq_norm = 0.0
+            self._publish_state()
+        return verdict is not StampVerdict.STALE
+
     def _add(self, stream: str, stamp_ns: int, sample) -> None:
+        if not self._in_time(stamp_ns):
+            return
         for stamp, samples in self._pairer.add(stream, stamp_ns, sample):
             self._process(stamp, samples)
 
@@ -192,6 +213,7 @@ class MonitorNode(Node):
 
     def _publish_diagnostics(self) -> None:
         values = {'paired': self._pairer.paired, 'unpaired_dropped': self._pairer.dropped,
+                  'time_jumps': self._time_guard.jumps, 'stale_dropped': self._time_guard.stale,
                   **{f'refused_{k}': v for k, v in self.refused.items()},
                   'phase': self._core.state.phase}
         bad = self._pairer.dropped or any(self.refused.values())

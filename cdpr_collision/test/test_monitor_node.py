@@ -123,3 +123,21 @@ def test_strategy_shown_from_the_management_command(graph, robot, spin):
     _publish_tick(pubs, robot, 1, push)
     assert spin(executor, lambda: received)
     assert received[0].cable == 8 and received[0].strategy == 2
+
+
+def test_backward_time_jump_resets_to_idle_and_carries_on(graph, robot, spin):
+    monitor, driver, executor, pubs, received, _ = graph
+    push = np.zeros(8)
+    push[[7, 3]] = [9.0, 6.0]
+    for k in range(1, 401):       # 0.4 s, a push from 0.3 s: a collision on record
+        _publish_tick(pubs, robot, k, push if k >= 300 else np.zeros(8))
+        assert spin(executor, lambda: len(received) >= k)
+    assert received[-1].phase.label != 'idle'
+    for k in range(1, 51):        # the replay loops: the stamps restart at 1 ms, no push
+        _publish_tick(pubs, robot, k, np.zeros(8), pose_first=k % 2 == 0)
+        assert spin(executor, lambda: len(received) >= 400 + k)
+    after = received[400:]
+    assert [r.stamp_ns for r in after] == [k * MS for k in range(1, 51)]
+    assert all(r.phase.label == 'idle' and r.cable == 0 for r in after)
+    assert monitor._time_guard.jumps == 1 and monitor._pairer.dropped == 0
+    assert monitor.collision_state().phase.label == 'idle'

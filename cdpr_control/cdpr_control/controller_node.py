@@ -36,9 +36,11 @@ from cdpr_control.trajectory import Trajectory
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr, TwistStampedCdr
 from cdpr_msgs_py.management import ManagementCommand
-from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
+from cdpr_msgs_py.node_runtime import (
+    TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.scenario import load_scenario
+from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
 NS = 1e-9
 _DEFAULT_GAINS = JointGains()
@@ -72,6 +74,7 @@ PARAMS = (
     ParameterSpec('safe_hold_service', 'hw_bridge/safe_hold',
                   'std_srvs/Trigger service of the bridge (relative to the namespace)',
                   read_only=True),
+    TIME_JUMP_TOLERANCE,
 )
 _REFUSAL_STREAMS = ('joint_states', 'cables_measured', 'management', 'core')
 
@@ -95,8 +98,8 @@ class ControllerNode(Node):
             self._robot, Trajectory.load(trajectory, self._robot, loop=loop), self._gains(),
             values['control_period_s'])
         self._period_ns = int(round(values['control_period_s'] * 1e9))
-        self._pairing = ManagementPairing(values['management_delay_ticks'], self._period_ns,
-                                          self._robot.tension_max)
+        self._pairing = self._new_pairing()
+        self._time_guard = TimeJumpGuard.from_seconds(values['time_jump_tolerance_s'])
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._first_stamp_ns = None
         self._last_stamp_ns = None
@@ -136,6 +139,10 @@ class ControllerNode(Node):
         self._diagnostics_wall = time.monotonic()
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
 
+    def _new_pairing(self) -> ManagementPairing:
+        return ManagementPairing(self._values['management_delay_ticks'], self._period_ns,
+                                 self._robot.tension_max)
+
     # --- parameters ---
 
     def _gains(self) -> JointGains:
@@ -164,6 +171,8 @@ class ControllerNode(Node):
         except MessageError as error:
             self._refuse('joint_states', error)
             return
+        if not self._in_time(stamp_ns):
+            return
         last = self._parked[0] if self._parked is not None else self._last_stamp_ns
         if last is not None and stamp_ns <= last:
             self._refuse('joint_states', ValueError(
@@ -183,6 +192,17 @@ class ControllerNode(Node):
             return
         self._compute(stamp_ns, arrays['position'], arrays['velocity'], command)
 
+    def _in_time(self, stamp_ns: int) -> bool:
+        """Guard an input stamp [ns]: restart on a backward jump; False for a straggler."""
+        verdict = self._time_guard.check(stamp_ns)
+        if verdict is StampVerdict.JUMP:
+            self.get_logger().warning(self._time_guard.describe(stamp_ns))
+            self._core.reset()
+            self._pairing = self._new_pairing()
+            self._first_stamp_ns = self._last_stamp_ns = self._parked = None
+            self._wait_timer.cancel()
+        return verdict is not StampVerdict.STALE
+
     def _on_cables_measured(self, raw: bytes) -> None:
         try:
             self._measured_cdr.decode(raw, ('effort',))
@@ -200,6 +220,8 @@ class ControllerNode(Node):
                                         arrays['effort'])
         except MessageError as error:
             self._refuse('management', error)
+            return
+        if not self._in_time(stamp_ns):
             return
         self._pairing.add(command)
         if self._parked is not None:
@@ -289,6 +311,7 @@ class ControllerNode(Node):
                   'cables_measured_age_ms': ('never' if measured_age is None
                                              else f'{measured_age:.0f}'),
                   'arbiter_heard': str(self._pairing.arbiter_heard),
+                  'time_jumps': str(self._time_guard.jumps),
                   **{k: str(v) for k, v in self.counters.items()},
                   **{f'refused_{k}': str(v) for k, v in self.refused.items()}}
         period['ticks'] = 0

@@ -163,3 +163,21 @@ def test_bad_management_commands_are_counted_not_applied(graph):
         pubs['mgmt'].publish(msg)
     assert spin_until(executor, lambda: controller._pairing.arbiter_heard)
     assert spin_until(executor, lambda: controller.refused['management'] == 2)
+
+
+def test_backward_time_jump_restarts_the_trajectory_and_the_pairing(graph):
+    controller, driver, executor, pubs, received, spin_until = graph
+    tau_max = np.full(8, 100.0)
+    for k in range(300):                      # 0.3 s with an arbiter answering every tick
+        pubs['mgmt'].publish(ManagementCommand(k * MS, np.zeros(8), np.ones(8),
+                                               tau_max).to_msg())
+        pubs['joints'].publish(_joints(k * MS))
+        assert spin_until(executor, lambda: len(received['torque']) > k)
+    for k in range(3):                        # the bag loops: stamps restart at 0
+        pubs['joints'].publish(_joints(k * MS))   # first d ticks: nominal, no waiting
+        assert spin_until(executor, lambda: len(received['torque']) > 300 + k)
+    assert [stamp_to_ns(m.header.stamp) for m in received['torque'][300:]] == [0, MS, 2 * MS]
+    assert controller._time_guard.jumps == 1
+    assert controller.refused['joint_states'] == 0
+    # the desired tensions restart from the trajectory's start, as on the first loop
+    np.testing.assert_allclose(received['desired'][300].effort, received['desired'][0].effort)

@@ -359,3 +359,10 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec],
 
         node.add_post_set_parameters_callback(apply)
     return {parameter.name: parameter.value for parameter in declared}
+
+
+#: tolerance of the backward-time-jump guard (cdpr_msgs_py.time_jump) of the nodes that use one
+TIME_JUMP_TOLERANCE = ParameterSpec(
+    'time_jump_tolerance_s', 0.2, 'input stamps going back by more than this are a time jump '
+    '(a bag replayed in loop): the node resets its state and carries on', 's', 0.001, 3600.0,
+    read_only=True)
