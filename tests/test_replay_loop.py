@@ -1,0 +1,130 @@
+"""A bag replayed in loop into live monitor and arbiter processes (issue 7): at each loop the
+stamps and /clock jump back; the nodes reset and the second loop gives the same events at the
+same bag times as the first, with no detection in the nominal stretch after the jump."""
+
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+
+from fault_utils import NAMESPACE, node_argv
+from cdpr_bringup import bench_analysis
+from cdpr_bringup.cell_graph import NodeSpec, write_params_file
+from cdpr_bringup.graph_watch import GraphWatcher
+from cdpr_bringup.processes import ProcessGroup
+from cdpr_msgs_py import names, qos
+from cdpr_msgs_py.collision_state import CollisionState
+from cdpr_msgs_py.paths import config_file
+
+pytestmark = [pytest.mark.graph, pytest.mark.timeout(90)]
+BAG_S = 3.0
+PUSH = bench_analysis.Push(cable=8, start_s=0.6, duration_s=0.8, force_n=12.0, rise_s=0.2)
+# Replay is paced on the wall clock, not lockstep: at 1x on 2 loaded cores the Python nodes
+# fall behind and KEEP_LAST 50 loses samples; a quarter of real time keeps every sample.
+RATE = 0.25
+NODES = ('monitor', 'arbiter')
+TIME_TOLERANCE_S = 0.002     # should a sample still be lost, an event may move by a tick
+
+
+def _replay_into_collision_nodes(tmp_path, push, bag_s=BAG_S, rate=RATE):
+    """Replay a synthetic bag twice into monitor + arbiter; return (events, diagnostics)."""
+    bag = tmp_path / 'bag'
+    bench_analysis.synthesize_bag(bag, bag_s, push)
+    events_file = tmp_path / 'events.jsonl'
+    common = {'use_sim_time': True, 'events_file': str(events_file),
+              'robot_file': str(config_file('cdpr_bringup', 'craft.yaml'))}
+    specs = [NodeSpec('cdpr_collision', name, name, dict(common)) for name in NODES]
+    params = write_params_file(tmp_path / 'params.yaml', specs)
+    diagnostics = {name: [] for name in NODES}
+    with ProcessGroup(tmp_path / 'logs') as group, GraphWatcher('cdpr_replay_watcher') as watcher:
+        for spec in specs:
+            group.start(spec.name, node_argv(spec, params))
+
+        def on_diagnostics(msg):
+            for status in msg.status:
+                name = status.name.strip('/').rsplit('/', 1)[-1]
+                if name in diagnostics:
+                    diagnostics[name].append({kv.key: kv.value for kv in status.values})
+
+        watcher.collect('/diagnostics', DiagnosticArray, qos.DIAGNOSTICS, on_diagnostics)
+        states = watcher.collect(f'/{NAMESPACE}/{names.COLLISION_STATE}', DiagnosticArray,
+                                 qos.STATE)
+        watcher.wait_for_nodes([f'/{NAMESPACE}/{n}' for n in NODES], 60, group.check_alive)
+        residuals = f'/{NAMESPACE}/{names.COLLISION_RESIDUALS}'
+        watcher.wait_until(lambda: watcher.node.count_subscribers(residuals) >= 1
+                           and watcher.node.count_publishers(residuals) >= 1, 30,
+                           'the arbiter subscribed to the monitor residuals', group.check_alive)
+        replay = subprocess.Popen(
+            [sys.executable, '-m', 'cdpr_bringup.replay_node', str(bag), '--loop', '2',
+             '--rate', str(rate), '--wait-subscribers', '20'],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            watcher.wait_until(lambda: replay.poll() is not None, 60, 'the replay to finish',
+                               group.check_alive)
+        finally:
+            if replay.poll() is None:
+                replay.kill()
+        output = replay.communicate(timeout=10)[0]
+        assert replay.returncode == 0, output
+        assert 'clock reset' in output
+
+        def last_t():
+            return CollisionState.from_msg(states[-1]).t if states else None
+
+        # the monitor has processed the end of the second loop (its state is published on
+        # change and at 10 Hz of replayed time)
+        watcher.wait_until(lambda: (last_t() or 0.0) > bag_s - 0.2 and diagnostics['monitor']
+                           and diagnostics['monitor'][-1].get('time_jumps') == '1', 20,
+                           'the monitor at the end of the second loop', group.check_alive)
+        group.check_alive(list(NODES))
+    events = [json.loads(line) for line in events_file.read_text().splitlines()] \
+        if events_file.exists() else []
+    return events, diagnostics
+
+
+def _loops(events):
+    """Split events (in file order) at the backward jump of their times: [[loop 1], ...]."""
+    loops = [[]]
+    for event in events:
+        if loops[-1] and event['t'] < loops[-1][-1]['t']:
+            loops.append([])
+        loops[-1].append(event)
+    return loops
+
+
+def _by_node(events, kinds):
+    return [e for e in events if e['event'] in kinds]
+
+
+MONITOR_EVENTS = ('collision_detected', 'cable_identified', 'classified', 'collision_ended')
+ARBITER_EVENTS = ('management_started', 'release_limited', 'escalated', 'recovered')
+
+
+def test_looped_collision_bag_gives_the_same_events_in_each_loop(tmp_path):
+    started = time.monotonic()
+    events, diagnostics = _replay_into_collision_nodes(tmp_path, PUSH)
+    for kinds in (MONITOR_EVENTS, ARBITER_EVENTS):
+        loops = _loops(_by_node(events, kinds))
+        assert len(loops) == 2, [[(e['event'], e['t']) for e in loop] for loop in loops]
+        first, second = loops
+        assert [e['event'] for e in first] == [e['event'] for e in second]
+        for one, two in zip(first, second):
+            assert one.get('cable') == two.get('cable'), (one, two)
+            assert abs(one['t'] - two['t']) <= TIME_TOLERANCE_S, (one, two)
+    detections = [e for e in events if e['event'] == 'collision_detected']
+    identified = [e for e in events if e['event'] == 'cable_identified']
+    assert len(detections) == 2 and [e['cable'] for e in identified] == [8, 8]
+    # nothing is detected in the nominal stretch before the push, in either loop
+    assert all(PUSH.start_s <= e['t'] <= PUSH.start_s + PUSH.duration_s for e in detections)
+    assert diagnostics['arbiter'] and diagnostics['arbiter'][-1]['time_jumps'] == '1'
+    print(f'looped replay: {len(events)} events in {time.monotonic() - started:.1f} s wall, '
+          f"monitor {diagnostics['monitor'][-1]}")
+
+
+def test_looped_nominal_bag_detects_nothing(tmp_path):
+    events, diagnostics = _replay_into_collision_nodes(tmp_path, None, bag_s=1.5, rate=0.5)
+    assert events == []
+    assert diagnostics['monitor'][-1]['unpaired_dropped'] == '0'
