@@ -8,6 +8,7 @@ with SIGKILL mid-run and the rest of the cell must react as documented.
   `management_misses` on /diagnostics; restarted, the node resumes and the misses stop.
 """
 
+import json
 import time
 
 import pytest
@@ -128,3 +129,44 @@ def test_collision_node_killed_controller_carries_on_then_resumes(cell, victim):
     assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
     _assert_all_finite(cell)
 
+
+
+def test_restarted_arbiter_keeps_the_collided_cable_relieved(tmp_path):
+    specs = cell_specs('fault_push', tmp_path, {
+        'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS, 'watchdog_ms': WATCHDOG_MS},
+        'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS}})
+    cell = CellUnderTest(specs, tmp_path)
+    nominal = 100.0      # robot tau_max of cable 8 [N]
+    try:
+        cell.start()
+        watcher = cell.watch(STREAMS)
+        watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
+        activate_bridge(watcher, cell.group.check_alive)
+        mgmt = cell.streams[names.MANAGEMENT_COMMAND]
+        # managing: the ceiling of cable 8 is on its way down (10 N below nominal)
+        watcher.wait_until(lambda: mgmt and mgmt[-1].effort[7] < nominal - 10.0, 90,
+                           'the ceiling of cable 8 lowered', cell.group.check_alive)
+        cell.kill('arbiter')
+        before = len(mgmt)
+        last_before = mgmt[-1].effort[7]
+        torque = _count(cell, names.TORQUE_COMMAND)
+        # the monitor's 10 Hz state (sim time) carries the last command heard
+        watcher.wait_until(lambda: _count(cell, names.TORQUE_COMMAND) > torque + 150, 30,
+                           'ticks without the arbiter', lambda: cell.check_alive(CELL[:3]))
+        cell.restart('arbiter')
+        watcher.wait_until(lambda: len(mgmt) > before + 300, 60,
+                           'management commands after restarting the arbiter',
+                           lambda: cell.check_alive(CELL))
+    finally:
+        cell.close()
+    ceilings = [m.effort[7] for m in mgmt]
+    first_low = next(i for i, c in enumerate(ceilings) if c < nominal - 1.0)
+    after = ceilings[before:]
+    print(f'ceiling of cable 8: {last_before:.2f} N at the kill, {after[0]:.2f} N on the first '
+          f'command after the restart, {after[-1]:.2f} N {len(after)} commands later')
+    assert max(ceilings[first_low:]) < nominal - 1.0, 'the ceiling went back up to nominal'
+    assert after[0] <= last_before + 0.5, (after[0], last_before)
+    assert all(b <= a + 1e-6 for a, b in zip(after, after[1:])), 'the ceiling rose again'
+    events = [e['event'] for e in map(json.loads, (tmp_path / 'events.jsonl').read_text()
+                                      .splitlines())]
+    assert events.count('management_started') == 1, events

@@ -14,6 +14,7 @@ import os
 import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
 from hypothesis import HealthCheck, given, settings, strategies as st
 from rclpy.context import Context
 from rclpy.parameter import Parameter
@@ -27,6 +28,7 @@ from cdpr_control.kinematics import rotation_rpy
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.bridge_node import HwBridgeNode
 from cdpr_msgs_py import names
+from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
 from cdpr_msgs_py.isolation import isolate_ros_environment
 from cdpr_msgs_py.management import ManagementCommand
@@ -275,6 +277,34 @@ def test_arbiter_callbacks(arbiter, mutation, joint_mutation, index, stream):
         feed(arbiter, names.CABLES_MEASURED, msg, joint_mutation not in VALID)
     else:
         feed(arbiter, names.DESIRED_POSE, pose(stamp, 'valid'), False)
+
+
+def collision_state(stamp_ns, mutation, index):
+    """A valid managing CollisionState message (with its cable's management), then
+    ``mutation`` applied."""
+    msg = CollisionState(stamp_ns, 'managing', 8, 8, 'minor', 1, 6.0, 1.0, None, 2.0,
+                         tau_max=40.0, feedback_factor=0.5, delta_q=0.0).to_msg()
+    values = msg.status[0].values
+    if mutation == 'drop_key':
+        values.pop(index % len(values))
+    elif mutation == 'nan':
+        values[index % len(values)].value = 'nan'
+    elif mutation == 'garbage':
+        values[index % len(values)].value = 'x!'
+    elif mutation == 'level':
+        msg.status[0].level = DiagnosticStatus.OK
+    elif mutation == 'no_status':
+        msg.status = []
+    return msg
+
+
+@FUZZ
+@given(mutation=st.sampled_from(('drop_key', 'nan', 'garbage', 'level', 'no_status',
+                                 'valid')), index=st.integers(0, 11))
+def test_arbiter_collision_state_callback(arbiter, mutation, index):
+    msg = collision_state(arbiter.next_stamp(), mutation, index)
+    # dropping one of the optional management keys leaves the other two: refused as well
+    feed(arbiter, names.COLLISION_STATE, msg, mutation != 'valid')
 
 
 @FUZZ

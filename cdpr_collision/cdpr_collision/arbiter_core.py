@@ -139,6 +139,42 @@ class Arbiter:
         """Back to nominal; forget every managed cable."""
         self._managed: dict[int, _Managed] = {}
 
+    def resume(self, t: float, cable: int, phase, strategy: int, tau_max: float,
+               feedback_factor: float, delta_q: float, tau_m: float, l_u: float) -> None:
+        """Pick up the management of ``cable`` (1..8) that a previous arbiter left (restart).
+
+        ``phase`` (label or Phase) and ``strategy`` (1 or 2) as the collision state reports
+        them; ``tau_max`` [N], ``feedback_factor``, ``delta_q`` [rad] the command last sent for
+        the cable; ``tau_m`` [N], ``l_u`` [m] its measured tension and unstretched length now.
+        Managing: the values continue from the command towards the Strategy's targets over a
+        fresh `management_time_s` (the ceiling only goes down from where it was); a tracking
+        pay-out continues from ``delta_q`` (a fixed one is held); the escalation check is not
+        repeated (the tension before the collision is not known). Ended / recovering: ramps
+        from the command back to nominal over `recovery_time_s`. Idle: nothing to resume.
+        """
+        label = Phase.parse(phase).label
+        if label == 'idle' or not self.enabled or self.params.mode == 'off':
+            return
+        c = cable - 1
+        managing = label in ACTIVE_PHASES
+        strategy = 2 if strategy == 2 else 1
+        duration = self.params.management_time_s if managing else self.params.recovery_time_s
+        ceiling_target = self.tau_min[c] if managing else self.tau_max[c]
+        feedback_target = 1.0 if not managing else (
+            self.params.strategy2_feedback_factor if strategy == 2 else 0.0)
+        managed = _Managed(
+            cable=c, strategy=strategy, phase='managing' if managing else 'recovering',
+            t_start=t, tau_m_start=float(tau_m), l_u_start=float(l_u),
+            ceiling=Ramp(tau_max, ceiling_target, t, duration),
+            feedback=Ramp(feedback_factor, feedback_target, t, duration),
+            delta_q=Ramp(delta_q, delta_q if managing else 0.0, t, 0.0 if managing else duration),
+            floor=self.tau_min[c], escalation_checked=True)
+        if managing and strategy == 2 and self.params.strategy2_payout == 'tracking':
+            managed.tracking, managed.t_tracking = True, t
+            managed.payout_m = -delta_q * self.robot.drum_radius[c]
+            managed.tension_f, managed.t_last = float(tau_m), t
+        self._managed[c] = managed
+
     def set_enabled(self, enabled: bool) -> None:
         """Enable or disable management; disabling drops back to the nominal command."""
         self.enabled = bool(enabled)

@@ -6,6 +6,11 @@ encoder lengths in `position` are used as the unstretched lengths l_u of eq. 19)
 `management/command` (stamp = the tick answered; nominal when idle or disabled) and
 `/diagnostics` at 1 Hz. Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
 Core: `arbiter_core.Arbiter`.
+
+Restart pickup: the node also reads the monitor's latched `collision/state`; on its first tick
+it resumes the management of the collided cable from the command the state carries
+(`Arbiter.resume`), so a restarted arbiter never jumps back to the nominal ceiling. Input
+stamps jumping back (a looped replay) reset the core and the pairing (`cdpr_msgs_py.time_jump`).
 """
 
 
@@ -22,6 +27,7 @@ from cdpr_collision.node_common import EventSink, core_params, publish_status
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
+from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.node_runtime import (
@@ -76,7 +82,9 @@ class ArbiterNode(Node):
         self._pairer = StampPairer(('residuals', 'measured', 'pose'), values['pairing_depth'])
         self._events = EventSink(self, values['events_file'])
         self._time_guard = TimeJumpGuard.from_seconds(values['time_jump_tolerance_s'])
-        self.refused = {'residuals': 0, 'measured': 0, 'pose': 0}
+        self.refused = {'residuals': 0, 'measured': 0, 'pose': 0, 'state': 0}
+        self._latched_state: CollisionState | None = None
+        self._first_tick = True
         self.commands_sent = 0
         self._command_pub = self.create_publisher(JointState, names.MANAGEMENT_COMMAND,
                                                   qos.COMMAND)
@@ -84,6 +92,8 @@ class ArbiterNode(Node):
                                                       qos.DIAGNOSTICS)
         zero8, zero3 = np.zeros(8), np.zeros(3)
         self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, zero8, zero8, zero3).to_msg())
+        self.create_subscription(DiagnosticArray, names.COLLISION_STATE, self._on_state,
+                                 qos.STATE)
         self.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
                                  self._on_residuals, qos.STREAM, raw=True)
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
@@ -114,6 +124,30 @@ class ArbiterNode(Node):
             return
         self._add('residuals', residuals.stamp_ns, residuals)
 
+    def _on_state(self, msg: DiagnosticArray) -> None:
+        """The monitor's latched collision state: kept to resume from on the first tick."""
+        try:
+            self._latched_state = CollisionState.from_msg(msg)
+        except MessageError as error:
+            self._refuse('state', error)
+
+    def _resume(self, t: float, measured: dict) -> None:
+        """First tick after a (re)start: pick up the management the collision state shows."""
+        self._first_tick = False
+        state = self._latched_state
+        if state is None or state.cable == 0 or state.management is None \
+                or state.strategy == 0:
+            return
+        c = state.cable - 1
+        self._core.resume(t, state.cable, state.phase, state.strategy, *state.management,
+                          float(measured['effort'][c]), float(measured['position'][c]))
+        if self._core.managed:
+            tau_max, factor, delta_q = state.management
+            self.get_logger().info(
+                f'resumed management of cable {state.cable} ({state.phase.label}, strategy '
+                f'{state.strategy}) from the collision state: tau_max {tau_max:.2f} N, '
+                f'factor {factor:.3f}, delta_q {delta_q:.5f} rad')
+
     def _on_measured(self, raw: bytes) -> None:
         """A serialised JointState: encoder length [m], tau_m [N] per cable_1..8."""
         try:
@@ -142,6 +176,8 @@ class ArbiterNode(Node):
             self._pairer.reset()
         for stamp, samples in self._pairer.add(stream, stamp_ns, sample):
             measured = samples['measured']
+            if self._first_tick:
+                self._resume(stamp / NS_PER_S, measured)
             command, events = self._core.step(stamp / NS_PER_S, samples['residuals'],
                                               measured['effort'], measured['position'],
                                               *samples['pose'], stamp_ns=stamp)

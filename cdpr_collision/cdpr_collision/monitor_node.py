@@ -3,7 +3,9 @@
 Subscribes `cables/measured` (tau_m = effort), `cables/desired` (tau_d = effort) and
 `platform/desired_pose`, paired by header.stamp; optionally `management/command` (to show the
 strategy). Publishes `collision/residuals` every paired tick, `collision/state` (latched) on
-change and at 10 Hz, `/diagnostics` at 1 Hz. Core: `monitor_core.CollisionMonitor`.
+change and at 10 Hz (with the last management command heard for the collided cable, which a
+restarted arbiter resumes from), `/diagnostics` at 1 Hz. Input stamps jumping back (a looped
+replay) reset the core and the pairing (`cdpr_msgs_py.time_jump`). Core: `monitor_core.CollisionMonitor`.
 """
 
 
@@ -90,6 +92,7 @@ class MonitorNode(Node):
         self._last_f_eq_norm = 0.0
         self._published_state = None
         self._strategy = {}
+        self._command: ManagementCommand | None = None   # the last one heard
         self._residuals_msg = Float64MultiArray()
         self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, _ZERO8, _ZERO8, _ZERO3).to_msg())
         self._residuals_pub = self.create_publisher(
@@ -152,6 +155,7 @@ class MonitorNode(Node):
             return
         if not self._in_time(stamp_ns):
             return
+        self._command = command
         nominal = self._robot.tension_max
         self._strategy = {c + 1: 2 if command.delta_q[c] != 0.0 else 1 for c in range(8)
                           if command.delta_q[c] != 0.0 or command.tau_max[c] < nominal[c]
@@ -165,6 +169,7 @@ class MonitorNode(Node):
             self._core.reset()
             self._pairer.reset()
             self._strategy = {}
+            self._command = None
             self._last_stamp_ns = stamp_ns
             self._last_f_eq_norm = 0.0
             self._publish_state()
@@ -198,13 +203,20 @@ class MonitorNode(Node):
             self._publish_state()
 
     def collision_state(self) -> CollisionState:
-        """The current state as the wire dataclass (times in seconds of trajectory)."""
+        """The current state as the wire dataclass (times in seconds of trajectory), with the
+        last management command heard for its cable (what a restarted arbiter resumes from)."""
         state = self._core.state
+        command, c = self._command, state.cable - 1
+        management = {} if command is None or c < 0 else {
+            'tau_max': float(command.tau_max[c]),
+            'feedback_factor': float(command.feedback_factor[c]),
+            'delta_q': float(command.delta_q[c])}
         return CollisionState(
             self._last_stamp_ns, phase=state.phase, cable=state.cable,
             cable_max_dtau=state.cable_max_dtau, severity=state.severity,
             strategy=self._strategy.get(state.cable, 0), f_eq_norm=self._last_f_eq_norm,
-            t_detected=state.t_detected, t_ended=state.t_ended, t=self._last_stamp_ns / NS_PER_S)
+            t_detected=state.t_detected, t_ended=state.t_ended, t=self._last_stamp_ns / NS_PER_S,
+            **management)
 
     def _publish_state(self) -> None:
         state = self.collision_state()

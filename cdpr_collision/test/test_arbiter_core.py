@@ -221,3 +221,39 @@ def test_non_finite_input_is_refused_naming_the_field(robot, pose, field):
     values[field][3] = np.nan
     with pytest.raises(ValueError, match=field):
         Arbiter(robot).step(0.0, managing(8), values['tau_m'], values['l_u'], *pose)
+
+
+@pytest.mark.parametrize('severity', ['minor', 'severe'])
+def test_a_restarted_arbiter_resumes_without_raising_the_ceiling(robot, pose, severity):
+    params = ArbiterParams(escalation_min_drop_n=-1e9)
+    first = Arbiter(robot, params)
+    before, _ = _run(first, pose, lambda t: managing(8, severity) if t >= 1.0 else IDLE, 0, 3)
+    last = before[-1][1]
+    strategy = 2 if severity == 'severe' else 1
+    restarted = Arbiter(robot, params)
+    restarted.resume(3.0, 8, 'managing', strategy, last.tau_max[7], last.feedback_factor[7],
+                     last.delta_q[7], TAU_M[7], L_U[7])
+    after, events = _run(restarted, pose, lambda t: managing(8, severity), 3.0, 9.0)
+    assert 'management_started' not in [e['event'] for e in events]
+    ceilings = [last.tau_max[7]] + [c.tau_max[7] for _, c in after]
+    assert np.all(np.diff(ceilings) <= 1e-9)           # never back up towards nominal
+    assert after[-1][1].tau_max[7] == pytest.approx(robot.tension_min[7])
+    payout = [c.delta_q[7] for _, c in after]
+    assert payout[0] == pytest.approx(last.delta_q[7], abs=1e-4)
+    assert np.all(np.diff(payout) <= 1e-12)           # a pay-out is never wound back in
+    assert restarted.managed == {8: ('managing', strategy)}
+
+
+def test_a_restarted_arbiter_resumes_a_recovery_to_nominal(robot, pose):
+    restarted = Arbiter(robot)
+    restarted.resume(10.0, 8, 'recovering', 1, 30.0, 0.2, 0.0, TAU_M[7], L_U[7])
+    commands, events = _run(restarted, pose, lambda t: IDLE, 10.0, 16.0)
+    assert commands[0][1].tau_max[7] == pytest.approx(30.0, abs=0.1)
+    assert [e['event'] for e in events] == ['recovered']
+    assert commands[-1][1].is_nominal(robot.tension_max)
+
+
+def test_resume_of_an_idle_state_does_nothing(robot):
+    arbiter = Arbiter(robot)
+    arbiter.resume(1.0, 0, 'idle', 0, 100.0, 1.0, 0.0, 20.0, 3.2)
+    assert arbiter.managed == {}

@@ -4,7 +4,9 @@ On the wire (ARCHITECTURE §1): one DiagnosticStatus named ``cdpr/collision``, l
 idle and WARN otherwise, ``message`` = phase, key/values ``phase``, ``cable`` (1..8, 0 = none),
 ``cable_max_dtau`` (1..8, 0 = none), ``severity``, ``strategy`` (0 = none, 1, 2),
 ``f_eq_norm`` [N], ``t_detected``, ``t_ended``, ``t`` (seconds of trajectory time, '' when not
-set). Floats are written with ``repr`` so they round-trip exactly.
+set), and (optional keys, for a restarted arbiter to resume from) the management command the
+monitor last heard for ``cable``: ``tau_max`` [N], ``feedback_factor``, ``delta_q`` [rad] ('' when
+unknown). Floats are written with ``repr`` so they round-trip exactly.
 """
 
 import math
@@ -22,6 +24,8 @@ STATUS_NAME = 'cdpr/collision'
 STRATEGIES = (0, 1, 2)
 VALUE_KEYS = ('phase', 'cable', 'cable_max_dtau', 'severity', 'strategy', 'f_eq_norm',
               't_detected', 't_ended', 't')
+#: optional keys: the last management command heard for ``cable`` (absent in older bags)
+MANAGEMENT_KEYS = ('tau_max', 'feedback_factor', 'delta_q')
 
 
 class _LabelledCode(IntEnum):
@@ -112,6 +116,9 @@ class CollisionState:
     t_detected: float | None = None
     t_ended: float | None = None
     t: float | None = None
+    tau_max: float | None = None
+    feedback_factor: float | None = None
+    delta_q: float | None = None
 
     def __post_init__(self):
         if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, (int, np.integer)):
@@ -127,8 +134,24 @@ class CollisionState:
         if norm is None or norm < 0.0:
             raise OutOfRangeError('f_eq_norm', f'f_eq_norm: expected >= 0 N, got {norm!r}')
         object.__setattr__(self, 'f_eq_norm', norm)
-        for field in ('t_detected', 't_ended', 't'):
+        for field in ('t_detected', 't_ended', 't', *MANAGEMENT_KEYS):
             object.__setattr__(self, field, _optional_number(getattr(self, field), field))
+        known = [getattr(self, field) is not None for field in MANAGEMENT_KEYS]
+        if any(known) and not all(known):
+            raise OutOfRangeError('tau_max', 'tau_max, feedback_factor, delta_q: expected all '
+                                             'three or none')
+        if self.tau_max is not None and self.tau_max <= 0.0:
+            raise OutOfRangeError('tau_max', f'tau_max: expected > 0 N, got {self.tau_max}')
+        if self.feedback_factor is not None and not 0.0 <= self.feedback_factor <= 1.0:
+            raise OutOfRangeError('feedback_factor', 'feedback_factor: expected in [0, 1], '
+                                                     f'got {self.feedback_factor}')
+
+    @property
+    def management(self) -> tuple[float, float, float] | None:
+        """(tau_max [N], feedback_factor, delta_q [rad]) last heard for ``cable``, or None."""
+        if self.tau_max is None:
+            return None
+        return self.tau_max, self.feedback_factor, self.delta_q
 
     @property
     def level(self) -> bytes:
@@ -149,10 +172,12 @@ class CollisionState:
             't_detected': '' if self.t_detected is None else repr(self.t_detected),
             't_ended': '' if self.t_ended is None else repr(self.t_ended),
             't': '' if self.t is None else repr(self.t),
+            **{key: '' if getattr(self, key) is None else repr(getattr(self, key))
+               for key in MANAGEMENT_KEYS},
         }
         status = DiagnosticStatus(level=self.level, name=STATUS_NAME, message=self.phase.label,
                                   values=[KeyValue(key=key, value=text[key])
-                                          for key in VALUE_KEYS])
+                                          for key in VALUE_KEYS + MANAGEMENT_KEYS])
         msg.status = [status]
         return msg
 
@@ -180,6 +205,8 @@ class CollisionState:
         def seconds(text):
             return float(text) if text else None
 
+        management = {key: parse(key, seconds) for key in MANAGEMENT_KEYS if key in values}
+
         try:
             state = cls(stamp_to_ns(msg.header.stamp),
                         phase=parse('phase', Phase.parse),
@@ -190,7 +217,7 @@ class CollisionState:
                         f_eq_norm=parse('f_eq_norm', float),
                         t_detected=parse('t_detected', seconds),
                         t_ended=parse('t_ended', seconds),
-                        t=parse('t', seconds))
+                        t=parse('t', seconds), **management)
         except (NonFiniteError, OutOfRangeError) as error:
             if error.field.startswith('values.'):
                 raise

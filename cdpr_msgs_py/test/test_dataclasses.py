@@ -177,7 +177,9 @@ def _set_value(msg, key, value):
 
 @pytest.mark.parametrize('change, error, match', [
     (lambda m: setattr(m, 'status', []), cv.LayoutError, "no status named 'cdpr/collision'"),
-    (lambda m: m.status[0].values.pop(), cv.LayoutError, r'^values: missing key\(s\) t$'),
+    (lambda m: setattr(m.status[0], 'values', [kv for kv in m.status[0].values
+                                               if kv.key != 't']),
+     cv.LayoutError, r'^values: missing key\(s\) t$'),
     (lambda m: _set_value(m, 'cable', '9'), cv.OutOfRangeError,
      r'^values\.cable: expected 0\.\.8'),
     (lambda m: _set_value(m, 'cable', 'two'), cv.OutOfRangeError, r"^values\.cable: cannot read"),
@@ -208,3 +210,22 @@ def test_collision_state_accepts_numpy_scalars_from_cores():
                            strategy=np.int64(1), f_eq_norm=np.float64(2.0), t=np.float64(1.5))
     assert type(state.cable) is int and type(state.stamp_ns) is int
     assert CollisionState.from_msg(state.to_msg()) == state
+
+
+def test_collision_state_carries_the_management_of_its_cable_optionally():
+    state = CollisionState(0, 'managing', 8, 8, 'minor', 1, 6.0, 1.0, None, 2.0,
+                           tau_max=42.5, feedback_factor=0.25, delta_q=-0.0125)
+    decoded = CollisionState.from_msg(state.to_msg())
+    assert decoded == state and decoded.management == (42.5, 0.25, -0.0125)
+    old = state.to_msg()           # a state written before these keys existed
+    old.status[0].values = [kv for kv in old.status[0].values
+                            if kv.key not in ('tau_max', 'feedback_factor', 'delta_q')]
+    assert CollisionState.from_msg(old).management is None
+    with pytest.raises(cv.OutOfRangeError, match='all three or none'):
+        CollisionState(0, tau_max=10.0)
+    with pytest.raises(cv.OutOfRangeError, match='feedback_factor'):
+        CollisionState(0, tau_max=10.0, feedback_factor=2.0, delta_q=0.0)
+    msg = state.to_msg()
+    _set_value(msg, 'tau_max', 'nan')
+    with pytest.raises(cv.NonFiniteError, match='values.tau_max'):
+        CollisionState.from_msg(msg)
