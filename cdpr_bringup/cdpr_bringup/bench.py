@@ -19,6 +19,7 @@ GROUPS = {
     'controller': 'cdpr_control.benchmarks',
     'sim': 'cdpr_hw_bridge.benchmarks',
     'collision': 'cdpr_collision.benchmarks',
+    'loss': 'cdpr_collision.loss_study',
     'analysis': 'cdpr_bringup.bench_analysis',
     'graph': 'cdpr_bringup.bench_graph',
 }
