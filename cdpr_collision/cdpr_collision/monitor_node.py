@@ -5,7 +5,8 @@ Subscribes `cables/measured` (tau_m = effort), `cables/desired` (tau_d = effort)
 strategy). Publishes `collision/residuals` every paired tick, `collision/state` (latched) on
 change and at 10 Hz (with the last management command heard for the collided cable, which a
 restarted arbiter resumes from), `/diagnostics` at 1 Hz. Input stamps jumping back (a looped
-replay) reset the core and the pairing (`cdpr_msgs_py.time_jump`). Core: `monitor_core.CollisionMonitor`.
+replay) reset the core and the pairing (`cdpr_msgs_py.time_jump`).
+Core: `monitor_core.CollisionMonitor`.
 """
 
 
