@@ -130,7 +130,6 @@ def test_collision_node_killed_controller_carries_on_then_resumes(cell, victim):
     _assert_all_finite(cell)
 
 
-
 def test_restarted_arbiter_keeps_the_collided_cable_relieved(tmp_path):
     specs = cell_specs('fault_push', tmp_path, {
         'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS, 'watchdog_ms': WATCHDOG_MS},
@@ -141,7 +140,7 @@ def test_restarted_arbiter_keeps_the_collided_cable_relieved(tmp_path):
         cell.start()
         watcher = cell.watch(STREAMS)
         watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
-        activate_bridge(watcher, cell.group.check_alive)
+        activate_bridge(watcher, specs, cell.group.check_alive)
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
         # managing: the ceiling of cable 8 is on its way down (10 N below nominal)
         watcher.wait_until(lambda: mgmt and mgmt[-1].effort[7] < nominal - 10.0, 90,
