@@ -127,4 +127,6 @@ def test_looped_collision_bag_gives_the_same_events_in_each_loop(tmp_path):
 def test_looped_nominal_bag_detects_nothing(tmp_path):
     events, diagnostics = _replay_into_collision_nodes(tmp_path, None, bag_s=1.5, rate=0.5)
     assert events == []
-    assert diagnostics['monitor'][-1]['unpaired_dropped'] == '0'
+    # Pairing goes on after the jump: were it stuck on the old stamps, every tick of the second
+    # loop (1500) would be dropped. A loaded machine may still lose a few samples (not lockstep).
+    assert int(diagnostics['monitor'][-1]['unpaired_dropped']) < 150

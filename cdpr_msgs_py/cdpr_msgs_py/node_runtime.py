@@ -133,7 +133,10 @@ class LeanExecutor(SingleThreadedExecutor):
         wait_set.wait(timeout_sec_to_nsec(timeout_sec))
         if self._is_shutdown:
             return
-        if not self._context.ok():
+        ready_guards = wait_set.get_ready_entities('guard_condition')
+        if not self._context.ok() or self._sigint_gc.handle.pointer in ready_guards:
+            # rclpy shuts the context down from its signal thread after it triggered the
+            # guard: waiting for that could block for ever, the signal alone means stop
             raise ExternalShutdownException()
         if with_waitables:
             for waitable in self._waitables:
@@ -141,7 +144,9 @@ class LeanExecutor(SingleThreadedExecutor):
                     self.create_task(waitable.execute, waitable.take_data())
         for kind in ('guard_condition', 'timer', 'subscription', 'service', 'client'):
             by_pointer = self._by_pointer[kind]
-            for pointer in wait_set.get_ready_entities(kind):
+            ready = (ready_guards if kind == 'guard_condition'
+                     else wait_set.get_ready_entities(kind))
+            for pointer in ready:
                 entity = by_pointer.get(pointer)
                 if entity is not None and not self._stale:
                     self._execute(kind, entity)
