@@ -92,10 +92,11 @@ WRENCH_CONFIDENCE_RATIOS = (2.0, 1.2)   # second / best residual: above 'high', 
 
 
 def wrench_residuals(wrench: np.ndarray, moment_arms: np.ndarray, dtau: np.ndarray,
-                     positive: bool = True) -> np.ndarray:
+                     positive: bool = True, rows: np.ndarray | None = None) -> np.ndarray:
     """Residual norm [N] (8,) of the fit of each candidate cable; inf when its a <= 0.
 
     `positive` False: any sign of a (a contact that eases, e.g. under a Strategy 2 pay-out).
+    `rows` (8,) bool: the cables whose dtau the fit uses (None: all; a faulty sensor's is not).
 
     wrench (6, 8) desired wrench matrix, moment_arms (3, 8) R_d b_i [m] (world), dtau (8,) [N].
     """
@@ -108,16 +109,21 @@ def wrench_residuals(wrench: np.ndarray, moment_arms: np.ndarray, dtau: np.ndarr
         bx, by, bz = moment_arms[:, c]
         arm_skew = np.array([[0.0, -bz, by], [bz, 0.0, -bx], [-by, bx, 0.0]])
         columns = np.column_stack((kernel[:, c], force_part + moment_part @ arm_skew))
-        solution = np.linalg.lstsq(columns, dtau, rcond=None)[0]
-        error = columns @ solution - dtau
+        target = dtau
+        if rows is not None:
+            columns, target = columns[rows], dtau[rows]
+        solution = np.linalg.lstsq(columns, target, rcond=None)[0]
+        error = columns @ solution - target
         residuals[c] = math.sqrt(error @ error) if solution[0] > 0.0 or not positive \
             else np.inf
     return residuals
 
 
 def identify_wrench(dtau: np.ndarray, wrench: np.ndarray, moment_arms: np.ndarray,
-                    excluded: np.ndarray) -> Identification:
+                    excluded: np.ndarray, rows: np.ndarray | None = None) -> Identification:
     """Cable with the smallest wrench-fit residual among allowed cables with dtau > 0.
+
+    `rows` (8,) bool: cables whose dtau the fit uses (None: all).
 
     Confidence from the ratio of the second-best residual to the best one. Falls back to the
     largest dtau (confidence 'low') when no candidate fits with a > 0.
@@ -126,8 +132,8 @@ def identify_wrench(dtau: np.ndarray, wrench: np.ndarray, moment_arms: np.ndarra
     if not allowed.any():
         raise ValueError('excluded: every cable is excluded, nothing to identify')
     cable_max_dtau = _smallest(-dtau, allowed, 1)[0]
-    residuals = np.where(allowed & (dtau > 0.0), wrench_residuals(wrench, moment_arms, dtau),
-                         np.inf)
+    residuals = np.where(allowed & (dtau > 0.0),
+                         wrench_residuals(wrench, moment_arms, dtau, rows=rows), np.inf)
     best, second = np.sort(residuals)[:2]
     if not math.isfinite(best):
         return Identification(cable_max_dtau, cable_max_dtau, 'low')

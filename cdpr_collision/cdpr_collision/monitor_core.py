@@ -19,6 +19,12 @@ new detection in that time). While collisions are active the rule runs on delta_
 largest active pattern, each scaled by max(1, delta_tau_c / pattern_c) of its own cable c (a
 deepening push scales its pattern). A second collision is detected once a cable's residual
 exceeds that by T_h.
+
+Sensor faults (beyond the paper, `sensor_health.SensorHealth`, run first in every step): a
+cable whose dynamometer is flagged faulty carries no information, so its delta_tau is set to 0
+(no detection on it, no share in g(x) or f_eq, hence none in classification and end detection)
+and its row is left out of the wrench fit; it reports `sensor_fault` / `sensor_recovered`,
+never a collision.
 """
 
 import math
@@ -30,6 +36,7 @@ from cdpr_collision.classification import EndDetector, equivalent_force
 from cdpr_collision.detection import Detector
 from cdpr_collision.identification import (
     RANKINGS, g_values, identify, identify_wrench, pose_from_unit_vectors, wrench_residuals)
+from cdpr_collision.sensor_health import SensorHealth, SensorHealthParams
 from cdpr_msgs_py.events import make_event
 
 NUM_CABLES = 8
@@ -137,8 +144,10 @@ class CollisionMonitor:
     unit vectors, given per tick.
     """
 
-    def __init__(self, robot=None, params: MonitorParams | None = None):
+    def __init__(self, robot=None, params: MonitorParams | None = None,
+                 sensor_params: SensorHealthParams | None = None):
         self.robot = robot
+        self.sensor_health = SensorHealth(sensor_params)
         self.set_params(params or MonitorParams())
         self.reset()
 
@@ -160,6 +169,8 @@ class CollisionMonitor:
         self._detector.reset()
         self._state = IDLE
         self._holdoff_until = -np.inf
+        self.sensor_health.reset()
+        self._faulty = None
 
     @property
     def state(self) -> MonitorState:
@@ -174,16 +185,24 @@ class CollisionMonitor:
         return mask
 
     def step(self, t: float, tau_m: np.ndarray, tau_d: np.ndarray,
-             unit_d: np.ndarray) -> MonitorOutput:
-        """One tick: t [s], tau_m, tau_d (8,) [N], unit_d (3, 8) desired unit vectors (world)."""
+             unit_d: np.ndarray, held: np.ndarray | None = None) -> MonitorOutput:
+        """One tick: t [s], tau_m, tau_d (8,) [N], unit_d (3, 8) desired unit vectors (world),
+        held (8,) bool: readings the source marks as held in place of a non-finite one."""
         if np.shape(tau_m) != (NUM_CABLES,) or np.shape(tau_d) != (NUM_CABLES,):
             raise ValueError(f'tau_m/tau_d: expected 8 numbers each, got shapes '
                              f'{np.shape(tau_m)} and {np.shape(tau_d)}')
         if np.shape(unit_d) != (3, NUM_CABLES):
             raise ValueError(f'unit_d: expected shape (3, 8), got {np.shape(unit_d)}')
+        # --- sensor health: a faulty cable's residual carries no information -------------
+        managed = self._mask(('detected', 'managing', 'ended', 'recovering')) \
+            if self._records else None
+        self._faulty, sensor_events = self.sensor_health.update(t, tau_m, tau_d, held, managed)
         dtau = np.subtract(tau_m, tau_d)
+        if self._faulty is not None:
+            dtau[self._faulty] = 0.0
+        # ----------------------------------------------------------------------------------
         g = g_values(unit_d, dtau)
-        if not math.isfinite(g.sum()):     # NaN / inf in tau_m, tau_d or unit_d reach g
+        if not math.isfinite(g.sum()):     # NaN / inf in tau_d or unit_d reach g
             field = 'unit_d' if math.isfinite(dtau.sum()) else 'tau_m/tau_d'
             raise ValueError(f'{field}: expected finite numbers')
         slot = self._history_next
@@ -194,8 +213,8 @@ class CollisionMonitor:
                 and dtau.max() <= self.params.detection_threshold_n):
             self._detector.reset()      # fast path: nothing on record, nothing above T_h
             self._state = IDLE
-            return MonitorOutput(dtau, g, unit_d @ dtau, IDLE, [])
-        events: list = []
+            return MonitorOutput(dtau, g, unit_d @ dtau, IDLE, list(sensor_events))
+        events: list = list(sensor_events)
         self._retire(t)
         self._detect_and_identify(t, dtau, unit_d, events)
         f_eq = equivalent_force(unit_d, dtau, self._mask(('detected', 'managing')))
@@ -230,13 +249,17 @@ class CollisionMonitor:
             return np.zeros(NUM_CABLES)
         return np.median(self._history_dtau[inside], axis=0)
 
+    def _healthy_rows(self) -> np.ndarray | None:
+        """Cables (8,) bool whose reading the wrench fit may use (None: all)."""
+        return None if self._faulty is None else ~self._faulty
+
     def _identify(self, dtau, unit_d, excluded):
         if self.params.identification_method == 'wrench':
             if self.robot is None:
                 raise ValueError("identification_method: 'wrench' needs the robot model")
             _, rotation, geometry = pose_from_unit_vectors(self.robot, unit_d)
             return identify_wrench(dtau, geometry.wrench, rotation @ self.robot.anchors.T,
-                                   excluded)
+                                   excluded, self._healthy_rows())
         return identify(dtau, g_values(unit_d, dtau), excluded, self.params.g_ranking)
 
     def _detect_and_identify(self, t, dtau, unit_d, events) -> None:
@@ -305,8 +328,9 @@ class CollisionMonitor:
             return False
         _, rotation, geometry = pose_from_unit_vectors(self.robot, unit_d)
         arms = rotation @ self.robot.anchors.T
-        eased = wrench_residuals(geometry.wrench, arms, mean_dtau, positive=False)
-        new = wrench_residuals(geometry.wrench, arms, mean_dtau)
+        rows = self._healthy_rows()
+        eased = wrench_residuals(geometry.wrench, arms, mean_dtau, positive=False, rows=rows)
+        new = wrench_residuals(geometry.wrench, arms, mean_dtau, rows=rows)
         candidates = (~self._mask(('detected', 'managing', 'ended', 'recovering'))
                       & (mean_dtau > 0.0))
         record = min(active, key=lambda r: eased[r.cable])

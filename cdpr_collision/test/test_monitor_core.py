@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from cdpr_collision.monitor_core import PAPER_IDENTIFICATION, CollisionMonitor, MonitorParams
+from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_collision.synthetic import contact_residuals
 
 TAU_D = np.full(8, 15.0)
@@ -9,6 +10,9 @@ DT = 0.001
 # the static synthetic contacts satisfy eq. (13) exactly, where the |g| ranking identifies them
 # (paper's composite rule, detection tick, no baseline)
 ABS = {'g_ranking': 'abs', **PAPER_IDENTIFICATION}
+# these synthetic residuals step by more than any cable tension can move in one tick, which the
+# sensor-health spike check would take for a faulty sensor: it is off where they do
+STEPS = SensorHealthParams(sensor_spike_step_n=0.0)
 
 
 def _contact(robot, pose, geometry, cable, rise=10.0):
@@ -54,7 +58,7 @@ def test_single_collision_life_cycle(robot, pose, geometry):
 def test_minor_collision_is_reclassified_severe_later(robot, pose, geometry):
     weak = _contact(robot, pose, geometry, 3, rise=8.0)
     strong = _contact(robot, pose, geometry, 3, rise=40.0)
-    monitor = CollisionMonitor(robot, MonitorParams(severe_threshold_n=10.0, **ABS))
+    monitor = CollisionMonitor(robot, MonitorParams(severe_threshold_n=10.0, **ABS), STEPS)
     f_weak = np.linalg.norm(geometry.unit[:, np.arange(8) != 3] @ weak[np.arange(8) != 3])
     f_strong = np.linalg.norm(geometry.unit[:, np.arange(8) != 3] @ strong[np.arange(8) != 3])
     assert f_weak < 10.0 < f_strong
@@ -67,7 +71,7 @@ def test_minor_collision_is_reclassified_severe_later(robot, pose, geometry):
 
 
 def test_sequence_of_three_collisions(robot, pose, geometry):
-    monitor = CollisionMonitor(robot, MonitorParams(**ABS))
+    monitor = CollisionMonitor(robot, MonitorParams(**ABS), STEPS)
     contacts = {7: _contact(robot, pose, geometry, 7), 3: _contact(robot, pose, geometry, 3),
                 6: _contact(robot, pose, geometry, 6)}
     schedule = {7: (1.0, 2.0), 3: (10.0, 11.0), 6: (20.0, 21.0)}
@@ -104,10 +108,11 @@ def test_identification_window_averages_before_answering(robot, pose, geometry):
     assert states[120].phase == 'detected' and states[120].cable == 0
 
 
-@pytest.mark.parametrize('tau_m', [np.full(7, 1.0), np.array([np.nan] + [1.0] * 7)])
-def test_bad_input_is_refused(geometry, tau_m):
+@pytest.mark.parametrize('tau_m, tau_d', [(np.full(7, 1.0), np.zeros(8)),
+                                          (np.ones(8), np.array([np.nan] + [1.0] * 7))])
+def test_bad_input_is_refused(geometry, tau_m, tau_d):
     with pytest.raises(ValueError, match='tau_m'):
-        CollisionMonitor().step(0.0, tau_m, np.zeros(8), geometry.unit)
+        CollisionMonitor().step(0.0, tau_m, tau_d, geometry.unit)
 
 
 def test_bad_parameters_name_the_field():
@@ -131,7 +136,7 @@ def test_baseline_removes_a_collision_free_bias_before_identifying(robot, pose, 
     params = {'without': MonitorParams(baseline_window_s=0.0), 'with': MonitorParams()}
     found = {}
     for name, values in params.items():
-        events, _ = _run(CollisionMonitor(robot, values), geometry,
+        events, _ = _run(CollisionMonitor(robot, values, STEPS), geometry,
                          lambda t: bias + (contact if t >= 0.5 else 0.0), 0.0, 0.6)
         found[name] = [e for e in events if e['event'] == 'cable_identified'][0]
     assert found['with']['cable'] == 2
@@ -151,12 +156,13 @@ def test_reclassification_needs_the_force_to_hold(robot, pose, geometry):
 
     def spiky(t):           # one tick in 10 ms strong: noise, not a harder push
         return strong if t >= 1.0 and round(t * 1000) % 10 == 0 else weak
-    events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS)), geometry, spiky, 0.0, 1.5)
+    events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS), STEPS), geometry, spiky,
+                     0.0, 1.5)
     assert [e['severity'] for e in events if e['event'] == 'classified'] == ['minor']
-    events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS)), geometry,
+    events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS), STEPS), geometry,
                      lambda t: spiky(t + 1.0), 0.0, 0.5)        # spikes in the window
     assert [e['severity'] for e in events if e['event'] == 'classified'] == ['minor']
-    events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS)), geometry,
+    events, _ = _run(CollisionMonitor(robot, MonitorParams(**ABS), STEPS), geometry,
                      lambda t: strong if t >= 1.0 else weak, 0.0, 1.5)
     reclassified = [e for e in events if e.get('reclassified')]
     assert reclassified[0]['t'] == pytest.approx(1.05, abs=1.5e-3)

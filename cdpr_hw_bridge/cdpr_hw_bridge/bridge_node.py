@@ -12,6 +12,7 @@ Topics, services, parameters and time modes: see the package README.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -28,6 +29,7 @@ from std_srvs.srv import Trigger
 
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.backends import Backend, SimBackend, build_simulator
+from cdpr_hw_bridge.tension_guard import TensionGuard
 from cdpr_hw_bridge.udp_backend import UdpBackend
 from cdpr_hw_bridge.watchdog import CommandSupervisor, HoldingLaw, SupervisorState
 from cdpr_msgs_py import convert, names, qos
@@ -118,6 +120,8 @@ class HwBridgeNode(LifecycleNode):
         self._command_cdr = convert.JointStateCdr(names.WINCH_NAMES, ('effort',))
         self._backend: Backend | None = None
         self._supervisor: CommandSupervisor | None = None
+        self._tension_guard = TensionGuard(len(names.CABLE_NAMES))
+        self._tension_change_ns = 0
         self._timers = []
         self._active = False
         self._finished = False
@@ -195,6 +199,8 @@ class HwBridgeNode(LifecycleNode):
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Arm the publishers, start the backend and the tick."""
         self._supervisor.reset()
+        self._tension_guard.reset()
+        self._tension_change_ns = 0
         self._current = None
         self._submitted_for_ns: int | None = None
         self._submitted = None
@@ -266,6 +272,12 @@ class HwBridgeNode(LifecycleNode):
     def _on_sample(self, sample) -> None:
         if self._finished:
             return
+        tension, changed = self._tension_guard.clean(sample.tension_measured)
+        if tension is not sample.tension_measured:
+            sample = _with_tension(sample, tension)
+        if changed:
+            self._tension_change_ns = sample.stamp_ns
+            self._publish_tension_status()
         self._current = sample
         self._submitted_for_ns = None
         self._last_event_ns = self._steady.now().nanoseconds
@@ -424,14 +436,43 @@ class HwBridgeNode(LifecycleNode):
             'refused_total': str(sum(sup.refused.values())),
             **{f'refused_{k}': str(v) for k, v in sorted(sup.refused.items())},
             **{f'udp_{k}': str(v) for k, v in sorted(self._backend.counters().items())},
+            'tension_held_cables': ' '.join(map(str, self._tension_guard.held_cables)),
+            'nonfinite_tension_readings': str(self._tension_guard.nonfinite_readings),
         }
         status = DiagnosticStatus(
-            level=level, name=f'{self.get_namespace().strip("/")}/hw_bridge'.lstrip('/'),
+            level=level, name=names.status_name(self.get_namespace(), 'hw_bridge'),
             message=message, hardware_id='cdpr',
             values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
+        msg = DiagnosticArray(status=[status, self._tension_status()])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._pub_diag.publish(msg)
+
+    def _tension_status(self) -> DiagnosticStatus:
+        """The held-tension status (names.TENSION_SENSORS_STATUS): WARN while one is held."""
+        guard = self._tension_guard
+        held = guard.held_cables
+        values = {'stamp_ns': str(self._tension_change_ns),
+                  'held_cables': ' '.join(map(str, held)),
+                  'nonfinite_readings': str(guard.nonfinite_readings)}
+        return DiagnosticStatus(
+            level=DiagnosticStatus.WARN if held else DiagnosticStatus.OK,
+            name=names.status_name(self.get_namespace(), names.TENSION_SENSORS_STATUS),
+            message=f'non-finite reading held on cables {values["held_cables"]}' if held
+            else 'ok', hardware_id='cdpr',
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+
+    def _publish_tension_status(self) -> None:
+        """Publish the held-tension status now (a change, before that tick's measurement)."""
+        msg = DiagnosticArray(status=[self._tension_status()])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._pub_diag.publish(msg)
+
+
+def _with_tension(sample, tension: np.ndarray):
+    """``sample`` (a SimMeasurement or a udp Measurement) with other tension readings."""
+    if hasattr(sample, '_replace'):
+        return sample._replace(tension_measured=tension)
+    return dataclasses.replace(sample, tension_measured=tension)
 
 
 def _reason(error: Exception) -> str:

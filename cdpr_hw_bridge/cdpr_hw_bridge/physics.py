@@ -25,7 +25,7 @@ from cdpr_control.kinematics import cable_geometry, rotation_rpy
 from cdpr_hw_bridge.contact import (
     active_contact, contact_geometry, depth_for_force, push_normal)
 from cdpr_hw_bridge.mock_hardware import true_robot
-from cdpr_hw_bridge.sensors import Dynamometers, Encoders
+from cdpr_hw_bridge.sensors import DynamometerFaults, Dynamometers, Encoders
 from cdpr_hw_bridge.winch import WinchBank
 
 
@@ -106,7 +106,8 @@ class CraftSimulator:
                  start_pose=None):
         """Build the true robot and reset.
 
-        `scenario`: a `cdpr_msgs_py.scenario.Scenario` (its `collisions` are injected);
+        `scenario`: a `cdpr_msgs_py.scenario.Scenario` (its `collisions` and
+        `sensor_faults` are injected);
         `seed`: noise seed (default `scenario.seed`); `dt` [s]: tick; `start_pose`: (p (3,),
         R (3, 3)) of the trajectory start, default the robot's initial pose.
         """
@@ -121,6 +122,7 @@ class CraftSimulator:
                 raise ValueError(f'collisions.{index}.cable: expected 1..8, got {contact.cable}')
         self.seed = scenario.seed if seed is None else seed
         self.dt = float(dt)
+        self.sensor_faults = tuple(scenario.sensor_faults)
         if start_pose is None:
             start_pose = (nominal_robot.initial_position,
                           rotation_rpy(nominal_robot.initial_rpy))
@@ -156,6 +158,8 @@ class CraftSimulator:
         self.encoders.reset(self.winches.angle)
         self.dynamometers = Dynamometers(self.rng, self.config.dynamometer_noise_std_n,
                                          self.config.dynamometer_bias_std_n)
+        self.dynamometer_faults = DynamometerFaults(self.sensor_faults, self.dt,
+                                                    self.robot.num_cables)
         self.tension = tension
         self.applied = np.zeros(self.robot.num_cables)
         self._depth = 0.0
@@ -299,7 +303,8 @@ class CraftSimulator:
             t=self.t, stamp_ns=self.tick * round(self.dt * 1e9), q=q, q_dot=q_dot,
             applied_torque=self.applied.copy(),
             cable_lengths=self.nominal.zero_angle_length - self.nominal.drum_radius * q,
-            tension_measured=self.dynamometers.read(self.tension),
+            tension_measured=self.dynamometer_faults.apply(
+                self.tick, self.dynamometers.read(self.tension)),
             tension_true=self.tension.copy(), p=self.p.copy(), R=self.R.copy(),
             twist=self.v.copy(), contact_cable=cable, contact_force=force.copy(),
             contact_point=point.copy())

@@ -5,6 +5,11 @@
   `velocity_filter_hz`; 0 = raw difference).
 - Dynamometer (at the platform anchor): true tension + a per-cable bias + white Gaussian noise,
   from the scenario's numpy Generator, so the same seed gives identical readings.
+- Dynamometer faults (scenario ``sensor_faults``, :class:`DynamometerFaults`): while a fault is
+  active the reading of its cable is replaced after the noise is drawn (so the other cables'
+  readings stay those of the fault-free run): dropout -> exactly 0 N; stuck -> the last reading
+  before the fault, bit-identical; spike -> single-tick outliers of alternately +/- magnitude
+  every ``interval``; nan -> NaN.
 - Measured cable length: the unstretched length estimate `l_u = L0 - r_d q` from the quantised
   encoder angle with the *nominal* drum model (what the controller and eq. (19) use as l_u).
 """
@@ -59,3 +64,42 @@ class Dynamometers:
         """Measured tensions (8,) [N] for the true `tension` (8,)."""
         noise = self.rng.normal(0.0, self.noise_std, tension.shape) if self.noise_std else 0.0
         return tension + self.bias + noise
+
+
+class DynamometerFaults:
+    """Scripted dynamometer faults (`cdpr_msgs_py.scenario.SensorFault`, cables 1..8)."""
+
+    def __init__(self, faults, dt: float, count: int = 8):
+        """`faults`: the scenario's sensor faults; `dt` [s]: the tick."""
+        self.dt = dt
+        self.faults = tuple(faults)
+        for index, fault in enumerate(self.faults):
+            if not 1 <= fault.cable <= count:
+                raise ValueError(f'sensor_faults.{index}.cable: expected 1..{count}, '
+                                 f'got {fault.cable}')
+        # fault windows and spike periods in whole ticks: exact on float tick times
+        self._ticks = [(round(f.start / dt), round(f.end / dt),
+                        max(1, round(f.interval / dt)) if f.kind == 'spike' else 0)
+                       for f in self.faults]
+        self._last = None
+
+    def apply(self, tick: int, reading: np.ndarray) -> np.ndarray:
+        """The reported readings (8,) [N] at tick `tick` for the fault-free `reading` (8,)."""
+        if not self.faults:
+            return reading
+        out = reading.copy()
+        for fault, (first, end, period) in zip(self.faults, self._ticks):
+            if not first <= tick < end:
+                continue
+            c = fault.cable - 1
+            if fault.kind == 'dropout':
+                out[c] = 0.0
+            elif fault.kind == 'stuck':
+                out[c] = reading[c] if self._last is None else self._last[c]
+            elif fault.kind == 'nan':
+                out[c] = math.nan
+            elif (tick - first) % period == 0:
+                sign = 1.0 if (tick - first) // period % 2 == 0 else -1.0
+                out[c] = reading[c] + sign * fault.magnitude
+        self._last = out
+        return out

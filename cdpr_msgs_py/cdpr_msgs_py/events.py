@@ -82,6 +82,7 @@ EVENT_FIELDS = {
     'collision_ended': {'cable': _cable},
     'recovered': {'cable': _cable},
     'sensor_fault': {'cable': _cable, 'kind': _text},
+    'sensor_recovered': {'cable': _cable, 'kind': _text, 'duration': _non_negative},
 }
 EVENT_KINDS = tuple(EVENT_FIELDS)
 

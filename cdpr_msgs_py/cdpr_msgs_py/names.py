@@ -42,6 +42,15 @@ SIM_CONTACT = 'sim/contact'
 SIM_CONTACT_POINT = 'sim/contact_point'
 DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
+#: /diagnostics status of the bridge's held (non-finite) tension readings, named
+#: '<namespace>/hw_bridge/tension_sensors'; keys stamp_ns (tick of the last change),
+#: held_cables (space-separated 1..8), nonfinite_readings; published on change and at 1 Hz
+TENSION_SENSORS_STATUS = 'hw_bridge/tension_sensors'
+
+
+def status_name(namespace: str, name: str) -> str:
+    """/diagnostics status ``name`` of the cell in ``namespace``: 'cdpr/hw_bridge/...'."""
+    return f'{namespace.strip("/")}/{name}'.lstrip('/')
 
 
 class TopicSpec(NamedTuple):

@@ -10,8 +10,13 @@ Each contact: ``cable`` 1..8, ``start`` [s] >= 0 (before the end of the scenario
 or ``force`` [N] > 0, ``position`` in (0, 1) (fraction along the cable from the platform
 anchor), ``direction`` (3,) push direction, not zero (its component along the cable is removed
 at run time), ``rise`` [s] >= 0 ramp in / out with 2 * rise <= duration. Contacts on one cable
-must not overlap in time. Unknown keys are refused; errors name the field with 0-based list
-indices, e.g. ``collisions.1.cable: expected an integer 1..8, got 9``.
+must not overlap in time. Optional ``sensor_faults`` (list, may be empty or absent): scripted
+faults of one cable's dynamometer reading, each ``cable`` 1..8, ``kind`` (dropout | stuck | spike
+| nan, defined in :class:`SensorFault`), ``start`` [s] >= 0 (before the end of the scenario),
+``duration`` [s] > 0 and, for ``spike`` only, ``magnitude`` [N] > 0 and optional ``interval``
+[s] > 0 (default 0.05); faults on one cable must not overlap in time. Unknown keys are refused;
+errors name the field with 0-based list indices, e.g. ``collisions.1.cable: expected an integer
+1..8, got 9`` or ``sensor_faults.0.kind: expected one of ...``.
 """
 
 from dataclasses import dataclass
@@ -27,8 +32,11 @@ from cdpr_msgs_py.yaml_fields import (
 
 MANAGEMENT_MODES = ('auto', 'off', 'strategy1', 'strategy2')
 SCENARIO_KEYS = ('name', 'description', 'duration', 'seed', 'trajectory', 'collisions',
-                 'management', 'realtime')
+                 'management', 'realtime', 'sensor_faults')
 CONTACT_KEYS = ('cable', 'start', 'duration', 'depth', 'force', 'position', 'direction', 'rise')
+SENSOR_FAULT_KINDS = ('dropout', 'stuck', 'spike', 'nan')
+SENSOR_FAULT_KEYS = ('cable', 'kind', 'start', 'duration', 'magnitude', 'interval')
+DEFAULT_SPIKE_INTERVAL_S = 0.05
 _MIN_DIRECTION_NORM = 1e-9
 
 
@@ -75,10 +83,8 @@ class Contact:
     __hash__ = None
 
 
-def _contact_fields(node, path: str) -> dict:
-    """Validate one contact mapping; return its fields (direction as a read-only array)."""
-    node = to_mapping(node, path)
-    reject_unknown_keys(node, CONTACT_KEYS, path)
+def _cable_field(node, path: str) -> int:
+    """The required ``cable`` of ``node`` as an int 1..8."""
     if 'cable' not in node:
         raise ConfigError(join_path(path, 'cable'), 'required field is missing')
     cable = node['cable']
@@ -86,9 +92,17 @@ def _contact_fields(node, path: str) -> dict:
             or not 1 <= cable <= N_CABLES:
         raise ConfigError(join_path(path, 'cable'),
                           f'expected an integer 1..{N_CABLES}, got {cable!r}')
+    return int(cable)
+
+
+def _contact_fields(node, path: str) -> dict:
+    """Validate one contact mapping; return its fields (direction as a read-only array)."""
+    node = to_mapping(node, path)
+    reject_unknown_keys(node, CONTACT_KEYS, path)
+    cable = _cable_field(node, path)
     duration = get_number(node, 'duration', path, min_exclusive=0.0)
     fields = {
-        'cable': int(cable),
+        'cable': cable,
         'start': get_number(node, 'start', path, min=0.0),
         'duration': duration,
         'depth': get_number(node, 'depth', path, min_exclusive=0.0, default=None),
@@ -112,6 +126,69 @@ def _contact_fields(node, path: str) -> dict:
 
 
 @dataclass(frozen=True)
+class SensorFault:
+    """A scripted fault of cable ``cable``'s (1..8) dynamometer reading over
+    [``start``, ``start + duration``) [s].
+
+    Kinds (what the mock hardware then reports for that cable):
+    - ``dropout``: the amplifier output is lost, the reading is exactly 0 N (no bias, no noise);
+    - ``stuck``: the reading holds its last value before ``start`` exactly (bit-identical);
+    - ``spike``: single-tick outliers of alternately +``magnitude`` and -``magnitude`` [N] added
+      to the reading, the first at ``start``, then every ``interval`` [s];
+    - ``nan``: the hardware hands a NaN.
+    """
+
+    cable: int
+    kind: str
+    start: float
+    duration: float
+    magnitude: float | None = None
+    interval: float | None = None
+
+    def __post_init__(self):
+        fields = {key: getattr(self, key) for key in SENSOR_FAULT_KEYS
+                  if getattr(self, key) is not None}
+        for key, value in _sensor_fault_fields(fields, 'sensor_fault').items():
+            object.__setattr__(self, key, value)
+
+    @property
+    def end(self) -> float:
+        """Time the fault ends [s]."""
+        return self.start + self.duration
+
+    def to_mapping(self) -> dict:
+        """Return the fault as a YAML-ready mapping."""
+        return {key: getattr(self, key) for key in SENSOR_FAULT_KEYS
+                if getattr(self, key) is not None}
+
+
+def _sensor_fault_fields(node, path: str) -> dict:
+    """Validate one sensor-fault mapping; return its fields."""
+    node = to_mapping(node, path)
+    reject_unknown_keys(node, SENSOR_FAULT_KEYS, path)
+    fields = {
+        'cable': _cable_field(node, path),
+        'kind': get_str(node, 'kind', path, choices=SENSOR_FAULT_KINDS),
+        'start': get_number(node, 'start', path, min=0.0),
+        'duration': get_number(node, 'duration', path, min_exclusive=0.0),
+        'magnitude': get_number(node, 'magnitude', path, min_exclusive=0.0, default=None),
+        'interval': get_number(node, 'interval', path, min_exclusive=0.0, default=None),
+    }
+    if fields['kind'] == 'spike':
+        if fields['magnitude'] is None:
+            raise ConfigError(join_path(path, 'magnitude'),
+                              'required for kind spike (outlier size [N])')
+        if fields['interval'] is None:
+            fields['interval'] = DEFAULT_SPIKE_INTERVAL_S
+    else:
+        for key in ('magnitude', 'interval'):
+            if fields[key] is not None:
+                raise ConfigError(join_path(path, key),
+                                  f"only for kind spike, not {fields['kind']!r}")
+    return fields
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario: run ``duration`` [s] of ``trajectory`` with ``collisions``."""
 
@@ -123,9 +200,11 @@ class Scenario:
     name: str | None = None
     description: str = ''
     realtime: bool = False
+    sensor_faults: tuple[SensorFault, ...] = ()
 
     def __post_init__(self):
         object.__setattr__(self, 'collisions', tuple(self.collisions))
+        object.__setattr__(self, 'sensor_faults', tuple(self.sensor_faults))
         _check_scenario(self, '')
 
     def to_mapping(self) -> dict:
@@ -136,11 +215,14 @@ class Scenario:
                    'realtime': self.realtime}
         if self.name is not None:
             mapping['name'] = self.name
+        if self.sensor_faults:
+            mapping['sensor_faults'] = [fault.to_mapping() for fault in self.sensor_faults]
         return mapping
 
 
 def _check_scenario(scenario: Scenario, path: str) -> None:
-    """Cross-field checks: modes, contacts within the run and not overlapping per cable."""
+    """Cross-field checks: modes, contacts and sensor faults within the run and not
+    overlapping per cable."""
     node = {key: getattr(scenario, key) for key in ('duration', 'seed', 'trajectory',
                                                     'management', 'description', 'realtime')}
     get_number(node, 'duration', path, min_exclusive=0.0)
@@ -172,6 +254,31 @@ def _check_scenario(scenario: Scenario, path: str) -> None:
                 f'overlaps collisions.{previous} on cable {contact.cable} '
                 f'({other.start:g}..{other.end:g} s)')
         last_on_cable[contact.cable] = index
+    _check_sensor_faults(scenario, path)
+
+
+def _check_sensor_faults(scenario: Scenario, path: str) -> None:
+    """Sensor faults: inside the run, not overlapping on one cable."""
+    base = join_path(path, 'sensor_faults')
+    for index, fault in enumerate(scenario.sensor_faults):
+        field = join_path(base, index)
+        if not isinstance(fault, SensorFault):
+            raise ConfigError(field, f'expected a SensorFault, got {type(fault).__name__}')
+        if fault.start >= scenario.duration:
+            raise ConfigError(join_path(field, 'start'),
+                              f'{fault.start:g} s is not before the end of the scenario '
+                              f'({scenario.duration:g} s)')
+    faults = scenario.sensor_faults
+    last_on_cable = {}
+    for index in sorted(range(len(faults)), key=lambda i: (faults[i].start, i)):
+        fault = faults[index]
+        previous = last_on_cable.get(fault.cable)
+        if previous is not None and fault.start < faults[previous].end:
+            other = faults[previous]
+            raise ConfigError(join_path(join_path(base, index), 'start'),
+                              f'overlaps sensor_faults.{previous} on cable {fault.cable} '
+                              f'({other.start:g}..{other.end:g} s)')
+        last_on_cable[fault.cable] = index
 
 
 def _trajectory_reference(text: str, source: Path | None) -> str:
@@ -190,6 +297,9 @@ def scenario_from_mapping(data, source: Path | None = None) -> Scenario:
         management = 'off'
     contacts = tuple(Contact(**_contact_fields(item, join_path('collisions', index)))
                      for index, item in enumerate(get_list(data, 'collisions', default=[])))
+    sensor_faults = tuple(
+        SensorFault(**_sensor_fault_fields(item, join_path('sensor_faults', index)))
+        for index, item in enumerate(get_list(data, 'sensor_faults', default=[])))
     default_name = source.stem if source is not None else None
     return Scenario(
         duration=get_number(data, 'duration', min_exclusive=0.0),
@@ -200,6 +310,7 @@ def scenario_from_mapping(data, source: Path | None = None) -> Scenario:
         name=get_str(data, 'name', default=default_name),
         description=get_str(data, 'description', default='', allow_empty=True),
         realtime=get_bool(data, 'realtime', default=False),
+        sensor_faults=sensor_faults,
     )
 
 
