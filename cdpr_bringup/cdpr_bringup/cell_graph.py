@@ -12,6 +12,7 @@ from pathlib import Path
 
 import yaml
 
+from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_msgs_py.names import DEFAULT_NAMESPACE
 from cdpr_msgs_py.paths import share_dir
 
@@ -36,8 +37,13 @@ def default_params_file() -> Path:
 def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_dir: Path | None,
                time_mode: str = 'lockstep', management: str = 'auto',
                record: bool = True) -> list[NodeSpec]:
-    """Nodes of one cell run; ``out_dir`` receives events.jsonl and bag/ (None: nothing saved)."""
+    """Nodes of one cell run; ``out_dir`` receives events.jsonl and bag/ (None: nothing saved).
+
+    The monitor is told the mock dynamometers' noise (``sensor_noise_std_n``): with noisy
+    readings a bit-identical repeat means a stuck sensor.
+    """
     events = str(out_dir / 'events.jsonl') if out_dir is not None else ''
+    noise = load_hardware(hardware_file).dynamometer_noise_std_n
     sim_time = {'use_sim_time': True}
     nodes = [
         NodeSpec('cdpr_hw_bridge', 'hw_bridge', 'hw_bridge', {
@@ -47,7 +53,8 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
         NodeSpec('cdpr_control', 'controller', 'controller', {
             **sim_time, 'robot_file': str(robot_file), 'scenario_file': str(scenario_file)}),
         NodeSpec('cdpr_collision', 'monitor', 'monitor', {
-            **sim_time, 'robot_file': str(robot_file), 'events_file': events}),
+            **sim_time, 'robot_file': str(robot_file), 'events_file': events,
+            'sensor_noise_std_n': float(noise)}),
         NodeSpec('cdpr_collision', 'arbiter', 'arbiter', {
             **sim_time, 'robot_file': str(robot_file), 'events_file': events,
             'mode': management}),

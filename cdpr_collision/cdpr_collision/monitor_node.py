@@ -2,8 +2,10 @@
 
 Subscribes `cables/measured` (tau_m = effort), `cables/desired` (tau_d = effort) and
 `platform/desired_pose`, paired by header.stamp; optionally `management/command` (to show the
-strategy). Publishes `collision/residuals` every paired tick, `collision/state` (latched) on
-change and at 10 Hz, `/diagnostics` at 1 Hz. Core: `monitor_core.CollisionMonitor`.
+strategy) and `/diagnostics` (the bridge's `hw_bridge/tension_sensors` status: readings it holds
+in place of non-finite ones, applied from its `stamp_ns` on). Publishes `collision/residuals`
+every paired tick, `collision/state` (latched) on change and at 10 Hz, `/diagnostics` at 1 Hz.
+Core: `monitor_core.CollisionMonitor` (with its `sensor_health.SensorHealth`).
 """
 
 
@@ -18,6 +20,7 @@ from cdpr_collision.identification import RANKINGS
 from cdpr_collision.monitor_core import IDENTIFICATION_METHODS, CollisionMonitor, MonitorParams
 from cdpr_collision.node_common import EventSink, core_params, publish_status
 from cdpr_collision.pairing import StampPairer
+from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
@@ -67,6 +70,20 @@ PARAMS = (
                   choices=RANKINGS),
     ParameterSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification', 's',
                   0.0, 10.0),
+    ParameterSpec('sensor_spike_step_n', 10.0, 'a tension step above this in one tick is a '
+                  'sensor spike (0 = off)', 'N', 0.0, 1000.0),
+    ParameterSpec('sensor_dropout_threshold_n', 0.5, 'a reading below this is a dropout while '
+                  'tau_d is above sensor_dropout_expected_n (0 = off)', 'N', 0.0, 100.0),
+    ParameterSpec('sensor_dropout_expected_n', 3.0, 'tau_d above which a near-zero reading is '
+                  'a dropout', 'N', 0.0, 1000.0),
+    ParameterSpec('sensor_dropout_hold_s', 0.02, 'a dropout needs the low reading this long '
+                  '(at once after a jump)', 's', 0.0, 10.0),
+    ParameterSpec('sensor_noise_std_n', 0.0, 'dynamometer noise std; > 0 enables the stuck '
+                  'check (0 = readings may repeat)', 'N', 0.0, 100.0),
+    ParameterSpec('sensor_stuck_hold_s', 0.05, 'bit-identical readings this long are a stuck '
+                  'sensor', 's', 0.0, 10.0),
+    ParameterSpec('sensor_readmit_hold_s', 0.5, 'a faulty cable is re-admitted after this long '
+                  'without a flag', 's', 0.0, 60.0),
 )
 
 
@@ -78,10 +95,16 @@ class MonitorNode(Node):
         self._values = declare_parameters(self, PARAMS, self._on_param)
         values = self._values
         self._robot = load_robot(resolve_named('robot', values['robot_file']))
-        self._core = CollisionMonitor(self._robot, core_params(MonitorParams, values))
+        self._core = CollisionMonitor(self._robot, core_params(MonitorParams, values),
+                                      core_params(SensorHealthParams, values))
+        self._held = None               # (8,) bool of the bridge's held readings, or None
+        self._held_changes = []         # [(stamp_ns, held or None)] not yet applied
+        self._bridge_status = names.status_name(self.get_namespace(),
+                                                names.TENSION_SENSORS_STATUS)
         self._pairer = StampPairer(('measured', 'desired', 'pose'), values['pairing_depth'])
         self._events = EventSink(self, values['events_file'])
-        self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'management': 0, 'core': 0}
+        self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'management': 0, 'core': 0,
+                        'tension_status': 0}
         self._last_stamp_ns = 0
         self._last_f_eq_norm = 0.0
         self._published_state = None
@@ -107,12 +130,17 @@ class MonitorNode(Node):
                                  raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
                                  qos.COMMAND, raw=True)
+        self.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics,
+                                 qos.DIAGNOSTICS)
         self.create_timer(0.1, self._publish_state)
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _on_param(self, name: str, value) -> None:
         self._values[name] = value
-        self._core.set_params(core_params(MonitorParams, self._values))
+        if name.startswith('sensor_'):
+            self._core.sensor_health.set_params(core_params(SensorHealthParams, self._values))
+        else:
+            self._core.set_params(core_params(MonitorParams, self._values))
 
     def _refuse(self, stream: str, error: Exception) -> None:
         self.refused[stream] += 1
@@ -137,6 +165,26 @@ class MonitorNode(Node):
             return
         self._add('pose', stamp_ns, pose)
 
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """The bridge's tension_sensors status: which readings it holds, from which tick."""
+        for status in msg.status:
+            if status.name != self._bridge_status:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                stamp_ns = int(values['stamp_ns'])
+                cables = [int(c) for c in values['held_cables'].split()]
+                if not all(1 <= c <= 8 for c in cables):
+                    raise ValueError(f'held_cables: expected cables 1..8, got {cables}')
+            except (KeyError, ValueError) as error:
+                self._refuse('tension_status', error)
+                continue
+            held = np.zeros(8, dtype=bool)
+            held[[c - 1 for c in cables]] = True
+            if self._held_changes and stamp_ns <= self._held_changes[-1][0]:
+                continue            # the 1 Hz repeat of a change already queued
+            self._held_changes.append((stamp_ns, held if cables else None))
+
     def _on_management(self, raw: bytes) -> None:
         """A serialised management JointState (layout: cdpr_msgs_py.management)."""
         try:
@@ -158,9 +206,11 @@ class MonitorNode(Node):
     def _process(self, stamp_ns: int, samples: dict) -> None:
         position, rotation = samples['pose']
         unit = cable_geometry(self._robot, position, rotation).unit
+        while self._held_changes and self._held_changes[0][0] <= stamp_ns:
+            self._held = self._held_changes.pop(0)[1]
         try:
             out = self._core.step(stamp_ns / NS_PER_S, samples['measured'],
-                                  samples['desired'], unit)
+                                  samples['desired'], unit, self._held)
         except ValueError as error:
             self._refuse('core', error)
             return
@@ -191,12 +241,17 @@ class MonitorNode(Node):
         self._published_state = (self._core.state, state.strategy)
 
     def _publish_diagnostics(self) -> None:
+        faults = self._core.sensor_health.faults
         values = {'paired': self._pairer.paired, 'unpaired_dropped': self._pairer.dropped,
                   **{f'refused_{k}': v for k, v in self.refused.items()},
-                  'phase': self._core.state.phase}
+                  'phase': self._core.state.phase,
+                  'sensor_faults': ' '.join(f'{c}:{k}' for c, k in faults.items())}
         bad = self._pairer.dropped or any(self.refused.values())
-        publish_status(self, self._diagnostics_pub, bad,
-                       'inputs refused or dropped' if bad else 'ok', values)
+        message = 'inputs refused or dropped' if bad else 'ok'
+        if faults:
+            message = f'tension sensor faults on cables {" ".join(map(str, faults))}' + (
+                f'; {message}' if bad else '')
+        publish_status(self, self._diagnostics_pub, bad or bool(faults), message, values)
 
     def destroy_node(self):
         self._events.close()

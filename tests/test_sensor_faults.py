@@ -1,0 +1,64 @@
+"""Tension-sensor faults on the whole cell (real processes over DDS, lockstep): the scenario
+`tests/scenarios/sensor_faults.yaml` holds the start pose without contact while the mock
+dynamometers of cables 1, 3, 5 and 7 drop out, stick, spike and hand NaN. Each faulted cable is
+reported as `sensor_fault` with its kind and re-admitted (`sensor_recovered`); nothing is taken
+for a collision, no management starts, and nothing non-finite is published.
+"""
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64MultiArray
+
+from fault_utils import CellUnderTest, activate_bridge, cell_specs, non_finite_in
+from cdpr_hw_bridge.bridge_node import FINISHED_QOS
+from cdpr_msgs_py import names
+from cdpr_msgs_py.events import read_events
+
+pytestmark = [pytest.mark.graph, pytest.mark.timeout(120)]
+CELL = ['hw_bridge', 'controller', 'monitor', 'arbiter']
+STREAMS = {names.CABLES_MEASURED: JointState, names.COLLISION_RESIDUALS: Float64MultiArray,
+           names.MANAGEMENT_COMMAND: JointState}
+FAULTS = {1: 'dropout', 3: 'stuck', 5: 'spike', 7: 'nan'}
+
+
+def test_sensor_faults_are_reported_never_as_collisions(tmp_path):
+    cell = CellUnderTest(cell_specs('sensor_faults', tmp_path), tmp_path)
+    try:
+        cell.start()
+        watcher = cell.watch(STREAMS)
+        finished = watcher.collect('/cdpr/hw_bridge/finished', Bool, FINISHED_QOS)
+        watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
+        activate_bridge(watcher, cell.group.check_alive)
+        watcher.wait_until(lambda: any(m.data for m in finished), 90, 'hw_bridge finished',
+                           cell.group.check_alive)
+        events_file = tmp_path / 'events.jsonl'
+
+        def recovered():
+            events = read_events(events_file) if events_file.is_file() else []
+            return len([e for e in events if e['event'] == 'sensor_recovered']) == len(FAULTS)
+        watcher.wait_until(recovered, 10, 'every faulted cable re-admitted',
+                           cell.group.check_alive)
+        watcher.wait_until(lambda: 'cdpr/hw_bridge/tension_sensors' in cell.diagnostics
+                           and 'cdpr/monitor' in cell.diagnostics, 5,
+                           'bridge and monitor diagnostics', cell.group.check_alive)
+    finally:
+        cell.close()
+
+    events = read_events(events_file)
+    faults = {e['cable']: e['kind'] for e in events if e['event'] == 'sensor_fault'}
+    assert faults == FAULTS
+    assert {e['cable']: e['kind'] for e in events if e['event'] == 'sensor_recovered'} == FAULTS
+    kinds = {e['event'] for e in events}
+    assert not kinds & {'collision_detected', 'cable_identified', 'management_started'}, events
+    for topic in STREAMS:
+        assert len(cell.streams[topic]) > 3000, topic
+        bad = non_finite_in(cell.streams[topic])
+        assert not bad, f'{topic}: non-finite values published: {bad[:5]}'
+    # management commands all nominal: no ceiling lowered, no pay-out, no faded feedback
+    for msg in cell.streams[names.MANAGEMENT_COMMAND]:
+        assert not any(msg.position) and all(v == 1.0 for v in msg.velocity)
+    bridge = cell.status_values('cdpr/hw_bridge')
+    assert int(bridge['nonfinite_tension_readings']) == 1000      # cable 7, 1 s at 1 kHz
+    assert cell.status_values('cdpr/hw_bridge/tension_sensors')['held_cables'] == ''
+    assert cell.diagnostics['cdpr/hw_bridge/tension_sensors'].level == DiagnosticStatus.OK
