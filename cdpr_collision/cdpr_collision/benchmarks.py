@@ -3,7 +3,8 @@
 - `run()`: per-tick cost of one monitor + arbiter core step and the synthetic identification
   accuracy (always available);
 - `identification_accuracy_composite` / `identification_accuracy_max_dtau`,
-  `detection_delay_ms_p50`, `false_alarms_nominal`: on the physics simulator
+  `detection_delay_ms_p50`, `false_alarms_nominal`, `sensor_faults_nominal`: on the physics
+  simulator
   (`cdpr_hw_bridge.physics.CraftSimulator` through `cdpr_bringup.cell_core`), when installed.
   They run in fork-server worker processes: call them from a script's
   `if __name__ == '__main__':` block.
@@ -21,6 +22,7 @@ import yaml
 from cdpr_collision.arbiter_core import Arbiter
 from cdpr_collision.identification import RANKINGS, g_values, identify
 from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
+from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_collision.synthetic import contact_residuals
 from cdpr_control.kinematics import cable_geometry, rotation_rpy
 from cdpr_control.robot import load_robot
@@ -50,7 +52,8 @@ def collision_step_us(ticks: int = 5000, seed: int = 0) -> dict:
     clock = time.perf_counter_ns
     figures = {}
     for label, offset in (('', np.zeros(8)), ('_managing', push)):
-        monitor, arbiter = CollisionMonitor(robot), Arbiter(robot)
+        monitor = CollisionMonitor(robot, None, SensorHealthParams(sensor_noise_std_n=1.0))
+        arbiter = Arbiter(robot)
         costs = np.empty(ticks)
         for k in range(ticks):
             t = k * 1e-3
@@ -253,25 +256,38 @@ def detection_delay_ms_p50(contacts: int = 200, seed: int = 0) -> float:
     return identification_suite(contacts, seed)['detection_delay_ms_p50']
 
 
-def _nominal_detections(seed: int, duration_s: float) -> int:
+def _nominal_alarms(seed: int, duration_s: float) -> tuple[int, int]:
+    """(collision detections, sensor faults) of one contact-free run."""
     from cdpr_bringup.cell_core import run_cell_inprocess
     from cdpr_hw_bridge.mock_hardware import load_hardware
     from cdpr_msgs_py.scenario import Scenario
 
     robot = load_robot(ROBOT_FILE)
+    hardware = load_hardware()
     scenario = Scenario(duration=duration_s, seed=seed, trajectory='craft_8phase',
                         management='off')
-    out = run_cell_inprocess(scenario, robot, load_hardware(), monitor=CollisionMonitor(robot),
-                             seed=seed)
-    return sum(e['event'] == 'collision_detected' for o in out['monitor'] for e in o.events)
+    monitor = CollisionMonitor(robot, None, SensorHealthParams(
+        sensor_noise_std_n=hardware.dynamometer_noise_std_n))
+    out = run_cell_inprocess(scenario, robot, hardware, monitor=monitor, seed=seed)
+    events = [e['event'] for o in out['monitor'] for e in o.events]
+    return events.count('collision_detected'), events.count('sensor_fault')
+
+
+def nominal_alarms(runs: int = 10, duration_s: float = 60.0, seed: int = 0,
+                   workers: int = 2) -> dict:
+    """Collision detections (`false_alarms_nominal`) and sensor faults
+    (`sensor_faults_nominal`) of the cell's monitor over `runs` seeded contact-free runs of the
+    trajectory."""
+    with _pool(workers) as pool:
+        counts = list(pool.map(_nominal_alarms, range(seed, seed + runs), [duration_s] * runs))
+    return {'false_alarms_nominal': sum(c[0] for c in counts),
+            'sensor_faults_nominal': sum(c[1] for c in counts)}
 
 
 def false_alarms_nominal(runs: int = 10, duration_s: float = 60.0, seed: int = 0,
                          workers: int = 2) -> int:
     """Detections of the default monitor over `runs` seeded contact-free runs of the trajectory."""
-    with _pool(workers) as pool:
-        counts = pool.map(_nominal_detections, range(seed, seed + runs), [duration_s] * runs)
-    return int(sum(counts))
+    return nominal_alarms(runs, duration_s, seed, workers)['false_alarms_nominal']
 
 
 def run(physics: bool = True) -> dict:
@@ -294,7 +310,7 @@ def run(physics: bool = True) -> dict:
         'identification_accuracy_max_dtau': suite['accuracy_max_dtau'],
         'identification_missed': suite['missed'],
         'detection_delay_ms_p50': suite['detection_delay_ms_p50'],
-        'false_alarms_nominal': false_alarms_nominal(),
+        **nominal_alarms(),
     })
     return figures
 

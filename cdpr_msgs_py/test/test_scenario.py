@@ -144,3 +144,43 @@ def test_scenario_round_trip(items, management, seed):
     scenario = scenario_from_mapping(data)
     assert scenario_from_mapping(yaml.safe_load(yaml.safe_dump(scenario.to_mapping()))) == \
         scenario
+
+
+FAULTS = [{'cable': 3, 'kind': 'dropout', 'start': 2.0, 'duration': 1.0},
+          {'cable': 5, 'kind': 'spike', 'start': 2.0, 'duration': 1.0, 'magnitude': 30.0}]
+
+
+def _set_fault(key, value, index=1):
+    def change(data):
+        data['sensor_faults'] = copy.deepcopy(FAULTS)
+        data['sensor_faults'][index][key] = value
+    return change
+
+
+def test_sensor_faults_load_and_round_trip():
+    scenario = scenario_from_mapping({**BASE, 'sensor_faults': copy.deepcopy(FAULTS)})
+    dropout, spike = scenario.sensor_faults
+    assert (dropout.cable, dropout.kind, dropout.magnitude, dropout.interval) == \
+        (3, 'dropout', None, None)
+    assert (spike.magnitude, spike.interval, spike.end) == (30.0, 0.05, 3.0)
+    assert scenario_from_mapping(scenario.to_mapping()) == scenario
+    assert 'sensor_faults' not in scenario_from_mapping(BASE).to_mapping()
+
+
+@pytest.mark.parametrize('change, match', [
+    (_set_fault('kind', 'drift'), r"^sensor_faults\.1\.kind: expected one of dropout, stuck"),
+    (_set_fault('cable', 9), r'^sensor_faults\.1\.cable: expected an integer 1\.\.8, got 9$'),
+    (_set_fault('start', 20.0), r'^sensor_faults\.1\.start: 20 s is not before the end'),
+    (_set_fault('duration', 0.0), r'^sensor_faults\.1\.duration: must be > 0'),
+    (_set_fault('magnitude', -2.0), r'^sensor_faults\.1\.magnitude: must be > 0'),
+    (_set_fault('interval', 0.0), r'^sensor_faults\.1\.interval: must be > 0'),
+    (_set_fault('magnitude', 2.0, 0), r"^sensor_faults\.0\.magnitude: only for kind spike"),
+    (_set_fault('cable', 3), r'^sensor_faults\.1\.start: overlaps sensor_faults\.0 on cable 3'),
+    (_set_fault('size', 1), r'^sensor_faults\.1\.size: unknown key'),
+    (lambda d: d.__setitem__('sensor_faults', [{'cable': 1, 'kind': 'spike', 'start': 1.0,
+                                                'duration': 1.0}]),
+     r'^sensor_faults\.0\.magnitude: required for kind spike'),
+])
+def test_bad_sensor_faults_name_the_field(change, match):
+    with pytest.raises(ConfigError, match=match):
+        scenario_from_mapping(_with(change))
