@@ -106,8 +106,8 @@ class CraftSimulator:
                  start_pose=None):
         """Build the true robot and reset.
 
-        `scenario`: a `cdpr_msgs_py.scenario.Scenario` (its `collisions` and
-        `sensor_faults` are injected);
+        `scenario`: a `cdpr_msgs_py.scenario.Scenario` (its `collisions` and, when it has
+        them, `sensor_faults` are injected);
         `seed`: noise seed (default `scenario.seed`); `dt` [s]: tick; `start_pose`: (p (3,),
         R (3, 3)) of the trajectory start, default the robot's initial pose.
         """
@@ -122,7 +122,7 @@ class CraftSimulator:
                 raise ValueError(f'collisions.{index}.cable: expected 1..8, got {contact.cable}')
         self.seed = scenario.seed if seed is None else seed
         self.dt = float(dt)
-        self.sensor_faults = tuple(scenario.sensor_faults)
+        self.sensor_faults = tuple(getattr(scenario, 'sensor_faults', ()))
         if start_pose is None:
             start_pose = (nominal_robot.initial_position,
                           rotation_rpy(nominal_robot.initial_rpy))

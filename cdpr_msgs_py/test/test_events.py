@@ -22,6 +22,7 @@ VALID = {
     'collision_ended': dict(cable=8),
     'recovered': dict(cable=8),
     'sensor_fault': dict(cable=2, kind='stuck'),
+    'sensor_recovered': dict(cable=2, kind='stuck', duration=1.5),
 }
 
 
@@ -58,6 +59,7 @@ def test_numpy_values_are_converted_and_extras_kept():
     ('management_started', dict(cable=1, strategy=3), 'strategy: expected strategy 1 or 2'),
     ('escalated', dict(cable=1, from_strategy=1, to_strategy=1.0), 'to_strategy: expected'),
     ('sensor_fault', dict(cable=1, kind=''), 'kind: expected a non-empty string'),
+    ('sensor_recovered', dict(cable=1, kind='nan', duration=-1.0), 'duration: expected >= 0'),
     ('recovered', dict(cable=1, extra=float('inf')), 'not serialisable as strict JSON'),
     ('recovered', dict(cable=1, extra=object()), 'not serialisable'),
 ])
