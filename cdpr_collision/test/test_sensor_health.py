@@ -73,7 +73,7 @@ def test_low_reading_of_a_managed_or_lightly_loaded_cable_is_no_dropout():
     assert _run(health, readings, managed=managed)[0] == []
     low_tau_d = TAU_D.copy()
     low_tau_d[0] = 1.0                  # tau_min: a reading near 0 is plausible
-    smooth = _noisy(300) * 0.0 + low_tau_d
+    smooth = np.tile(low_tau_d, (300, 1))
     smooth[:, 0] = np.linspace(1.0, 0.2, 300)
     assert _run(SensorHealth(SensorHealthParams()), smooth, tau_d=low_tau_d)[0] == []
 
@@ -81,7 +81,7 @@ def test_low_reading_of_a_managed_or_lightly_loaded_cable_is_no_dropout():
 def test_stuck_reading_is_flagged_only_when_the_sensor_is_known_noisy():
     readings = _noisy(300)
     readings[100:, 5] = readings[99, 5]
-    events, masks = _run(SensorHealth(NOISY), readings)
+    events, _ = _run(SensorHealth(NOISY), readings)
     assert _kinds(events) == [(6, 'stuck')] and events[0]['t'] == pytest.approx(0.15)
     assert _run(SensorHealth(SensorHealthParams()), readings)[0] == []   # noise unknown
 
