@@ -9,7 +9,8 @@ from cdpr_msgs_py import names
 from fault_utils import NAMESPACE, CellUnderTest, cell_specs
 
 DATA_STREAMS = {names.full_name(spec.name) for spec in names.TOPICS
-                if spec.qos in (names.QOS_STREAM, names.QOS_COMMAND)}
+                if spec.qos in (names.QOS_STREAM, names.QOS_COMMAND)
+                or spec.name == names.MANAGED_CABLES}
 
 
 def test_missing_endpoints_names_node_verb_and_topic():

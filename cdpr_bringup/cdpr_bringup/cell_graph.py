@@ -16,9 +16,11 @@ from cdpr_msgs_py import names
 from cdpr_msgs_py.names import DEFAULT_NAMESPACE
 from cdpr_msgs_py.paths import share_dir
 
-#: The per-tick data streams each cell executable publishes and subscribes (relative names).
-#: The runner waits until the graph shows all of them before the bridge ticks, so no node
-#: misses the first ticks; tests/test_cell_runner.py checks the table against the live graph.
+#: The per-tick data streams each cell executable publishes and subscribes (relative names),
+#: plus the arbiter's latched `management/managed` (the monitor waits for it before its first
+#: tick). The runner waits until the graph shows all of them before the bridge ticks, so no
+#: node misses the first ticks; tests/test_stream_endpoints.py checks the table against the
+#: live graph.
 STREAM_ENDPOINTS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     'hw_bridge': ((names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.PLATFORM_POSE,
                    names.SIM_CONTACT, names.SIM_CONTACT_POINT), (names.TORQUE_COMMAND,)),
@@ -27,11 +29,12 @@ STREAM_ENDPOINTS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                    (names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.MANAGEMENT_COMMAND)),
     'monitor': ((names.COLLISION_RESIDUALS,),
                 (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE,
-                 names.MANAGEMENT_COMMAND)),
-    'arbiter': ((names.MANAGEMENT_COMMAND,),
+                 names.MANAGEMENT_COMMAND, names.MANAGED_CABLES)),
+    'arbiter': ((names.MANAGEMENT_COMMAND, names.MANAGED_CABLES),
                 (names.CABLES_MEASURED, names.COLLISION_RESIDUALS, names.DESIRED_POSE)),
     'recorder': ((), tuple(spec.name for spec in names.TOPICS
-                           if spec.qos in (names.QOS_STREAM, names.QOS_COMMAND))),
+                           if spec.qos in (names.QOS_STREAM, names.QOS_COMMAND)
+                           or spec.name == names.MANAGED_CABLES)),
 }
 
 

@@ -37,6 +37,7 @@ from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import cable_geometry
 from cdpr_msgs_py.collision_state import Phase, Severity
 from cdpr_msgs_py.events import make_event
+from cdpr_msgs_py.managed_cables import ManagedCable
 from cdpr_msgs_py.management import ManagementCommand
 
 MODES = ('auto', 'off', 'strategy1', 'strategy2')
@@ -103,6 +104,8 @@ class _Managed:
     payout_m: float = 0.0       # [m] tracked pay-out so far
     tension_f: float = 0.0      # [N] filtered measured tension of the cable
     t_last: float = 0.0         # [s] last tick seen
+    severity: str = 'none'      # the monitor's verdict for the cable (none until classified)
+    t_ended: float | None = None    # [s] the end heard (recovering)
 
 
 def _unchecked_command(stamp_ns: int, delta_q, feedback_factor, tau_max) -> ManagementCommand:
@@ -140,7 +143,8 @@ class Arbiter:
         self._managed: dict[int, _Managed] = {}
 
     def resume(self, t: float, cable: int, phase, strategy: int, tau_max: float,
-               feedback_factor: float, delta_q: float, tau_m: float, l_u: float) -> None:
+               feedback_factor: float, delta_q: float, tau_m: float, l_u: float,
+               severity='none', t_ended: float | None = None) -> None:
         """Pick up the management of ``cable`` (1..8) that a previous arbiter left (restart).
 
         ``phase`` (label or Phase) and ``strategy`` (1 or 2) as the collision state reports
@@ -151,6 +155,8 @@ class Arbiter:
         pay-out continues from ``delta_q`` (a fixed one is held); the escalation check is not
         repeated (the tension before the collision is not known). Ended / recovering: ramps
         from the command back to nominal over `recovery_time_s`. Idle: nothing to resume.
+        ``severity`` and ``t_ended`` [s] (default ``t`` when ended) are kept for
+        `managed_cables`.
         """
         label = Phase.parse(phase).label
         if label == 'idle' or not self.enabled or self.params.mode == 'off':
@@ -168,7 +174,9 @@ class Arbiter:
             ceiling=Ramp(tau_max, ceiling_target, t, duration),
             feedback=Ramp(feedback_factor, feedback_target, t, duration),
             delta_q=Ramp(delta_q, delta_q if managing else 0.0, t, 0.0 if managing else duration),
-            floor=self.tau_min[c], escalation_checked=True)
+            floor=self.tau_min[c], escalation_checked=True,
+            severity=Severity.parse(severity).label,
+            t_ended=None if managing else (t if t_ended is None else float(t_ended)))
         if managing and strategy == 2 and self.params.strategy2_payout == 'tracking':
             managed.tracking, managed.t_tracking = True, t
             managed.payout_m = -delta_q * self.robot.drum_radius[c]
@@ -185,6 +193,12 @@ class Arbiter:
     def managed(self) -> dict:
         """Managed cables 1..8 -> (phase, strategy)."""
         return {c + 1: (m.phase, m.strategy) for c, m in self._managed.items()}
+
+    def managed_cables(self) -> tuple:
+        """The managed cables as `ManagedCable` items (cable order): what a restarted monitor
+        rebuilds its records from."""
+        return tuple(ManagedCable(c + 1, m.strategy, m.phase, m.severity, m.t_start, m.t_ended)
+                     for c, m in sorted(self._managed.items()))
 
     def step(self, t: float, verdict, tau_m: np.ndarray, l_u: np.ndarray,
              position_d: np.ndarray, rotation_d: np.ndarray, stamp_ns: int | None = None) -> tuple:
@@ -223,6 +237,8 @@ class Arbiter:
                         events)
         elif wants_s2 and managed.strategy == 1:
             self._to_strategy2(t, managed, events, reason='severe')
+        if severity != 'none':
+            self._managed[cable].severity = severity
 
     def _start(self, t, cable, strategy, tau_m, l_u, position_d, rotation_d, events):
         current = self._managed.get(cable)
@@ -274,6 +290,7 @@ class Arbiter:
             if managed.phase != 'managing':
                 continue
             managed.phase = 'recovering'
+            managed.t_ended = t
             managed.tracking = False
             managed.ceiling = Ramp(max(managed.ceiling.value(t), managed.floor),
                                    self.tau_max[managed.cable], t, duration)

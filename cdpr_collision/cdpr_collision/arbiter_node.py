@@ -3,8 +3,9 @@
 Subscribes `collision/residuals` (the verdict), `cables/measured` (tau_m = effort; the
 encoder lengths in `position` are used as the unstretched lengths l_u of eq. 19) and
 `platform/desired_pose` (release-feasibility LP), paired by stamp. Publishes
-`management/command` (stamp = the tick answered; nominal when idle or disabled) and
-`/diagnostics` at 1 Hz. Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
+`management/command` (stamp = the tick answered; nominal when idle or disabled), the managed
+cables on `management/managed` (latched, on change: what a restarted monitor rebuilds its
+records from) and `/diagnostics` at 1 Hz. Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
 Core: `arbiter_core.Arbiter`.
 
 Restart pickup: the node also reads the monitor's latched `collision/state`; on its first tick
@@ -26,7 +27,7 @@ from cdpr_collision.arbiter_core import MODES, PAYOUTS, Arbiter, ArbiterParams
 from cdpr_collision.node_common import EventSink, core_params, publish_status
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
-from cdpr_msgs_py import names, qos
+from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
@@ -90,6 +91,10 @@ class ArbiterNode(Node):
                                                   qos.COMMAND)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
+        self._managed_pub = self.create_publisher(DiagnosticArray, names.MANAGED_CABLES,
+                                                  qos.STATE)
+        self._published_managed = ()
+        self._managed_pub.publish(managed_cables.to_msg(0, ()))
         zero8, zero3 = np.zeros(8), np.zeros(3)
         self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, zero8, zero8, zero3).to_msg())
         self.create_subscription(DiagnosticArray, names.COLLISION_STATE, self._on_state,
@@ -140,7 +145,8 @@ class ArbiterNode(Node):
             return
         c = state.cable - 1
         self._core.resume(t, state.cable, state.phase, state.strategy, *state.management,
-                          float(measured['effort'][c]), float(measured['position'][c]))
+                          float(measured['effort'][c]), float(measured['position'][c]),
+                          state.severity, state.t_ended)
         if self._core.managed:
             tau_max, factor, delta_q = state.management
             self.get_logger().info(
@@ -186,6 +192,16 @@ class ArbiterNode(Node):
                 effort=command.tau_max))
             self.commands_sent += 1
             self._events.write(events)
+            self._publish_managed(stamp)
+
+    def _publish_managed(self, stamp_ns: int) -> None:
+        """Latch the managed cables when they changed (nothing to compare while idle)."""
+        if not self._published_managed and not self._core.managed:
+            return
+        managed = self._core.managed_cables()
+        if managed != self._published_managed:
+            self._managed_pub.publish(managed_cables.to_msg(stamp_ns, managed))
+            self._published_managed = managed
 
     def _on_enable(self, request, response):
         self._core.set_enabled(request.data)

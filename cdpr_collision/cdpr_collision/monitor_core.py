@@ -162,6 +162,32 @@ class CollisionMonitor:
         self._state = IDLE
         self._holdoff_until = -np.inf
 
+    # --- restart pickup (kept apart from detection: only records are rebuilt) ---
+    def restore(self, t: float, managed) -> None:
+        """Rebuild the records of the cables a live arbiter manages (a restarted monitor).
+
+        t [s]: the first tick the monitor processes. ``managed``: items with `cable` (1..8),
+        `phase` (managing | recovering), `severity` (none | minor | severe, label or
+        Severity), `t_started` and `t_ended` [s] (`cdpr_msgs_py.managed_cables`). Those cables
+        are excluded from detection as before the restart; a managing one keeps its end
+        detection (restarted at t) and learns its residual pattern over `secondary_holdoff_s`
+        from t; a recovering one retires `recovery_time_s` after its end. No event.
+        """
+        self.reset()
+        for item in managed:
+            severity = getattr(item.severity, 'label', item.severity)
+            phase = getattr(item.phase, 'label', item.phase)
+            if phase == 'managing' and severity == 'none':
+                phase = 'detected'      # not classified yet: classified after the window
+            record = _Collision(t_detected=item.t_started, cable_max_dtau=item.cable - 1,
+                                cable=item.cable - 1, phase=phase, severity=severity,
+                                t_identified=t, t_ended=item.t_ended, t_changed=t)
+            self._records.append(record)
+        if self._records:
+            self._end.restart(t)
+            self._holdoff_until = t + self.params.secondary_holdoff_s
+            self._state = max(self._records, key=lambda r: r.t_changed).state()
+
     @property
     def state(self) -> MonitorState:
         """The current collision state."""

@@ -6,6 +6,12 @@ strategy). Publishes `collision/residuals` every paired tick, `collision/state` 
 change and at 10 Hz (with the last management command heard for the collided cable, which a
 restarted arbiter resumes from), `/diagnostics` at 1 Hz. Input stamps jumping back (a looped
 replay) reset the core and the pairing (`cdpr_msgs_py.time_jump`).
+
+Restart pickup: the node reads the arbiter's latched `management/managed` and, on its first
+tick, rebuilds the records of the cables under management (`CollisionMonitor.restore`), so a
+restarted monitor neither detects them anew nor reports idle (which would make the arbiter
+recover). Ticks paired before that sample arrived are dropped for at most `restore_wait_s`
+(steady time from the node start; then the monitor starts idle).
 Core: `monitor_core.CollisionMonitor`.
 """
 
@@ -13,6 +19,7 @@ Core: `monitor_core.CollisionMonitor`.
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -23,7 +30,7 @@ from cdpr_collision.node_common import EventSink, core_params, publish_status
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
-from cdpr_msgs_py import names, qos
+from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
@@ -72,6 +79,9 @@ PARAMS = (
                   choices=RANKINGS),
     ParameterSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification', 's',
                   0.0, 10.0),
+    ParameterSpec('restore_wait_s', 1.0, "steady time from the start to wait for the arbiter's "
+                  'managed cables before processing ticks (0 = start idle at once)', 's',
+                  0.0, 60.0, read_only=True),
     TIME_JUMP_TOLERANCE,
 )
 
@@ -88,7 +98,14 @@ class MonitorNode(Node):
         self._pairer = StampPairer(('measured', 'desired', 'pose'), values['pairing_depth'])
         self._events = EventSink(self, values['events_file'])
         self._time_guard = TimeJumpGuard.from_seconds(values['time_jump_tolerance_s'])
-        self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'management': 0, 'core': 0}
+        self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'management': 0, 'core': 0,
+                        'managed': 0}
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._restore_deadline_ns = (self._steady.now().nanoseconds
+                                     + round(values['restore_wait_s'] * 1e9))
+        self._restore_pending = True
+        self._managed_heard = None      # the arbiter's managed cables, until restored
+        self.restore_dropped = 0
         self._last_stamp_ns = 0
         self._last_f_eq_norm = 0.0
         self._published_state = None
@@ -115,6 +132,8 @@ class MonitorNode(Node):
                                  raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
                                  qos.COMMAND, raw=True)
+        self.create_subscription(DiagnosticArray, names.MANAGED_CABLES, self._on_managed,
+                                 qos.STATE)
         self.create_timer(0.1, self._publish_state)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -162,6 +181,32 @@ class MonitorNode(Node):
                           if command.delta_q[c] != 0.0 or command.tau_max[c] < nominal[c]
                           or command.feedback_factor[c] < 1.0}
 
+    def _on_managed(self, msg: DiagnosticArray) -> None:
+        """The arbiter's latched managed cables: kept until the first tick restores them."""
+        if not self._restore_pending:
+            return
+        try:
+            self._managed_heard = managed_cables.from_msg(msg)[1]
+        except MessageError as error:
+            self._refuse('managed', error)
+
+    def _restored(self, t: float) -> bool:
+        """Before the first tick: restore the arbiter's managed cables once heard; False while
+        still waiting for them (the tick is dropped)."""
+        if self._managed_heard is None \
+                and self._steady.now().nanoseconds < self._restore_deadline_ns:
+            self.restore_dropped += 1
+            return False
+        self._restore_pending = False
+        if self._managed_heard is None:
+            self.get_logger().warning('no managed cables heard from an arbiter: starting idle')
+        elif self._managed_heard:
+            self._core.restore(t, self._managed_heard)
+            self.get_logger().info('restored the records of the managed cables ' + ', '.join(
+                f'{m.cable} ({m.phase.label}, {m.severity.label})' for m in self._managed_heard))
+        self._managed_heard = None
+        return True
+
     def _in_time(self, stamp_ns: int) -> bool:
         """Guard an input stamp [ns]: reset on a backward jump; False for a straggler."""
         verdict = self._time_guard.check(stamp_ns)
@@ -183,6 +228,8 @@ class MonitorNode(Node):
             self._process(stamp, samples)
 
     def _process(self, stamp_ns: int, samples: dict) -> None:
+        if self._restore_pending and not self._restored(stamp_ns / NS_PER_S):
+            return
         position, rotation = samples['pose']
         unit = cable_geometry(self._robot, position, rotation).unit
         try:
@@ -227,6 +274,7 @@ class MonitorNode(Node):
     def _publish_diagnostics(self) -> None:
         values = {'paired': self._pairer.paired, 'unpaired_dropped': self._pairer.dropped,
                   'time_jumps': self._time_guard.jumps, 'stale_dropped': self._time_guard.stale,
+                  'restore_dropped': self.restore_dropped,
                   **{f'refused_{k}': v for k, v in self.refused.items()},
                   'phase': self._core.state.phase}
         bad = self._pairer.dropped or any(self.refused.values())

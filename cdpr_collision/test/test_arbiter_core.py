@@ -3,6 +3,7 @@ import pytest
 
 from cdpr_collision.arbiter_core import Arbiter, ArbiterParams
 from cdpr_collision.monitor_core import MonitorState
+from cdpr_msgs_py.managed_cables import ManagedCable
 from cdpr_msgs_py.management import ManagementCommand
 
 IDLE = MonitorState()
@@ -257,3 +258,29 @@ def test_resume_of_an_idle_state_does_nothing(robot):
     arbiter = Arbiter(robot)
     arbiter.resume(1.0, 0, 'idle', 0, 100.0, 1.0, 0.0, 20.0, 3.2)
     assert arbiter.managed == {}
+
+
+def test_managed_cables_carry_strategy_severity_and_times(robot, pose):
+    arbiter = Arbiter(robot, ArbiterParams(escalation_min_drop_n=-1e9))
+
+    def verdict(t):
+        if t < 1.0:
+            return IDLE
+        if t < 1.2:
+            return MonitorState('detected', 8, 8, 'none')
+        return managing(8, 'severe' if t >= 2.0 else 'minor') if t < 3.0 else ENDED
+    _run(arbiter, pose, verdict, 0.0, 1.1)
+    assert arbiter.managed_cables() == (ManagedCable(8, 1, 'managing', 'none', 1.0),)
+    _run(arbiter, pose, verdict, 1.1, 2.5)
+    assert arbiter.managed_cables() == (ManagedCable(8, 2, 'managing', 'severe', 1.0),)
+    _run(arbiter, pose, verdict, 2.5, 3.05)
+    (item,) = arbiter.managed_cables()
+    assert item.phase.label == 'recovering' and item.t_ended == pytest.approx(3.0, abs=DT)
+    _run(arbiter, pose, verdict, 3.05, 9.0)
+    assert arbiter.managed_cables() == ()
+
+
+def test_a_resumed_recovery_keeps_its_end_time_and_severity(robot):
+    arbiter = Arbiter(robot)
+    arbiter.resume(10.0, 8, 'recovering', 2, 30.0, 0.2, -0.1, TAU_M[7], L_U[7], 'severe', 9.5)
+    assert arbiter.managed_cables() == (ManagedCable(8, 2, 'recovering', 'severe', 10.0, 9.5),)

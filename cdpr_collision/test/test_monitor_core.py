@@ -3,6 +3,7 @@ import pytest
 
 from cdpr_collision.monitor_core import PAPER_IDENTIFICATION, CollisionMonitor, MonitorParams
 from cdpr_collision.synthetic import contact_residuals
+from cdpr_msgs_py.managed_cables import ManagedCable
 
 TAU_D = np.full(8, 15.0)
 DT = 0.001
@@ -192,3 +193,49 @@ def test_a_change_the_first_collision_fits_is_not_a_second_one(robot, pose, geom
                          geometry, lambda t: first if t < 1.0 else eased, 0.0, 1.3)
         found[ratio] = [e['cable'] for e in events if e['event'] == 'cable_identified']
     assert found[1.5] == [8] and len(found[0.0]) == 2
+
+
+def _restarted(robot, geometry, contact, managed, t_restart):
+    """A fresh monitor restored at ``t_restart`` [s] from ``managed``, run to 10 s."""
+    monitor = CollisionMonitor(robot, MonitorParams())
+    monitor.restore(t_restart, managed)
+    return monitor, *_run(monitor, geometry,
+                          lambda t: contact if 1.0 <= t < 3.0 else np.zeros(8), t_restart,
+                          10.0 - t_restart)
+
+
+def test_restored_managed_cable_is_not_detected_again_and_its_end_comes(robot, pose,
+                                                                         geometry):
+    contact = _contact(robot, pose, geometry, 7)
+    fresh = CollisionMonitor(robot, MonitorParams())
+    events, _ = _run(fresh, geometry, lambda t: contact if t < 3.0 else np.zeros(8), 2.0, 0.1)
+    assert [e['event'] for e in events][:1] == ['collision_detected']   # without restore
+    managed = [ManagedCable(8, 2, 'managing', 'severe', 1.04)]   # f_eq above 10 N
+    _, events, states = _restarted(robot, geometry, contact, managed, 2.0)
+    assert [e['event'] for e in events] == ['collision_ended']
+    assert events[0]['cable'] == 8 and events[0]['t'] == pytest.approx(4.0, abs=2e-3)
+    assert states[0].phase == 'managing' and states[0].cable == 8
+    assert states[0].t_detected == pytest.approx(1.04)
+    assert states[-1].phase == 'idle'
+
+
+def test_restored_recovering_cable_stays_excluded_until_its_recovery_is_over(robot, pose,
+                                                                             geometry):
+    contact = _contact(robot, pose, geometry, 7)
+    managed = [ManagedCable(8, 2, 'recovering', 'severe', 1.04, 2.5)]
+    _, events, states = _restarted(robot, geometry, contact, managed, 2.6)
+    assert events == []
+    assert states[0].phase == 'recovering' and states[0].severity == 'severe'
+    phases = [s.phase for s in states]
+    assert phases[int(round((7.5 - 2.6) / DT)) - 2] == 'recovering'
+    assert phases[int(round((7.5 - 2.6) / DT)) + 2] == 'idle'
+
+
+def test_restore_of_an_unclassified_cable_classifies_it_after_the_window(robot, pose,
+                                                                         geometry):
+    contact = _contact(robot, pose, geometry, 7)
+    managed = [ManagedCable(8, 1, 'managing', 'none', 1.04)]
+    _, events, states = _restarted(robot, geometry, contact, managed, 1.1)
+    assert states[0].phase == 'detected'
+    assert [e['event'] for e in events] == ['classified', 'collision_ended']
+    assert events[0]['t'] == pytest.approx(1.3)

@@ -36,6 +36,9 @@ COLLISION_STATE = 'collision/state'
 COLLISION_RESIDUALS = 'collision/residuals'
 #: per-cable delta_q [rad], feedback factor [0..1], tau_max [N]; arbiter, every tick
 MANAGEMENT_COMMAND = 'management/command'
+#: the cables under management (DiagnosticArray, cdpr_msgs_py.managed_cables); arbiter,
+#: transient-local, on change: what a restarted monitor rebuilds its records from
+MANAGED_CABLES = 'management/managed'
 #: ground-truth human force on the cable [N] (simulation only), 1 kHz
 SIM_CONTACT = 'sim/contact'
 #: contact point of the hand in world [m] (simulation only), published only while in contact
@@ -81,6 +84,7 @@ TOPICS = (
     TopicSpec(COLLISION_RESIDUALS, FLOAT64_MULTI_ARRAY, QOS_STREAM),
     TopicSpec(COLLISION_STATE, DIAGNOSTIC_ARRAY, QOS_STATE),
     TopicSpec(MANAGEMENT_COMMAND, JOINT_STATE, QOS_COMMAND),
+    TopicSpec(MANAGED_CABLES, DIAGNOSTIC_ARRAY, QOS_STATE),
     TopicSpec(SIM_CONTACT, WRENCH_STAMPED, QOS_STREAM),
     TopicSpec(SIM_CONTACT_POINT, POINT_STAMPED, QOS_STREAM),
     TopicSpec(DIAGNOSTICS, DIAGNOSTIC_ARRAY, QOS_DIAGNOSTICS),
