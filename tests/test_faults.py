@@ -5,7 +5,10 @@ with SIGKILL mid-run and the rest of the cell must react as documented.
   state `tripped`) and nothing non-finite was ever published;
 - monitor or arbiter killed -> the controller carries on (torque commands keep coming, the
   lockstep keeps ticking, each tick held after `management_timeout_ms`), reports WARN with
-  `management_misses` on /diagnostics; restarted, the node resumes and the misses stop.
+  `management_misses` on /diagnostics; restarted, the node resumes and the misses stop;
+- arbiter or monitor restarted while a cable is managed -> it picks the management up from the
+  live peer's latched topic: the cable stays relieved, no second management, the end and the
+  recovery still come.
 """
 
 import json
@@ -26,6 +29,7 @@ CELL = ['hw_bridge', 'controller', 'monitor', 'arbiter']
 LOCKSTEP_TIMEOUT_MS = 50.0     # bridge: a dead controller costs 50 ms wall per tick
 WATCHDOG_MS = 10.0             # bridge default: 10 ticks without a valid command
 MANAGEMENT_TIMEOUT_MS = 20.0   # controller: wait per tick for a missing management command
+RECOVERY_S = 2.0               # monitor and arbiter: shorter recovery, shorter test
 STREAMS = {names.TORQUE_COMMAND: JointState, names.WINCH_JOINT_STATES: JointState,
            names.CABLES_MEASURED: JointState, names.CABLES_DESIRED: JointState,
            names.MANAGEMENT_COMMAND: JointState, names.DESIRED_POSE: PoseStamped,
@@ -169,3 +173,50 @@ def test_restarted_arbiter_keeps_the_collided_cable_relieved(tmp_path):
     events = [e['event'] for e in map(json.loads, (tmp_path / 'events.jsonl').read_text()
                                       .splitlines())]
     assert events.count('management_started') == 1, events
+
+
+def _events(path):
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+
+
+def test_restarted_monitor_rebuilds_the_managed_cable_and_the_end_still_comes(tmp_path):
+    recovery = {'recovery_time_s': RECOVERY_S}
+    specs = cell_specs('fault_push_end', tmp_path, {
+        'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS, 'watchdog_ms': WATCHDOG_MS},
+        'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS},
+        'monitor': recovery, 'arbiter': recovery})
+    cell = CellUnderTest(specs, tmp_path)
+    nominal = 100.0      # robot tau_max of cable 8 [N]
+    events_file = tmp_path / 'events.jsonl'
+    try:
+        cell.start()
+        watcher = cell.watch(STREAMS)
+        watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
+        activate_bridge(watcher, specs, cell.group.check_alive)
+        mgmt = cell.streams[names.MANAGEMENT_COMMAND]
+        # managing (the push lasts to 3.3 s): the ceiling of cable 8 on its way down
+        watcher.wait_until(lambda: mgmt and mgmt[-1].effort[7] < nominal - 2.0, 60,
+                           'the ceiling of cable 8 lowered', cell.group.check_alive)
+        cell.kill('monitor')
+        killed_at = stamp_ns(mgmt[-1])
+        cell.restart('monitor')
+        watcher.wait_until(lambda: 'recovered' in [e['event'] for e in _events(events_file)],
+                           60, 'recovered after restarting the monitor',
+                           lambda: cell.check_alive(CELL))
+        log = (tmp_path / 'logs' / 'monitor.log').read_text()
+    finally:
+        cell.close()
+    events = _events(events_file)
+    kinds = [e['event'] for e in events]
+    print(f'monitor killed at {killed_at * 1e-9:.3f} s; events {kinds}')
+    for kind in ('collision_detected', 'management_started', 'collision_ended', 'recovered'):
+        assert kinds.count(kind) == 1, (kind, kinds)
+    ended = next(e for e in events if e['event'] == 'collision_ended')
+    assert ended['cable'] == 8 and ended['t'] > killed_at * 1e-9
+    assert 'restored the records of the managed cables 8 (managing' in log
+    managed = [(stamp_ns(m), m.effort[7]) for m in mgmt]
+    first_low = next(i for i, (_, c) in enumerate(managed) if c < nominal - 1.0)
+    until_end = [c for stamp, c in managed[first_low:] if stamp < ended['t'] * 1e9]
+    assert all(b <= a + 1e-6 for a, b in zip(until_end, until_end[1:])), \
+        'the ceiling rose before the end'
+    assert max(c for _, c in managed) <= nominal and managed[-1][1] == pytest.approx(nominal)

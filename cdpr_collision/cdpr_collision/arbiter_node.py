@@ -4,8 +4,9 @@ Subscribes `collision/residuals` (the verdict), `cables/measured` (tau_m = effor
 encoder lengths in `position` are used as the unstretched lengths l_u of eq. 19) and
 `platform/desired_pose` (release-feasibility LP), paired by stamp. Publishes
 `management/command` (stamp = the tick answered; nominal when idle or disabled), the managed
-cables on `management/managed` (latched, on change: what a restarted monitor rebuilds its
-records from) and `/diagnostics` at 1 Hz. Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
+cables on `management/managed` (latched, on change and, while any, every
+`managed_republish_s` of steady time: what a restarted monitor rebuilds its records from; a
+late joiner's latched sample can take seconds on a loaded machine) and `/diagnostics` at 1 Hz. Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
 Core: `arbiter_core.Arbiter`.
 
 Restart pickup: the node also reads the monitor's latched `collision/state`; on its first tick
@@ -18,6 +19,7 @@ stamps jumping back (a looped replay) reset the core and the pairing (`cdpr_msgs
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -67,6 +69,8 @@ PARAMS = (
                   0.0, 2.0),
     ParameterSpec('tension_filter_s', 0.02, 'low-pass time constant of the measured tension',
                   's', 0.001, 1.0),
+    ParameterSpec('managed_republish_s', 0.5, 'steady-time period of management/managed while '
+                  'cables are managed', 's', 0.05, 60.0, read_only=True),
     TIME_JUMP_TOLERANCE,
 )
 
@@ -95,6 +99,9 @@ class ArbiterNode(Node):
                                                   qos.STATE)
         self._published_managed = ()
         self._managed_pub.publish(managed_cables.to_msg(0, ()))
+        self._managed_stamp_ns = 0
+        self.create_timer(values['managed_republish_s'], self._republish_managed,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         zero8, zero3 = np.zeros(8), np.zeros(3)
         self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, zero8, zero8, zero3).to_msg())
         self.create_subscription(DiagnosticArray, names.COLLISION_STATE, self._on_state,
@@ -202,6 +209,12 @@ class ArbiterNode(Node):
         if managed != self._published_managed:
             self._managed_pub.publish(managed_cables.to_msg(stamp_ns, managed))
             self._published_managed = managed
+            self._managed_stamp_ns = stamp_ns
+
+    def _republish_managed(self) -> None:
+        if self._published_managed:
+            self._managed_pub.publish(managed_cables.to_msg(self._managed_stamp_ns,
+                                                            self._published_managed))
 
     def _on_enable(self, request, response):
         self._core.set_enabled(request.data)

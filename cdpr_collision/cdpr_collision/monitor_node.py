@@ -79,7 +79,7 @@ PARAMS = (
                   choices=RANKINGS),
     ParameterSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification', 's',
                   0.0, 10.0),
-    ParameterSpec('restore_wait_s', 1.0, "steady time from the start to wait for the arbiter's "
+    ParameterSpec('restore_wait_s', 3.0, "steady time from the start to wait for the arbiter's "
                   'managed cables before processing ticks (0 = start idle at once)', 's',
                   0.0, 60.0, read_only=True),
     TIME_JUMP_TOLERANCE,

@@ -28,7 +28,8 @@ def graph(tmp_path, ros_context, spin):
     events_file = tmp_path / 'events.jsonl'
     # the paper's rule answers on the detection tick of these hand-made residuals
     monitor = MonitorNode(context=context, parameter_overrides=[
-        Parameter('events_file', value=str(events_file))] + [
+        Parameter('events_file', value=str(events_file)),
+        Parameter('restore_wait_s', value=0.0)] + [
         Parameter(name, value=value) for name, value in PAPER_IDENTIFICATION.items()])
     driver = rclpy.create_node('driver', context=context)
     executor = SingleThreadedExecutor(context=context)
@@ -141,3 +142,41 @@ def test_backward_time_jump_resets_to_idle_and_carries_on(graph, robot, spin):
     assert all(r.phase.label == 'idle' and r.cable == 0 for r in after)
     assert monitor._time_guard.jumps == 1 and monitor._pairer.dropped == 0
     assert monitor.collision_state().phase.label == 'idle'
+
+
+def test_restarted_monitor_rebuilds_the_managed_cable_from_the_arbiter(tmp_path, ros_context,
+                                                                       robot, spin):
+    from cdpr_msgs_py import managed_cables
+    from cdpr_msgs_py.managed_cables import ManagedCable
+    context = ros_context
+    arbiter = rclpy.create_node('arbiter_stand_in', context=context)
+    latched = arbiter.create_publisher(DiagnosticArray, names.MANAGED_CABLES, qos.STATE)
+    latched.publish(managed_cables.to_msg(0, [ManagedCable(8, 1, 'managing', 'minor', 0.5)]))
+    events_file = tmp_path / 'events.jsonl'
+    monitor = MonitorNode(context=context, parameter_overrides=[
+        Parameter('events_file', value=str(events_file)), Parameter('restore_wait_s', value=30.0)])
+    executor = SingleThreadedExecutor(context=context)
+    for node in (monitor, arbiter):
+        executor.add_node(node)
+    received = []
+    arbiter.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
+                                lambda msg: received.append(Residuals.from_msg(msg)), qos.STREAM)
+    pubs = {'measured': arbiter.create_publisher(JointState, names.CABLES_MEASURED, qos.STREAM),
+            'desired': arbiter.create_publisher(JointState, names.CABLES_DESIRED, qos.STREAM),
+            'pose': arbiter.create_publisher(PoseStamped, names.DESIRED_POSE, qos.STREAM)}
+    try:
+        assert spin(executor, lambda: all(p.get_subscription_count() for p in pubs.values())
+                    and arbiter.count_publishers(names.COLLISION_RESIDUALS))
+        push = np.zeros(8)
+        push[7] = 9.0       # the managed cable's contact goes on: no new detection
+        for k in range(1000, 1040):
+            _publish_tick(pubs, robot, k, push)
+            # a tick paired before the latched sample arrived is dropped, not processed idle
+            assert spin(executor, lambda: len(received) + monitor.restore_dropped >= k - 999)
+    finally:
+        executor.shutdown()
+        monitor.destroy_node()
+        arbiter.destroy_node()
+    assert len(received) > 30
+    assert {(r.phase.label, r.cable) for r in received} == {('managing', 8)}
+    assert not events_file.exists() or events_file.read_text() == ''
