@@ -71,6 +71,9 @@ PARAMS = (
                   's', 0.001, 1.0),
     ParameterSpec('managed_republish_s', 0.5, 'steady-time period of management/managed while '
                   'cables are managed', 's', 0.05, 60.0, read_only=True),
+    ParameterSpec('sensor_qos', 'reliable', 'reliability of the cables/platform stream '
+                  'subscriptions: best_effort only in real-time mode (lockstep needs reliable)',
+                  choices=qos.SENSOR_QOS_CHOICES, read_only=True),
     TIME_JUMP_TOLERANCE,
 )
 
@@ -111,9 +114,10 @@ class ArbiterNode(Node):
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._pose_cdr = PoseStampedCdr()
         self._command_cdr = JointStateCdr(names.CABLE_NAMES)
+        sensor_qos = qos.sensor_stream(values['sensor_qos'])
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_measured,
-                                 qos.STREAM, raw=True)
-        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM,
+                                 sensor_qos, raw=True)
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, sensor_qos,
                                  raw=True)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_service(Trigger, '~/reset', self._on_reset)

@@ -82,6 +82,9 @@ PARAMS = (
     ParameterSpec('restore_wait_s', 3.0, "steady time from the start to wait for the arbiter's "
                   'managed cables before processing ticks (0 = start idle at once)', 's',
                   0.0, 60.0, read_only=True),
+    ParameterSpec('sensor_qos', 'reliable', 'reliability of the cables/platform stream '
+                  'subscriptions: best_effort only in real-time mode (lockstep needs reliable)',
+                  choices=qos.SENSOR_QOS_CHOICES, read_only=True),
     TIME_JUMP_TOLERANCE,
 )
 
@@ -120,15 +123,16 @@ class MonitorNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
         self._tensions_cdr = JointStateCdr(names.CABLE_NAMES)
+        sensor_qos = qos.sensor_stream(values['sensor_qos'])
         self.create_subscription(JointState, names.CABLES_MEASURED,
-                                 lambda raw: self._on_tensions('measured', raw), qos.STREAM,
+                                 lambda raw: self._on_tensions('measured', raw), sensor_qos,
                                  raw=True)
         self.create_subscription(JointState, names.CABLES_DESIRED,
-                                 lambda raw: self._on_tensions('desired', raw), qos.STREAM,
+                                 lambda raw: self._on_tensions('desired', raw), sensor_qos,
                                  raw=True)
         self._pose_cdr = PoseStampedCdr()
         self._management_cdr = JointStateCdr(names.CABLE_NAMES)
-        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM,
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, sensor_qos,
                                  raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
                                  qos.COMMAND, raw=True)

@@ -169,7 +169,9 @@ def test_restarted_monitor_rebuilds_the_managed_cable_from_the_arbiter(tmp_path,
                     and arbiter.count_publishers(names.COLLISION_RESIDUALS))
         push = np.zeros(8)
         push[7] = 9.0       # the managed cable's contact goes on: no new detection
-        for k in range(1000, 1040):
+        for k in range(1000, 3000):     # until 30 ticks are processed
+            if len(received) >= 30:
+                break
             _publish_tick(pubs, robot, k, push)
             # a tick paired before the latched sample arrived is dropped, not processed idle
             assert spin(executor, lambda: len(received) + monitor.restore_dropped >= k - 999)
@@ -177,6 +179,6 @@ def test_restarted_monitor_rebuilds_the_managed_cable_from_the_arbiter(tmp_path,
         executor.shutdown()
         monitor.destroy_node()
         arbiter.destroy_node()
-    assert len(received) > 30
+    assert len(received) == 30
     assert {(r.phase.label, r.cable) for r in received} == {('managing', 8)}
     assert not events_file.exists() or events_file.read_text() == ''

@@ -78,6 +78,11 @@ PARAMETERS = (
                   'measurements', unit='ms', min=0.05, max=10.0),
     ParameterSpec('udp_target_host', '127.0.0.1', 'real-time target address (udp backend)'),
     ParameterSpec('udp_target_port', 25001, 'real-time target UDP port', min=1, max=65535),
+    ParameterSpec('drop_measured_ratio', 0.0, 'test fault injection: share of cables/measured '
+                  'publications dropped at random (the other streams, so the lockstep loop, go '
+                  'on)', min=0.0, max=0.9, read_only=True),
+    ParameterSpec('drop_seed', 0, 'seed of the cables/measured drops', min=0, max=2 ** 31 - 1,
+                  read_only=True),
     ParameterSpec('udp_local_port', 0, 'UDP port the bridge binds, 0 = any free one', min=0,
                   max=65535),
 )
@@ -116,6 +121,9 @@ class HwBridgeNode(LifecycleNode):
         self._joints_cdr = convert.JointStateCdr(names.WINCH_NAMES)
         self._cables_cdr = convert.JointStateCdr(names.CABLE_NAMES)
         self._command_cdr = convert.JointStateCdr(names.WINCH_NAMES, ('effort',))
+        self._drop_ratio = self.params['drop_measured_ratio']
+        self._drop_rng = np.random.default_rng(self.params['drop_seed'])
+        self.measured_dropped = 0
         self._backend: Backend | None = None
         self._supervisor: CommandSupervisor | None = None
         self._timers = []
@@ -388,9 +396,12 @@ class HwBridgeNode(LifecycleNode):
             self._pub_clock.publish(self._clock_msg)
         self._pub_joints.publish(self._joints_cdr.encode(
             s.stamp_ns, position=s.q, velocity=s.q_dot, effort=s.applied_torque))
-        self._pub_cables.publish(self._cables_cdr.encode(
-            s.stamp_ns, position=s.cable_lengths, velocity=-self._drum_radius * s.q_dot,
-            effort=s.tension_measured))
+        if self._drop_ratio and self._drop_rng.random() < self._drop_ratio:
+            self.measured_dropped += 1
+        else:
+            self._pub_cables.publish(self._cables_cdr.encode(
+                s.stamp_ns, position=s.cable_lengths, velocity=-self._drum_radius * s.q_dot,
+                effort=s.tension_measured))
         if not self._publish_truth:
             return
         self._pub_pose.publish(self._pose_cdr.encode(s.stamp_ns, s.p, s.R))
@@ -421,6 +432,7 @@ class HwBridgeNode(LifecycleNode):
             't': '' if self._current is None else f'{self._current.stamp_ns * 1e-9:.3f}',
             'tick_rate_hz': f'{rate:.1f}', 'deadline_misses': str(self._deadline_misses),
             'target_timeouts': str(self._target_timeouts), 'watchdog_trips': str(sup.trips),
+            'measured_dropped': str(self.measured_dropped),
             'refused_total': str(sum(sup.refused.values())),
             **{f'refused_{k}': str(v) for k, v in sorted(sup.refused.items())},
             **{f'udp_{k}': str(v) for k, v in sorted(self._backend.counters().items())},

@@ -5,6 +5,11 @@ management command is RELIABLE KEEP_LAST 50; the collision state is latched (TRA
 depth 1) so a late subscriber sees the current state; /diagnostics is RELIABLE KEEP_LAST 10.
 The /clock publisher is RELIABLE KEEP_LAST 50, which the BEST_EFFORT clock subscription of
 rclpy's time source accepts.
+
+`STREAM_BEST_EFFORT` (BEST_EFFORT, KEEP_LAST 5) is the option for a real-time-mode consumer
+that tolerates lost ticks (monitor and arbiter `sensor_qos`): a best-effort reader matches the
+reliable writers and is never retransmitted to. Lockstep needs RELIABLE: every lost sample
+there costs a wait (a deadline miss) and makes a run differ from the next.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -21,6 +26,11 @@ def _profile(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATIL
 
 #: 1 kHz measurement / command streams
 STREAM = _profile(STREAM_DEPTH)
+#: a 1 kHz stream read best-effort (real-time mode, loss-tolerant consumers)
+STREAM_BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                                reliability=ReliabilityPolicy.BEST_EFFORT,
+                                durability=DurabilityPolicy.VOLATILE)
+SENSOR_QOS_CHOICES = ('reliable', 'best_effort')
 #: the management command (arbiter -> controller), must not be silently dropped
 COMMAND = _profile(STREAM_DEPTH)
 #: latched collision state
@@ -37,6 +47,13 @@ PROFILES = {
     names.QOS_DIAGNOSTICS: DIAGNOSTICS,
     names.QOS_CLOCK: CLOCK,
 }
+
+
+def sensor_stream(choice: str) -> QoSProfile:
+    """The subscription profile of a 1 kHz sensor stream: 'reliable' or 'best_effort'."""
+    if choice not in SENSOR_QOS_CHOICES:
+        raise ValueError(f'sensor_qos: expected one of {SENSOR_QOS_CHOICES}, got {choice!r}')
+    return STREAM if choice == 'reliable' else STREAM_BEST_EFFORT
 
 
 def qos_for(topic_name: str) -> QoSProfile:
