@@ -8,7 +8,9 @@ with SIGKILL mid-run and the rest of the cell must react as documented.
   `management_misses` on /diagnostics; restarted, the node resumes and the misses stop;
 - arbiter or monitor restarted while a cable is managed -> it picks the management up from the
   live peer's latched topic: the cable stays relieved, no second management, the end and the
-  recovery still come.
+  recovery still come;
+- 5 % of cables/measured dropped at the bridge -> the push is still detected, identified and
+  managed (lockstep continues: the lost ticks cost the controller a management wait).
 """
 
 import json
@@ -30,6 +32,7 @@ LOCKSTEP_TIMEOUT_MS = 50.0     # bridge: a dead controller costs 50 ms wall per 
 WATCHDOG_MS = 10.0             # bridge default: 10 ticks without a valid command
 MANAGEMENT_TIMEOUT_MS = 20.0   # controller: wait per tick for a missing management command
 RECOVERY_S = 2.0               # monitor and arbiter: shorter recovery, shorter test
+LOSS_RATIO = 0.05              # the loss rate the core study supports fully (loss_study.py)
 STREAMS = {names.TORQUE_COMMAND: JointState, names.WINCH_JOINT_STATES: JointState,
            names.CABLES_MEASURED: JointState, names.CABLES_DESIRED: JointState,
            names.MANAGEMENT_COMMAND: JointState, names.DESIRED_POSE: PoseStamped,
@@ -220,3 +223,32 @@ def test_restarted_monitor_rebuilds_the_managed_cable_and_the_end_still_comes(tm
     assert all(b <= a + 1e-6 for a, b in zip(until_end, until_end[1:])), \
         'the ceiling rose before the end'
     assert max(c for _, c in managed) <= nominal and managed[-1][1] == pytest.approx(nominal)
+
+
+def test_push_detected_identified_and_managed_with_lost_measurements(tmp_path):
+    specs = cell_specs('fault_push_end', tmp_path, {
+        'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS, 'watchdog_ms': WATCHDOG_MS,
+                      'drop_measured_ratio': LOSS_RATIO, 'drop_seed': 3},
+        'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS}})
+    cell = CellUnderTest(specs, tmp_path)
+    events_file = tmp_path / 'events.jsonl'
+    try:
+        cell.start()
+        watcher = cell.watch(STREAMS)
+        watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
+        activate_bridge(watcher, specs, cell.group.check_alive)
+        watcher.wait_until(lambda: 'classified' in [e['event'] for e in _events(events_file)],
+                           40, 'the push classified', lambda: cell.check_alive(CELL))
+        watcher.wait_until(lambda: int(cell.status_values('cdpr/hw_bridge').get(
+            'measured_dropped', '0')) > 0, 10, 'the bridge reporting its drops',
+            lambda: cell.check_alive(CELL))
+        measured = len(cell.streams[names.CABLES_MEASURED])
+        ticks = len(cell.streams[names.WINCH_JOINT_STATES])
+    finally:
+        cell.close()
+    events = _events(events_file)
+    kinds = [e['event'] for e in events]
+    print(f'{1 - measured / ticks:.3f} of cables/measured lost over {ticks} ticks; {kinds}')
+    assert 0.5 * LOSS_RATIO < 1 - measured / ticks < 2 * LOSS_RATIO
+    assert kinds[:3] == ['collision_detected', 'cable_identified', 'management_started'], kinds
+    assert events[0]['t'] > 1.0 and events[1]['cable'] == 8 and events[2]['cable'] == 8
