@@ -331,7 +331,8 @@ def test_bridge_refuses_stamp_going_back(bridge):
 
 def test_monitor_publishes_finite_residuals_for_a_paired_tick():
     """The capture sees what the node publishes (a fresh node: nothing older pending)."""
-    monitor = Harness(MonitorNode)
+    # no arbiter here: start idle at once instead of waiting for its managed cables
+    monitor = Harness(MonitorNode, [Parameter('restore_wait_s', value=0.0)])
     try:
         stamp = monitor.next_stamp()
         for topic in (names.CABLES_MEASURED, names.CABLES_DESIRED):
