@@ -6,7 +6,8 @@ encoder lengths in `position` are used as the unstretched lengths l_u of eq. 19)
 `management/command` (stamp = the tick answered; nominal when idle or disabled), the managed
 cables on `management/managed` (latched, on change and, while any, every
 `managed_republish_s` of steady time: what a restarted monitor rebuilds its records from; a
-late joiner's latched sample can take seconds on a loaded machine) and `/diagnostics` at 1 Hz. Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
+late joiner's latched sample can take seconds on a loaded machine) and `/diagnostics` at 1 Hz.
+Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
 Core: `arbiter_core.Arbiter`.
 
 Restart pickup: the node also reads the monitor's latched `collision/state`; on its first tick
