@@ -3,8 +3,11 @@
 Subscribes `collision/residuals` (the verdict), `cables/measured` (tau_m = effort; the
 encoder lengths in `position` are used as the unstretched lengths l_u of eq. 19) and
 `platform/desired_pose` (release-feasibility LP), paired by stamp. Publishes
-`management/command` (stamp = the tick answered; nominal when idle or disabled) and
-`/diagnostics` at 1 Hz. Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
+`management/command` (stamp = the tick answered; nominal when idle or disabled), the managed
+cables on `management/managed` (latched, on change and, while any, every
+`managed_republish_s` of steady time: what a restarted monitor rebuilds its records from; a
+late joiner's latched sample can take seconds on a loaded machine) and `/diagnostics` at 1 Hz.
+Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
 Core: `arbiter_core.Arbiter`.
 
 Restart pickup: the node also reads the monitor's latched `collision/state`; on its first tick
@@ -17,6 +20,7 @@ stamps jumping back (a looped replay) reset the core and the pairing (`cdpr_msgs
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -26,7 +30,7 @@ from cdpr_collision.arbiter_core import MODES, PAYOUTS, Arbiter, ArbiterParams
 from cdpr_collision.node_common import EventSink, core_params, publish_status
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
-from cdpr_msgs_py import names, qos
+from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
@@ -66,6 +70,11 @@ PARAMS = (
                   0.0, 2.0),
     ParameterSpec('tension_filter_s', 0.02, 'low-pass time constant of the measured tension',
                   's', 0.001, 1.0),
+    ParameterSpec('managed_republish_s', 0.5, 'steady-time period of management/managed while '
+                  'cables are managed', 's', 0.05, 60.0, read_only=True),
+    ParameterSpec('sensor_qos', 'reliable', 'reliability of the cables/platform stream '
+                  'subscriptions: best_effort only in real-time mode (lockstep needs reliable)',
+                  choices=qos.SENSOR_QOS_CHOICES, read_only=True),
     TIME_JUMP_TOLERANCE,
 )
 
@@ -90,6 +99,13 @@ class ArbiterNode(Node):
                                                   qos.COMMAND)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
+        self._managed_pub = self.create_publisher(DiagnosticArray, names.MANAGED_CABLES,
+                                                  qos.STATE)
+        self._published_managed = ()
+        self._managed_pub.publish(managed_cables.to_msg(0, ()))
+        self._managed_stamp_ns = 0
+        self.create_timer(values['managed_republish_s'], self._republish_managed,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         zero8, zero3 = np.zeros(8), np.zeros(3)
         self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, zero8, zero8, zero3).to_msg())
         self.create_subscription(DiagnosticArray, names.COLLISION_STATE, self._on_state,
@@ -99,9 +115,10 @@ class ArbiterNode(Node):
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._pose_cdr = PoseStampedCdr()
         self._command_cdr = JointStateCdr(names.CABLE_NAMES)
+        sensor_qos = qos.sensor_stream(values['sensor_qos'])
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_measured,
-                                 qos.STREAM, raw=True)
-        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM,
+                                 sensor_qos, raw=True)
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, sensor_qos,
                                  raw=True)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_service(Trigger, '~/reset', self._on_reset)
@@ -140,7 +157,8 @@ class ArbiterNode(Node):
             return
         c = state.cable - 1
         self._core.resume(t, state.cable, state.phase, state.strategy, *state.management,
-                          float(measured['effort'][c]), float(measured['position'][c]))
+                          float(measured['effort'][c]), float(measured['position'][c]),
+                          state.severity, state.t_ended)
         if self._core.managed:
             tau_max, factor, delta_q = state.management
             self.get_logger().info(
@@ -186,6 +204,22 @@ class ArbiterNode(Node):
                 effort=command.tau_max))
             self.commands_sent += 1
             self._events.write(events)
+            self._publish_managed(stamp)
+
+    def _publish_managed(self, stamp_ns: int) -> None:
+        """Latch the managed cables when they changed (nothing to compare while idle)."""
+        if not self._published_managed and not self._core.managed:
+            return
+        managed = self._core.managed_cables()
+        if managed != self._published_managed:
+            self._managed_pub.publish(managed_cables.to_msg(stamp_ns, managed))
+            self._published_managed = managed
+            self._managed_stamp_ns = stamp_ns
+
+    def _republish_managed(self) -> None:
+        if self._published_managed:
+            self._managed_pub.publish(managed_cables.to_msg(self._managed_stamp_ns,
+                                                            self._published_managed))
 
     def _on_enable(self, request, response):
         self._core.set_enabled(request.data)

@@ -8,6 +8,13 @@ every paired tick, `collision/state` (latched) on change and at 10 Hz (with the 
 command heard for the collided cable, which a restarted arbiter resumes from), `/diagnostics`
 at 1 Hz. Input stamps jumping back (a looped replay) reset the core and the pairing
 (`cdpr_msgs_py.time_jump`).
+
+Restart pickup: the node reads the arbiter's latched `management/managed` and, on its first
+tick, rebuilds the records of the cables under management (`CollisionMonitor.restore`), so a
+restarted monitor neither detects them anew nor reports idle (which would make the arbiter
+recover). While an arbiter publishes it, ticks paired before that sample arrived are dropped
+for at most `restore_wait_s` (steady time from the node start; then the monitor starts idle);
+with no arbiter in the graph (a bag replayed into the monitor alone) it starts idle at once.
 Core: `monitor_core.CollisionMonitor` (with its `sensor_health.SensorHealth`).
 """
 
@@ -15,6 +22,7 @@ Core: `monitor_core.CollisionMonitor` (with its `sensor_health.SensorHealth`).
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -26,7 +34,7 @@ from cdpr_collision.pairing import StampPairer
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
-from cdpr_msgs_py import names, qos
+from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
@@ -89,6 +97,12 @@ PARAMS = (
                   'sensor', 's', 0.0, 10.0),
     ParameterSpec('sensor_readmit_hold_s', 0.5, 'a faulty cable is re-admitted after this long '
                   'without a flag', 's', 0.0, 60.0),
+    ParameterSpec('restore_wait_s', 3.0, "steady time from the start to wait for the arbiter's "
+                  'managed cables before processing ticks (0 = start idle at once)', 's',
+                  0.0, 60.0, read_only=True),
+    ParameterSpec('sensor_qos', 'reliable', 'reliability of the cables/platform stream '
+                  'subscriptions: best_effort only in real-time mode (lockstep needs reliable)',
+                  choices=qos.SENSOR_QOS_CHOICES, read_only=True),
     TIME_JUMP_TOLERANCE,
 )
 
@@ -111,7 +125,14 @@ class MonitorNode(Node):
         self._events = EventSink(self, values['events_file'])
         self._time_guard = TimeJumpGuard.from_seconds(values['time_jump_tolerance_s'])
         self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'management': 0, 'core': 0,
-                        'tension_status': 0}
+                        'tension_status': 0, 'managed': 0}
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._restore_deadline_ns = (self._steady.now().nanoseconds
+                                     + round(values['restore_wait_s'] * 1e9))
+        self._restore_pending = True
+        self._managed_heard = None      # the arbiter's managed cables, until restored
+        self._managed_topic = self.resolve_topic_name(names.MANAGED_CABLES)
+        self.restore_dropped = 0
         self._last_stamp_ns = 0
         self._last_f_eq_norm = 0.0
         self._published_state = None
@@ -126,20 +147,23 @@ class MonitorNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
         self._tensions_cdr = JointStateCdr(names.CABLE_NAMES)
+        sensor_qos = qos.sensor_stream(values['sensor_qos'])
         self.create_subscription(JointState, names.CABLES_MEASURED,
-                                 lambda raw: self._on_tensions('measured', raw), qos.STREAM,
+                                 lambda raw: self._on_tensions('measured', raw), sensor_qos,
                                  raw=True)
         self.create_subscription(JointState, names.CABLES_DESIRED,
-                                 lambda raw: self._on_tensions('desired', raw), qos.STREAM,
+                                 lambda raw: self._on_tensions('desired', raw), sensor_qos,
                                  raw=True)
         self._pose_cdr = PoseStampedCdr()
         self._management_cdr = JointStateCdr(names.CABLE_NAMES)
-        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM,
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, sensor_qos,
                                  raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
                                  qos.COMMAND, raw=True)
         self.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics,
                                  qos.DIAGNOSTICS)
+        self.create_subscription(DiagnosticArray, names.MANAGED_CABLES, self._on_managed,
+                                 qos.STATE)
         self.create_timer(0.1, self._publish_state)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -210,6 +234,33 @@ class MonitorNode(Node):
                           if command.delta_q[c] != 0.0 or command.tau_max[c] < nominal[c]
                           or command.feedback_factor[c] < 1.0}
 
+    def _on_managed(self, msg: DiagnosticArray) -> None:
+        """The arbiter's latched managed cables: kept until the first tick restores them."""
+        if not self._restore_pending:
+            return
+        try:
+            self._managed_heard = managed_cables.from_msg(msg)[1]
+        except MessageError as error:
+            self._refuse('managed', error)
+
+    def _restored(self, t: float) -> bool:
+        """Before the first tick: restore the arbiter's managed cables once heard; False while
+        still waiting for them (the tick is dropped)."""
+        if self._managed_heard is None \
+                and self._steady.now().nanoseconds < self._restore_deadline_ns \
+                and self.count_publishers(self._managed_topic) > 0:
+            self.restore_dropped += 1
+            return False
+        self._restore_pending = False
+        if self._managed_heard is None:
+            self.get_logger().warning('no managed cables heard from an arbiter: starting idle')
+        elif self._managed_heard:
+            self._core.restore(t, self._managed_heard)
+            self.get_logger().info('restored the records of the managed cables ' + ', '.join(
+                f'{m.cable} ({m.phase.label}, {m.severity.label})' for m in self._managed_heard))
+        self._managed_heard = None
+        return True
+
     def _in_time(self, stamp_ns: int) -> bool:
         """Guard an input stamp [ns]: reset on a backward jump; False for a straggler."""
         verdict = self._time_guard.check(stamp_ns)
@@ -231,6 +282,8 @@ class MonitorNode(Node):
             self._process(stamp, samples)
 
     def _process(self, stamp_ns: int, samples: dict) -> None:
+        if self._restore_pending and not self._restored(stamp_ns / NS_PER_S):
+            return
         position, rotation = samples['pose']
         unit = cable_geometry(self._robot, position, rotation).unit
         while self._held_changes and self._held_changes[0][0] <= stamp_ns:
@@ -278,6 +331,7 @@ class MonitorNode(Node):
         faults = self._core.sensor_health.faults
         values = {'paired': self._pairer.paired, 'unpaired_dropped': self._pairer.dropped,
                   'time_jumps': self._time_guard.jumps, 'stale_dropped': self._time_guard.stale,
+                  'restore_dropped': self.restore_dropped,
                   **{f'refused_{k}': v for k, v in self.refused.items()},
                   'phase': self._core.state.phase,
                   'sensor_faults': ' '.join(f'{c}:{k}' for c, k in faults.items())}
