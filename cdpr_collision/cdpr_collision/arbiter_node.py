@@ -111,7 +111,7 @@ class ArbiterNode(Node):
         self.create_subscription(DiagnosticArray, names.COLLISION_STATE, self._on_state,
                                  qos.STATE)
         self.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
-                                 self._on_residuals, qos.STREAM, raw=True)
+                                 self._on_residuals, qos.STREAM_EVERY_TICK, raw=True)
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._pose_cdr = PoseStampedCdr()
         self._command_cdr = JointStateCdr(names.CABLE_NAMES)

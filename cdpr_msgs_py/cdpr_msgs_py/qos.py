@@ -1,6 +1,8 @@
 """One QoS profile per stream of the cell (DESIGN §4, ARCHITECTURE §3).
 
-Every 1 kHz stream is RELIABLE, KEEP_LAST 50, VOLATILE so nothing is lost in lockstep; the
+Every 1 kHz stream is RELIABLE, KEEP_LAST 50, VOLATILE so nothing is lost in lockstep (the
+monitor and arbiter, which must see every tick, read theirs and publish the residuals with
+1 s of history, `STREAM_EVERY_TICK`, so a lagging one catches up instead of losing ticks); the
 management command is RELIABLE KEEP_LAST 50; the collision state is latched (TRANSIENT_LOCAL,
 depth 1) so a late subscriber sees the current state; /diagnostics is RELIABLE KEEP_LAST 10.
 The /clock publisher is RELIABLE KEEP_LAST 50, which the BEST_EFFORT clock subscription of
@@ -17,6 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from cdpr_msgs_py import names
 
 STREAM_DEPTH = 50
+READER_DEPTH = 1000
 
 
 def _profile(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
@@ -26,6 +29,10 @@ def _profile(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATIL
 
 #: 1 kHz measurement / command streams
 STREAM = _profile(STREAM_DEPTH)
+#: a 1 kHz stream read by a consumer that must see every tick (monitor, arbiter): 1 s of
+#: history, so one that falls behind (a loaded machine, a wall-clock paced replay) catches up
+#: instead of losing samples; depth does not affect matching
+STREAM_EVERY_TICK = _profile(READER_DEPTH)
 #: a 1 kHz stream read best-effort (real-time mode, loss-tolerant consumers)
 STREAM_BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                                 reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -53,7 +60,7 @@ def sensor_stream(choice: str) -> QoSProfile:
     """The subscription profile of a 1 kHz sensor stream: 'reliable' or 'best_effort'."""
     if choice not in SENSOR_QOS_CHOICES:
         raise ValueError(f'sensor_qos: expected one of {SENSOR_QOS_CHOICES}, got {choice!r}')
-    return STREAM if choice == 'reliable' else STREAM_BEST_EFFORT
+    return STREAM_EVERY_TICK if choice == 'reliable' else STREAM_BEST_EFFORT
 
 
 def qos_for(topic_name: str) -> QoSProfile:
