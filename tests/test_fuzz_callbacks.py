@@ -14,7 +14,7 @@ import os
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hypothesis import HealthCheck, given, settings, strategies as st
 from rclpy.context import Context
 from rclpy.parameter import Parameter
@@ -27,8 +27,8 @@ from cdpr_control.controller_node import ControllerNode
 from cdpr_control.kinematics import rotation_rpy
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.bridge_node import HwBridgeNode
-from cdpr_msgs_py import names
-from cdpr_msgs_py.collision_state import CollisionState
+from cdpr_msgs_py import managed_cables, names
+from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
 from cdpr_msgs_py.isolation import isolate_ros_environment
 from cdpr_msgs_py.management import ManagementCommand
@@ -305,6 +305,53 @@ def test_arbiter_collision_state_callback(arbiter, mutation, index):
     msg = collision_state(arbiter.next_stamp(), mutation, index)
     # dropping one of the optional management keys leaves the other two: refused as well
     feed(arbiter, names.COLLISION_STATE, msg, mutation != 'valid')
+
+
+def managed_msg(stamp_ns, mutation, index):
+    """A valid management/managed message (cable 8 under Strategy 1), then ``mutation``."""
+    cable = managed_cables.ManagedCable(8, 1, Phase.parse('managing'),
+                                        Severity.parse('minor'), 1.0)
+    msg = managed_cables.to_msg(stamp_ns, [cable])
+    values = msg.status[0].values
+    if mutation == 'drop_key':
+        values.pop(index % len(values))
+    elif mutation in ('nan', 'garbage'):
+        # t_ended may be empty (not ended): its 'nan' / garbage is refused like the others
+        values[index % len(values)].value = 'nan' if mutation == 'nan' else 'x!'
+    elif mutation == 'bad_cable':
+        msg.status[0].name = msg.status[0].name[:-1] + '9'
+    return msg
+
+
+@FUZZ
+@given(mutation=st.sampled_from(('drop_key', 'nan', 'garbage', 'bad_cable', 'valid')),
+       index=st.integers(0, 11))
+def test_monitor_managed_cables_callback(monitor, mutation, index):
+    msg = managed_msg(monitor.next_stamp(), mutation, index)
+    feed(monitor, names.MANAGED_CABLES, msg, mutation != 'valid')
+
+
+def tension_status(node, stamp_ns, mutation):
+    """The bridge's tension_sensors /diagnostics status (cable 3 held), then ``mutation``."""
+    values = {'stamp_ns': str(stamp_ns), 'held_cables': '3', 'nonfinite_readings': '1'}
+    if mutation == 'no_stamp':
+        del values['stamp_ns']
+    elif mutation == 'bad_stamp':
+        values['stamp_ns'] = '1.5e'
+    elif mutation == 'bad_cable':
+        values['held_cables'] = '3 9'
+    elif mutation == 'garbage':
+        values['held_cables'] = 'x!'
+    status = DiagnosticStatus(name=node._bridge_status, level=DiagnosticStatus.WARN,
+                              values=[KeyValue(key=k, value=v) for k, v in values.items()])
+    return DiagnosticArray(status=[status])
+
+
+@FUZZ
+@given(mutation=st.sampled_from(('no_stamp', 'bad_stamp', 'bad_cable', 'garbage', 'valid')))
+def test_monitor_tension_status_callback(monitor, mutation):
+    msg = tension_status(monitor.node, monitor.next_stamp(), mutation)
+    feed(monitor, names.DIAGNOSTICS.lstrip('/'), msg, mutation != 'valid')
 
 
 @FUZZ

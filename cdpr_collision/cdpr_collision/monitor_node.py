@@ -235,13 +235,15 @@ class MonitorNode(Node):
                           or command.feedback_factor[c] < 1.0}
 
     def _on_managed(self, msg: DiagnosticArray) -> None:
-        """The arbiter's latched managed cables: kept until the first tick restores them."""
-        if not self._restore_pending:
-            return
+        """The arbiter's latched managed cables: kept until the first tick restores them
+        (checked and refused when malformed also after that)."""
         try:
-            self._managed_heard = managed_cables.from_msg(msg)[1]
+            managed = managed_cables.from_msg(msg)[1]
         except MessageError as error:
             self._refuse('managed', error)
+            return
+        if self._restore_pending:
+            self._managed_heard = managed
 
     def _restored(self, t: float) -> bool:
         """Before the first tick: restore the arbiter's managed cables once heard; False while
