@@ -203,8 +203,10 @@ def test_restarted_monitor_rebuilds_the_managed_cable_and_the_end_still_comes(tm
         cell.kill('monitor')
         killed_at = stamp_ns(mgmt[-1])
         cell.restart('monitor')
-        watcher.wait_until(lambda: 'recovered' in [e['event'] for e in _events(events_file)],
-                           60, 'recovered after restarting the monitor',
+        # the event file and the command stream arrive apart: wait for both
+        watcher.wait_until(lambda: 'recovered' in [e['event'] for e in _events(events_file)]
+                           and abs(mgmt[-1].effort[7] - nominal) < 1e-4, 60,
+                           'recovered after restarting the monitor',
                            lambda: cell.check_alive(CELL))
         log = (tmp_path / 'logs' / 'monitor.log').read_text()
     finally:

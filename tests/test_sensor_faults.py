@@ -23,13 +23,14 @@ FAULTS = {1: 'dropout', 3: 'stuck', 5: 'spike', 7: 'nan'}
 
 
 def test_sensor_faults_are_reported_never_as_collisions(tmp_path):
-    cell = CellUnderTest(cell_specs('sensor_faults', tmp_path), tmp_path)
+    specs = cell_specs('sensor_faults', tmp_path)
+    cell = CellUnderTest(specs, tmp_path)
     try:
         cell.start()
         watcher = cell.watch(STREAMS)
         finished = watcher.collect('/cdpr/hw_bridge/finished', Bool, FINISHED_QOS)
         watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
-        activate_bridge(watcher, cell.group.check_alive)
+        activate_bridge(watcher, specs, cell.group.check_alive)
         watcher.wait_until(lambda: any(m.data for m in finished), 90, 'hw_bridge finished',
                            cell.group.check_alive)
         events_file = tmp_path / 'events.jsonl'

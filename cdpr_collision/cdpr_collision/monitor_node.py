@@ -14,7 +14,8 @@ tick, rebuilds the records of the cables under management (`CollisionMonitor.res
 restarted monitor neither detects them anew nor reports idle (which would make the arbiter
 recover). While an arbiter publishes it, ticks paired before that sample arrived are dropped
 for at most `restore_wait_s` (steady time from the node start; then the monitor starts idle);
-with no arbiter in the graph (a bag replayed into the monitor alone) it starts idle at once.
+it starts idle at once with no arbiter in the graph (a bag replayed into the monitor alone) or
+when its first tick is the start of a run (t < 0.1 s: nothing can be under management yet).
 Core: `monitor_core.CollisionMonitor` (with its `sensor_health.SensorHealth`).
 """
 
@@ -47,6 +48,7 @@ from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
 _ZERO8, _ZERO3 = np.zeros(8), np.zeros(3)
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S (true division: 5430000000 -> 5.43 exactly)
+RUN_START_S = 0.1  # [s] a first tick before this is the start of a run, not a restart
 PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
@@ -91,6 +93,8 @@ PARAMS = (
                   'a dropout', 'N', 0.0, 1000.0),
     ParameterSpec('sensor_dropout_hold_s', 0.02, 'a dropout needs the low reading this long '
                   '(at once after a jump)', 's', 0.0, 10.0),
+    ParameterSpec('sensor_dropout_step_n', 3.0, 'a dropout is a fall by more than this in one '
+                  'tick (a cable going slack falls gradually)', 'N', 0.0, 1000.0),
     ParameterSpec('sensor_noise_std_n', 0.0, 'dynamometer noise std; > 0 enables the stuck '
                   'check (0 = readings may repeat)', 'N', 0.0, 100.0),
     ParameterSpec('sensor_stuck_hold_s', 0.05, 'bit-identical readings this long are a stuck '
@@ -248,7 +252,7 @@ class MonitorNode(Node):
     def _restored(self, t: float) -> bool:
         """Before the first tick: restore the arbiter's managed cables once heard; False while
         still waiting for them (the tick is dropped)."""
-        if self._managed_heard is None \
+        if self._managed_heard is None and t >= RUN_START_S \
                 and self._steady.now().nanoseconds < self._restore_deadline_ns \
                 and self.count_publishers(self._managed_topic) > 0:
             self.restore_dropped += 1

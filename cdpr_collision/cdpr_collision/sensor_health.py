@@ -4,9 +4,11 @@ its cable out instead of taking the lie for a collision.
 Checks per tick and cable on tau_m (measured) and tau_d (desired) [N]:
 - ``nan``: the reading is not finite, or the bridge marks it held (it replaced a non-finite
   reading by the last finite one, `cdpr_hw_bridge.tension_guard`);
-- ``dropout``: tau_m below `sensor_dropout_threshold_n` while tau_d is above
-  `sensor_dropout_expected_n` and the cable is not under management (a managed cable may go
-  slack on purpose), for `sensor_dropout_hold_s`, or at once when it fell there by a jump;
+- ``dropout``: tau_m fell below `sensor_dropout_threshold_n` by a step of more than
+  `sensor_dropout_step_n` in one tick (a tension falls < 1 N per tick: a cable going slack
+  gets there gradually and is no fault) while tau_d is above `sensor_dropout_expected_n` and
+  the cable is not under management, and stays there for `sensor_dropout_hold_s` (at once
+  when the step was a spike);
 - ``spike``: abs(tau_m(k) - tau_m(k-1)) above `sensor_spike_step_n`, a step no cable tension
   makes in one tick (on the mock hardware the true tension moves < 1 N per 1 ms tick, severe
   contacts and Strategy 2 included; the tick-to-tick noise has a std of 0.85 N);
@@ -36,6 +38,7 @@ class SensorHealthParams:
     sensor_dropout_threshold_n: float = 0.5
     sensor_dropout_expected_n: float = 3.0
     sensor_dropout_hold_s: float = 0.02
+    sensor_dropout_step_n: float = 3.0
     sensor_noise_std_n: float = 0.0
     sensor_stuck_hold_s: float = 0.05
     sensor_readmit_hold_s: float = 0.5
@@ -71,6 +74,7 @@ class SensorHealth:
         self._started = False
         self._tracking = False      # a dropout or stuck hold is counting
         self._low_since = np.full(n, np.inf)
+        self._low_by_step = np.zeros(n, dtype=bool)    # the low run began with a big fall
         self._same_since = np.full(n, np.inf)
         self._faulty = np.zeros(n, dtype=bool)
         self._kind = [''] * n
@@ -126,8 +130,12 @@ class SensorHealth:
             low &= ~managed
         if p.sensor_dropout_threshold_n <= 0.0:
             low[:] = False
+        entering = low & (self._low_since == np.inf)
+        self._low_by_step = np.where(entering, step < -p.sensor_dropout_step_n,
+                                     self._low_by_step & low)
         self._low_since = np.where(low, np.minimum(self._low_since, t), np.inf)
-        dropout = low & (spike | (t - self._low_since >= p.sensor_dropout_hold_s - TIME_EPS_S))
+        dropout = low & self._low_by_step & (
+            spike | (t - self._low_since >= p.sensor_dropout_hold_s - TIME_EPS_S))
         if self._stuck_check():
             same = finite & (step == 0.0)
             self._same_since = np.where(same, np.minimum(self._same_since, t), np.inf)

@@ -53,15 +53,16 @@ def test_a_step_within_the_rate_bound_is_no_spike():
     assert _run(SensorHealth(NOISY), readings)[0] == []
 
 
-def test_dropout_by_a_jump_is_flagged_at_once_a_slow_one_after_its_hold():
+def test_dropout_is_a_sudden_fall_a_cable_going_slack_is_no_fault():
     readings = _noisy(400)
     readings[100:200, 0] = 0.0                                   # amplifier lost
-    readings[100:, 6] = np.linspace(15.0, -1.0, 300)             # fades out slowly
+    readings[100:, 6] = np.linspace(15.0, -1.0, 300)             # goes slack: real tension
+    readings[100:300, 3] = np.linspace(15.0, 2.0, 200)           # slackens to 2 N, then a
+    readings[300:, 3] = 0.2 + 0.1 * np.sin(np.arange(100))       # 2 N step: still no fault
     events, _ = _run(SensorHealth(NOISY), readings)
     faults = [(e['cable'], e['kind'], round(e['t'], 3)) for e in events
               if e['event'] == 'sensor_fault']
-    low_from = 100 + np.argmax(readings[100:, 6] < 0.5)
-    assert faults == [(1, 'dropout', 0.1), (7, 'dropout', round((low_from + 20) * DT, 3))]
+    assert faults == [(1, 'dropout', 0.1)]
 
 
 def test_low_reading_of_a_managed_or_lightly_loaded_cable_is_no_dropout():
