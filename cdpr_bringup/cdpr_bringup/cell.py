@@ -32,7 +32,7 @@ from cdpr_bringup.processes import NodeDiedError, ProcessGroup, resolve_executab
 NAMESPACE = 'cdpr'
 #: outputs of a previous run in the same directory that a new run replaces
 RUN_OUTPUTS = ('events.jsonl', 'bag', 'run.rrd', 'figures', 'logs', 'params.yaml',
-               'scenario.yaml', 'summary.txt')
+               'scenario.yaml', 'summary.txt', 'bridge_stats.json')
 STALL_TIMEOUT_S = 60.0
 
 

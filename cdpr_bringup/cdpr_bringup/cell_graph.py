@@ -15,6 +15,9 @@ import yaml
 from cdpr_msgs_py.names import DEFAULT_NAMESPACE
 from cdpr_msgs_py.paths import share_dir
 
+#: the bridge's loop figures of a run (``hw_bridge`` parameter ``stats_file``), in the out dir
+BRIDGE_STATS_FILE = 'bridge_stats.json'
+
 
 @dataclass(frozen=True)
 class NodeSpec:
@@ -36,14 +39,17 @@ def default_params_file() -> Path:
 def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_dir: Path | None,
                time_mode: str = 'lockstep', management: str = 'auto',
                record: bool = True) -> list[NodeSpec]:
-    """Nodes of one cell run; ``out_dir`` receives events.jsonl and bag/ (None: nothing saved)."""
+    """Nodes of one cell run; ``out_dir`` receives events.jsonl, bag/ and the bridge's loop
+    figures (None: nothing saved)."""
     events = str(out_dir / 'events.jsonl') if out_dir is not None else ''
+    stats = str(out_dir / BRIDGE_STATS_FILE) if out_dir is not None else ''
     sim_time = {'use_sim_time': True}
     nodes = [
         NodeSpec('cdpr_hw_bridge', 'hw_bridge', 'hw_bridge', {
             'backend': 'sim', 'autostart': False, 'time_mode': time_mode,
             'robot_file': str(robot_file),
-            'hardware_file': str(hardware_file), 'scenario_file': str(scenario_file)}),
+            'hardware_file': str(hardware_file), 'scenario_file': str(scenario_file),
+            'stats_file': stats}),
         NodeSpec('cdpr_control', 'controller', 'controller', {
             **sim_time, 'robot_file': str(robot_file), 'scenario_file': str(scenario_file)}),
         NodeSpec('cdpr_collision', 'monitor', 'monitor', {

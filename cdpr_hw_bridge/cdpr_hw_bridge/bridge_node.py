@@ -13,6 +13,7 @@ Topics, services, parameters and time modes: see the package README.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -28,6 +29,7 @@ from std_srvs.srv import Trigger
 
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.backends import Backend, SimBackend, build_simulator
+from cdpr_hw_bridge.loop_stats import LoopStats
 from cdpr_hw_bridge.udp_backend import UdpBackend
 from cdpr_hw_bridge.watchdog import CommandSupervisor, HoldingLaw, SupervisorState
 from cdpr_msgs_py import convert, names, qos
@@ -80,6 +82,9 @@ PARAMETERS = (
     ParameterSpec('udp_target_port', 25001, 'real-time target UDP port', min=1, max=65535),
     ParameterSpec('udp_local_port', 0, 'UDP port the bridge binds, 0 = any free one', min=0,
                   max=65535),
+    ParameterSpec('stats_file', '', 'JSON file receiving the loop figures (fresh-command ratio, '
+                  'loop latency, tick lateness) on finish and shutdown; empty = none',
+                  read_only=True),
 )
 
 
@@ -122,6 +127,7 @@ class HwBridgeNode(LifecycleNode):
         self._active = False
         self._finished = False
         self._current = None
+        self._loop_stats: LoopStats | None = None
         if self.params['autostart']:
             if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
                 self.trigger_activate()
@@ -219,6 +225,8 @@ class HwBridgeNode(LifecycleNode):
             period = TICK_NS * 1e-9
         else:
             period = min(0.01, self.params['lockstep_timeout_ms'] * 1e-4)
+        self._loop_stats = LoopStats(TICK_NS)
+        self._loop_stats.timer_started(time.monotonic_ns())
         self._timers.append(self.create_timer(period, self._on_timer, clock=self._steady))
         self._timers.append(self.create_timer(1.0, self._publish_diagnostics,
                                               clock=self._steady))
@@ -248,6 +256,8 @@ class HwBridgeNode(LifecycleNode):
         super().destroy_node()
 
     def _stop(self) -> None:
+        if self._active:
+            self._write_stats()
         self._active = False
         for timer in self._timers:
             self.destroy_timer(timer)
@@ -295,7 +305,10 @@ class HwBridgeNode(LifecycleNode):
             if not self._lockstep:
                 return
         elif not self._lockstep:
-            late_ticks = (self._steady.now().nanoseconds - self._last_event_ns) // TICK_NS - 1
+            now_ns = time.monotonic_ns()
+            self._loop_stats.tick(now_ns, self._supervisor.last_command_stamp_ns,
+                                  self._current.stamp_ns)
+            late_ticks = (now_ns - self._last_event_ns) // TICK_NS - 1
             self._deadline_misses += max(0, late_ticks)
             self._advance()
             self._drain()
@@ -331,6 +344,19 @@ class HwBridgeNode(LifecycleNode):
         self._pub_finished.publish(Bool(data=True))
         self.get_logger().info(f'finished at t = {self._current.stamp_ns * 1e-9:.3f} s')
         self._publish_diagnostics()
+        self._write_stats()
+
+    def _write_stats(self) -> None:
+        """Write the run's loop figures to ``stats_file`` (if set); a failure is logged."""
+        path = self.params['stats_file']
+        if not path or self._loop_stats is None:
+            return
+        try:
+            self._loop_stats.write(path, time_mode=self._configured['time_mode'],
+                                   deadline_misses=self._deadline_misses,
+                                   t=self._current.stamp_ns * 1e-9 if self._current else 0.0)
+        except (OSError, ValueError) as error:
+            self.get_logger().error(f'stats_file: cannot write {path}: {error}')
 
     # ------------------------------------------------------------------ commands
     def _on_command(self, raw: bytes) -> None:
@@ -343,6 +369,7 @@ class HwBridgeNode(LifecycleNode):
             return
         try:
             stamp_ns, arrays = self._command_cdr.decode(raw, ('effort',))
+            self._loop_stats.command_received(stamp_ns, time.monotonic_ns())
             torque = arrays['effort']
         except convert.MessageError as error:
             self._supervisor.refuse(_reason(error))
@@ -386,6 +413,7 @@ class HwBridgeNode(LifecycleNode):
                 self._duration_ns is not None and s.stamp_ns >= self._duration_ns)):
             convert.ns_to_stamp(s.stamp_ns, self._clock_msg.clock)
             self._pub_clock.publish(self._clock_msg)
+        self._loop_stats.measurement_published(s.stamp_ns, time.monotonic_ns())
         self._pub_joints.publish(self._joints_cdr.encode(
             s.stamp_ns, position=s.q, velocity=s.q_dot, effort=s.applied_torque))
         self._pub_cables.publish(self._cables_cdr.encode(
@@ -424,6 +452,7 @@ class HwBridgeNode(LifecycleNode):
             'refused_total': str(sum(sup.refused.values())),
             **{f'refused_{k}': str(v) for k, v in sorted(sup.refused.items())},
             **{f'udp_{k}': str(v) for k, v in sorted(self._backend.counters().items())},
+            **_loop_values(self._loop_stats.window()),
         }
         status = DiagnosticStatus(
             level=level, name=f'{self.get_namespace().strip("/")}/hw_bridge'.lstrip('/'),
@@ -432,6 +461,13 @@ class HwBridgeNode(LifecycleNode):
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._pub_diag.publish(msg)
+
+
+def _loop_values(window: dict) -> dict[str, str]:
+    """Diagnostic values of the loop figures of the last period ('' where nothing was timed)."""
+    keys = ('fresh_command_ratio', 'loop_latency_ms_p50', 'loop_latency_ms_p99',
+            'tick_lateness_ms_p99')
+    return {key: '' if window[key] < 0 else f'{window[key]:.4g}' for key in keys}
 
 
 def _reason(error: Exception) -> str:

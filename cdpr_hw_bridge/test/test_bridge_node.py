@@ -308,6 +308,31 @@ def test_realtime_holds_the_winches_until_a_command_arrives(graph):
     assert g.probe.value('state') == 'waiting' and g.probe.value('watchdog_trips') == '0'
 
 
+def test_realtime_writes_its_loop_figures_to_the_stats_file(graph, tmp_path):
+    stats_file = tmp_path / 'stats.json'
+    g = graph({'scenario_file': 'nominal', 'duration': 0.3, 'time_mode': 'realtime',
+               'stats_file': str(stats_file)})
+    g.spin_until(lambda: g.probe.finished and stats_file.exists(), what='stats file on finish')
+    g.diag(lambda p: p.value('finished') == 'true', 'finished on /diagnostics')
+    assert g.probe.value('fresh_command_ratio') != ''
+    stats = json.loads(stats_file.read_text())
+    assert stats['time_mode'] == 'realtime' and stats['t'] == pytest.approx(0.3)
+    assert stats['ticks'] == 300 and 0 < stats['commands_timed'] <= 301
+    assert 0.0 <= stats['fresh_command_ratio'] <= 1.0 and stats['fresh_ticks'] > 0
+    assert 0.0 < stats['loop_latency_ms_p50'] <= stats['loop_latency_ms_p99']
+    assert 0.0 <= stats['tick_lateness_ms_p50'] <= stats['tick_lateness_ms_max']
+
+
+def test_lockstep_times_every_answered_tick(graph, tmp_path):
+    stats_file = tmp_path / 'stats.json'
+    g = graph(lockstep(stats_file=str(stats_file)))
+    record(g)
+    g.spin_until(stats_file.exists, what='stats file on finish')
+    stats = json.loads(stats_file.read_text())
+    assert stats['time_mode'] == 'lockstep' and stats['ticks'] == 0
+    assert stats['commands_timed'] == 300 and stats['loop_latency_ms_p50'] > 0.0
+
+
 @pytest.fixture
 def rt_target():
     """Start mock_rt_target in its own process; yield (process, port) per call."""
