@@ -56,6 +56,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--robot', default='craft', help='robot name or YAML (default: craft)')
     parser.add_argument('--hardware', default=None,
                         help='mock-hardware YAML (default: cdpr_hw_bridge config)')
+    parser.add_argument('--composed', action='store_true',
+                        help='run hw_bridge, controller, monitor and arbiter in one process on '
+                             'one executor (cdpr_bringup.composed_cell; the recorder keeps its '
+                             'own process)')
     parser.add_argument('--no-figures', action='store_true', help='skip figures/')
     parser.add_argument('--no-rrd', action='store_true', help='skip run.rrd')
 
@@ -83,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     params = write_params_file(out / 'params.yaml', nodes)
     print(f'cdpr sim: scenario {scenario_path.name} ({scenario.duration:.1f} s), '
           f'ROS_DOMAIN_ID={domain}, output {out}', file=sys.stderr)
-    code = _run_graph(nodes, params, env, out, scenario.duration)
+    code = _run_graph(nodes, params, env, out, scenario.duration, args.composed)
     if code != 0:
         return code
     return _post_process(out, args)
@@ -116,7 +120,27 @@ def _prepare_out_dir(out: Path, scenario) -> None:
                       yaml.safe_dump(scenario.to_mapping(), sort_keys=False))
 
 
-def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: float) -> int:
+def _processes(nodes, params: Path, composed: bool) -> list[tuple[str, list[str]]]:
+    """(process name, argv) of each process to start: one per node, or, ``composed``, one
+    process ``cell`` for the nodes of ``composed_cell.COMPOSED`` and one per other node."""
+    from cdpr_bringup.composed_cell import COMPOSED
+
+    ros_args = ['--ros-args', '-r', f'__ns:=/{NAMESPACE}', '--params-file', str(params)]
+    processes = []
+    if composed:
+        processes.append(('cell', [sys.executable, '-m', 'cdpr_bringup.composed_cell',
+                                   *ros_args]))
+    for spec in nodes:
+        if composed and (spec.package, spec.executable) in COMPOSED:
+            continue
+        processes.append((spec.name, [resolve_executable(spec.package, spec.executable),
+                                      *spec.arguments, *ros_args[:3], '-r',
+                                      f'__node:={spec.name}', *ros_args[3:]]))
+    return processes
+
+
+def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: float,
+               composed: bool = False) -> int:
     from cdpr_bringup.graph_watch import GraphTimeout, GraphWatcher
     from lifecycle_msgs.msg import Transition
     from lifecycle_msgs.srv import ChangeState
@@ -127,11 +151,8 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
     previous = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
     latest = {'t': -1.0}
     try:
-        for spec in nodes:
-            argv = [resolve_executable(spec.package, spec.executable), *spec.arguments,
-                    '--ros-args', '-r', f'__ns:=/{NAMESPACE}', '-r', f'__node:={spec.name}',
-                    '--params-file', str(params)]
-            group.start(spec.name, argv)
+        for name, argv in _processes(nodes, params, composed):
+            group.start(name, argv)
         with GraphWatcher('cdpr_cell_runner') as watcher:
             watcher.wait_for_nodes([f'/{NAMESPACE}/{s.name}' for s in nodes], timeout=60,
                                    check=group.check_alive)
@@ -143,7 +164,8 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
                 response = watcher.call(ChangeState, f'/{NAMESPACE}/hw_bridge/change_state',
                                         request, timeout=30, check=group.check_alive)
                 if not response.success:
-                    raise NodeDiedError('hw_bridge', -1, group.children['hw_bridge'].tail())
+                    bridge = group.children.get('hw_bridge') or group.children['cell']
+                    raise NodeDiedError('hw_bridge', -1, bridge.tail())
             _follow_progress(watcher, group, latest, duration)
         return 0
     except NodeDiedError as error:

@@ -44,6 +44,7 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
     events = str(out_dir / 'events.jsonl') if out_dir is not None else ''
     stats = str(out_dir / BRIDGE_STATS_FILE) if out_dir is not None else ''
     sim_time = {'use_sim_time': True}
+    latest_only = {'latest_only': time_mode == 'realtime'}
     nodes = [
         NodeSpec('cdpr_hw_bridge', 'hw_bridge', 'hw_bridge', {
             'backend': 'sim', 'autostart': False, 'time_mode': time_mode,
@@ -51,11 +52,12 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
             'hardware_file': str(hardware_file), 'scenario_file': str(scenario_file),
             'stats_file': stats}),
         NodeSpec('cdpr_control', 'controller', 'controller', {
-            **sim_time, 'robot_file': str(robot_file), 'scenario_file': str(scenario_file)}),
+            **sim_time, 'robot_file': str(robot_file), 'scenario_file': str(scenario_file),
+            'wait_for_management': time_mode == 'lockstep', **latest_only}),
         NodeSpec('cdpr_collision', 'monitor', 'monitor', {
-            **sim_time, 'robot_file': str(robot_file), 'events_file': events}),
+            **sim_time, **latest_only, 'robot_file': str(robot_file), 'events_file': events}),
         NodeSpec('cdpr_collision', 'arbiter', 'arbiter', {
-            **sim_time, 'robot_file': str(robot_file), 'events_file': events,
+            **sim_time, **latest_only, 'robot_file': str(robot_file), 'events_file': events,
             'mode': management}),
     ]
     if record and out_dir is not None:

@@ -24,7 +24,7 @@ from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
-from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
+from cdpr_msgs_py.node_runtime import LATEST_ONLY, ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 
@@ -33,6 +33,7 @@ PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
     ParameterSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
+    LATEST_ONLY,
     ParameterSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs',
                   'stamps', 1, 10000, read_only=True),
     ParameterSpec('mode', 'auto', 'management mode', choices=MODES),
@@ -80,14 +81,15 @@ class ArbiterNode(Node):
                                                       qos.DIAGNOSTICS)
         zero8, zero3 = np.zeros(8), np.zeros(3)
         self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, zero8, zero8, zero3).to_msg())
+        stream = qos.stream_reader(values['latest_only'])
         self.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
-                                 self._on_residuals, qos.STREAM, raw=True)
+                                 self._on_residuals, stream, raw=True)
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._pose_cdr = PoseStampedCdr()
         self._command_cdr = JointStateCdr(names.CABLE_NAMES)
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_measured,
-                                 qos.STREAM, raw=True)
-        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM,
+                                 stream, raw=True)
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, stream,
                                  raw=True)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_service(Trigger, '~/reset', self._on_reset)

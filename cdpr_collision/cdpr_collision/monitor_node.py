@@ -25,7 +25,7 @@ from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.management import ManagementCommand
-from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
+from cdpr_msgs_py.node_runtime import LATEST_ONLY, ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 
@@ -35,6 +35,7 @@ PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
     ParameterSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
+    LATEST_ONLY,
     ParameterSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs',
                   'stamps', 1, 10000, read_only=True),
     ParameterSpec('detection_threshold_n', 5.0, 'T_h, eq. (9)', 'N', 0.1, 1000.0),
@@ -95,15 +96,16 @@ class MonitorNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
         self._tensions_cdr = JointStateCdr(names.CABLE_NAMES)
+        stream = qos.stream_reader(values['latest_only'])
         self.create_subscription(JointState, names.CABLES_MEASURED,
-                                 lambda raw: self._on_tensions('measured', raw), qos.STREAM,
+                                 lambda raw: self._on_tensions('measured', raw), stream,
                                  raw=True)
         self.create_subscription(JointState, names.CABLES_DESIRED,
-                                 lambda raw: self._on_tensions('desired', raw), qos.STREAM,
+                                 lambda raw: self._on_tensions('desired', raw), stream,
                                  raw=True)
         self._pose_cdr = PoseStampedCdr()
         self._management_cdr = JointStateCdr(names.CABLE_NAMES)
-        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, qos.STREAM,
+        self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, stream,
                                  raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
                                  qos.COMMAND, raw=True)

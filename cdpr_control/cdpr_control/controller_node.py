@@ -36,7 +36,7 @@ from cdpr_control.trajectory import Trajectory
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr, TwistStampedCdr
 from cdpr_msgs_py.management import ManagementCommand
-from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
+from cdpr_msgs_py.node_runtime import LATEST_ONLY, ParameterSpec, declare_parameters, run_node
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.scenario import load_scenario
 
@@ -62,6 +62,10 @@ PARAMS = (
                   0.0, 1e10),
     ParameterSpec('management_delay_ticks', 2, 'a tick uses the management command stamped '
                   'this many ticks earlier', 'ticks', 0, 100, read_only=True),
+    ParameterSpec('wait_for_management', True, 'park a tick until its management command '
+                  'arrives (lockstep); false = compute at once with the latest command at or '
+                  'before t_{k-d} (real time: the answer must not wait for the arbiter)',
+                  read_only=True),
     ParameterSpec('management_timeout_ms', 200.0, 'wall time a tick waits for its management '
                   'command once an arbiter was heard (then: miss, last command held)', 'ms',
                   0.1, 10000.0),
@@ -69,6 +73,7 @@ PARAMS = (
                   'the node holds', 'ms', 1.0, 60000.0),
     ParameterSpec('safe_hold_after_ms', 2000.0, 'wall time without a valid joint state before '
                   'ERROR and the safe-hold call', 'ms', 1.0, 600000.0),
+    LATEST_ONLY,
     ParameterSpec('safe_hold_service', 'hw_bridge/safe_hold',
                   'std_srvs/Trigger service of the bridge (relative to the namespace)',
                   read_only=True),
@@ -106,7 +111,8 @@ class ControllerNode(Node):
         self._holding = False
         self._safe_hold_called = False
         self.refused = dict.fromkeys(_REFUSAL_STREAMS, 0)
-        self.counters = {'ticks': 0, 'management_misses': 0, 'tda_relaxed': 0,
+        self.counters = {'ticks': 0, 'management_misses': 0, 'management_held': 0,
+                         'tda_relaxed': 0,
                          'tda_fallback': 0, 'saturated_ticks': 0, 'cables_measured': 0}
         self._period_counters = {'ticks': 0, 'step_us_max': 0.0}
         self._joint_states_cdr = JointStateCdr(names.WINCH_NAMES)
@@ -122,10 +128,11 @@ class ControllerNode(Node):
         self._twist_pub = self.create_publisher(TwistStamped, names.DESIRED_TWIST, qos.STREAM)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
+        stream = qos.stream_reader(values['latest_only'])
         self.create_subscription(JointState, names.WINCH_JOINT_STATES, self._on_joint_state,
-                                 qos.STREAM, raw=True)
+                                 stream, raw=True)
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_cables_measured,
-                                 qos.STREAM, raw=True)
+                                 stream, raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
                                  qos.COMMAND, raw=True)
         self._safe_hold = self.create_client(Trigger, values['safe_hold_service'])
@@ -177,6 +184,9 @@ class ControllerNode(Node):
         if self._first_stamp_ns is None:
             self._first_stamp_ns = stamp_ns
         command = self._pairing.ready(stamp_ns)
+        if command is None and not self._values['wait_for_management']:
+            self.counters['management_held'] += 1
+            command = self._pairing.held(stamp_ns)
         if command is None:
             self._parked = (stamp_ns, arrays['position'], arrays['velocity'])
             self._wait_timer.reset()

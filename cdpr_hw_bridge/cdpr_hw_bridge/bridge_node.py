@@ -109,8 +109,9 @@ class HwBridgeNode(LifecycleNode):
         self._pub_diag = self.create_lifecycle_publisher(
             DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._pub_finished = self.create_publisher(Bool, FINISHED, FINISHED_QOS)
-        self.create_subscription(JointState, names.TORQUE_COMMAND, self._on_command, stream,
-                                 raw=True)
+        self.create_subscription(
+            JointState, names.TORQUE_COMMAND, self._on_command,
+            qos.stream_reader(self.params['time_mode'] == 'realtime'), raw=True)
         self.create_service(Trigger, '~/safe_hold', self._on_safe_hold)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self._guard_change_state_service()

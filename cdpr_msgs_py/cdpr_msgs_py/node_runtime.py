@@ -139,7 +139,7 @@ class LeanExecutor(SingleThreadedExecutor):
             for waitable in self._waitables:
                 if waitable.is_ready(wait_set):
                     self.create_task(waitable.execute, waitable.take_data())
-        for kind in ('guard_condition', 'timer', 'subscription', 'service', 'client'):
+        for kind in ('guard_condition', 'subscription', 'timer', 'service', 'client'):
             by_pointer = self._by_pointer[kind]
             for pointer in wait_set.get_ready_entities(kind):
                 entity = by_pointer.get(pointer)
@@ -359,3 +359,10 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec],
 
         node.add_post_set_parameters_callback(apply)
     return {parameter.name: parameter.value for parameter in declared}
+
+
+#: the 1 kHz readers' history in real time (``cdpr_msgs_py.qos.stream_reader``)
+LATEST_ONLY = ParameterSpec(
+    'latest_only', False, 'real time: 1 kHz subscriptions keep only the newest sample '
+    '(KEEP_LAST 1), so a node that fell behind skips stale ticks; false (lockstep) = KEEP_LAST '
+    '50, nothing skipped', read_only=True)

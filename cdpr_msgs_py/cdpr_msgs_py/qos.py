@@ -4,7 +4,10 @@ Every 1 kHz stream is RELIABLE, KEEP_LAST 50, VOLATILE so nothing is lost in loc
 management command is RELIABLE KEEP_LAST 50; the collision state is latched (TRANSIENT_LOCAL,
 depth 1) so a late subscriber sees the current state; /diagnostics is RELIABLE KEEP_LAST 10.
 The /clock publisher is RELIABLE KEEP_LAST 50, which the BEST_EFFORT clock subscription of
-rclpy's time source accepts.
+rclpy's time source accepts. In real time the 1 kHz *readers* of the cell keep only the newest
+sample (:data:`STREAM_LATEST`, node parameter ``latest_only``): a consumer that fell behind
+then skips stale ticks instead of working through a 50-tick backlog (which held the loop
+latency at tens of ms); writers keep KEEP_LAST 50, so a deep reader (the recorder) loses nothing.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -21,6 +24,8 @@ def _profile(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATIL
 
 #: 1 kHz measurement / command streams
 STREAM = _profile(STREAM_DEPTH)
+#: 1 kHz reader in real time: only the newest sample (see the module docstring)
+STREAM_LATEST = _profile(1)
 #: the management command (arbiter -> controller), must not be silently dropped
 COMMAND = _profile(STREAM_DEPTH)
 #: latched collision state
@@ -37,6 +42,11 @@ PROFILES = {
     names.QOS_DIAGNOSTICS: DIAGNOSTICS,
     names.QOS_CLOCK: CLOCK,
 }
+
+
+def stream_reader(latest_only: bool) -> QoSProfile:
+    """Reader profile of a 1 kHz stream: :data:`STREAM_LATEST` in real time, else STREAM."""
+    return STREAM_LATEST if latest_only else STREAM
 
 
 def qos_for(topic_name: str) -> QoSProfile:
