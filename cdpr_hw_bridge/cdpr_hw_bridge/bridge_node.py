@@ -227,7 +227,8 @@ class HwBridgeNode(LifecycleNode):
         else:
             period = min(0.01, self.params['lockstep_timeout_ms'] * 1e-4)
         self._loop_stats = LoopStats(TICK_NS)
-        self._loop_stats.timer_started(time.monotonic_ns())
+        if self._backend.simulated and not self._lockstep:   # lateness of the real-time tick
+            self._loop_stats.timer_started(time.monotonic_ns())
         self._timers.append(self.create_timer(period, self._on_timer, clock=self._steady))
         self._timers.append(self.create_timer(1.0, self._publish_diagnostics,
                                               clock=self._steady))

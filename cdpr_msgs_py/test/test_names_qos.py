@@ -64,3 +64,6 @@ def test_profiles_per_stream():
     assert diagnostics.depth == 10 and diagnostics.reliability == ReliabilityPolicy.RELIABLE
     with pytest.raises(KeyError):
         qos.qos_for('nonsense')
+    assert qos.stream_reader(latest_only=False) == stream
+    latest = qos.stream_reader(latest_only=True)
+    assert latest.depth == 1 and latest.reliability == ReliabilityPolicy.RELIABLE

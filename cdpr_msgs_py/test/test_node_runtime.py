@@ -264,3 +264,47 @@ def test_lean_executor_take_all_drains_a_subscription_in_one_spin(context):
         publisher.publish(Int32(data=number))
     _spin_until(executor, lambda: received, 'the burst')
     assert received == [0, 1, 2, 3, 4]     # intra-process delivery: all queued at the first wait
+
+
+def test_lean_executor_runs_a_ready_subscription_before_a_ready_timer(context):
+    """A real-time tick (timer) must see the command that arrived before it fired."""
+    import time
+
+    from std_msgs.msg import Int32
+
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    node = Node('lean_order', context=context)
+    executor = make_executor(context=context)
+    executor.add_node(node)
+    order = []
+    node.create_subscription(Int32, 'order', lambda msg: order.append('subscription'), 10)
+    publisher = node.create_publisher(Int32, 'order', 10)
+    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    timer = node.create_timer(0.001, lambda: order.append('timer'))
+    deadline = time.monotonic() + 1.0
+    while timer.time_until_next_call() > 0:       # the timer is due: both ready at the wait
+        assert time.monotonic() < deadline, 'timer never due'
+    publisher.publish(Int32(data=1))
+    _spin_until(executor, lambda: 'subscription' in order, 'the message')
+    assert order[0] == 'subscription'
+
+
+def test_a_latest_only_reader_skips_a_backlog(context):
+    from std_msgs.msg import Int32
+
+    from cdpr_msgs_py import qos
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    node = Node('lean_latest', context=context)
+    executor = make_executor(context=context)
+    executor.add_node(node)
+    received = []
+    node.create_subscription(Int32, 'latest', lambda msg: received.append(msg.data),
+                             qos.stream_reader(latest_only=True))
+    publisher = node.create_publisher(Int32, 'latest', qos.STREAM)
+    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    for number in range(5):
+        publisher.publish(Int32(data=number))
+    _spin_until(executor, lambda: 4 in received, 'the newest message')
+    assert received == [4]
