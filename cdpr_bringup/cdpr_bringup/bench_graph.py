@@ -1,13 +1,24 @@
-"""``cdpr bench --only graph``: whole-graph lockstep throughput of the simulated cell over DDS.
+"""``cdpr bench --only graph``: whole-graph figures of the simulated cell over DDS.
 
 Runs the cell as a user would (``cdpr sim --scenario <nominal, cut to duration_s> --out <tmp>
---no-rrd --no-figures``: six processes in lockstep over Fast DDS) and times the subprocess.
-The figure is sim seconds per wall second, start-up (imports, discovery, activation) and
-shutdown included; the scenario is the nominal one (collision-free, seed 7), by default its
-full 60 s (about 3 min of wall time on the loaded 2-core machine), cut to ``duration_s`` if
-asked.
+--no-rrd --no-figures``: one process per node over Fast DDS) on the nominal scenario
+(collision-free, seed 7), by default its full 60 s, four times:
+
+- **lockstep**: ``lockstep_realtime_factor`` = sim s / wall s of the subprocess, start-up
+  (imports, discovery, activation) and shutdown included;
+- **real time** (``--realtime``): the bridge's loop figures from its ``bridge_stats.json``
+  (``cdpr_hw_bridge.loop_stats``): ``graph_fresh_command_ratio`` (share of 1 ms ticks at which
+  the held command answers the latest measurement), ``graph_loop_latency_ms_p50`` / ``_p99``
+  (measurement publish -> torque command received at the bridge, wall time),
+  ``graph_tick_lateness_ms_p50`` / ``_p99`` (how late the 1 ms timer fires) and
+  ``graph_skipped_ticks`` (timer slots skipped because a tick came more than 1 ms late);
+- the same two with ``--composed`` (bridge, controller, monitor, arbiter in one process on one
+  executor): ``composed_lockstep_realtime_factor`` and ``composed_graph_*``.
 """
 
+from __future__ import annotations
+
+import json
 import subprocess
 import sys
 import tempfile
@@ -19,33 +30,54 @@ import yaml
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.scenario import load_scenario
 
+from cdpr_bringup.cell_graph import BRIDGE_STATS_FILE
+
 DEFAULT_DURATION_S = 60.0
 TIMEOUT_FACTOR = 30.0       # wall s allowed per sim s before the run counts as hung
+#: bridge_stats.json keys reported as ``graph_<key>`` / ``composed_graph_<key>``
+LOOP_FIGURES = ('fresh_command_ratio', 'loop_latency_ms_p50', 'loop_latency_ms_p99',
+                'tick_lateness_ms_p50', 'tick_lateness_ms_p99', 'skipped_ticks',
+                'deadline_misses', 'ticks')
 
 
-def run(duration_s: float = DEFAULT_DURATION_S) -> dict:
-    """Return ``lockstep_realtime_factor`` (sim s / wall s) and the run's duration and wall time.
+def run(duration_s: float = DEFAULT_DURATION_S, composed: bool = True) -> dict:
+    """Return the figures above (``composed=False``: without the composed runs).
 
-    Raises RuntimeError (with the runner's last output) when the run fails.
+    Raises RuntimeError (with the runner's last output) when a run fails.
     """
     nominal = resolve_named('scenario', 'nominal')
     content = yaml.safe_load(Path(nominal).read_text())
     content['duration'] = min(float(duration_s), float(content['duration']))
+    figures: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix='cdpr_bench_graph_') as tmp:
         scenario = Path(tmp) / 'bench_nominal.yaml'
         scenario.write_text(yaml.safe_dump(content))
         sim_s = load_scenario(scenario).duration
-        command = [sys.executable, '-m', 'cdpr_bringup.cli', 'sim', '--scenario', str(scenario),
-                   '--out', str(Path(tmp) / 'run'), '--no-rrd', '--no-figures']
-        start = time.perf_counter()
-        done = subprocess.run(command, capture_output=True, text=True,
-                              timeout=60.0 + TIMEOUT_FACTOR * sim_s)
-        wall_s = time.perf_counter() - start
+        variants = [('', ())] + ([('composed_', ('--composed',))] if composed else [])
+        for prefix, extra in variants:
+            wall_s, _ = _run_cell(scenario, Path(tmp) / 'run', sim_s, extra)
+            figures[f'{prefix}lockstep_realtime_factor'] = sim_s / wall_s
+            figures[f'{prefix}lockstep_wall_s'] = wall_s
+            _, stats = _run_cell(scenario, Path(tmp) / 'run', sim_s, (*extra, '--realtime'))
+            for key in LOOP_FIGURES:
+                figures[f'{prefix}graph_{key}'] = stats[key]
+    figures['lockstep_bench_duration_s'] = sim_s
+    figures['lockstep_wall_ms_per_tick'] = figures['lockstep_wall_s'] / sim_s
+    return figures
+
+
+def _run_cell(scenario: Path, out: Path, sim_s: float, extra: tuple[str, ...]):
+    """Run ``cdpr sim`` once; return (wall s, the bridge's loop figures)."""
+    command = [sys.executable, '-m', 'cdpr_bringup.cli', 'sim', '--scenario', str(scenario),
+               '--out', str(out), '--no-rrd', '--no-figures', *extra]
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True,
+                          timeout=60.0 + TIMEOUT_FACTOR * sim_s)
+    wall_s = time.perf_counter() - start
     if done.returncode != 0:
-        raise RuntimeError(f'cdpr sim exited {done.returncode}: {done.stderr[-2000:]}')
-    return {
-        'lockstep_realtime_factor': sim_s / wall_s,
-        'lockstep_bench_duration_s': sim_s,
-        'lockstep_wall_s': wall_s,
-        'lockstep_wall_ms_per_tick': wall_s / (sim_s * 1000.0) * 1000.0,
-    }
+        raise RuntimeError(f'cdpr sim {" ".join(extra)} exited {done.returncode}: '
+                           f'{done.stderr[-2000:]}')
+    stats_path = out / BRIDGE_STATS_FILE
+    if not stats_path.is_file():
+        raise RuntimeError(f'cdpr sim {" ".join(extra)}: the bridge wrote no {stats_path.name}')
+    return wall_s, json.loads(stats_path.read_text())

@@ -1,4 +1,4 @@
-"""The graph benchmark runs the real cell (short) and returns its figures."""
+"""The graph benchmark runs the real cell (short), lockstep and real time, and returns figures."""
 
 import pytest
 
@@ -6,9 +6,15 @@ from cdpr_bringup import bench_graph
 
 
 @pytest.mark.graph
-def test_graph_benchmark_returns_the_lockstep_figures():
-    figures = bench_graph.run(duration_s=0.3)
+def test_graph_benchmark_returns_the_lockstep_and_real_time_figures():
+    figures = bench_graph.run(duration_s=0.3, composed=False)
     assert figures['lockstep_bench_duration_s'] == pytest.approx(0.3)
     assert figures['lockstep_wall_s'] > 0.3 / 100
     assert figures['lockstep_realtime_factor'] == pytest.approx(
         0.3 / figures['lockstep_wall_s'])
+    assert figures['graph_ticks'] == 300
+    assert 0.0 <= figures['graph_fresh_command_ratio'] <= 1.0
+    assert 0.0 < figures['graph_loop_latency_ms_p50'] <= figures['graph_loop_latency_ms_p99']
+    assert 0.0 <= figures['graph_tick_lateness_ms_p50'] <= figures['graph_tick_lateness_ms_p99']
+    assert figures['graph_skipped_ticks'] >= 0
+    assert not any(name.startswith('composed_') for name in figures)

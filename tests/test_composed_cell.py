@@ -1,0 +1,33 @@
+"""``cdpr sim --composed``: the cell nodes in one process give the same lockstep run."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cell_runs import run_cell
+
+SCENARIO = str(Path(__file__).parent / 'scenarios' / 'composed_short.yaml')
+#: events compared up to here [s]: the runner stops the nodes when the bridge reaches the 3 s
+#: duration, before the monitor / arbiter may have worked through their last queued ticks
+COMPARED_UNTIL_S = 2.5
+
+
+@pytest.mark.graph
+def test_the_composed_cell_writes_the_events_of_the_multi_process_cell(tmp_path):
+    composed = run_cell(SCENARIO, tmp_path / 'composed', '--composed', '--no-rrd',
+                        '--no-figures', timeout=120)
+    separate = run_cell(SCENARIO, tmp_path / 'separate', '--no-rrd', '--no-figures',
+                        timeout=120)
+    assert sorted(p.name for p in (tmp_path / 'composed' / 'logs').iterdir()) == [
+        'cell.log', 'recorder.log']
+    early = [[e for e in run.events if e['t'] < COMPARED_UNTIL_S] for run in (composed, separate)]
+    kinds = [event['event'] for event in early[0]]
+    assert 'collision_detected' in kinds and 'management_started' in kinds
+    assert 'collision_ended' in kinds
+    assert early[0] == early[1]
+    for name in ('tau_m', 'tau_d', 'tau_max'):
+        a, b = (getattr(run, name)[run.t < COMPARED_UNTIL_S] for run in (composed, separate))
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    assert composed.t[-1] == pytest.approx(3.0, abs=0.1)
+    assert (tmp_path / 'composed' / 'bridge_stats.json').is_file()
