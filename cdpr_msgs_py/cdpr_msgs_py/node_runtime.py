@@ -42,7 +42,8 @@ class LeanExecutor(SingleThreadedExecutor):
     conditions, subscriptions, timers, services (the response is sent), client responses (the
     future is completed). Subscriptions go before timers so a real-time tick sees the command
     that arrived while it was due (composed cell: the torque answering the last tick).
-    Coroutine callbacks, waitables and tasks (future done-callbacks, ``create_task``) go through rclpy's generic machinery, so they behave as in the base class.
+    Coroutine callbacks, waitables and tasks (future done-callbacks, ``create_task``) go
+    through rclpy's generic machinery, so they behave as in the base class.
     The waitables (in our nodes: the QoS-event handlers rclpy gives every publisher and
     subscription, e.g. 'incompatible QoS' warnings) join the wait set at most every
     ``waitable_period_s`` of wall time (their status stays set until taken, so none is lost:
