@@ -13,12 +13,16 @@ Runs the cell as a user would (``cdpr sim --scenario <nominal, cut to duration_s
   ``graph_tick_lateness_ms_p50`` / ``_p99`` (how late the 1 ms timer fires) and
   ``graph_skipped_ticks`` (timer slots skipped because a tick came more than 1 ms late);
 - the same two with ``--composed`` (bridge, controller, monitor, arbiter in one process on one
-  executor): ``composed_lockstep_realtime_factor`` and ``composed_graph_*``.
+  executor): ``composed_lockstep_realtime_factor`` and ``composed_graph_*``;
+- first, a bare 1 kHz timer on a ``LeanExecutor`` in the bench process, with nothing else to do
+  (``probe_tick_lateness_ms_p50`` / ``_p99``, ``probe_skipped_ratio``): what the machine's load
+  alone costs a real-time tick, the floor under the graph's figures.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -27,12 +31,14 @@ from pathlib import Path
 
 import yaml
 
+from cdpr_msgs_py.isolation import isolate_ros_environment
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.scenario import load_scenario
 
 from cdpr_bringup.cell_graph import BRIDGE_STATS_FILE
 
 DEFAULT_DURATION_S = 60.0
+PROBE_S = 5.0               # wall s of the bare-timer probe
 TIMEOUT_FACTOR = 30.0       # wall s allowed per sim s before the run counts as hung
 #: bridge_stats.json keys reported as ``graph_<key>`` / ``composed_graph_<key>``
 LOOP_FIGURES = ('fresh_command_ratio', 'loop_latency_ms_p50', 'loop_latency_ms_p99',
@@ -40,15 +46,16 @@ LOOP_FIGURES = ('fresh_command_ratio', 'loop_latency_ms_p50', 'loop_latency_ms_p
                 'deadline_misses', 'ticks')
 
 
-def run(duration_s: float = DEFAULT_DURATION_S, composed: bool = True) -> dict:
+def run(duration_s: float = DEFAULT_DURATION_S, composed: bool = True,
+        probe_s: float = PROBE_S) -> dict:
     """Return the figures above (``composed=False``: without the composed runs).
 
     Raises RuntimeError (with the runner's last output) when a run fails.
     """
+    figures = timer_probe(probe_s)
     nominal = resolve_named('scenario', 'nominal')
     content = yaml.safe_load(Path(nominal).read_text())
     content['duration'] = min(float(duration_s), float(content['duration']))
-    figures: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix='cdpr_bench_graph_') as tmp:
         scenario = Path(tmp) / 'bench_nominal.yaml'
         scenario.write_text(yaml.safe_dump(content))
@@ -64,6 +71,51 @@ def run(duration_s: float = DEFAULT_DURATION_S, composed: bool = True) -> dict:
     figures['lockstep_bench_duration_s'] = sim_s
     figures['lockstep_wall_ms_per_tick'] = figures['lockstep_wall_s'] / sim_s
     return figures
+
+
+def timer_probe(seconds: float) -> dict[str, float]:
+    """Lateness of a bare 1 kHz steady timer spun by a LeanExecutor for ``seconds`` of wall time
+    (own Context, own ROS domain): ``probe_tick_lateness_ms_p50`` / ``_p99`` and
+    ``probe_skipped_ratio`` (skipped timer slots / slots)."""
+    import rclpy
+    from rclpy.clock import Clock, ClockType
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from cdpr_hw_bridge.loop_stats import LoopStats
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+    saved = {key: os.environ.get(key) for key in keys}
+    isolate_ros_environment(os.environ)     # read by rclpy.init; restored below
+    context = Context()
+    try:
+        rclpy.init(context=context)
+        node = Node('bench_timer_probe', context=context, enable_rosout=False,
+                    start_parameter_services=False)
+        executor = make_executor(context=context)
+        executor.add_node(node)
+        stats = LoopStats(1_000_000)
+        stats.timer_started(time.monotonic_ns())
+        node.create_timer(1e-3, lambda: stats.tick(time.monotonic_ns(), None, None),
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.1)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+    summary = stats.summary()
+    slots = summary['ticks'] + summary['skipped_ticks']
+    return {'probe_tick_lateness_ms_p50': summary['tick_lateness_ms_p50'],
+            'probe_tick_lateness_ms_p99': summary['tick_lateness_ms_p99'],
+            'probe_skipped_ratio': summary['skipped_ticks'] / slots if slots else -1.0}
 
 
 def _run_cell(scenario: Path, out: Path, sim_s: float, extra: tuple[str, ...]):

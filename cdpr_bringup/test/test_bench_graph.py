@@ -7,7 +7,7 @@ from cdpr_bringup import bench_graph
 
 @pytest.mark.graph
 def test_graph_benchmark_returns_the_lockstep_and_real_time_figures():
-    figures = bench_graph.run(duration_s=0.3, composed=False)
+    figures = bench_graph.run(duration_s=0.3, composed=False, probe_s=0.5)
     assert figures['lockstep_bench_duration_s'] == pytest.approx(0.3)
     assert figures['lockstep_wall_s'] > 0.3 / 100
     assert figures['lockstep_realtime_factor'] == pytest.approx(
@@ -18,3 +18,5 @@ def test_graph_benchmark_returns_the_lockstep_and_real_time_figures():
     assert 0.0 <= figures['graph_tick_lateness_ms_p50'] <= figures['graph_tick_lateness_ms_p99']
     assert figures['graph_skipped_ticks'] >= 0
     assert not any(name.startswith('composed_') for name in figures)
+    assert 0.0 <= figures['probe_tick_lateness_ms_p50'] <= figures['probe_tick_lateness_ms_p99']
+    assert 0.0 <= figures['probe_skipped_ratio'] < 1.0
