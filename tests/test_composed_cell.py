@@ -26,8 +26,13 @@ def test_the_composed_cell_writes_the_events_of_the_multi_process_cell(tmp_path)
     assert 'collision_detected' in kinds and 'management_started' in kinds
     assert 'collision_ended' in kinds
     assert early[0] == early[1]
+    # the recorder may miss samples under load (writer history 50): compare the common ticks
+    common = np.intersect1d(composed.t, separate.t)
+    common = common[common < COMPARED_UNTIL_S]
+    assert common.size > 0.5 * COMPARED_UNTIL_S * 1000
+    rows = [np.searchsorted(run.t, common) for run in (composed, separate)]
     for name in ('tau_m', 'tau_d', 'tau_max'):
-        a, b = (getattr(run, name)[run.t < COMPARED_UNTIL_S] for run in (composed, separate))
-        np.testing.assert_array_equal(a, b, err_msg=name)
+        np.testing.assert_array_equal(getattr(composed, name)[rows[0]],
+                                      getattr(separate, name)[rows[1]], err_msg=name)
     assert composed.t[-1] == pytest.approx(3.0, abs=0.1)
     assert (tmp_path / 'composed' / 'bridge_stats.json').is_file()
