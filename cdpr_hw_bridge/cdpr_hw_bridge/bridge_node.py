@@ -312,7 +312,8 @@ class HwBridgeNode(LifecycleNode):
                                   self._current.stamp_ns)
             late_ticks = (now_ns - self._last_event_ns) // TICK_NS - 1
             self._deadline_misses += max(0, late_ticks)
-            self._advance()
+            if self._submitted_for_ns is None:      # not stepped early: hold the last command
+                self._advance()
             self._drain()
             return
         waited_ms = (self._steady.now().nanoseconds - self._last_event_ns) * 1e-6
@@ -383,9 +384,13 @@ class HwBridgeNode(LifecycleNode):
             self.get_logger().warning(f'torque command stamped {stamp_ns} ns refused: {reason}',
                                       throttle_duration_sec=1.0)
             return
-        if self._lockstep and self._submitted_for_ns is None:
+        if self._submitted_for_ns is not None:
+            return
+        if self._lockstep:
             self._advance()
             self._drain()
+        elif self._backend.simulated and stamp_ns == self._current.stamp_ns:
+            self._advance()     # real time: step now, the tick only publishes the result
 
     def _on_safe_hold(self, request, response):
         if self._supervisor is None:
