@@ -111,6 +111,22 @@ def test_waits_for_the_management_command_two_ticks_back(graph):
     assert controller.counters['management_misses'] == 0
 
 
+@pytest.mark.parametrize('graph', [[Parameter('wait_for_management', value=False),
+                                    Parameter('latest_only', value=True)]], indirect=True)
+def test_real_time_answers_at_once_with_the_latest_management_command(graph):
+    controller, driver, executor, pubs, received, spin_until = graph
+    tau_max = np.full(8, 100.0)
+    pubs['mgmt'].publish(ManagementCommand(0, np.zeros(8), np.ones(8), tau_max).to_msg())
+    assert spin_until(executor, lambda: controller._pairing.arbiter_heard)
+    for k in range(4):                  # t = 3 ms needs the command of t = 1 ms: never sent
+        pubs['joints'].publish(_joints(k * MS))
+        assert spin_until(executor, lambda: len(received['torque']) > k)
+    assert controller._parked is None
+    assert stamp_to_ns(received['torque'][3].header.stamp) == 3 * MS
+    assert controller.counters['management_held'] == 1    # t = 3 ms held the one of t = 0
+    assert controller.counters['management_misses'] == 0
+
+
 @pytest.mark.parametrize('graph', [[Parameter('input_timeout_ms', value=20.0),
                                     Parameter('safe_hold_after_ms', value=100.0)]],
                          indirect=True)
