@@ -38,6 +38,9 @@ STREAM_ENDPOINTS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                            or spec.name == names.MANAGED_CABLES)),
 }
 
+#: the bridge's loop figures of a run (``hw_bridge`` parameter ``stats_file``), in the out dir
+BRIDGE_STATS_FILE = 'bridge_stats.json'
+
 
 @dataclass(frozen=True)
 class NodeSpec:
@@ -84,26 +87,31 @@ def default_params_file() -> Path:
 def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_dir: Path | None,
                time_mode: str = 'lockstep', management: str = 'auto',
                record: bool = True) -> list[NodeSpec]:
-    """Nodes of one cell run; ``out_dir`` receives events.jsonl and bag/ (None: nothing saved).
+    """Nodes of one cell run; ``out_dir`` receives events.jsonl, bag/ and the bridge's loop
+    figures (None: nothing saved).
 
     The monitor is told the mock dynamometers' noise (``sensor_noise_std_n``): with noisy
     readings a bit-identical repeat means a stuck sensor.
     """
     events = str(out_dir / 'events.jsonl') if out_dir is not None else ''
+    stats = str(out_dir / BRIDGE_STATS_FILE) if out_dir is not None else ''
     noise = load_hardware(hardware_file).dynamometer_noise_std_n
     sim_time = {'use_sim_time': True}
+    latest_only = {'latest_only': time_mode == 'realtime'}
     nodes = [
         NodeSpec('cdpr_hw_bridge', 'hw_bridge', 'hw_bridge', {
             'backend': 'sim', 'autostart': False, 'time_mode': time_mode,
             'robot_file': str(robot_file),
-            'hardware_file': str(hardware_file), 'scenario_file': str(scenario_file)}),
+            'hardware_file': str(hardware_file), 'scenario_file': str(scenario_file),
+            'stats_file': stats}),
         NodeSpec('cdpr_control', 'controller', 'controller', {
-            **sim_time, 'robot_file': str(robot_file), 'scenario_file': str(scenario_file)}),
+            **sim_time, 'robot_file': str(robot_file), 'scenario_file': str(scenario_file),
+            'wait_for_management': time_mode == 'lockstep', **latest_only}),
         NodeSpec('cdpr_collision', 'monitor', 'monitor', {
-            **sim_time, 'robot_file': str(robot_file), 'events_file': events,
+            **sim_time, **latest_only, 'robot_file': str(robot_file), 'events_file': events,
             'sensor_noise_std_n': float(noise)}),
         NodeSpec('cdpr_collision', 'arbiter', 'arbiter', {
-            **sim_time, 'robot_file': str(robot_file), 'events_file': events,
+            **sim_time, **latest_only, 'robot_file': str(robot_file), 'events_file': events,
             'mode': management}),
     ]
     if record and out_dir is not None:

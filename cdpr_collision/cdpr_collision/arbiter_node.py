@@ -35,7 +35,7 @@ from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.node_runtime import (
-    TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
+    LATEST_ONLY, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
@@ -45,6 +45,7 @@ PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
     ParameterSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
+    LATEST_ONLY,
     ParameterSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs',
                   'stamps', 1, 10000, read_only=True),
     ParameterSpec('mode', 'auto', 'management mode', choices=MODES),
@@ -111,11 +112,12 @@ class ArbiterNode(Node):
         self.create_subscription(DiagnosticArray, names.COLLISION_STATE, self._on_state,
                                  qos.STATE)
         self.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
-                                 self._on_residuals, qos.STREAM_EVERY_TICK, raw=True)
+                                 self._on_residuals,
+                                 qos.sensor_stream('reliable', values['latest_only']), raw=True)
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._pose_cdr = PoseStampedCdr()
         self._command_cdr = JointStateCdr(names.CABLE_NAMES)
-        sensor_qos = qos.sensor_stream(values['sensor_qos'])
+        sensor_qos = qos.sensor_stream(values['sensor_qos'], values['latest_only'])
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_measured,
                                  sensor_qos, raw=True)
         self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, sensor_qos,

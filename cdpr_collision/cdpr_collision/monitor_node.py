@@ -41,7 +41,7 @@ from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.node_runtime import (
-    TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
+    LATEST_ONLY, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
@@ -53,6 +53,7 @@ PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
     ParameterSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
+    LATEST_ONLY,
     ParameterSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs',
                   'stamps', 1, 10000, read_only=True),
     ParameterSpec('detection_threshold_n', 5.0, 'T_h, eq. (9)', 'N', 0.1, 1000.0),
@@ -151,7 +152,7 @@ class MonitorNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
         self._tensions_cdr = JointStateCdr(names.CABLE_NAMES)
-        sensor_qos = qos.sensor_stream(values['sensor_qos'])
+        sensor_qos = qos.sensor_stream(values['sensor_qos'], values['latest_only'])
         self.create_subscription(JointState, names.CABLES_MEASURED,
                                  lambda raw: self._on_tensions('measured', raw), sensor_qos,
                                  raw=True)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -29,6 +30,7 @@ from std_srvs.srv import Trigger
 
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.backends import Backend, SimBackend, build_simulator
+from cdpr_hw_bridge.loop_stats import LoopStats
 from cdpr_hw_bridge.tension_guard import TensionGuard
 from cdpr_hw_bridge.udp_backend import UdpBackend
 from cdpr_hw_bridge.watchdog import CommandSupervisor, HoldingLaw, SupervisorState
@@ -87,6 +89,9 @@ PARAMETERS = (
                   read_only=True),
     ParameterSpec('udp_local_port', 0, 'UDP port the bridge binds, 0 = any free one', min=0,
                   max=65535),
+    ParameterSpec('stats_file', '', 'JSON file receiving the loop figures (fresh-command ratio, '
+                  'loop latency, tick lateness) on finish and shutdown; empty = none',
+                  read_only=True),
 )
 
 
@@ -111,8 +116,9 @@ class HwBridgeNode(LifecycleNode):
         self._pub_diag = self.create_lifecycle_publisher(
             DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._pub_finished = self.create_publisher(Bool, FINISHED, FINISHED_QOS)
-        self.create_subscription(JointState, names.TORQUE_COMMAND, self._on_command, stream,
-                                 raw=True)
+        self.create_subscription(
+            JointState, names.TORQUE_COMMAND, self._on_command,
+            qos.stream_reader(self.params['time_mode'] == 'realtime'), raw=True)
         self.create_service(Trigger, '~/safe_hold', self._on_safe_hold)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self._guard_change_state_service()
@@ -134,6 +140,7 @@ class HwBridgeNode(LifecycleNode):
         self._active = False
         self._finished = False
         self._current = None
+        self._loop_stats: LoopStats | None = None
         if self.params['autostart']:
             if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
                 self.trigger_activate()
@@ -233,6 +240,9 @@ class HwBridgeNode(LifecycleNode):
             period = TICK_NS * 1e-9
         else:
             period = min(0.01, self.params['lockstep_timeout_ms'] * 1e-4)
+        self._loop_stats = LoopStats(TICK_NS)
+        if self._backend.simulated and not self._lockstep:   # lateness of the real-time tick
+            self._loop_stats.timer_started(time.monotonic_ns())
         self._timers.append(self.create_timer(period, self._on_timer, clock=self._steady))
         self._timers.append(self.create_timer(1.0, self._publish_diagnostics,
                                               clock=self._steady))
@@ -262,6 +272,8 @@ class HwBridgeNode(LifecycleNode):
         super().destroy_node()
 
     def _stop(self) -> None:
+        if self._active:
+            self._write_stats()
         self._active = False
         for timer in self._timers:
             self.destroy_timer(timer)
@@ -315,9 +327,13 @@ class HwBridgeNode(LifecycleNode):
             if not self._lockstep:
                 return
         elif not self._lockstep:
-            late_ticks = (self._steady.now().nanoseconds - self._last_event_ns) // TICK_NS - 1
+            now_ns = time.monotonic_ns()
+            self._loop_stats.tick(now_ns, self._supervisor.last_command_stamp_ns,
+                                  self._current.stamp_ns)
+            late_ticks = (now_ns - self._last_event_ns) // TICK_NS - 1
             self._deadline_misses += max(0, late_ticks)
-            self._advance()
+            if self._submitted_for_ns is None:      # not stepped early: hold the last command
+                self._advance()
             self._drain()
             return
         waited_ms = (self._steady.now().nanoseconds - self._last_event_ns) * 1e-6
@@ -351,6 +367,19 @@ class HwBridgeNode(LifecycleNode):
         self._pub_finished.publish(Bool(data=True))
         self.get_logger().info(f'finished at t = {self._current.stamp_ns * 1e-9:.3f} s')
         self._publish_diagnostics()
+        self._write_stats()
+
+    def _write_stats(self) -> None:
+        """Write the run's loop figures to ``stats_file`` (if set); a failure is logged."""
+        path = self.params['stats_file']
+        if not path or self._loop_stats is None:
+            return
+        try:
+            self._loop_stats.write(path, time_mode=self._configured['time_mode'],
+                                   deadline_misses=self._deadline_misses,
+                                   t=self._current.stamp_ns * 1e-9 if self._current else 0.0)
+        except (OSError, ValueError) as error:
+            self.get_logger().error(f'stats_file: cannot write {path}: {error}')
 
     # ------------------------------------------------------------------ commands
     def _on_command(self, raw: bytes) -> None:
@@ -363,6 +392,7 @@ class HwBridgeNode(LifecycleNode):
             return
         try:
             stamp_ns, arrays = self._command_cdr.decode(raw, ('effort',))
+            self._loop_stats.command_received(stamp_ns, time.monotonic_ns())
             torque = arrays['effort']
         except convert.MessageError as error:
             self._supervisor.refuse(_reason(error))
@@ -374,9 +404,13 @@ class HwBridgeNode(LifecycleNode):
             self.get_logger().warning(f'torque command stamped {stamp_ns} ns refused: {reason}',
                                       throttle_duration_sec=1.0)
             return
-        if self._lockstep and self._submitted_for_ns is None:
+        if self._submitted_for_ns is not None:
+            return
+        if self._lockstep:
             self._advance()
             self._drain()
+        elif self._backend.simulated and stamp_ns == self._current.stamp_ns:
+            self._advance()     # real time: step now, the tick only publishes the result
 
     def _on_safe_hold(self, request, response):
         if self._supervisor is None:
@@ -406,6 +440,7 @@ class HwBridgeNode(LifecycleNode):
                 self._duration_ns is not None and s.stamp_ns >= self._duration_ns)):
             convert.ns_to_stamp(s.stamp_ns, self._clock_msg.clock)
             self._pub_clock.publish(self._clock_msg)
+        self._loop_stats.measurement_published(s.stamp_ns, time.monotonic_ns())
         self._pub_joints.publish(self._joints_cdr.encode(
             s.stamp_ns, position=s.q, velocity=s.q_dot, effort=s.applied_torque))
         if self._drop_ratio and self._drop_rng.random() < self._drop_ratio:
@@ -450,6 +485,7 @@ class HwBridgeNode(LifecycleNode):
             **{f'udp_{k}': str(v) for k, v in sorted(self._backend.counters().items())},
             'tension_held_cables': ' '.join(map(str, self._tension_guard.held_cables)),
             'nonfinite_tension_readings': str(self._tension_guard.nonfinite_readings),
+            **_loop_values(self._loop_stats.window()),
         }
         status = DiagnosticStatus(
             level=level, name=names.status_name(self.get_namespace(), 'hw_bridge'),
@@ -485,6 +521,13 @@ def _with_tension(sample, tension: np.ndarray):
     if hasattr(sample, '_replace'):
         return sample._replace(tension_measured=tension)
     return dataclasses.replace(sample, tension_measured=tension)
+
+
+def _loop_values(window: dict) -> dict[str, str]:
+    """Diagnostic values of the loop figures of the last period ('' where nothing was timed)."""
+    keys = ('fresh_command_ratio', 'loop_latency_ms_p50', 'loop_latency_ms_p99',
+            'tick_lateness_ms_p99')
+    return {key: '' if window[key] < 0 else f'{window[key]:.4g}' for key in keys}
 
 
 def _reason(error: Exception) -> str:

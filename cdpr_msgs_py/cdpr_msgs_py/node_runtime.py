@@ -38,10 +38,12 @@ class LeanExecutor(SingleThreadedExecutor):
 
     The entities of the nodes are gathered once (again whenever a node or an entity is added or
     removed: rclpy then calls :meth:`wake`) into one reused wait set; each spin re-adds the
-    handles, waits, and calls the ready callbacks directly, synchronously: subscriptions,
-    timers, services (the response is sent), client responses (the future is completed) and
-    guard conditions. Coroutine callbacks, waitables and tasks (future done-callbacks,
-    ``create_task``) go through rclpy's generic machinery, so they behave as in the base class.
+    handles, waits, and calls the ready callbacks directly, synchronously, in this order: guard
+    conditions, subscriptions, timers, services (the response is sent), client responses (the
+    future is completed). Subscriptions go before timers so a real-time tick sees the command
+    that arrived while it was due (composed cell: the torque answering the last tick).
+    Coroutine callbacks, waitables and tasks (future done-callbacks, ``create_task``) go
+    through rclpy's generic machinery, so they behave as in the base class.
     The waitables (in our nodes: the QoS-event handlers rclpy gives every publisher and
     subscription, e.g. 'incompatible QoS' warnings) join the wait set at most every
     ``waitable_period_s`` of wall time (their status stays set until taken, so none is lost:
@@ -142,7 +144,7 @@ class LeanExecutor(SingleThreadedExecutor):
             for waitable in self._waitables:
                 if waitable.is_ready(wait_set):
                     self.create_task(waitable.execute, waitable.take_data())
-        for kind in ('guard_condition', 'timer', 'subscription', 'service', 'client'):
+        for kind in ('guard_condition', 'subscription', 'timer', 'service', 'client'):
             by_pointer = self._by_pointer[kind]
             ready = (ready_guards if kind == 'guard_condition'
                      else wait_set.get_ready_entities(kind))
@@ -371,3 +373,9 @@ TIME_JUMP_TOLERANCE = ParameterSpec(
     'time_jump_tolerance_s', 0.2, 'input stamps going back by more than this are a time jump '
     '(a bag replayed in loop): the node resets its state and carries on', 's', 0.001, 3600.0,
     read_only=True)
+
+#: the 1 kHz readers' history in real time (``cdpr_msgs_py.qos.stream_reader``)
+LATEST_ONLY = ParameterSpec(
+    'latest_only', False, 'real time: 1 kHz subscriptions keep only the newest sample '
+    '(KEEP_LAST 1), so a node that fell behind skips stale ticks; false (lockstep) = KEEP_LAST '
+    '50, nothing skipped', read_only=True)

@@ -6,7 +6,10 @@ monitor and arbiter, which must see every tick, read theirs and publish the resi
 management command is RELIABLE KEEP_LAST 50; the collision state is latched (TRANSIENT_LOCAL,
 depth 1) so a late subscriber sees the current state; /diagnostics is RELIABLE KEEP_LAST 10.
 The /clock publisher is RELIABLE KEEP_LAST 50, which the BEST_EFFORT clock subscription of
-rclpy's time source accepts.
+rclpy's time source accepts. In real time the 1 kHz *readers* of the cell keep only the newest
+sample (:data:`STREAM_LATEST`, node parameter ``latest_only``): a consumer that fell behind
+then skips stale ticks instead of working through a 50-tick backlog (which held the loop
+latency at tens of ms); writers keep KEEP_LAST 50, so a deep reader (the recorder) loses nothing.
 
 `STREAM_BEST_EFFORT` (BEST_EFFORT, KEEP_LAST 5) is the option for a real-time-mode consumer
 that tolerates lost ticks (monitor and arbiter `sensor_qos`): a best-effort reader matches the
@@ -38,6 +41,8 @@ STREAM_BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                                 reliability=ReliabilityPolicy.BEST_EFFORT,
                                 durability=DurabilityPolicy.VOLATILE)
 SENSOR_QOS_CHOICES = ('reliable', 'best_effort')
+#: 1 kHz reader in real time: only the newest sample (see the module docstring)
+STREAM_LATEST = _profile(1)
 #: the management command (arbiter -> controller), must not be silently dropped
 COMMAND = _profile(STREAM_DEPTH)
 #: latched collision state
@@ -56,11 +61,20 @@ PROFILES = {
 }
 
 
-def sensor_stream(choice: str) -> QoSProfile:
-    """The subscription profile of a 1 kHz sensor stream: 'reliable' or 'best_effort'."""
+def sensor_stream(choice: str, latest_only: bool = False) -> QoSProfile:
+    """The monitor's / arbiter's profile of a 1 kHz sensor stream: 'best_effort', or
+    'reliable' (:data:`STREAM_LATEST` in real time with ``latest_only``, else
+    :data:`STREAM_EVERY_TICK`)."""
     if choice not in SENSOR_QOS_CHOICES:
         raise ValueError(f'sensor_qos: expected one of {SENSOR_QOS_CHOICES}, got {choice!r}')
-    return STREAM_EVERY_TICK if choice == 'reliable' else STREAM_BEST_EFFORT
+    if choice == 'best_effort':
+        return STREAM_BEST_EFFORT
+    return STREAM_LATEST if latest_only else STREAM_EVERY_TICK
+
+
+def stream_reader(latest_only: bool) -> QoSProfile:
+    """Reader profile of a 1 kHz stream: :data:`STREAM_LATEST` in real time, else STREAM."""
+    return STREAM_LATEST if latest_only else STREAM
 
 
 def qos_for(topic_name: str) -> QoSProfile:
