@@ -23,7 +23,7 @@ pytestmark = [pytest.mark.graph, pytest.mark.timeout(90)]
 BAG_S = 3.0
 PUSH = bench_analysis.Push(cable=8, start_s=0.6, duration_s=0.8, force_n=12.0, rise_s=0.2)
 # Replay is paced on the wall clock, not lockstep: at 1x on 2 loaded cores the Python nodes
-# fall behind and KEEP_LAST 50 loses samples; a quarter of real time keeps every sample.
+# fall behind; a quarter of real time keeps the event times within a tick.
 RATE = 0.25
 NODES = ('monitor', 'arbiter')
 TIME_TOLERANCE_S = 0.002     # should a sample still be lost, an event may move by a tick

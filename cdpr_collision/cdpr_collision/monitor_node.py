@@ -146,7 +146,7 @@ class MonitorNode(Node):
         self._residuals_msg = Float64MultiArray()
         self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, _ZERO8, _ZERO8, _ZERO3).to_msg())
         self._residuals_pub = self.create_publisher(
-            Float64MultiArray, names.COLLISION_RESIDUALS, qos.STREAM_EVERY_TICK)
+            Float64MultiArray, names.COLLISION_RESIDUALS, qos.STREAM)
         self._state_pub = self.create_publisher(DiagnosticArray, names.COLLISION_STATE,
                                                 qos.STATE)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,

@@ -1,15 +1,15 @@
 """One QoS profile per stream of the cell (DESIGN §4, ARCHITECTURE §3).
 
-Every 1 kHz stream is RELIABLE, KEEP_LAST 50, VOLATILE so nothing is lost in lockstep (the
-monitor and arbiter, which must see every tick, read theirs and publish the residuals with
-1 s of history, `STREAM_EVERY_TICK`, so a lagging one catches up instead of losing ticks); the
-management command is RELIABLE KEEP_LAST 50; the collision state is latched (TRANSIENT_LOCAL,
+Every 1 kHz stream is RELIABLE, KEEP_LAST 1000 (1 s of history), VOLATILE: nothing is lost in
+lockstep, and a consumer that falls behind (the recorder or the monitor on a loaded machine, a
+wall-clock paced replay) catches up instead of losing ticks (depth does not affect matching);
+the management command is RELIABLE KEEP_LAST 1000; the collision state is latched (TRANSIENT_LOCAL,
 depth 1) so a late subscriber sees the current state; /diagnostics is RELIABLE KEEP_LAST 10.
-The /clock publisher is RELIABLE KEEP_LAST 50, which the BEST_EFFORT clock subscription of
+The /clock publisher is RELIABLE KEEP_LAST 1000, which the BEST_EFFORT clock subscription of
 rclpy's time source accepts. In real time the 1 kHz *readers* of the cell keep only the newest
 sample (:data:`STREAM_LATEST`, node parameter ``latest_only``): a consumer that fell behind
-then skips stale ticks instead of working through a 50-tick backlog (which held the loop
-latency at tens of ms); writers keep KEEP_LAST 50, so a deep reader (the recorder) loses nothing.
+then skips stale ticks instead of working through a backlog (which held the loop latency at
+tens of ms); writers keep 1 s, so a deep reader (the recorder) loses nothing.
 
 `STREAM_BEST_EFFORT` (BEST_EFFORT, KEEP_LAST 5) is the option for a real-time-mode consumer
 that tolerates lost ticks (monitor and arbiter `sensor_qos`): a best-effort reader matches the
@@ -21,8 +21,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from cdpr_msgs_py import names
 
-STREAM_DEPTH = 50
-READER_DEPTH = 1000
+STREAM_DEPTH = 1000     # 1 s at 1 kHz
 
 
 def _profile(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
@@ -32,10 +31,6 @@ def _profile(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATIL
 
 #: 1 kHz measurement / command streams
 STREAM = _profile(STREAM_DEPTH)
-#: a 1 kHz stream read by a consumer that must see every tick (monitor, arbiter): 1 s of
-#: history, so one that falls behind (a loaded machine, a wall-clock paced replay) catches up
-#: instead of losing samples; depth does not affect matching
-STREAM_EVERY_TICK = _profile(READER_DEPTH)
 #: a 1 kHz stream read best-effort (real-time mode, loss-tolerant consumers)
 STREAM_BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                                 reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -64,12 +59,12 @@ PROFILES = {
 def sensor_stream(choice: str, latest_only: bool = False) -> QoSProfile:
     """The monitor's / arbiter's profile of a 1 kHz sensor stream: 'best_effort', or
     'reliable' (:data:`STREAM_LATEST` in real time with ``latest_only``, else
-    :data:`STREAM_EVERY_TICK`)."""
+    :data:`STREAM`)."""
     if choice not in SENSOR_QOS_CHOICES:
         raise ValueError(f'sensor_qos: expected one of {SENSOR_QOS_CHOICES}, got {choice!r}')
     if choice == 'best_effort':
         return STREAM_BEST_EFFORT
-    return STREAM_LATEST if latest_only else STREAM_EVERY_TICK
+    return STREAM_LATEST if latest_only else STREAM
 
 
 def stream_reader(latest_only: bool) -> QoSProfile:

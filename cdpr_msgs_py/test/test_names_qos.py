@@ -53,10 +53,10 @@ def test_full_names_and_lookup_in_any_namespace():
 def test_profiles_per_stream():
     stream = qos.qos_for('/cdpr/cables/measured')
     assert stream.reliability == ReliabilityPolicy.RELIABLE
-    assert stream.history == HistoryPolicy.KEEP_LAST and stream.depth == 50
+    assert stream.history == HistoryPolicy.KEEP_LAST and stream.depth == 1000
     assert stream.durability == DurabilityPolicy.VOLATILE
     command = qos.qos_for(names.MANAGEMENT_COMMAND)
-    assert command.reliability == ReliabilityPolicy.RELIABLE and command.depth == 50
+    assert command.reliability == ReliabilityPolicy.RELIABLE and command.depth == 1000
     state = qos.qos_for(names.COLLISION_STATE)
     assert state.durability == DurabilityPolicy.TRANSIENT_LOCAL and state.depth == 1
     assert state.reliability == ReliabilityPolicy.RELIABLE
