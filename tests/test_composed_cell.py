@@ -26,7 +26,7 @@ def test_the_composed_cell_writes_the_events_of_the_multi_process_cell(tmp_path)
     assert 'collision_detected' in kinds and 'management_started' in kinds
     assert 'collision_ended' in kinds
     assert early[0] == early[1]
-    # the recorder may miss samples under load (writer history 50): compare the common ticks
+    # compare the ticks both bags hold (a recorder more than 1 s behind would miss some)
     common = np.intersect1d(composed.t, separate.t)
     common = common[common < COMPARED_UNTIL_S]
     assert common.size > 0.5 * COMPARED_UNTIL_S * 1000

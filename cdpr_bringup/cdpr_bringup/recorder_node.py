@@ -33,7 +33,7 @@ from cdpr_msgs_py.qos import qos_for
 SUMMARY_FILE = 'recording_summary.json'
 QUEUE_DEPTH = 1000
 DRAIN_QUIET_S = 0.2
-#: pause between spins [s]: the 1 kHz streams queue meanwhile (writer history 50, reader
+#: pause between spins [s]: the 1 kHz streams queue meanwhile (writer history 1000, reader
 #: ``queue_depth``) and are drained in one spin, so the recorder wakes ~200 times a second
 #: instead of ~13 000 (it competes with the lockstep chain for the cores)
 BATCH_S = 0.005
