@@ -8,9 +8,9 @@ import pytest
 from cell_runs import run_cell
 
 SCENARIO = str(Path(__file__).parent / 'scenarios' / 'composed_short.yaml')
-#: events compared up to here [s]: the runner stops the nodes when the bridge reaches the 3 s
-#: duration, before the monitor / arbiter may have worked through their last queued ticks
-COMPARED_UNTIL_S = 2.5
+#: events and ticks compared up to here [s]: the whole 3 s run (the runner lets the monitor and
+#: arbiter answer the last ticks before it stops the cell)
+COMPARED_UNTIL_S = 3.0
 
 
 @pytest.mark.graph

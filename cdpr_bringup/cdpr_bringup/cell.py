@@ -35,6 +35,8 @@ NAMESPACE = 'cdpr'
 RUN_OUTPUTS = ('events.jsonl', 'bag', 'run.rrd', 'figures', 'logs', 'params.yaml',
                'scenario.yaml', 'summary.txt', 'bridge_stats.json')
 STALL_TIMEOUT_S = 60.0
+CHAIN_DRAIN_S = 5.0     # wall s the monitor and arbiter get for the last ticks at the end
+TAIL_TICKS_NS = 2_000_000   # the arbiter's last answer may be 2 ticks before the end
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -147,6 +149,10 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
     from lifecycle_msgs.srv import ChangeState
     from rosgraph_msgs.msg import Clock
     from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    from cdpr_msgs_py import names, qos
+    from cdpr_msgs_py.convert import raw_stamp_ns
 
     group = ProcessGroup(out / 'logs', env)
     previous = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -160,6 +166,10 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
             watcher.wait_for_streams(nodes, timeout=30, check=group.check_alive)
             watcher.collect('/clock', Clock, qos_profile_sensor_data,
                             callback=lambda m: latest.update(t=m.clock.sec + m.clock.nanosec * 1e-9))
+            answered = {'ns': -1}   # stamp of the newest management command (end of the chain)
+            watcher.node.create_subscription(
+                JointState, names.full_name(names.MANAGEMENT_COMMAND, NAMESPACE),
+                lambda raw: answered.update(ns=raw_stamp_ns(raw)), qos.STREAM, raw=True)
             for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
                 request = ChangeState.Request()
                 request.transition.id = transition
@@ -169,6 +179,7 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
                     bridge = group.children.get('hw_bridge') or group.children['cell']
                     raise NodeDiedError('hw_bridge', -1, bridge.tail())
             _follow_progress(watcher, group, latest, duration)
+            _wait_for_the_last_answer(watcher, group, answered, duration)
         return 0
     except NodeDiedError as error:
         print(f'\ncdpr sim: {error}', file=sys.stderr)
@@ -207,6 +218,20 @@ def _follow_progress(watcher, group: ProcessGroup, latest: dict, duration: float
             next_print = now + (0.2 if interactive else 5.0)
     _print_progress(duration, duration, interactive)
     print(file=sys.stderr)
+
+
+def _wait_for_the_last_answer(watcher, group: ProcessGroup, answered: dict,
+                              duration: float) -> None:
+    """Let the monitor and arbiter work through the last ticks before the cell is stopped: wait
+    (at most CHAIN_DRAIN_S) for the management command answering the end of the run."""
+    last_ns = round(duration * 1e9) - TAIL_TICKS_NS
+    deadline = time.monotonic() + CHAIN_DRAIN_S
+    while answered['ns'] < last_ns and time.monotonic() < deadline:
+        watcher.spin_for(0.05)
+        group.check_alive()
+    if answered['ns'] < last_ns:
+        print(f'cdpr sim: the arbiter had answered up to {answered["ns"] * 1e-9:.3f} s only '
+              f'when the cell was stopped; the last events may be missing', file=sys.stderr)
 
 
 def _print_progress(t: float, duration: float, interactive: bool) -> None:

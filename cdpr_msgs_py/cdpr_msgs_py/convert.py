@@ -128,6 +128,19 @@ def stamp_to_ns(stamp) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
 
 
+def raw_stamp_ns(raw: bytes) -> int:
+    """header.stamp [ns] of a serialised stamped message, read without decoding the rest (CDR:
+    a 4-byte encapsulation header, then the Header's int32 sec and uint32 nanosec)."""
+    if len(raw) < 12:
+        raise WrongLengthError('header.stamp',
+                               f'header.stamp: expected at least 12 bytes, got {len(raw)}')
+    sec, nanosec = struct.unpack_from('<iI' if raw[1] & 1 else '>iI', raw, 4)
+    if nanosec >= NS_PER_S:
+        raise OutOfRangeError('header.stamp.nanosec',
+                              f'header.stamp.nanosec: expected < 1e9, got {nanosec}')
+    return sec * NS_PER_S + nanosec
+
+
 def ns_to_stamp(ns: int, msg_stamp=None) -> Time:
     """Write integer nanoseconds into ``msg_stamp`` (a new Time if None) and return it."""
     sec, nanosec = _split_stamp(ns)

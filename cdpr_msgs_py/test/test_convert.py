@@ -33,6 +33,21 @@ def test_stamp_round_trip(ns):
     assert cv.stamp_to_ns(cv.ns_to_stamp(ns)) == ns
 
 
+@given(stamps)
+def test_raw_stamp_is_read_without_decoding(ns):
+    from rclpy.serialization import serialize_message
+    msg = cv.arrays_to_joint_state(ns, CABLE_NAMES[:2], effort=[1.0, 2.0])
+    assert cv.raw_stamp_ns(serialize_message(msg)) == ns
+
+
+def test_raw_stamp_refuses_short_or_impossible_bytes():
+    with pytest.raises(cv.MessageError, match='header.stamp'):
+        cv.raw_stamp_ns(b'\x00\x01\x00\x00\x01')
+    with pytest.raises(cv.OutOfRangeError, match='nanosec'):
+        cv.raw_stamp_ns(b'\x00\x01\x00\x00' + (5).to_bytes(4, 'little')
+                        + (2_000_000_000).to_bytes(4, 'little'))
+
+
 def test_stamp_refuses_float_and_overflow():
     with pytest.raises(TypeError, match='stamp_ns'):
         cv.ns_to_stamp(1.5)
