@@ -3,8 +3,9 @@
 Every node runs as its own process (``cell_graph.cell_nodes``) in a ROS domain of its own with
 discovery on localhost. The runner waits until all nodes are up and every data stream of
 ``cell_graph.STREAM_ENDPOINTS`` is in the graph (so no node misses the first ticks),
-activates the hardware bridge (a lifecycle node), shows progress in simulated time, and stops everything cleanly at the end,
-on Ctrl-C, or when a node dies (then it exits 1 and names the node with its last log lines).
+activates the hardware bridge (a lifecycle node), shows progress in simulated time, lets the
+monitor and arbiter answer the last ticks, and stops everything cleanly at the end, on Ctrl-C,
+or when a node dies (then it exits 1 and names the node with its last log lines).
 The output directory receives ``events.jsonl``, ``bag/``, ``run.rrd``, ``figures/``, the
 parameter file used and one log per node (``logs/``).
 """
@@ -152,7 +153,7 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
     from sensor_msgs.msg import JointState
 
     from cdpr_msgs_py import names, qos
-    from cdpr_msgs_py.convert import raw_stamp_ns
+    from cdpr_msgs_py.convert import raw_stamp_ns, stamp_to_ns
 
     group = ProcessGroup(out / 'logs', env)
     previous = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -165,7 +166,7 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
                                    check=group.check_alive)
             watcher.wait_for_streams(nodes, timeout=30, check=group.check_alive)
             watcher.collect('/clock', Clock, qos_profile_sensor_data,
-                            callback=lambda m: latest.update(t=m.clock.sec + m.clock.nanosec * 1e-9))
+                            callback=lambda m: latest.update(t=stamp_to_ns(m.clock) * 1e-9))
             answered = {'ns': -1}   # stamp of the newest management command (end of the chain)
             watcher.node.create_subscription(
                 JointState, names.full_name(names.MANAGEMENT_COMMAND, NAMESPACE),
