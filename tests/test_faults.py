@@ -101,11 +101,20 @@ def test_collision_node_killed_controller_carries_on_then_resumes(cell, victim):
     controller = 'cdpr/controller'
     alive = [n for n in CELL if n != victim]
     cell.kill(victim)
-    torque = _count(cell, names.TORQUE_COMMAND)
-    # Lockstep keeps ticking on held management commands: at least 50 more torque commands.
-    watcher.wait_until(lambda: _count(cell, names.TORQUE_COMMAND) > torque + 50, 30,
-                       f'torque commands without the {victim}', lambda: cell.check_alive(alive))
-    killed_commands = _count(cell, names.MANAGEMENT_COMMAND)   # what was in flight has landed
+    # Lockstep keeps ticking on held management commands. What was in flight lands first (an
+    # arbiter that lagged works through its queued residuals): wait until the management
+    # count has not moved over 200 torque commands.
+    seen = {'management': -1, 'torque': 0}
+
+    def settled() -> bool:
+        management, torque = (_count(cell, names.MANAGEMENT_COMMAND),
+                              _count(cell, names.TORQUE_COMMAND))
+        if management != seen['management']:
+            seen.update(management=management, torque=torque)
+        return torque > seen['torque'] + 200
+    watcher.wait_until(settled, 60, f'torque commands without the {victim}',
+                       lambda: cell.check_alive(alive))
+    killed_commands = seen['management']
     watcher.wait_until(
         lambda: int(cell.status_values(controller).get('management_misses', '0')) > 10, 10,
         'the controller reporting management misses', lambda: cell.check_alive(alive))

@@ -117,7 +117,16 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
     if record and out_dir is not None:
         nodes.append(NodeSpec('cdpr_bringup', 'recorder', 'recorder', sim_time,
                               ('--output', str(out_dir / 'bag'))))
+    nodes[0].parameters['expected_subscribers'] = expected_subscribers(nodes[0], nodes)
     return nodes
+
+
+def expected_subscribers(publisher: NodeSpec, nodes: list[NodeSpec]) -> str:
+    """'topic=count ...' for each stream ``publisher`` publishes: how many of ``nodes``
+    subscribe it (the bridge's start gate, parameter ``expected_subscribers``)."""
+    counts = {topic: sum(topic in spec.subscribes for spec in nodes)
+              for topic in publisher.publishes}
+    return ' '.join(f'{topic}={count}' for topic, count in counts.items() if count)
 
 
 def write_params_file(path: Path, nodes: list[NodeSpec], defaults: Path | None = None,

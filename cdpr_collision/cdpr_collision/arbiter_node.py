@@ -4,7 +4,7 @@ Subscribes `collision/residuals` (the verdict), `cables/measured` (tau_m = effor
 encoder lengths in `position` are used as the unstretched lengths l_u of eq. 19) and
 `platform/desired_pose` (release-feasibility LP), paired by stamp. Publishes
 `management/command` (stamp = the tick answered; nominal when idle or disabled), the managed
-cables on `management/managed` (latched, on change and, while any, every
+cables on `management/managed` (latched, on change and every
 `managed_republish_s` of steady time: what a restarted monitor rebuilds its records from; a
 late joiner's latched sample can take seconds on a loaded machine) and `/diagnostics` at 1 Hz.
 Services: `~/enable` (std_srvs/SetBool), `~/reset` (std_srvs/Trigger).
@@ -71,8 +71,8 @@ PARAMS = (
                   0.0, 2.0),
     ParameterSpec('tension_filter_s', 0.02, 'low-pass time constant of the measured tension',
                   's', 0.001, 1.0),
-    ParameterSpec('managed_republish_s', 0.5, 'steady-time period of management/managed while '
-                  'cables are managed', 's', 0.05, 60.0, read_only=True),
+    ParameterSpec('managed_republish_s', 0.5, 'steady-time period of management/managed',
+                  's', 0.05, 60.0, read_only=True),
     ParameterSpec('sensor_qos', 'reliable', 'reliability of the cables/platform stream '
                   'subscriptions: best_effort only in real-time mode (lockstep needs reliable)',
                   choices=qos.SENSOR_QOS_CHOICES, read_only=True),
@@ -219,9 +219,10 @@ class ArbiterNode(Node):
             self._managed_stamp_ns = stamp_ns
 
     def _republish_managed(self) -> None:
-        if self._published_managed:
-            self._managed_pub.publish(managed_cables.to_msg(self._managed_stamp_ns,
-                                                            self._published_managed))
+        """Repeat the latched state, also when nothing is managed: a restarted monitor waits
+        for it before its first tick."""
+        self._managed_pub.publish(managed_cables.to_msg(self._managed_stamp_ns,
+                                                        self._published_managed))
 
     def _on_enable(self, request, response):
         self._core.set_enabled(request.data)

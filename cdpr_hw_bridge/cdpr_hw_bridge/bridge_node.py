@@ -44,6 +44,7 @@ FINISHED = '~/finished'
 FINISHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STARTUP_REPUBLISH_S = 0.1
+GATE_POLL_S = 0.01      # [s] steady: how often the start gate looks at the matched subscriptions
 RCLError = _rclpy.RCLError
 _ZERO3 = np.zeros(3)
 
@@ -87,6 +88,12 @@ PARAMETERS = (
                   'on)', min=0.0, max=0.9, read_only=True),
     ParameterSpec('drop_seed', 0, 'seed of the cables/measured drops', min=0, max=2 ** 31 - 1,
                   read_only=True),
+    ParameterSpec('expected_subscribers', '', "start gate: 'topic=count ...' (relative names "
+                  "of this node's streams); the first tick waits until each has that many "
+                  "matched subscriptions ('' = no wait; the cell runner fills it in)",
+                  read_only=True),
+    ParameterSpec('subscriber_wait_s', 30.0, 'longest wait of that start gate (then WARN and '
+                  'start)', 's', 0.0, 600.0, read_only=True),
     ParameterSpec('udp_local_port', 0, 'UDP port the bridge binds, 0 = any free one', min=0,
                   max=65535),
     ParameterSpec('stats_file', '', 'JSON file receiving the loop figures (fresh-command ratio, '
@@ -113,6 +120,10 @@ class HwBridgeNode(LifecycleNode):
             WrenchStamped, names.SIM_CONTACT, stream)
         self._pub_contact_point = self.create_lifecycle_publisher(
             PointStamped, names.SIM_CONTACT_POINT, stream)
+        self._stream_publishers = {
+            names.WINCH_JOINT_STATES: self._pub_joints, names.CABLES_MEASURED: self._pub_cables,
+            names.PLATFORM_POSE: self._pub_pose, names.SIM_CONTACT: self._pub_contact,
+            names.SIM_CONTACT_POINT: self._pub_contact_point}
         self._pub_diag = self.create_lifecycle_publisher(
             DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._pub_finished = self.create_publisher(Bool, FINISHED, FINISHED_QOS)
@@ -198,6 +209,13 @@ class HwBridgeNode(LifecycleNode):
             self.get_logger().error(f'configure failed: {type(error).__name__}: {error}')
             self._backend = None
             return TransitionCallbackReturn.FAILURE
+        try:
+            self._expected_subscribers = parse_expected_subscribers(
+                p['expected_subscribers'], self._stream_publishers)
+        except ValueError as error:
+            self.get_logger().error(f'configure failed: {error}')
+            self._backend = None
+            return TransitionCallbackReturn.FAILURE
         self._configured = dict(p)
         self._publish_clock = self._backend.simulated or self._lockstep
         self._publish_truth = self._backend.simulated or p['udp_ground_truth']
@@ -243,11 +261,41 @@ class HwBridgeNode(LifecycleNode):
         self._loop_stats = LoopStats(TICK_NS)
         if self._backend.simulated and not self._lockstep:   # lateness of the real-time tick
             self._loop_stats.timer_started(time.monotonic_ns())
-        self._timers.append(self.create_timer(period, self._on_timer, clock=self._steady))
         self._timers.append(self.create_timer(1.0, self._publish_diagnostics,
                                               clock=self._steady))
-        self._drain()
+        self._tick_period_s = period
+        self._gate_deadline_ns = (self._steady.now().nanoseconds
+                                  + round(self.params['subscriber_wait_s'] * 1e9))
+        if self._gate_open():
+            self._start_ticking()
+        else:
+            self._gate_timer = self.create_timer(GATE_POLL_S, self._on_gate, clock=self._steady)
+            self._timers.append(self._gate_timer)
         return result
+
+    def _gate_open(self) -> bool:
+        """Start gate: every stream has its expected matched subscriptions."""
+        return all(self._stream_publishers[topic].get_subscription_count() >= count
+                   for topic, count in self._expected_subscribers.items())
+
+    def _on_gate(self) -> None:
+        opened = self._gate_open()
+        if not opened and self._steady.now().nanoseconds < self._gate_deadline_ns:
+            return
+        self._gate_timer.cancel()
+        if not opened:
+            lacking = {topic: f'{self._stream_publishers[topic].get_subscription_count()}/{n}'
+                       for topic, n in self._expected_subscribers.items()}
+            self.get_logger().warning(f'starting without every expected subscriber after '
+                                      f'{self.params["subscriber_wait_s"]} s: {lacking}')
+        self._start_ticking()
+
+    def _start_ticking(self) -> None:
+        """Publish the first measurement and start the tick timer."""
+        self._timers.append(self.create_timer(self._tick_period_s, self._on_timer,
+                                              clock=self._steady))
+        self._last_event_ns = self._steady.now().nanoseconds
+        self._drain()
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Stop ticking and release the backend's transport."""
@@ -528,6 +576,19 @@ def _loop_values(window: dict) -> dict[str, str]:
     keys = ('fresh_command_ratio', 'loop_latency_ms_p50', 'loop_latency_ms_p99',
             'tick_lateness_ms_p99')
     return {key: '' if window[key] < 0 else f'{window[key]:.4g}' for key in keys}
+
+
+def parse_expected_subscribers(text: str, topics) -> dict[str, int]:
+    """'topic=count ...' -> {topic: count}; ValueError naming the parameter when malformed or
+    when a topic is not one of ``topics``."""
+    expected = {}
+    for item in text.split():
+        topic, sep, count = item.partition('=')
+        if not sep or topic not in topics or not count.isdigit():
+            raise ValueError(f'expected_subscribers: {item!r} is not <topic>=<count> with a '
+                             f'topic of {sorted(topics)}')
+        expected[topic] = int(count)
+    return expected
 
 
 def _reason(error: Exception) -> str:

@@ -204,6 +204,27 @@ def test_lifecycle_transitions(graph):
     assert g.bridge.trigger_shutdown() == TransitionCallbackReturn.SUCCESS
 
 
+def test_the_first_tick_waits_for_the_expected_subscribers(graph):
+    bad = graph(lockstep(autostart=False, expected_subscribers='cables/measured=x'),
+                controller=False)
+    assert bad.bridge.trigger_configure() == TransitionCallbackReturn.FAILURE
+    gate = 'cables/measured=1 platform/pose=1'
+    g = graph(lockstep(autostart=False, expected_subscribers=gate), controller=False)
+    assert g.bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    cables = []
+    g.probe.create_subscription(JointState, names.CABLES_MEASURED, cables.append, qos.STREAM)
+    assert g.bridge.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    g.spin_until(lambda: g.bridge._pub_cables.get_subscription_count() >= 1,
+                 what='cables/measured matched')
+    for _ in range(20):                     # platform/pose has no subscriber yet: no tick
+        g.executor.spin_once(timeout_sec=0.01)
+    assert cables == []
+    poses = []
+    g.probe.create_subscription(PoseStamped, names.PLATFORM_POSE, poses.append, qos.STREAM)
+    g.spin_until(lambda: cables and poses, what='tick 0 once every stream has its subscriber')
+    assert convert.stamp_to_ns(cables[0].header.stamp) == 0
+
+
 def test_an_impossible_change_state_request_is_refused_not_fatal(graph):
     g = graph(lockstep(), controller=False)
     client = g.probe.create_client(ChangeState, 'hw_bridge/change_state')
