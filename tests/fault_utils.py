@@ -77,6 +77,16 @@ class CellUnderTest:
         for name in names or list(self.specs):
             self.group.start(name, node_argv(self.specs[name], self.params))
 
+    def start_and_activate(self, topics: dict[str, type], timeout: float = 60.0) -> GraphWatcher:
+        """Start every node, watch ``topics`` (see watch), wait for the nodes and activate the
+        bridge as the cell runner does; returns the watcher."""
+        self.start()
+        watcher = self.watch(topics)
+        watcher.wait_for_nodes([f'/{NAMESPACE}/{name}' for name in self.specs], timeout,
+                               self.group.check_alive)
+        activate_bridge(watcher, list(self.specs.values()), self.group.check_alive)
+        return watcher
+
     def watch(self, topics: dict[str, type]) -> GraphWatcher:
         """Open the watcher; record ``topics`` ({relative name: type}) and /diagnostics."""
         self.watcher = GraphWatcher('cdpr_fault_watcher')

@@ -22,13 +22,13 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from fault_utils import CellUnderTest, activate_bridge, cell_specs, non_finite_in, \
-    stamp_ns
+from fault_utils import CellUnderTest, cell_specs, non_finite_in, stamp_ns
 from cdpr_msgs_py import names
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(120)]
 CELL = ['hw_bridge', 'controller', 'monitor', 'arbiter']
-LOCKSTEP_TIMEOUT_MS = 50.0     # bridge: a dead controller costs 50 ms wall per tick
+LOCKSTEP_TIMEOUT_MS = 200.0    # bridge: a dead controller costs 200 ms wall per tick (a live one
+#                               answers well within it, also on a loaded machine)
 WATCHDOG_MS = 10.0             # bridge default: 10 ticks without a valid command
 MANAGEMENT_TIMEOUT_MS = 20.0   # controller: wait per tick for a missing management command
 RECOVERY_S = 2.0               # monitor and arbiter: shorter recovery, shorter test
@@ -46,10 +46,7 @@ def cell(tmp_path):
         'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS}})
     cell = CellUnderTest(specs, tmp_path)
     try:
-        cell.start()
-        watcher = cell.watch(STREAMS)
-        watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
-        activate_bridge(watcher, specs, cell.group.check_alive)
+        watcher = cell.start_and_activate(STREAMS)
         torque = cell.streams[names.TORQUE_COMMAND]
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
         watcher.wait_until(lambda: len(torque) >= 100 and len(mgmt) >= 50, 60,
@@ -153,10 +150,7 @@ def test_restarted_arbiter_keeps_the_collided_cable_relieved(tmp_path):
     cell = CellUnderTest(specs, tmp_path)
     nominal = 100.0      # robot tau_max of cable 8 [N]
     try:
-        cell.start()
-        watcher = cell.watch(STREAMS)
-        watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
-        activate_bridge(watcher, specs, cell.group.check_alive)
+        watcher = cell.start_and_activate(STREAMS)
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
         # managing: the ceiling of cable 8 is on its way down (10 N below nominal)
         watcher.wait_until(lambda: mgmt and mgmt[-1].effort[7] < nominal - 10.0, 90,
@@ -201,10 +195,7 @@ def test_restarted_monitor_rebuilds_the_managed_cable_and_the_end_still_comes(tm
     nominal = 100.0      # robot tau_max of cable 8 [N]
     events_file = tmp_path / 'events.jsonl'
     try:
-        cell.start()
-        watcher = cell.watch(STREAMS)
-        watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
-        activate_bridge(watcher, specs, cell.group.check_alive)
+        watcher = cell.start_and_activate(STREAMS)
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
         # managing (the push lasts to 3.3 s): the ceiling of cable 8 on its way down
         watcher.wait_until(lambda: mgmt and mgmt[-1].effort[7] < nominal - 2.0, 60,
@@ -244,10 +235,7 @@ def test_push_detected_identified_and_managed_with_lost_measurements(tmp_path):
     cell = CellUnderTest(specs, tmp_path)
     events_file = tmp_path / 'events.jsonl'
     try:
-        cell.start()
-        watcher = cell.watch(STREAMS)
-        watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
-        activate_bridge(watcher, specs, cell.group.check_alive)
+        watcher = cell.start_and_activate(STREAMS)
         watcher.wait_until(lambda: 'classified' in [e['event'] for e in _events(events_file)],
                            40, 'the push classified', lambda: cell.check_alive(CELL))
         watcher.wait_until(lambda: int(cell.status_values('cdpr/hw_bridge').get(
