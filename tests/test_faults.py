@@ -31,6 +31,7 @@ LOCKSTEP_TIMEOUT_MS = 200.0    # bridge: a dead controller costs 200 ms wall per
 #                               answers well within it, also on a loaded machine)
 WATCHDOG_MS = 10.0             # bridge default: 10 ticks without a valid command
 MANAGEMENT_TIMEOUT_MS = 20.0   # controller: wait per tick for a missing management command
+NOMINAL_CEILING_8_N = 100.0   # robot tau_max of cable 8 [N]
 RECOVERY_S = 2.0               # monitor and arbiter: shorter recovery, shorter test
 LOSS_RATIO = 0.05              # the loss rate the core study supports fully (loss_study.py)
 STREAMS = {names.TORQUE_COMMAND: JointState, names.WINCH_JOINT_STATES: JointState,
@@ -39,12 +40,20 @@ STREAMS = {names.TORQUE_COMMAND: JointState, names.WINCH_JOINT_STATES: JointStat
            names.PLATFORM_POSE: PoseStamped, names.COLLISION_RESIDUALS: Float64MultiArray}
 
 
+def _fault_cell(scenario: str, tmp_path, overrides: dict | None = None) -> CellUnderTest:
+    """The cell of ``scenario`` with the fault tests' timing (LOCKSTEP_TIMEOUT_MS, WATCHDOG_MS,
+    MANAGEMENT_TIMEOUT_MS) and per-node ``overrides`` on top."""
+    timing = {'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS,
+                            'watchdog_ms': WATCHDOG_MS},
+              'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS}}
+    for node, values in (overrides or {}).items():
+        timing[node] = {**timing.get(node, {}), **values}
+    return CellUnderTest(cell_specs(scenario, tmp_path, timing), tmp_path)
+
+
 @pytest.fixture
 def cell(tmp_path):
-    specs = cell_specs('fault_hold', tmp_path, {
-        'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS, 'watchdog_ms': WATCHDOG_MS},
-        'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS}})
-    cell = CellUnderTest(specs, tmp_path)
+    cell = _fault_cell('fault_hold', tmp_path)
     try:
         watcher = cell.start_and_activate(STREAMS)
         torque = cell.streams[names.TORQUE_COMMAND]
@@ -144,11 +153,8 @@ def test_collision_node_killed_controller_carries_on_then_resumes(cell, victim):
 
 
 def test_restarted_arbiter_keeps_the_collided_cable_relieved(tmp_path):
-    specs = cell_specs('fault_push', tmp_path, {
-        'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS, 'watchdog_ms': WATCHDOG_MS},
-        'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS}})
-    cell = CellUnderTest(specs, tmp_path)
-    nominal = 100.0      # robot tau_max of cable 8 [N]
+    cell = _fault_cell('fault_push', tmp_path)
+    nominal = NOMINAL_CEILING_8_N
     try:
         watcher = cell.start_and_activate(STREAMS)
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
@@ -187,12 +193,8 @@ def _events(path):
 
 def test_restarted_monitor_rebuilds_the_managed_cable_and_the_end_still_comes(tmp_path):
     recovery = {'recovery_time_s': RECOVERY_S}
-    specs = cell_specs('fault_push_end', tmp_path, {
-        'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS, 'watchdog_ms': WATCHDOG_MS},
-        'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS},
-        'monitor': recovery, 'arbiter': recovery})
-    cell = CellUnderTest(specs, tmp_path)
-    nominal = 100.0      # robot tau_max of cable 8 [N]
+    cell = _fault_cell('fault_push_end', tmp_path, {'monitor': recovery, 'arbiter': recovery})
+    nominal = NOMINAL_CEILING_8_N
     events_file = tmp_path / 'events.jsonl'
     try:
         watcher = cell.start_and_activate(STREAMS)
@@ -228,11 +230,8 @@ def test_restarted_monitor_rebuilds_the_managed_cable_and_the_end_still_comes(tm
 
 
 def test_push_detected_identified_and_managed_with_lost_measurements(tmp_path):
-    specs = cell_specs('fault_push_end', tmp_path, {
-        'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS, 'watchdog_ms': WATCHDOG_MS,
-                      'drop_measured_ratio': LOSS_RATIO, 'drop_seed': 3},
-        'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS}})
-    cell = CellUnderTest(specs, tmp_path)
+    cell = _fault_cell('fault_push_end', tmp_path,
+                       {'hw_bridge': {'drop_measured_ratio': LOSS_RATIO, 'drop_seed': 3}})
     events_file = tmp_path / 'events.jsonl'
     try:
         watcher = cell.start_and_activate(STREAMS)
