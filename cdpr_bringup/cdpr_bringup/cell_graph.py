@@ -117,7 +117,8 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
     if record and out_dir is not None:
         nodes.append(NodeSpec('cdpr_bringup', 'recorder', 'recorder', sim_time,
                               ('--output', str(out_dir / 'bag'))))
-    nodes[0].parameters['expected_subscribers'] = expected_subscribers(nodes[0], nodes)
+    bridge = next(spec for spec in nodes if spec.executable == 'hw_bridge')
+    bridge.parameters['expected_subscribers'] = expected_subscribers(bridge, nodes)
     return nodes
 
 
