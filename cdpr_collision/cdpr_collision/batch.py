@@ -30,7 +30,6 @@ NUM_CABLES = 8
 _CHUNK = 2048             # ticks per vectorised step (cache-sized temporaries)
 RETIRE_MARGIN_S = 0.01    # recovering records: step every tick this close to retirement
 WARM_UP_MARGIN_S = 0.01   # history: step this much more than its span before a hot tick
-HISTORY_PARAMS = ('baseline_gap_s', 'baseline_window_s')    # MonitorParams, when present
 
 
 @dataclass
@@ -91,9 +90,9 @@ def _residuals(tau_m, tau_d, unit_d):
 
 
 def history_span_s(params) -> float:
-    """How far back [s] the monitor's residual history reaches: the baseline of a detection
-    at t is learned from the ticks in [t - gap - window, t - gap] (0 without a baseline)."""
-    return sum(float(getattr(params, name, 0.0)) for name in HISTORY_PARAMS)
+    """How far back [s] the monitor's residual history reaches from a detection at t
+    (`MonitorParams.history_span_s`: its baseline window and its identification lead)."""
+    return params.history_span_s
 
 
 class _Lifecycle:

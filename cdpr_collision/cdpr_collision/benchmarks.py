@@ -214,7 +214,8 @@ def identification_suite(contacts: int = 200, seed: int = 0, workers: int = 2) -
     along the whole 60 s trajectory (`trajectory_from`), positions 0.2-0.8, random push
     directions (the simulator keeps their part perpendicular to the cable), rise 0.1-0.4 s.
     Returns per variant the share identified right (`accuracy_<variant>`, undetected counts
-    as wrong), the max-dtau heuristic at the detection tick (`accuracy_max_dtau`), the number
+    as wrong), the default's share among the detected ones (`accuracy_default_detected`: the
+    contacts that never lift a residual above T_h are beyond any rule), the max-dtau heuristic at the detection tick (`accuracy_max_dtau`), the number
     never detected, the detection delay p50 / max [ms] after the true tension increment
     crosses T_h, and detections before the contact started (`early_detections`).
     """
@@ -228,6 +229,10 @@ def identification_suite(contacts: int = 200, seed: int = 0, workers: int = 2) -
         for severe, label in ((False, 'minor'), (True, 'severe')):
             subset = [h for h, r in zip(hits, runs) if r['severe'] == severe]
             figures[f'accuracy_{name}_{label}'] = float(np.mean(subset)) if subset else 0.0
+    detected = [r['identified']['default'] is not None for r in runs]
+    figures['accuracy_default_detected'] = float(
+        np.mean([r['identified']['default']['cable'] == r['cable']
+                 for r, seen in zip(runs, detected) if seen])) if any(detected) else 0.0
     paper = [r['identified']['paper'] for r in runs]
     figures['accuracy_max_dtau'] = float(np.mean(
         [e is not None and e['cable_max_dtau'] == r['cable'] for e, r in zip(paper, runs)]))
@@ -306,6 +311,7 @@ def run(physics: bool = True) -> dict:
     figures.update({
         'identification_contacts': suite['contacts'],
         'identification_accuracy_composite': suite['accuracy_default'],
+        'identification_accuracy_detected': suite['accuracy_default_detected'],
         'identification_accuracy_paper_rule': suite['accuracy_paper'],
         'identification_accuracy_max_dtau': suite['accuracy_max_dtau'],
         'identification_missed': suite['missed'],

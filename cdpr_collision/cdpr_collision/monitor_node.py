@@ -61,6 +61,8 @@ PARAMS = (
                   1, 1000),
     ParameterSpec('identification_window_s', 0.04, 'averaging after detection (0 = paper)',
                   's', 0.0, 5.0),
+    ParameterSpec('identification_lead_s', 0.1, 'the averaging starts this long before '
+                  'detection (0 = paper)', 's', 0.0, 2.0),
     ParameterSpec('identification_method', 'wrench', 'wrench-consistency fit or the paper '
                   'composite rule', choices=IDENTIFICATION_METHODS),
     ParameterSpec('baseline_window_s', 0.2, 'median dtau over this window is subtracted before '

@@ -30,4 +30,5 @@ def test_small_physics_suite_identifies_and_detects_in_time():
     figures = benchmarks.identification_suite(contacts=16)
     assert figures['missed'] == 0 and figures['early_detections'] == 0
     assert figures['accuracy_default'] >= 0.9
+    assert figures['accuracy_default_detected'] == figures['accuracy_default']   # none missed
     assert figures['detection_delay_ms_max'] <= 10.0

@@ -134,7 +134,9 @@ def test_default_wrench_rule_identifies_each_cable(robot, pose, geometry):
 def test_baseline_removes_a_collision_free_bias_before_identifying(robot, pose, geometry):
     bias = np.array([4.5, -4.0, 3.0, -2.0, 4.0, -4.5, 2.5, -3.5])    # model error, < T_h
     contact = _contact(robot, pose, geometry, 1)
-    params = {'without': MonitorParams(baseline_window_s=0.0), 'with': MonitorParams()}
+    no_lead = {'identification_lead_s': 0.0}    # the mean is then the contact's own dtau
+    params = {'without': MonitorParams(baseline_window_s=0.0, **no_lead),
+              'with': MonitorParams(**no_lead)}
     found = {}
     for name, values in params.items():
         events, _ = _run(CollisionMonitor(robot, values, STEPS), geometry,
@@ -143,6 +145,20 @@ def test_baseline_removes_a_collision_free_bias_before_identifying(robot, pose, 
     assert found['with']['cable'] == 2
     np.testing.assert_allclose(found['with']['dtau'], contact, atol=1e-3)
     np.testing.assert_allclose(found['without']['dtau'], contact + bias, atol=1e-3)
+
+
+def test_identification_lead_averages_the_build_up_before_the_detection(robot, pose, geometry):
+    contact = _contact(robot, pose, geometry, 4)
+    level = np.clip((np.arange(700) * DT - 0.4) / 0.2, 0.0, 1.0)     # 0.2 s rise from 0.4 s
+    schedule = lambda t: level[int(round(t / DT))] * contact     # noqa: E731
+    events, _ = _run(CollisionMonitor(robot, MonitorParams(), STEPS), geometry, schedule,
+                     0.0, 0.7)
+    detected, identified = events[0], events[1]
+    k = int(round(detected['t'] / DT))
+    expected = level[k - 100:k + 41].mean() * contact    # [t_det - 0.1 s, t_det + 0.04 s]
+    assert identified['t'] - detected['t'] == pytest.approx(0.04, abs=1.5e-3)
+    np.testing.assert_allclose(identified['dtau'], expected, atol=1e-3)
+    assert identified['cable'] == 5
 
 
 def test_wrench_rule_needs_the_robot(geometry):
