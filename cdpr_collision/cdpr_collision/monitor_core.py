@@ -8,7 +8,7 @@ hundreds of ms before its residual crosses T_h, and it is mostly crossed where t
 overshoot as the platform reacts to the end of that rise; the ticks of the build-up carry the
 same tension pattern, free of that transient, and tell a cable from its diagonal partner
 (1-5, 2-6, 3-7, 4-8) better. On the seeded 200-contact physics suite the lead of 0.1 s took
-the wrench rule from 0.96 to 0.99 (seed 0; 0.95 to 0.985 on seed 1).
+the wrench rule from 0.96 to 0.99 (seed 0; 0.95 to 0.985 on seed 1, 0.935 to 0.96 on seed 2).
 
 One `step` per 1 kHz tick. Each collision has its own record, so a sequence (cable 8, then 4,
 then 7) and overlapping collisions on two cables are followed separately. A record lives
