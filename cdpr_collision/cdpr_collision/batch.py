@@ -16,10 +16,15 @@ tick above T_h or until a recovering record is due to retire (stepped from `RETI
 before `t_ended + recovery_time_s` to as long after). The monitor keeps a history of dtau on
 every tick (its learned baseline before a detection): every tick within that history's span
 (:func:`history_span_s`, plus `WARM_UP_MARGIN_S`) before a tick above T_h is stepped too, so
-the history the monitor sees at a detection holds the same ticks. Pending and active
-collisions are followed through the monitor's own events (`collision_detected`, `cable_identified`,
-`collision_ended`); a monitor handed in with a collision on record is stepped every tick until
-it is idle after a step. The equivalence tests in test_batch.py guard these assumptions.
+the history the monitor sees at a detection holds the same ticks. The monitor's sensor-health
+check runs first in every step: a skipped tick must also be one it passes as quiet
+(`SensorHealth.quiet_ticks`: no spike, no low or repeated reading), the ticks it would check
+are stepped, no tick is skipped while a sensor is faulty, and after skipped ticks the check
+takes their last reading (`SensorHealth.skip_quiet`). Pending and active collisions and
+faulty sensors are followed through the monitor's own events (`collision_detected`,
+`cable_identified`, `collision_ended`, `sensor_fault`, `sensor_recovered`); a monitor handed
+in with a collision on record is stepped every tick until it is idle after a step. The
+equivalence tests in test_batch.py guard these assumptions.
 """
 
 from dataclasses import dataclass
@@ -97,13 +102,15 @@ def history_span_s(params) -> float:
 
 
 class _Lifecycle:
-    """Pending / active collisions and retirement times [s], followed through the events."""
+    """Pending / active collisions, retirement times [s] and faulty sensors (cables 1..8),
+    followed through the events."""
 
-    def __init__(self, recovery_time_s: float) -> None:
+    def __init__(self, recovery_time_s: float, faulty) -> None:
         self.recovery_time_s = recovery_time_s
         self.pending = False
         self.active: set[int] = set()
         self.retire_at: list[float] = []
+        self.faulty: set[int] = set(faulty)
 
     def update(self, events: list) -> None:
         for event in events:
@@ -116,10 +123,14 @@ class _Lifecycle:
             elif kind == 'collision_ended':
                 self.active.discard(event['cable'])
                 self.retire_at.append(event['t'] + self.recovery_time_s)
+            elif kind == 'sensor_fault':
+                self.faulty.add(event['cable'])
+            elif kind == 'sensor_recovered':
+                self.faulty.discard(event['cable'])
 
     @property
     def waiting(self) -> bool:
-        return not (self.pending or self.active)
+        return not (self.pending or self.active or self.faulty)
 
     def next_wake_s(self, t: float) -> float:
         """Earliest time [s] after `t` from which every tick must be stepped (retirement)."""
@@ -144,7 +155,9 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
         raise ValueError('t: expected strictly increasing tick times')
     hot = dtau.max(axis=1) > monitor.params.detection_threshold_n
     hot_ticks = np.flatnonzero(hot)
-    life = _Lifecycle(monitor.params.recovery_time_s)
+    health = monitor.sensor_health
+    checked_ticks = np.flatnonzero(~health.quiet_ticks(tau_m))   # sensor checks to run
+    life = _Lifecycle(monitor.params.recovery_time_s, health.faults)
     warm_up_s = history_span_s(monitor.params) + WARM_UP_MARGIN_S
     # the last history span is stepped too: the monitor ends as after stepping every tick
     last_span = int(np.searchsorted(t, t[-1] - warm_up_s)) if n else 0
@@ -160,7 +173,13 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
             wake = int(np.searchsorted(t, life.next_wake_s(float(t[k - 1])), side='left'))
             if j < len(hot_ticks):          # step from the history span before the hot tick
                 wake = min(wake, int(np.searchsorted(t, t[hot_ticks[j]] - warm_up_s)))
-            k = max(k, min(wake, last_span))
+            i = int(np.searchsorted(checked_ticks, k))
+            if i < len(checked_ticks):
+                wake = min(wake, int(checked_ticks[i]))
+            wake = min(wake, last_span)
+            if wake > k:                    # the skipped ticks were quiet for the sensors
+                health.skip_quiet(tau_m[wake - 1])
+                k = wake
         waiting_before = known and life.waiting
         out = monitor.step(float(t[k]), tau_m[k], tau_d[k], unit_d[k])
         dtau[k], g[k], f_eq[k] = out.dtau, out.g, out.f_eq
@@ -171,7 +190,7 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
         if not known and out.state.phase == 'idle':    # nothing on record any more
             known, life.pending = True, False
             life.active.clear()
-        skip = waiting_before and not hot[k]
+        skip = waiting_before and life.waiting and not hot[k]
         k += 1
         if progress is not None and k >= next_report:
             progress(k, n)

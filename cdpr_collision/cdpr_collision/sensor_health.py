@@ -71,12 +71,14 @@ class SensorHealth:
         """Forget every reading and fault."""
         n = self.count
         self._previous = np.zeros(n)
+        self._step = np.zeros(n)
         self._started = False
         self._tracking = False      # a dropout or stuck hold is counting
         self._low_since = np.full(n, np.inf)
         self._low_by_step = np.zeros(n, dtype=bool)    # the low run began with a big fall
         self._same_since = np.full(n, np.inf)
         self._faulty = np.zeros(n, dtype=bool)
+        self._any_faulty = False
         self._kind = [''] * n
         self._t_fault = np.zeros(n)
         self._clear_since = np.full(n, np.inf)
@@ -93,23 +95,66 @@ class SensorHealth:
 
         Returns (faulty (8,) bool or None when every cable is healthy, events).
         """
-        p = self.params
         tau_m = np.asarray(tau_m, dtype=float)
-        if (self._started and not self._faulty.any()
-                and (held is None or not held.any()) and math.isfinite(tau_m.sum())):
-            step = tau_m - self._previous
-            bound = p.sensor_spike_step_n
-            if ((bound <= 0.0 or (step.max() <= bound and -step.min() <= bound))
-                    and (p.sensor_dropout_threshold_n <= 0.0
-                         or tau_m.min() >= p.sensor_dropout_threshold_n)
-                    and (not self._stuck_check() or step.all())):
-                np.copyto(self._previous, tau_m)
-                if self._tracking:
-                    self._low_since.fill(np.inf)
-                    self._same_since.fill(np.inf)
-                    self._tracking = False
+        if self._started and not self._any_faulty and (held is None or not held.any()):
+            step = np.subtract(tau_m, self._previous, out=self._step)
+            if self._quiet(tau_m, step):
+                self._pass_quiet(tau_m)
                 return None, ()
         return self._update_slow(t, tau_m, tau_d, held, managed)
+
+    def _quiet(self, tau_m: np.ndarray, step: np.ndarray) -> bool:
+        """True when no check can fire on this tick and nothing is left to track (the fast
+        path): finite readings, steps within the spike bound, none low, none repeated."""
+        p = self.params
+        if p.sensor_spike_step_n > 0.0:     # a NaN or inf step fails the bound
+            np.abs(step, out=step)
+            if not step.max() <= p.sensor_spike_step_n:
+                return False
+        elif not math.isfinite(tau_m.sum()):
+            return False
+        if p.sensor_dropout_threshold_n > 0.0 and not tau_m.min() >= p.sensor_dropout_threshold_n:
+            return False
+        return not self._stuck_check() or bool(step.all())
+
+    def _pass_quiet(self, tau_m: np.ndarray) -> None:
+        """The state after a quiet tick: its reading is the last one, no hold is counting."""
+        np.copyto(self._previous, tau_m)
+        if self._tracking:
+            self._low_since.fill(np.inf)
+            self._same_since.fill(np.inf)
+            self._tracking = False
+
+    def quiet_ticks(self, tau_m: np.ndarray) -> np.ndarray:
+        """(N,) bool: the ticks of tau_m (N, 8) [N] (finite readings) that `update`, fed them
+        in turn with no cable faulty and no reading held, passes as quiet (its fast path: no
+        event, no fault, nothing to track). Tick 0 follows the last reading fed (never quiet
+        before the first one)."""
+        p = self.params
+        tau_m = np.asarray(tau_m, dtype=float)
+        step = np.empty_like(tau_m)
+        if len(tau_m):
+            np.subtract(tau_m[1:], tau_m[:-1], out=step[1:])
+            step[0] = tau_m[0] - self._previous
+        quiet = np.full(len(tau_m), True)
+        if p.sensor_spike_step_n > 0.0:
+            quiet &= np.abs(step).max(axis=1) <= p.sensor_spike_step_n
+        else:
+            quiet &= np.isfinite(tau_m.sum(axis=1))
+        if p.sensor_dropout_threshold_n > 0.0:
+            quiet &= tau_m.min(axis=1) >= p.sensor_dropout_threshold_n
+        if self._stuck_check():
+            quiet &= step.all(axis=1)
+        if len(quiet) and not self._started:
+            quiet[0] = False
+        return quiet
+
+    def skip_quiet(self, tau_m: np.ndarray) -> None:
+        """Take the state `update` leaves after quiet ticks (see `quiet_ticks`) whose last
+        reading is tau_m (8,) [N], without feeding them one by one."""
+        if not self._started or self._any_faulty:
+            raise RuntimeError('skip_quiet: needs a first reading and no faulty cable')
+        self._pass_quiet(np.asarray(tau_m, dtype=float))
 
     def _stuck_check(self) -> bool:
         return self.params.sensor_noise_std_n > 0.0 and self.params.sensor_stuck_hold_s > 0.0
@@ -162,7 +207,8 @@ class SensorHealth:
                                          kind=self._kind[c],
                                          duration=round(t - self._t_fault[c], 6)))
                 self._kind[c] = ''
-        return (self._faulty.copy() if self._faulty.any() else None), events
+        self._any_faulty = bool(self._faulty.any())
+        return (self._faulty.copy() if self._any_faulty else None), events
 
     def _fault(self, t, c, kind, reading, desired, events) -> None:
         self._faulty[c] = True

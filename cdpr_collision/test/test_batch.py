@@ -56,6 +56,18 @@ def noisy_ticks(robot, geometry, pose):
     return _ticks(robot, geometry, pose, noise_n=2.0, seed=3)
 
 
+@pytest.fixture(scope='module')
+def sensor_fault_ticks(ticks):
+    """The ticks on a tension swing of +-12 N (quiet ticks seconds apart differ by more than
+    the spike bound) with sensor faults on quiet stretches: a spike down, a dropout."""
+    t, tau_m, tau_d, unit_d = ticks
+    swing = 12.0 * np.sin(0.5 * t)[:, None]
+    tau_m, tau_d = tau_m + swing, tau_d + swing
+    tau_m[4000, 2] -= 15.0
+    tau_m[4500:4600, 5] = 0.1
+    return t, tau_m, tau_d, unit_d
+
+
 # secondary_fit_ratio 0: every overlapping contact of the data opens its own record, so the
 # driver is exercised on overlapping collisions too (the default merges what the active
 # collision explains)
@@ -69,7 +81,7 @@ PARAMS = {
 }
 
 
-@pytest.mark.parametrize('data', ['ticks', 'noisy_ticks'])
+@pytest.mark.parametrize('data', ['ticks', 'noisy_ticks', 'sensor_fault_ticks'])
 @pytest.mark.parametrize('params', sorted(PARAMS))
 def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
     t, tau_m, tau_d, unit_d = request.getfixturevalue(data)
@@ -77,6 +89,11 @@ def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
                                     unit_d)
     identified = sum(e['event'] == 'cable_identified' for e in expected)
     assert identified >= (2 if params == 'default' else 3)
+    faults = [(e['cable'], e['kind']) for e in expected if e['event'] == 'sensor_fault']
+    if data == 'sensor_fault_ticks':
+        assert faults == [(3, 'spike'), (6, 'dropout')]
+    elif data == 'noisy_ticks':     # a 2 N noise steps past the 10 N spike bound now and then
+        assert len(faults) > 10
     run = run_offline(CollisionMonitor(robot, PARAMS[params]), t, tau_m, tau_d, unit_d)
     assert run.events == expected
     assert states_per_tick(run, len(t)) == [out.state for out in outputs]

@@ -97,6 +97,66 @@ def test_nan_and_held_readings_are_flagged_as_nan():
     assert masks[:, 4].all() and masks[50:, 1].all() and not masks[:50, 1].any()
 
 
+def _faulty_readings():
+    """Noisy readings with a spike down, a dropout, a stuck stretch and a fast rise."""
+    readings = _noisy(3000, seed=5)
+    readings[400, 2] -= 25.0
+    readings[1200:1260, 5] = 0.1
+    readings[2000:2100, 1] = readings[2000, 1]
+    readings[2500:] += np.linspace(0.0, 40.0, 500)[:, None]
+    return readings
+
+
+@pytest.mark.parametrize('params', [SensorHealthParams(), NOISY,
+                                    SensorHealthParams(sensor_spike_step_n=0.0),
+                                    SensorHealthParams(sensor_dropout_threshold_n=0.0)])
+def test_skipping_the_quiet_ticks_gives_the_same_faults_and_events(params):
+    readings = _faulty_readings()
+    expected, masks = _run(SensorHealth(params), readings)
+    assert expected                     # the faults of the readings are found
+    health = SensorHealth(params)
+    quiet = health.quiet_ticks(readings)
+    assert not quiet[0] and quiet.mean() > 0.9
+    assert not quiet[400] and not quiet[1200]
+    events, fed, last_skipped = [], [], None
+    for k, tau_m in enumerate(readings):
+        if quiet[k] and not health.faults:
+            last_skipped = k
+            continue
+        if last_skipped is not None:
+            health.skip_quiet(readings[last_skipped])
+            last_skipped = None
+        faulty, new = health.update(k * DT, tau_m, TAU_D)
+        np.testing.assert_array_equal(np.zeros(8, dtype=bool) if faulty is None else faulty,
+                                      masks[k])
+        events += new
+        fed.append(k)
+    assert events == expected
+    assert len(fed) < 0.75 * len(readings) and not np.delete(masks, fed, 0).any()
+
+
+def test_quiet_ticks_follow_the_last_reading_fed():
+    readings = _noisy(200)
+    health = SensorHealth(NOISY)
+    _run(health, readings[:100])
+    assert health.quiet_ticks(readings[100:])[0]
+    jump = readings[100:].copy()
+    jump[0, 4] += 20.0
+    assert not health.quiet_ticks(jump)[0] and health.quiet_ticks(jump)[2]
+    assert health.quiet_ticks(readings[:0]).shape == (0,)
+
+
+def test_skipping_needs_a_first_reading_and_no_faulty_cable():
+    health = SensorHealth(NOISY)
+    with pytest.raises(RuntimeError, match='skip_quiet'):
+        health.skip_quiet(TAU_D)
+    readings = _noisy(10)
+    readings[5, 0] = np.nan
+    _run(health, readings)
+    with pytest.raises(RuntimeError, match='skip_quiet'):
+        health.skip_quiet(TAU_D)
+
+
 @pytest.mark.parametrize('field, value', [('sensor_spike_step_n', -1.0),
                                           ('sensor_readmit_hold_s', float('nan')),
                                           ('sensor_dropout_expected_n', 0.2)])
