@@ -193,8 +193,10 @@ def _mcap_file(reader: bag_io.BagReader) -> Path | None:
     return files[0] if len(files) == 1 else None
 
 
-def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
-    """Raw CDR messages of ``topics`` from an intact, uncompressed MCAP file, in bag order.
+def _indexed_mcap_spans(path: Path, topics: list[str]
+                        ) -> tuple[mmap.mmap, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """The mapped MCAP file and, per topic, where its CDR messages lie: starts and stops (N,)
+    [byte], in bag order, from an intact, uncompressed MCAP file.
 
     Uses each chunk's message index (MCAP spec: chunk 0x06, message index 0x07, channel 0x04,
     message 0x05) instead of visiting every record; raises :class:`_NotIndexed` on anything
@@ -236,7 +238,7 @@ def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
     if set(wanted.values()) != set(topics) or any(not index for _, index in chunks):
         raise _NotIndexed('a topic has no channel or a chunk no message index')
     buffer = np.frombuffer(data, np.uint8)
-    out: dict[str, list[bytes]] = {}
+    spans: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for topic in topics:
         ids = [cid for cid, name in wanted.items() if name == topic]
         entries = [(start + e[:, 1].astype(np.int64), e[:, 0]) for start, index in chunks
@@ -250,7 +252,48 @@ def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
         lengths = buffer[offsets[:, None] + np.arange(1, 9)].copy().view('<u8')[:, 0]
         starts = offsets + _MCAP_MESSAGE_HEADER
         stops = offsets + 9 + lengths.astype(np.int64)
-        out[topic] = [data[a:b] for a, b in zip(starts.tolist(), stops.tolist())]
+        if stops.size and (stops.max() > end or (stops < starts).any()):
+            raise _NotIndexed(f'{topic}: a message runs past its record')
+        spans[topic] = starts, stops
+    return data, spans
+
+
+def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
+    """Raw CDR messages of ``topics`` (lists of bytes) from an intact, uncompressed MCAP
+    file, in bag order (see :func:`_indexed_mcap_spans`)."""
+    data, spans = _indexed_mcap_spans(path, topics)
+    return {topic: [data[a:b] for a, b in zip(starts.tolist(), stops.tolist())]
+            for topic, (starts, stops) in spans.items()}
+
+
+def _indexed_mcap_blocks(path: Path, topics: list[str]) -> dict[str, bag_io.RawMessages]:
+    """As :func:`_indexed_mcap_raw`, but a topic whose N messages are all L bytes long (the
+    usual case) comes as one (N, L) uint8 array, copied without a bytes object per message."""
+    data, spans = _indexed_mcap_spans(path, topics)
+    buffer = np.frombuffer(data, np.uint8)
+    out: dict[str, bag_io.RawMessages] = {}
+    for topic, (starts, stops) in spans.items():
+        sizes = stops - starts
+        if sizes.size and (sizes == sizes[0]).all():
+            out[topic] = _rows(buffer, starts, int(sizes[0]))
+        else:
+            out[topic] = [data[a:b] for a, b in zip(starts.tolist(), stops.tolist())]
+    return out
+
+
+def _rows(buffer: np.ndarray, starts: np.ndarray, size: int) -> np.ndarray:
+    """(N, size) uint8 copy of the ``size`` bytes at each of ``starts`` (N,) in ``buffer``.
+
+    Copied run by run: the messages of one topic inside a chunk lie equally spaced (one per
+    tick between the other topics' messages), so each run is one strided view.
+    """
+    out = np.empty((len(starts), size), np.uint8)
+    gaps = np.diff(starts)
+    runs = np.concatenate(([0], np.flatnonzero(gaps[1:] != gaps[:-1]) + 1, [len(starts)]))
+    for first, stop in zip(runs[:-1].tolist(), runs[1:].tolist()):
+        stride = int(gaps[first]) if stop - first > 1 else size
+        out[first:stop] = np.lib.stride_tricks.as_strided(
+            buffer[starts[first]:], (stop - first, size), (stride, 1), writeable=False)
     return out
 
 
@@ -261,10 +304,22 @@ def read_inputs_raw(reader: bag_io.BagReader, topics: list[str]
     An intact uncompressed MCAP bag is read through its message index (about 10x faster
     than record by record); anything else goes through ``bag_io.read_topics_raw``.
     """
+    return _read_inputs(reader, topics, _indexed_mcap_raw)
+
+
+def read_inputs(reader: bag_io.BagReader, topics: list[str]
+                ) -> tuple[dict[str, bag_io.RawMessages], bag_io.BagCorruptError | None]:
+    """As :func:`read_inputs_raw`, but from an intact uncompressed MCAP bag each topic's
+    equally long messages come as one (N, L) uint8 array (``bag_io.RawMessages``), what
+    ``bag_io.joint_arrays`` / ``pose_arrays`` decode fastest."""
+    return _read_inputs(reader, topics, _indexed_mcap_blocks)
+
+
+def _read_inputs(reader, topics, indexed_read):
     path = _mcap_file(reader)
     if path is not None:
         try:
-            raws = _indexed_mcap_raw(path, topics)
+            raws = indexed_read(path, topics)
         except (_NotIndexed, ValueError, OSError):
             raws = None
         # the file holds every message the bag's index counts on these topics
@@ -282,8 +337,8 @@ def analyze_bag(bag: str | os.PathLike, robot, namespace: str = names.DEFAULT_NA
     """
     reader = bag_io.open_bag(bag, warn=warn)
     topics = [names.full_name(t, namespace) for t in INPUT_TOPICS]
-    raws, damage = read_inputs_raw(reader, topics)
-    missing = [t for t in topics if not raws[t]]
+    raws, damage = read_inputs(reader, topics)
+    missing = [t for t in topics if len(raws[t]) == 0]
     if missing:
         found = ', '.join(sorted(reader.info.topics)) or 'none'
         prefix = f'{damage}; ' if damage else ''

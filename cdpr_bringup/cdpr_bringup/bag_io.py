@@ -32,6 +32,7 @@ METADATA_VERSION = 9
 ROS_DISTRO = 'jazzy'
 _STORAGE_SUFFIXES = ('.mcap', '.db3')
 _MCAP_MAGIC = b'\x89MCAP0\r\n'
+_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)    # libyaml: ~8x faster
 
 
 class BagError(Exception):
@@ -454,6 +455,11 @@ def open_bag(path: str | os.PathLike, warn: Callable[[str], None] | None = None,
 
 # ----------------------------------------------------------------------------- arrays
 
+RawMessages = Sequence[bytes] | np.ndarray
+"""Raw CDR messages of one topic: a sequence of bytes, or an (N, L) uint8 array of N messages
+of L bytes each (what the array extraction stacks a sequence into)."""
+
+
 @dataclass(frozen=True)
 class JointArrays:
     """A JointState topic as arrays: header stamps (N,) [ns], names, (N, J) fields."""
@@ -485,17 +491,19 @@ def _header_end(raw: bytes) -> int:
     return 8 + 4 + frame_len
 
 
-def _check_little_endian(raws: Sequence[bytes], topic: str) -> None:
-    if raws[0][:2] != b'\x00\x01':
+def _check_little_endian(raws: RawMessages, topic: str) -> None:
+    if bytes(raws[0][:2]) != b'\x00\x01':
         raise BagFormatError(f'{topic}: only little-endian CDR is supported')
 
 
-def _stack(raws: Sequence[bytes]) -> np.ndarray | None:
-    """(N, L) uint8 view of equally long messages, or None when lengths differ."""
-    length = len(raws[0])
-    if any(len(r) != length for r in raws):
+def _stack(raws: RawMessages) -> np.ndarray | None:
+    """(N, L) uint8 array of equally long messages (an array is taken as is), or None when
+    lengths differ."""
+    if isinstance(raws, np.ndarray):
+        return raws
+    if len(set(map(len, raws))) != 1:
         return None
-    return np.frombuffer(b''.join(raws), dtype=np.uint8).reshape(len(raws), length)
+    return np.frombuffer(b''.join(raws), dtype=np.uint8).reshape(len(raws), len(raws[0]))
 
 
 def _stamps(block: np.ndarray) -> np.ndarray:
@@ -508,20 +516,20 @@ def _f64(block: np.ndarray, off: int, count: int) -> np.ndarray:
     return block[:, off:off + 8 * count].copy().view('<f8').reshape(len(block), count)
 
 
-def joint_arrays(raws: Sequence[bytes], topic: str = 'JointState',
+def joint_arrays(raws: RawMessages, topic: str = 'JointState',
                  joints: int | None = None) -> JointArrays:
-    """Decode raw JointState CDR messages into arrays, vectorised.
+    """Decode raw JointState CDR messages (see ``RawMessages``) into arrays, vectorised.
 
     All messages of one recording share one layout (same frame id and joint names), so the
     fields sit at fixed byte offsets: one pass of NumPy slicing, no per-message decoding.
     Empty ``velocity`` / ``effort`` give NaN-free (N, 0) arrays; ``joints`` checks the width.
     Raises :class:`BagError` naming the topic when layouts differ.
     """
-    if not raws:
+    if len(raws) == 0:
         raise EmptyBagError(f'{topic}: no message')
     _check_little_endian(raws, topic)
     block = _stack(raws)
-    first = raws[0]
+    first = bytes(raws[0])
     off = _align(_header_end(first), 4)
     (count,) = struct.unpack_from('<I', first, 4 + off)
     off += 4
@@ -551,13 +559,13 @@ def joint_arrays(raws: Sequence[bytes], topic: str = 'JointState',
     return JointArrays(_stamps(block), tuple(names), *fields)
 
 
-def pose_arrays(raws: Sequence[bytes], topic: str = 'PoseStamped') -> PoseArrays:
+def pose_arrays(raws: RawMessages, topic: str = 'PoseStamped') -> PoseArrays:
     """Decode raw PoseStamped CDR messages into arrays, vectorised (see ``joint_arrays``)."""
-    if not raws:
+    if len(raws) == 0:
         raise EmptyBagError(f'{topic}: no message')
     _check_little_endian(raws, topic)
     block = _stack(raws)
-    end = _header_end(raws[0])
+    end = _header_end(bytes(raws[0]))
     if block is None or not (block[:, 4 + 8:4 + end] == block[0, 4 + 8:4 + end]).all():
         raise BagError(f'{topic}: messages do not share one layout (frame id changes)')
     off = 4 + _align(end, 8)
@@ -565,13 +573,13 @@ def pose_arrays(raws: Sequence[bytes], topic: str = 'PoseStamped') -> PoseArrays
     return PoseArrays(_stamps(block), values[:, :3].copy(), values[:, 3:].copy())
 
 
-def wrench_arrays(raws: Sequence[bytes], topic: str = 'WrenchStamped') -> dict:
+def wrench_arrays(raws: RawMessages, topic: str = 'WrenchStamped') -> dict:
     """Raw WrenchStamped messages -> {'t': (N,) [s], 'force': (N, 3) [N], 'torque': (N, 3)}."""
-    if not raws:
+    if len(raws) == 0:
         raise EmptyBagError(f'{topic}: no message')
     _check_little_endian(raws, topic)
     block = _stack(raws)
-    end = _header_end(raws[0])
+    end = _header_end(bytes(raws[0]))
     if block is None or not (block[:, 4 + 8:4 + end] == block[0, 4 + 8:4 + end]).all():
         raise BagError(f'{topic}: messages do not share one layout (frame id changes)')
     values = _f64(block, 4 + _align(end, 8), 6)
@@ -598,5 +606,5 @@ def serialize(msg: object, msgtype: str, store=None) -> bytes:
 
 def metadata(path: str | os.PathLike) -> dict:
     """The ``rosbag2_bagfile_information`` map of a bag directory."""
-    return yaml.safe_load((Path(path) / 'metadata.yaml').read_text())[
+    return yaml.load((Path(path) / 'metadata.yaml').read_text(), Loader=_YAML_LOADER)[
         'rosbag2_bagfile_information']

@@ -195,7 +195,7 @@ def run(duration_s: float = 60.0, repeats: int = 3) -> dict:
         analysis, total, total_cpu = best
         reader = bag_io.open_bag(bag)
         topics = [names.full_name(t) for t in analyze.INPUT_TOPICS]
-        _, read_s, _ = _timed(analyze.read_inputs_raw, reader, topics)
+        _, read_s, _ = _timed(analyze.read_inputs, reader, topics)
         _, write_s, _ = _timed(analyze.write_outputs, analysis, str(bag), Path(tmp) / 'out')
     ticks = analysis.ticks
     n = len(ticks.t)

@@ -74,6 +74,43 @@ def test_indexed_read_skips_other_topics(tmp_path, monkeypatch):
     assert damage is None and fast == generic
 
 
+def test_indexed_blocks_are_the_generic_readers_messages_stacked(pushes_bag):
+    reader = bag_io.open_bag(pushes_bag)
+    blocks, damage = analyze.read_inputs(reader, TOPICS)
+    generic, _ = bag_io.read_topics_raw(reader, TOPICS)
+    assert damage is None
+    for topic in TOPICS:
+        assert isinstance(blocks[topic], np.ndarray) and blocks[topic].dtype == np.uint8
+        assert [bytes(row) for row in blocks[topic]] == generic[topic]
+
+
+def test_messages_of_different_lengths_stay_a_list(tmp_path):
+    store = bag_io.typestore()
+    types = store.types
+    bag = tmp_path / 'frames'
+    with bag_io.BagWriter(bag) as writer:
+        writer.add_topic(TOPICS[0], names.JOINT_STATE)
+        for k, frame in enumerate(('world', 'w', 'world')):
+            head = types['std_msgs/msg/Header'](
+                stamp=types['builtin_interfaces/msg/Time'](sec=0, nanosec=k), frame_id=frame)
+            writer.write(TOPICS[0], k, bag_io.serialize(types[names.JOINT_STATE](
+                header=head, name=list(names.CABLE_NAMES), position=np.zeros(8),
+                velocity=np.zeros(8), effort=np.full(8, 30.0)), names.JOINT_STATE, store))
+    storage = next(bag.glob('*.mcap'))
+    raws = analyze._indexed_mcap_blocks(storage, TOPICS[:1])
+    assert raws == analyze._indexed_mcap_raw(storage, TOPICS[:1])
+    with pytest.raises(bag_io.BagError, match='one layout'):
+        bag_io.joint_arrays(raws[TOPICS[0]], TOPICS[0])
+
+
+@pytest.mark.parametrize('gaps', [[30] * 40 + [45] + [30] * 19, [30, 100, 45, 45, 30], [], [7]])
+def test_rows_copy_unevenly_spaced_messages(gaps):
+    buffer = np.random.default_rng(0).integers(0, 256, 4000, dtype=np.uint8)
+    starts = np.cumsum([5] + gaps)
+    expected = np.array([buffer[a:a + 20] for a in starts])
+    np.testing.assert_array_equal(analyze._rows(buffer, starts, 20), expected)
+
+
 def test_sqlite_and_damaged_bags_take_the_generic_reader(pushes_bag, tmp_path):
     bag = tmp_path / 'sqlite'
     bench_analysis.synthesize_bag(bag, 3.0, Push(cable=8, start_s=1.0), ROBOT, storage='sqlite3')

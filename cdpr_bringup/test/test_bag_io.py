@@ -119,6 +119,42 @@ def test_truncated_mcap_gives_error_and_what_came_before(tmp_path):
         np.arange(got) * 1_000_000)
 
 
+def _stacked(raws):
+    return np.frombuffer(b''.join(raws), np.uint8).reshape(len(raws), len(raws[0]))
+
+
+def test_stacked_messages_decode_as_the_message_list_on_a_truncated_bag_too(tmp_path):
+    bag = write_bag(tmp_path / 'bag', 3000)
+    storage = next(bag.glob('*.mcap'))
+    storage.write_bytes(storage.read_bytes()[:storage.stat().st_size // 2])
+    topics = ['/cdpr/cables/measured', '/cdpr/platform/desired_pose']
+    raws, damage = bag_io.read_topics_raw(bag_io.open_bag(bag), topics)
+    assert isinstance(damage, bag_io.BagCorruptError) and 500 < len(raws[topics[0]]) < 3000
+    for topic, decode in zip(topics, (bag_io.joint_arrays, bag_io.pose_arrays)):
+        listed, stacked = decode(raws[topic], topic), decode(_stacked(raws[topic]), topic)
+        for name, value in vars(listed).items():
+            np.testing.assert_array_equal(getattr(stacked, name), value)
+    store = bag_io.typestore()
+    wrenches = [bag_io.serialize(store.types['geometry_msgs/msg/WrenchStamped'](
+        header=store.types['std_msgs/msg/Header'](
+            stamp=store.types['builtin_interfaces/msg/Time'](sec=k, nanosec=0), frame_id='w'),
+        wrench=store.types['geometry_msgs/msg/Wrench'](
+            force=store.types['geometry_msgs/msg/Vector3'](x=k, y=0.0, z=1.0),
+            torque=store.types['geometry_msgs/msg/Vector3'](x=0.0, y=2.0, z=0.0))),
+        'geometry_msgs/msg/WrenchStamped', store) for k in range(5)]
+    listed, stacked = bag_io.wrench_arrays(wrenches), bag_io.wrench_arrays(_stacked(wrenches))
+    for name, value in listed.items():
+        np.testing.assert_array_equal(stacked[name], value)
+
+
+def test_stacked_messages_of_mixed_layouts_are_refused():
+    store = bag_io.typestore()
+    raws = [bag_io.serialize(joint_state(store, 0, frame), JOINT_STATE, store)
+            for frame in ('world', 'other')]          # as long as each other
+    with pytest.raises(bag_io.BagError, match='one layout'):
+        bag_io.joint_arrays(_stacked(raws), topic='/cdpr/cables/measured')
+
+
 def test_directory_without_metadata_is_read_from_storage(tmp_path):
     bag = write_bag(tmp_path / 'bag', 20)
     (bag / 'metadata.yaml').unlink()
