@@ -74,9 +74,25 @@ def g_values_batch(unit_d: np.ndarray, dtau: np.ndarray) -> np.ndarray:
 
     g_x = |sum_{j != x} u_jd dtau_j| - |dtau_x|, as `identification.g_values` per tick.
     """
-    total = np.matmul(unit_d, dtau[:, :, None])          # (N, 3, 1) = U_d dtau
-    others = total - unit_d * dtau[:, None, :]
-    return np.sqrt(np.add.reduce(others * others, axis=1)) - np.abs(dtau)
+    total = np.matmul(unit_d, dtau[:, :, None])[:, :, 0]      # (N, 3) = U_d dtau
+    return _g_values(unit_d, dtau, total, np.empty_like(dtau))
+
+
+def _g_values(unit_d, dtau, total, out):
+    """g (N, 8) [N] into ``out`` from total = U_d dtau (N, 3): the squared norm of
+    total - u_x dtau_x summed component by component (in place, no (N, 3, 8) temporary)."""
+    part = np.empty_like(dtau)
+    for component in range(3):
+        np.multiply(unit_d[:, component], dtau, out=part)
+        np.subtract(total[:, component, None], part, out=part)
+        if component == 0:
+            np.multiply(part, part, out=out)
+        else:
+            part *= part
+            out += part
+    np.sqrt(out, out=out)
+    out -= np.abs(dtau)
+    return out
 
 
 def residuals(tau_m, tau_d, unit_d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -90,8 +106,8 @@ def _residuals(tau_m, tau_d, unit_d):
     g, f_eq = np.empty_like(dtau), np.empty((len(dtau), 3))
     for start in range(0, len(dtau), _CHUNK):      # chunks that stay in the CPU cache
         chunk = slice(start, start + _CHUNK)
-        g[chunk] = g_values_batch(unit_d[chunk], dtau[chunk])
         f_eq[chunk] = np.matmul(unit_d[chunk], dtau[chunk, :, None])[:, :, 0]
+        _g_values(unit_d[chunk], dtau[chunk], f_eq[chunk], g[chunk])
     return dtau, g, f_eq
 
 
