@@ -75,23 +75,27 @@ def rotations_from_quaternions(quat: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(quat, axis=1)
     if not (np.isfinite(norm).all() and (norm > 0.0).all()):
         raise AnalysisError('platform/desired_pose: orientation is zero or not finite')
-    x, y, z, w = (quat / norm[:, None]).T
+    x, y, z, w = np.ascontiguousarray((quat / norm[:, None]).T)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, xw, yw, zw = x * y, x * z, y * z, x * w, y * w, z * w
     rotation = np.empty((len(quat), 3, 3))
-    rotation[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    rotation[:, 0, 1] = 2 * (x * y - z * w)
-    rotation[:, 0, 2] = 2 * (x * z + y * w)
-    rotation[:, 1, 0] = 2 * (x * y + z * w)
-    rotation[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    rotation[:, 1, 2] = 2 * (y * z - x * w)
-    rotation[:, 2, 0] = 2 * (x * z - y * w)
-    rotation[:, 2, 1] = 2 * (y * z + x * w)
-    rotation[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    rotation[:, 0, 0] = 1 - 2 * (yy + zz)
+    rotation[:, 0, 1] = 2 * (xy - zw)
+    rotation[:, 0, 2] = 2 * (xz + yw)
+    rotation[:, 1, 0] = 2 * (xy + zw)
+    rotation[:, 1, 1] = 1 - 2 * (xx + zz)
+    rotation[:, 1, 2] = 2 * (yz - xw)
+    rotation[:, 2, 0] = 2 * (xz - yw)
+    rotation[:, 2, 1] = 2 * (yz + xw)
+    rotation[:, 2, 2] = 1 - 2 * (xx + yy)
     return rotation
 
 
-def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    if (stamps[1:] > stamps[:-1]).all():       # the usual case: increasing, no repeat
-        return stamps, np.arange(len(stamps))
+def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Sorted distinct stamps and the index of the first message of each (None: every
+    message, in order: the usual increasing stamps with no repeat)."""
+    if (stamps[1:] > stamps[:-1]).all():
+        return stamps, None
     unique, index = np.unique(stamps, return_index=True)
     return unique, index
 
@@ -99,27 +103,32 @@ def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def pair_ticks(measured: bag_io.JointArrays, desired: bag_io.JointArrays,
                pose: bag_io.PoseArrays) -> Ticks:
     """Keep the stamps present on all three streams (first message of a repeated stamp)."""
-    (sm, im), (sd, id_), (sp, ip) = (_first_of_each(a.stamps_ns)
-                                     for a in (measured, desired, pose))
+    firsts = [_first_of_each(a.stamps_ns) for a in (measured, desired, pose)]
+    (sm, _), (sd, _), (sp, _) = firsts
     if np.array_equal(sm, sd) and np.array_equal(sm, sp):
         common = sm
+        pick = [index for _, index in firsts]
     else:
         common = np.intersect1d(np.intersect1d(sm, sd, assume_unique=True), sp,
                                 assume_unique=True)
+        pick = [np.searchsorted(stamps, common) if index is None
+                else index[np.searchsorted(stamps, common)] for stamps, index in firsts]
     if common.size == 0:
         raise AnalysisError('no tick stamp is common to cables/measured, cables/desired and '
                             'platform/desired_pose')
-    pick = [index[np.searchsorted(stamps, common)]
-            for stamps, index in ((sm, im), (sd, id_), (sp, ip))]
-    tau_m = measured.effort[pick[0]]
-    tau_d = desired.effort[pick[1]]
+
+    def take(values, index):
+        return values if index is None else values[index]
+
+    tau_m = take(measured.effort, pick[0])
+    tau_d = take(desired.effort, pick[1])
     for label, value in (('cables/measured.effort', tau_m), ('cables/desired.effort', tau_d)):
         if value.shape[1] != names.N_CABLES:
             raise AnalysisError(f'{label}: expected {names.N_CABLES} tensions, '
                                 f'got {value.shape[1]}')
-    p_d = pose.position[pick[2]]
-    return Ticks(common * 1e-9, tau_m, tau_d, p_d, rotations_from_quaternions(
-        pose.quaternion[pick[2]]))
+    p_d = take(pose.position, pick[2])
+    return Ticks(common * 1e-9, tau_m, tau_d, p_d,
+                 rotations_from_quaternions(take(pose.quaternion, pick[2])))
 
 
 def unit_vectors(robot, ticks: Ticks) -> np.ndarray:
