@@ -507,13 +507,13 @@ def _stack(raws: RawMessages) -> np.ndarray | None:
 
 
 def _stamps(block: np.ndarray) -> np.ndarray:
-    sec = block[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64)
-    nsec = block[:, 8:12].copy().view('<u4')[:, 0].astype(np.int64)
+    sec = block[:, 4:8].view('<i4')[:, 0].astype(np.int64)     # views: columns of the rows
+    nsec = block[:, 8:12].view('<u4')[:, 0].astype(np.int64)
     return sec * 1_000_000_000 + nsec
 
 
 def _f64(block: np.ndarray, off: int, count: int) -> np.ndarray:
-    return block[:, off:off + 8 * count].copy().view('<f8').reshape(len(block), count)
+    return block[:, off:off + 8 * count].view('<f8').copy()
 
 
 def joint_arrays(raws: RawMessages, topic: str = 'JointState',
@@ -545,7 +545,7 @@ def joint_arrays(raws: RawMessages, topic: str = 'JointState',
     fields = []
     for name in ('position', 'velocity', 'effort'):
         off = _align(off, 4)
-        sizes = block[:, 4 + off:4 + off + 4].copy().view('<u4')[:, 0]
+        sizes = block[:, 4 + off:4 + off + 4].view('<u4')[:, 0]
         size = int(sizes[0])
         if (sizes != size).any():
             raise BagError(f'{topic}: {name} length changes between messages')
@@ -569,8 +569,7 @@ def pose_arrays(raws: RawMessages, topic: str = 'PoseStamped') -> PoseArrays:
     if block is None or not (block[:, 4 + 8:4 + end] == block[0, 4 + 8:4 + end]).all():
         raise BagError(f'{topic}: messages do not share one layout (frame id changes)')
     off = 4 + _align(end, 8)
-    values = _f64(block, off, 7)
-    return PoseArrays(_stamps(block), values[:, :3].copy(), values[:, 3:].copy())
+    return PoseArrays(_stamps(block), _f64(block, off, 3), _f64(block, off + 24, 4))
 
 
 def wrench_arrays(raws: RawMessages, topic: str = 'WrenchStamped') -> dict:
@@ -582,9 +581,9 @@ def wrench_arrays(raws: RawMessages, topic: str = 'WrenchStamped') -> dict:
     end = _header_end(bytes(raws[0]))
     if block is None or not (block[:, 4 + 8:4 + end] == block[0, 4 + 8:4 + end]).all():
         raise BagError(f'{topic}: messages do not share one layout (frame id changes)')
-    values = _f64(block, 4 + _align(end, 8), 6)
-    return {'t': _stamps(block) * 1e-9, 'force': values[:, :3].copy(),
-            'torque': values[:, 3:].copy()}
+    off = 4 + _align(end, 8)
+    return {'t': _stamps(block) * 1e-9, 'force': _f64(block, off, 3),
+            'torque': _f64(block, off + 24, 3)}
 
 
 def read_topics_raw(reader: BagReader, topics: Sequence[str]
