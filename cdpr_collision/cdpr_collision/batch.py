@@ -154,6 +154,15 @@ class _Lifecycle:
         return min(self.retire_at, default=np.inf) - RETIRE_MARGIN_S
 
 
+def _with_history(t: np.ndarray, hot: np.ndarray, span_s: float) -> np.ndarray:
+    """(N,) bool: the ticks of `hot` and every tick less than `span_s` [s] before one."""
+    hot_ticks = np.flatnonzero(hot)
+    starts = np.searchsorted(t, t[hot_ticks] - span_s)
+    edges = (np.bincount(starts, minlength=len(t) + 1)
+             - np.bincount(hot_ticks + 1, minlength=len(t) + 1))
+    return np.cumsum(edges[:-1]) > 0
+
+
 def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     """Feed N ticks to `monitor` (a `CollisionMonitor`); same events as stepping every tick.
 
@@ -170,13 +179,15 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     if not (t[1:] > t[:-1]).all():
         raise ValueError('t: expected strictly increasing tick times')
     hot = dtau.max(axis=1) > monitor.params.detection_threshold_n
-    hot_ticks = np.flatnonzero(hot)
     health = monitor.sensor_health
-    checked_ticks = np.flatnonzero(~health.quiet_ticks(tau_m))   # sensor checks to run
-    life = _Lifecycle(monitor.params.recovery_time_s, health.faults)
     warm_up_s = history_span_s(monitor.params) + WARM_UP_MARGIN_S
-    # the last history span is stepped too: the monitor ends as after stepping every tick
-    last_span = int(np.searchsorted(t, t[-1] - warm_up_s)) if n else 0
+    # the ticks a waiting monitor is stepped on: the hot ticks and the history span before
+    # each, the ticks the sensor-health check looks at, and the last history span (so the
+    # monitor ends as after stepping every tick)
+    needed = _with_history(t, hot, warm_up_s) | ~health.quiet_ticks(tau_m)
+    needed[np.searchsorted(t, t[-1] - warm_up_s) if n else 0:] = True
+    needed_ticks = np.flatnonzero(needed)
+    life = _Lifecycle(monitor.params.recovery_time_s, health.faults)
     known = monitor.state.phase == 'idle'      # idle: nothing on record, life is exact
     stepped, states, found = [], [], []
     report_every = max(1, n // 100)
@@ -184,15 +195,9 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     skip = False
     k = 0
     while k < n:
-        if skip:
-            j = int(np.searchsorted(hot_ticks, k))
-            wake = int(np.searchsorted(t, life.next_wake_s(float(t[k - 1])), side='left'))
-            if j < len(hot_ticks):          # step from the history span before the hot tick
-                wake = min(wake, int(np.searchsorted(t, t[hot_ticks[j]] - warm_up_s)))
-            i = int(np.searchsorted(checked_ticks, k))
-            if i < len(checked_ticks):
-                wake = min(wake, int(checked_ticks[i]))
-            wake = min(wake, last_span)
+        if skip and not needed[k]:
+            wake = int(needed_ticks[np.searchsorted(needed_ticks, k)])   # the last is needed
+            wake = min(wake, int(np.searchsorted(t, life.next_wake_s(float(t[k - 1])))))
             if wake > k:                    # the skipped ticks were quiet for the sensors
                 health.skip_quiet(tau_m[wake - 1])
                 k = wake
