@@ -246,7 +246,6 @@ def _indexed_mcap_spans(path: Path, topics: list[str]
     wanted = {cid: topic for cid, topic in channels.items() if topic in topics}
     if set(wanted.values()) != set(topics) or any(not index for _, index in chunks):
         raise _NotIndexed('a topic has no channel or a chunk no message index')
-    buffer = np.frombuffer(data, np.uint8)
     spans: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for topic in topics:
         ids = [cid for cid, name in wanted.items() if name == topic]
@@ -255,10 +254,12 @@ def _indexed_mcap_spans(path: Path, topics: list[str]
         offsets = np.concatenate([o for o, _ in entries]) if entries else np.zeros(0, np.int64)
         log_times = np.concatenate([t for _, t in entries]) if entries else np.zeros(0, '<u8')
         offsets = offsets[np.argsort(log_times, kind='stable')]
-        if offsets.size and (offsets.max() + _MCAP_MESSAGE_HEADER > end
-                             or (buffer[offsets] != 0x05).any()):
-            raise _NotIndexed(f'{topic}: message index points outside the messages')
-        lengths = buffer[offsets[:, None] + np.arange(1, 9)].copy().view('<u8')[:, 0]
+        if offsets.size and offsets.max() + _MCAP_MESSAGE_HEADER > end:
+            raise _NotIndexed(f'{topic}: message index points past the messages')
+        records = _rows(data, offsets, 9)           # opcode, record length
+        if (records[:, 0] != 0x05).any():
+            raise _NotIndexed(f'{topic}: message index points at other records')
+        lengths = records[:, 1:].view('<u8')[:, 0]
         starts = offsets + _MCAP_MESSAGE_HEADER
         stops = offsets + 9 + lengths.astype(np.int64)
         if stops.size and (stops.max() > end or (stops < starts).any()):
@@ -279,30 +280,32 @@ def _indexed_mcap_blocks(path: Path, topics: list[str]) -> dict[str, bag_io.RawM
     """As :func:`_indexed_mcap_raw`, but a topic whose N messages are all L bytes long (the
     usual case) comes as one (N, L) uint8 array, copied without a bytes object per message."""
     data, spans = _indexed_mcap_spans(path, topics)
-    buffer = np.frombuffer(data, np.uint8)
     out: dict[str, bag_io.RawMessages] = {}
     for topic, (starts, stops) in spans.items():
         sizes = stops - starts
         if sizes.size and (sizes == sizes[0]).all():
-            out[topic] = _rows(buffer, starts, int(sizes[0]))
+            out[topic] = _rows(data, starts, int(sizes[0]))
         else:
             out[topic] = [data[a:b] for a, b in zip(starts.tolist(), stops.tolist())]
     return out
 
 
-def _rows(buffer: np.ndarray, starts: np.ndarray, size: int) -> np.ndarray:
-    """(N, size) uint8 copy of the ``size`` bytes at each of ``starts`` (N,) in ``buffer``.
+def _rows(data, starts: np.ndarray, size: int) -> np.ndarray:
+    """(N, size) uint8 copy of the ``size`` bytes at each of ``starts`` (N,) in ``data`` (any
+    buffer; a row out of it raises ValueError).
 
     Copied run by run: the messages of one topic inside a chunk lie equally spaced (one per
     tick between the other topics' messages), so each run is one strided view.
     """
     out = np.empty((len(starts), size), np.uint8)
+    if not len(starts):
+        return out
     gaps = np.diff(starts)
     runs = np.concatenate(([0], np.flatnonzero(gaps[1:] != gaps[:-1]) + 1, [len(starts)]))
     for first, stop in zip(runs[:-1].tolist(), runs[1:].tolist()):
         stride = int(gaps[first]) if stop - first > 1 else size
-        out[first:stop] = np.lib.stride_tricks.as_strided(
-            buffer[starts[first]:], (stop - first, size), (stride, 1), writeable=False)
+        out[first:stop] = np.ndarray((stop - first, size), np.uint8, buffer=data,
+                                     offset=int(starts[first]), strides=(stride, 1))
     return out
 
 

@@ -109,6 +109,9 @@ def test_rows_copy_unevenly_spaced_messages(gaps):
     starts = np.cumsum([5] + gaps)
     expected = np.array([buffer[a:a + 20] for a in starts])
     np.testing.assert_array_equal(analyze._rows(buffer, starts, 20), expected)
+    assert analyze._rows(buffer, starts[:0], 20).shape == (0, 20)
+    with pytest.raises(ValueError):
+        analyze._rows(buffer, starts + 4000, 20)
 
 
 def test_sqlite_and_damaged_bags_take_the_generic_reader(pushes_bag, tmp_path):
