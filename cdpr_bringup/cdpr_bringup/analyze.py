@@ -138,6 +138,9 @@ def unit_vectors(robot, ticks: Ticks) -> np.ndarray:
 
 def finite_mask(ticks: Ticks) -> np.ndarray:
     """Ticks whose inputs are all finite (NaN / inf ticks are dropped, never passed on)."""
+    fields = (ticks.tau_m, ticks.tau_d, ticks.p_d, ticks.rotation_d)
+    if all(np.isfinite(values).all() for values in fields):     # the usual case
+        return np.ones(len(ticks.t), dtype=bool)
     return (np.isfinite(ticks.tau_m).all(1) & np.isfinite(ticks.tau_d).all(1)
             & np.isfinite(ticks.p_d).all(1) & np.isfinite(ticks.rotation_d).all((1, 2)))
 
@@ -146,7 +149,7 @@ def run_monitor(robot, ticks: Ticks, progress=None) -> Analysis:
     """Run the monitor over every tick; ``progress(done, total)`` is called now and then."""
     unit = unit_vectors(robot, ticks)
     result = run_offline(CollisionMonitor(robot), ticks.t, ticks.tau_m, ticks.tau_d, unit,
-                         progress)
+                         progress, carry_on=False)
     codes = np.array([PHASE_CODES.get(s.phase, -1) for s in result.states], dtype=np.int8)
     # a tick the driver skipped has the state of the last stepped tick before it
     phase = codes[np.searchsorted(result.stepped, np.arange(len(ticks.t)), side='right') - 1]

@@ -200,8 +200,8 @@ def run(duration_s: float = 60.0, repeats: int = 3) -> dict:
     ticks = analysis.ticks
     n = len(ticks.t)
     unit, geometry_s, _ = _timed(analyze.unit_vectors, robot, ticks)
-    offline, monitor_s, _ = _timed(run_offline, CollisionMonitor(robot), ticks.t, ticks.tau_m,
-                                   ticks.tau_d, unit)
+    offline, monitor_s, _ = _timed(lambda: run_offline(
+        CollisionMonitor(robot), ticks.t, ticks.tau_m, ticks.tau_d, unit, carry_on=False))
     sample = range(0, n, max(1, n // 2000))
     _, per_tick_igm_s, _ = _timed(lambda: [cable_geometry(robot, ticks.p_d[k],
                                                           ticks.rotation_d[k]) for k in sample])

@@ -163,12 +163,15 @@ def _with_history(t: np.ndarray, hot: np.ndarray, span_s: float) -> np.ndarray:
     return np.cumsum(edges[:-1]) > 0
 
 
-def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
+def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None,
+                carry_on: bool = True) -> OfflineRun:
     """Feed N ticks to `monitor` (a `CollisionMonitor`); same events as stepping every tick.
 
     t (N,) [s] increasing; tau_m, tau_d (N, 8) [N]; unit_d (N, 3, 8) desired unit vectors
-    (world). `progress(done, total)` is called about 100 times. The monitor is left as after
-    stepping every tick (its history included), so a run can go on with the next ticks.
+    (world). `progress(done, total)` is called about 100 times. With `carry_on` the monitor
+    is left as after stepping every tick (its history included), so a run can go on with the
+    next ticks; without, the last history span is not stepped when quiet (the events, states
+    and residuals are the same).
     """
     t = np.asarray(t, dtype=float)
     tau_m, tau_d, unit_d = _check(tau_m, tau_d, unit_d)
@@ -182,10 +185,10 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     health = monitor.sensor_health
     warm_up_s = history_span_s(monitor.params) + WARM_UP_MARGIN_S
     # the ticks a waiting monitor is stepped on: the hot ticks and the history span before
-    # each, the ticks the sensor-health check looks at, and the last history span (so the
-    # monitor ends as after stepping every tick)
+    # each, the ticks the sensor-health check looks at, and the last one; to carry on, the
+    # last history span (so the monitor ends as after stepping every tick)
     needed = _with_history(t, hot, warm_up_s) | ~health.quiet_ticks(tau_m)
-    needed[np.searchsorted(t, t[-1] - warm_up_s) if n else 0:] = True
+    needed[np.searchsorted(t, t[-1] - warm_up_s) if n and carry_on else n - 1:] = True
     needed_ticks = np.flatnonzero(needed)
     life = _Lifecycle(monitor.params.recovery_time_s, health.faults)
     known = monitor.state.phase == 'idle'      # idle: nothing on record, life is exact

@@ -120,6 +120,21 @@ def test_a_run_carries_on_with_the_same_monitor(robot, ticks, split_s, phase):
     assert first.events + second.events == expected
 
 
+def test_a_run_that_does_not_carry_on_skips_the_quiet_last_span(robot, ticks):
+    t, tau_m, tau_d, unit_d = ticks
+    outputs, expected = _every_tick(CollisionMonitor(robot), t, tau_m, tau_d, unit_d)
+    run = run_offline(CollisionMonitor(robot), t, tau_m, tau_d, unit_d, carry_on=False)
+    assert run.events == expected
+    assert states_per_tick(run, len(t)) == [out.state for out in outputs]
+    assert outputs[-1].state.phase == 'recovering'
+    full = run_offline(CollisionMonitor(robot), t, tau_m, tau_d, unit_d)
+    last_span = int(np.searchsorted(t, t[-1] - history_span_s(MonitorParams())))
+    assert full.stepped[-2] == len(t) - 2 and run.stepped[-1] == len(t) - 1
+    assert not np.isin(np.arange(last_span, len(t) - 1), run.stepped).any()
+    for name in ('dtau', 'g', 'f_eq'):
+        np.testing.assert_allclose(getattr(run, name), getattr(full, name), rtol=0, atol=1e-12)
+
+
 def test_vectorised_residuals_are_the_monitors_quiet_tick_outputs(ticks):
     t, tau_m, tau_d, unit_d = ticks
     dtau, g, f_eq = residuals(tau_m, tau_d, unit_d)
