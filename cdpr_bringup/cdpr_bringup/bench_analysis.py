@@ -180,11 +180,14 @@ def run(duration_s: float = 60.0, repeats: int = 3) -> dict:
     """Time the offline analysis of a synthetic ``duration_s`` bag; returns the figures.
 
     ``offline_analysis_s`` is the best wall time of ``repeats`` full ``analyze_bag`` calls
-    (read, decode, pair, batched IGM, offline monitor) and ``offline_analysis_cpu_s`` the CPU
-    time of that call (less sensitive to a loaded machine); ``cdpr analyze`` also writes its
-    outputs (``write_outputs_s``, in ``analyze_command_realtime_factor``). The stage figures
-    come from one more pass; the per-tick figures are the cost of the former tick-by-tick
-    loop.
+    (open, read, decode, pair, batched IGM, offline monitor) and ``offline_analysis_cpu_s``
+    the CPU time of that call (less sensitive to a loaded machine); ``cdpr analyze`` also
+    writes its outputs (``write_outputs_s``, in ``analyze_command_realtime_factor``). The
+    stage figures come from one more pass: ``bag_read_s`` the indexed read of the three topics
+    (``analyze.read_inputs``, bag opening excluded), ``igm_batch_per_tick_us`` the batched
+    IGM, ``monitor_offline_s`` / ``monitor_stepped_ticks`` ``run_offline`` as ``analyze`` runs
+    it (residuals included); the per-tick figures are the cost of the former tick-by-tick
+    loop, whose events ``same_events_as_per_tick`` compares.
     """
     robot = load_robot(analyze.default_robot_file())
     with tempfile.TemporaryDirectory() as tmp:
