@@ -297,15 +297,23 @@ def _rows(data, starts: np.ndarray, size: int) -> np.ndarray:
     """(N, size) uint8 copy of the ``size`` bytes at each of ``starts`` (N,) in ``data`` (any
     buffer; a row out of it raises ValueError).
 
-    Copied run by run: the messages of one topic inside a chunk lie equally spaced (one per
-    tick between the other topics' messages), so each run is one strided view.
+    Copied run by run where the rows lie equally spaced (a chunk of a bag written tick by
+    tick: one strided view per chunk), else row by row (a recorder that writes the topics in
+    the order they arrive).
     """
-    out = np.empty((len(starts), size), np.uint8)
+    view = memoryview(data).cast('B')
     if not len(starts):
-        return out
+        return np.empty((0, size), np.uint8)
+    if starts.min() < 0 or starts.max() + size > len(view):
+        raise ValueError(f'rows of {size} bytes: a row lies outside the {len(view)} bytes')
     gaps = np.diff(starts)
-    runs = np.concatenate(([0], np.flatnonzero(gaps[1:] != gaps[:-1]) + 1, [len(starts)]))
-    for first, stop in zip(runs[:-1].tolist(), runs[1:].tolist()):
+    runs = np.flatnonzero(gaps[1:] != gaps[:-1]) + 1
+    if len(runs) > len(starts) // 8:
+        return np.frombuffer(b''.join([view[a:a + size] for a in starts.tolist()]),
+                             np.uint8).reshape(len(starts), size)
+    out = np.empty((len(starts), size), np.uint8)
+    bounds = np.concatenate(([0], runs, [len(starts)])).tolist()
+    for first, stop in zip(bounds[:-1], bounds[1:]):
         stride = int(gaps[first]) if stop - first > 1 else size
         out[first:stop] = np.ndarray((stop - first, size), np.uint8, buffer=data,
                                      offset=int(starts[first]), strides=(stride, 1))

@@ -103,15 +103,18 @@ def test_messages_of_different_lengths_stay_a_list(tmp_path):
         bag_io.joint_arrays(raws[TOPICS[0]], TOPICS[0])
 
 
-@pytest.mark.parametrize('gaps', [[30] * 40 + [45] + [30] * 19, [30, 100, 45, 45, 30], [], [7]])
+@pytest.mark.parametrize('gaps', [[30] * 40 + [45] + [30] * 19, [30, 100, 45, 45, 30], [], [7],
+                                  [30, 45] * 40])
 def test_rows_copy_unevenly_spaced_messages(gaps):
     buffer = np.random.default_rng(0).integers(0, 256, 4000, dtype=np.uint8)
     starts = np.cumsum([5] + gaps)
     expected = np.array([buffer[a:a + 20] for a in starts])
     np.testing.assert_array_equal(analyze._rows(buffer, starts, 20), expected)
     assert analyze._rows(buffer, starts[:0], 20).shape == (0, 20)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match='outside'):
         analyze._rows(buffer, starts + 4000, 20)
+    with pytest.raises(ValueError, match='outside'):
+        analyze._rows(buffer, starts - 10, 20)
 
 
 def test_sqlite_and_damaged_bags_take_the_generic_reader(pushes_bag, tmp_path):
