@@ -75,23 +75,27 @@ def rotations_from_quaternions(quat: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(quat, axis=1)
     if not (np.isfinite(norm).all() and (norm > 0.0).all()):
         raise AnalysisError('platform/desired_pose: orientation is zero or not finite')
-    x, y, z, w = (quat / norm[:, None]).T
+    x, y, z, w = np.ascontiguousarray((quat / norm[:, None]).T)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, xw, yw, zw = x * y, x * z, y * z, x * w, y * w, z * w
     rotation = np.empty((len(quat), 3, 3))
-    rotation[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    rotation[:, 0, 1] = 2 * (x * y - z * w)
-    rotation[:, 0, 2] = 2 * (x * z + y * w)
-    rotation[:, 1, 0] = 2 * (x * y + z * w)
-    rotation[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    rotation[:, 1, 2] = 2 * (y * z - x * w)
-    rotation[:, 2, 0] = 2 * (x * z - y * w)
-    rotation[:, 2, 1] = 2 * (y * z + x * w)
-    rotation[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    rotation[:, 0, 0] = 1 - 2 * (yy + zz)
+    rotation[:, 0, 1] = 2 * (xy - zw)
+    rotation[:, 0, 2] = 2 * (xz + yw)
+    rotation[:, 1, 0] = 2 * (xy + zw)
+    rotation[:, 1, 1] = 1 - 2 * (xx + zz)
+    rotation[:, 1, 2] = 2 * (yz - xw)
+    rotation[:, 2, 0] = 2 * (xz - yw)
+    rotation[:, 2, 1] = 2 * (yz + xw)
+    rotation[:, 2, 2] = 1 - 2 * (xx + yy)
     return rotation
 
 
-def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    if (stamps[1:] > stamps[:-1]).all():       # the usual case: increasing, no repeat
-        return stamps, np.arange(len(stamps))
+def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Sorted distinct stamps and the index of the first message of each (None: every
+    message, in order: the usual increasing stamps with no repeat)."""
+    if (stamps[1:] > stamps[:-1]).all():
+        return stamps, None
     unique, index = np.unique(stamps, return_index=True)
     return unique, index
 
@@ -99,27 +103,32 @@ def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def pair_ticks(measured: bag_io.JointArrays, desired: bag_io.JointArrays,
                pose: bag_io.PoseArrays) -> Ticks:
     """Keep the stamps present on all three streams (first message of a repeated stamp)."""
-    (sm, im), (sd, id_), (sp, ip) = (_first_of_each(a.stamps_ns)
-                                     for a in (measured, desired, pose))
+    firsts = [_first_of_each(a.stamps_ns) for a in (measured, desired, pose)]
+    (sm, _), (sd, _), (sp, _) = firsts
     if np.array_equal(sm, sd) and np.array_equal(sm, sp):
         common = sm
+        pick = [index for _, index in firsts]
     else:
         common = np.intersect1d(np.intersect1d(sm, sd, assume_unique=True), sp,
                                 assume_unique=True)
+        pick = [np.searchsorted(stamps, common) if index is None
+                else index[np.searchsorted(stamps, common)] for stamps, index in firsts]
     if common.size == 0:
         raise AnalysisError('no tick stamp is common to cables/measured, cables/desired and '
                             'platform/desired_pose')
-    pick = [index[np.searchsorted(stamps, common)]
-            for stamps, index in ((sm, im), (sd, id_), (sp, ip))]
-    tau_m = measured.effort[pick[0]]
-    tau_d = desired.effort[pick[1]]
+
+    def take(values, index):
+        return values if index is None else values[index]
+
+    tau_m = take(measured.effort, pick[0])
+    tau_d = take(desired.effort, pick[1])
     for label, value in (('cables/measured.effort', tau_m), ('cables/desired.effort', tau_d)):
         if value.shape[1] != names.N_CABLES:
             raise AnalysisError(f'{label}: expected {names.N_CABLES} tensions, '
                                 f'got {value.shape[1]}')
-    p_d = pose.position[pick[2]]
-    return Ticks(common * 1e-9, tau_m, tau_d, p_d, rotations_from_quaternions(
-        pose.quaternion[pick[2]]))
+    p_d = take(pose.position, pick[2])
+    return Ticks(common * 1e-9, tau_m, tau_d, p_d,
+                 rotations_from_quaternions(take(pose.quaternion, pick[2])))
 
 
 def unit_vectors(robot, ticks: Ticks) -> np.ndarray:
@@ -129,6 +138,9 @@ def unit_vectors(robot, ticks: Ticks) -> np.ndarray:
 
 def finite_mask(ticks: Ticks) -> np.ndarray:
     """Ticks whose inputs are all finite (NaN / inf ticks are dropped, never passed on)."""
+    fields = (ticks.tau_m, ticks.tau_d, ticks.p_d, ticks.rotation_d)
+    if all(np.isfinite(values).all() for values in fields):     # the usual case
+        return np.ones(len(ticks.t), dtype=bool)
     return (np.isfinite(ticks.tau_m).all(1) & np.isfinite(ticks.tau_d).all(1)
             & np.isfinite(ticks.p_d).all(1) & np.isfinite(ticks.rotation_d).all((1, 2)))
 
@@ -137,7 +149,7 @@ def run_monitor(robot, ticks: Ticks, progress=None) -> Analysis:
     """Run the monitor over every tick; ``progress(done, total)`` is called now and then."""
     unit = unit_vectors(robot, ticks)
     result = run_offline(CollisionMonitor(robot), ticks.t, ticks.tau_m, ticks.tau_d, unit,
-                         progress)
+                         progress, carry_on=False)
     codes = np.array([PHASE_CODES.get(s.phase, -1) for s in result.states], dtype=np.int8)
     # a tick the driver skipped has the state of the last stepped tick before it
     phase = codes[np.searchsorted(result.stepped, np.arange(len(ticks.t)), side='right') - 1]
@@ -193,8 +205,10 @@ def _mcap_file(reader: bag_io.BagReader) -> Path | None:
     return files[0] if len(files) == 1 else None
 
 
-def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
-    """Raw CDR messages of ``topics`` from an intact, uncompressed MCAP file, in bag order.
+def _indexed_mcap_spans(path: Path, topics: list[str]
+                        ) -> tuple[mmap.mmap, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """The mapped MCAP file and, per topic, where its CDR messages lie: starts and stops (N,)
+    [byte], in bag order, from an intact, uncompressed MCAP file.
 
     Uses each chunk's message index (MCAP spec: chunk 0x06, message index 0x07, channel 0x04,
     message 0x05) instead of visiting every record; raises :class:`_NotIndexed` on anything
@@ -235,8 +249,7 @@ def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
     wanted = {cid: topic for cid, topic in channels.items() if topic in topics}
     if set(wanted.values()) != set(topics) or any(not index for _, index in chunks):
         raise _NotIndexed('a topic has no channel or a chunk no message index')
-    buffer = np.frombuffer(data, np.uint8)
-    out: dict[str, list[bytes]] = {}
+    spans: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for topic in topics:
         ids = [cid for cid, name in wanted.items() if name == topic]
         entries = [(start + e[:, 1].astype(np.int64), e[:, 0]) for start, index in chunks
@@ -244,13 +257,66 @@ def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
         offsets = np.concatenate([o for o, _ in entries]) if entries else np.zeros(0, np.int64)
         log_times = np.concatenate([t for _, t in entries]) if entries else np.zeros(0, '<u8')
         offsets = offsets[np.argsort(log_times, kind='stable')]
-        if offsets.size and (offsets.max() + _MCAP_MESSAGE_HEADER > end
-                             or (buffer[offsets] != 0x05).any()):
-            raise _NotIndexed(f'{topic}: message index points outside the messages')
-        lengths = buffer[offsets[:, None] + np.arange(1, 9)].copy().view('<u8')[:, 0]
+        if offsets.size and offsets.max() + _MCAP_MESSAGE_HEADER > end:
+            raise _NotIndexed(f'{topic}: message index points past the messages')
+        records = _rows(data, offsets, 9)           # opcode, record length
+        if (records[:, 0] != 0x05).any():
+            raise _NotIndexed(f'{topic}: message index points at other records')
+        lengths = records[:, 1:].view('<u8')[:, 0]
         starts = offsets + _MCAP_MESSAGE_HEADER
         stops = offsets + 9 + lengths.astype(np.int64)
-        out[topic] = [data[a:b] for a, b in zip(starts.tolist(), stops.tolist())]
+        if stops.size and (stops.max() > end or (stops < starts).any()):
+            raise _NotIndexed(f'{topic}: a message runs past its record')
+        spans[topic] = starts, stops
+    return data, spans
+
+
+def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
+    """Raw CDR messages of ``topics`` (lists of bytes) from an intact, uncompressed MCAP
+    file, in bag order (see :func:`_indexed_mcap_spans`)."""
+    data, spans = _indexed_mcap_spans(path, topics)
+    return {topic: [data[a:b] for a, b in zip(starts.tolist(), stops.tolist())]
+            for topic, (starts, stops) in spans.items()}
+
+
+def _indexed_mcap_blocks(path: Path, topics: list[str]) -> dict[str, bag_io.RawMessages]:
+    """As :func:`_indexed_mcap_raw`, but a topic whose N messages are all L bytes long (the
+    usual case) comes as one (N, L) uint8 array, copied without a bytes object per message."""
+    data, spans = _indexed_mcap_spans(path, topics)
+    out: dict[str, bag_io.RawMessages] = {}
+    for topic, (starts, stops) in spans.items():
+        sizes = stops - starts
+        if sizes.size and (sizes == sizes[0]).all():
+            out[topic] = _rows(data, starts, int(sizes[0]))
+        else:
+            out[topic] = [data[a:b] for a, b in zip(starts.tolist(), stops.tolist())]
+    return out
+
+
+def _rows(data, starts: np.ndarray, size: int) -> np.ndarray:
+    """(N, size) uint8 copy of the ``size`` bytes at each of ``starts`` (N,) in ``data`` (any
+    buffer; a row out of it raises ValueError).
+
+    Copied run by run where the rows lie equally spaced (a chunk of a bag written tick by
+    tick: one strided view per chunk), else row by row (a recorder that writes the topics in
+    the order they arrive).
+    """
+    view = memoryview(data).cast('B')
+    if not len(starts):
+        return np.empty((0, size), np.uint8)
+    if starts.min() < 0 or starts.max() + size > len(view):
+        raise ValueError(f'rows of {size} bytes: a row lies outside the {len(view)} bytes')
+    gaps = np.diff(starts)
+    runs = np.flatnonzero(gaps[1:] != gaps[:-1]) + 1
+    if len(runs) > len(starts) // 8:
+        return np.frombuffer(b''.join([view[a:a + size] for a in starts.tolist()]),
+                             np.uint8).reshape(len(starts), size)
+    out = np.empty((len(starts), size), np.uint8)
+    bounds = np.concatenate(([0], runs, [len(starts)])).tolist()
+    for first, stop in zip(bounds[:-1], bounds[1:]):
+        stride = int(gaps[first]) if stop - first > 1 else size
+        out[first:stop] = np.ndarray((stop - first, size), np.uint8, buffer=data,
+                                     offset=int(starts[first]), strides=(stride, 1))
     return out
 
 
@@ -261,10 +327,22 @@ def read_inputs_raw(reader: bag_io.BagReader, topics: list[str]
     An intact uncompressed MCAP bag is read through its message index (about 10x faster
     than record by record); anything else goes through ``bag_io.read_topics_raw``.
     """
+    return _read_inputs(reader, topics, _indexed_mcap_raw)
+
+
+def read_inputs(reader: bag_io.BagReader, topics: list[str]
+                ) -> tuple[dict[str, bag_io.RawMessages], bag_io.BagCorruptError | None]:
+    """As :func:`read_inputs_raw`, but from an intact uncompressed MCAP bag each topic's
+    equally long messages come as one (N, L) uint8 array (``bag_io.RawMessages``), what
+    ``bag_io.joint_arrays`` / ``pose_arrays`` decode fastest."""
+    return _read_inputs(reader, topics, _indexed_mcap_blocks)
+
+
+def _read_inputs(reader, topics, indexed_read):
     path = _mcap_file(reader)
     if path is not None:
         try:
-            raws = _indexed_mcap_raw(path, topics)
+            raws = indexed_read(path, topics)
         except (_NotIndexed, ValueError, OSError):
             raws = None
         # the file holds every message the bag's index counts on these topics
@@ -282,8 +360,8 @@ def analyze_bag(bag: str | os.PathLike, robot, namespace: str = names.DEFAULT_NA
     """
     reader = bag_io.open_bag(bag, warn=warn)
     topics = [names.full_name(t, namespace) for t in INPUT_TOPICS]
-    raws, damage = read_inputs_raw(reader, topics)
-    missing = [t for t in topics if not raws[t]]
+    raws, damage = read_inputs(reader, topics)
+    missing = [t for t in topics if len(raws[t]) == 0]
     if missing:
         found = ', '.join(sorted(reader.info.topics)) or 'none'
         prefix = f'{damage}; ' if damage else ''

@@ -180,11 +180,14 @@ def run(duration_s: float = 60.0, repeats: int = 3) -> dict:
     """Time the offline analysis of a synthetic ``duration_s`` bag; returns the figures.
 
     ``offline_analysis_s`` is the best wall time of ``repeats`` full ``analyze_bag`` calls
-    (read, decode, pair, batched IGM, offline monitor) and ``offline_analysis_cpu_s`` the CPU
-    time of that call (less sensitive to a loaded machine); ``cdpr analyze`` also writes its
-    outputs (``write_outputs_s``, in ``analyze_command_realtime_factor``). The stage figures
-    come from one more pass; the per-tick figures are the cost of the former tick-by-tick
-    loop.
+    (open, read, decode, pair, batched IGM, offline monitor) and ``offline_analysis_cpu_s``
+    the CPU time of that call (less sensitive to a loaded machine); ``cdpr analyze`` also
+    writes its outputs (``write_outputs_s``, in ``analyze_command_realtime_factor``). The
+    stage figures come from one more pass: ``bag_read_s`` the indexed read of the three topics
+    (``analyze.read_inputs``, bag opening excluded), ``igm_batch_per_tick_us`` the batched
+    IGM, ``monitor_offline_s`` / ``monitor_stepped_ticks`` ``run_offline`` as ``analyze`` runs
+    it (residuals included); the per-tick figures are the cost of the former tick-by-tick
+    loop, whose events ``same_events_as_per_tick`` compares.
     """
     robot = load_robot(analyze.default_robot_file())
     with tempfile.TemporaryDirectory() as tmp:
@@ -195,13 +198,13 @@ def run(duration_s: float = 60.0, repeats: int = 3) -> dict:
         analysis, total, total_cpu = best
         reader = bag_io.open_bag(bag)
         topics = [names.full_name(t) for t in analyze.INPUT_TOPICS]
-        _, read_s, _ = _timed(analyze.read_inputs_raw, reader, topics)
+        _, read_s, _ = _timed(analyze.read_inputs, reader, topics)
         _, write_s, _ = _timed(analyze.write_outputs, analysis, str(bag), Path(tmp) / 'out')
     ticks = analysis.ticks
     n = len(ticks.t)
     unit, geometry_s, _ = _timed(analyze.unit_vectors, robot, ticks)
-    offline, monitor_s, _ = _timed(run_offline, CollisionMonitor(robot), ticks.t, ticks.tau_m,
-                                   ticks.tau_d, unit)
+    offline, monitor_s, _ = _timed(lambda: run_offline(
+        CollisionMonitor(robot), ticks.t, ticks.tau_m, ticks.tau_d, unit, carry_on=False))
     sample = range(0, n, max(1, n // 2000))
     _, per_tick_igm_s, _ = _timed(lambda: [cable_geometry(robot, ticks.p_d[k],
                                                           ticks.rotation_d[k]) for k in sample])

@@ -16,10 +16,15 @@ tick above T_h or until a recovering record is due to retire (stepped from `RETI
 before `t_ended + recovery_time_s` to as long after). The monitor keeps a history of dtau on
 every tick (its learned baseline before a detection): every tick within that history's span
 (:func:`history_span_s`, plus `WARM_UP_MARGIN_S`) before a tick above T_h is stepped too, so
-the history the monitor sees at a detection holds the same ticks. Pending and active
-collisions are followed through the monitor's own events (`collision_detected`, `cable_identified`,
-`collision_ended`); a monitor handed in with a collision on record is stepped every tick until
-it is idle after a step. The equivalence tests in test_batch.py guard these assumptions.
+the history the monitor sees at a detection holds the same ticks. The monitor's sensor-health
+check runs first in every step: a skipped tick must also be one it passes as quiet
+(`SensorHealth.quiet_ticks`: no spike, no low or repeated reading), the ticks it would check
+are stepped, no tick is skipped while a sensor is faulty, and after skipped ticks the check
+takes their last reading (`SensorHealth.skip_quiet`). Pending and active collisions and
+faulty sensors are followed through the monitor's own events (`collision_detected`,
+`cable_identified`, `collision_ended`, `sensor_fault`, `sensor_recovered`); a monitor handed
+in with a collision on record is stepped every tick until it is idle after a step. The
+equivalence tests in test_batch.py guard these assumptions.
 """
 
 from dataclasses import dataclass
@@ -68,9 +73,25 @@ def g_values_batch(unit_d: np.ndarray, dtau: np.ndarray) -> np.ndarray:
 
     g_x = |sum_{j != x} u_jd dtau_j| - |dtau_x|, as `identification.g_values` per tick.
     """
-    total = np.matmul(unit_d, dtau[:, :, None])          # (N, 3, 1) = U_d dtau
-    others = total - unit_d * dtau[:, None, :]
-    return np.sqrt(np.add.reduce(others * others, axis=1)) - np.abs(dtau)
+    total = np.matmul(unit_d, dtau[:, :, None])[:, :, 0]      # (N, 3) = U_d dtau
+    return _g_values(unit_d, dtau, total, np.empty_like(dtau))
+
+
+def _g_values(unit_d, dtau, total, out):
+    """g (N, 8) [N] into ``out`` from total = U_d dtau (N, 3): the squared norm of
+    total - u_x dtau_x summed component by component (in place, no (N, 3, 8) temporary)."""
+    part = np.empty_like(dtau)
+    for component in range(3):
+        np.multiply(unit_d[:, component], dtau, out=part)
+        np.subtract(total[:, component, None], part, out=part)
+        if component == 0:
+            np.multiply(part, part, out=out)
+        else:
+            part *= part
+            out += part
+    np.sqrt(out, out=out)
+    out -= np.abs(dtau)
+    return out
 
 
 def residuals(tau_m, tau_d, unit_d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -84,8 +105,8 @@ def _residuals(tau_m, tau_d, unit_d):
     g, f_eq = np.empty_like(dtau), np.empty((len(dtau), 3))
     for start in range(0, len(dtau), _CHUNK):      # chunks that stay in the CPU cache
         chunk = slice(start, start + _CHUNK)
-        g[chunk] = g_values_batch(unit_d[chunk], dtau[chunk])
         f_eq[chunk] = np.matmul(unit_d[chunk], dtau[chunk, :, None])[:, :, 0]
+        _g_values(unit_d[chunk], dtau[chunk], f_eq[chunk], g[chunk])
     return dtau, g, f_eq
 
 
@@ -96,13 +117,15 @@ def history_span_s(params) -> float:
 
 
 class _Lifecycle:
-    """Pending / active collisions and retirement times [s], followed through the events."""
+    """Pending / active collisions, retirement times [s] and faulty sensors (cables 1..8),
+    followed through the events."""
 
-    def __init__(self, recovery_time_s: float) -> None:
+    def __init__(self, recovery_time_s: float, faulty) -> None:
         self.recovery_time_s = recovery_time_s
         self.pending = False
         self.active: set[int] = set()
         self.retire_at: list[float] = []
+        self.faulty: set[int] = set(faulty)
 
     def update(self, events: list) -> None:
         for event in events:
@@ -115,10 +138,14 @@ class _Lifecycle:
             elif kind == 'collision_ended':
                 self.active.discard(event['cable'])
                 self.retire_at.append(event['t'] + self.recovery_time_s)
+            elif kind == 'sensor_fault':
+                self.faulty.add(event['cable'])
+            elif kind == 'sensor_recovered':
+                self.faulty.discard(event['cable'])
 
     @property
     def waiting(self) -> bool:
-        return not (self.pending or self.active)
+        return not (self.pending or self.active or self.faulty)
 
     def next_wake_s(self, t: float) -> float:
         """Earliest time [s] after `t` from which every tick must be stepped (retirement)."""
@@ -126,12 +153,24 @@ class _Lifecycle:
         return min(self.retire_at, default=np.inf) - RETIRE_MARGIN_S
 
 
-def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
+def _with_history(t: np.ndarray, hot: np.ndarray, span_s: float) -> np.ndarray:
+    """(N,) bool: the ticks of `hot` and every tick less than `span_s` [s] before one."""
+    hot_ticks = np.flatnonzero(hot)
+    starts = np.searchsorted(t, t[hot_ticks] - span_s)
+    edges = (np.bincount(starts, minlength=len(t) + 1)
+             - np.bincount(hot_ticks + 1, minlength=len(t) + 1))
+    return np.cumsum(edges[:-1]) > 0
+
+
+def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None,
+                carry_on: bool = True) -> OfflineRun:
     """Feed N ticks to `monitor` (a `CollisionMonitor`); same events as stepping every tick.
 
     t (N,) [s] increasing; tau_m, tau_d (N, 8) [N]; unit_d (N, 3, 8) desired unit vectors
-    (world). `progress(done, total)` is called about 100 times. The monitor is left as after
-    stepping every tick (its history included), so a run can go on with the next ticks.
+    (world). `progress(done, total)` is called about 100 times. With `carry_on` the monitor
+    is left as after stepping every tick (its history included), so a run can go on with the
+    next ticks; without, the last history span is not stepped when quiet (the events, states
+    and residuals are the same).
     """
     t = np.asarray(t, dtype=float)
     tau_m, tau_d, unit_d = _check(tau_m, tau_d, unit_d)
@@ -142,11 +181,15 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     if not (t[1:] > t[:-1]).all():
         raise ValueError('t: expected strictly increasing tick times')
     hot = dtau.max(axis=1) > monitor.params.detection_threshold_n
-    hot_ticks = np.flatnonzero(hot)
-    life = _Lifecycle(monitor.params.recovery_time_s)
+    health = monitor.sensor_health
     warm_up_s = history_span_s(monitor.params) + WARM_UP_MARGIN_S
-    # the last history span is stepped too: the monitor ends as after stepping every tick
-    last_span = int(np.searchsorted(t, t[-1] - warm_up_s)) if n else 0
+    # the ticks a waiting monitor is stepped on: the hot ticks and the history span before
+    # each, the ticks the sensor-health check looks at, and the last one; to carry on, the
+    # last history span (so the monitor ends as after stepping every tick)
+    needed = _with_history(t, hot, warm_up_s) | ~health.quiet_ticks(tau_m)
+    needed[np.searchsorted(t, t[-1] - warm_up_s) if n and carry_on else n - 1:] = True
+    needed_ticks = np.flatnonzero(needed)
+    life = _Lifecycle(monitor.params.recovery_time_s, health.faults)
     known = monitor.state.phase == 'idle'      # idle: nothing on record, life is exact
     stepped, states, found = [], [], []
     report_every = max(1, n // 100)
@@ -154,12 +197,12 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
     skip = False
     k = 0
     while k < n:
-        if skip:
-            j = int(np.searchsorted(hot_ticks, k))
-            wake = int(np.searchsorted(t, life.next_wake_s(float(t[k - 1])), side='left'))
-            if j < len(hot_ticks):          # step from the history span before the hot tick
-                wake = min(wake, int(np.searchsorted(t, t[hot_ticks[j]] - warm_up_s)))
-            k = max(k, min(wake, last_span))
+        if skip and not needed[k]:
+            wake = int(needed_ticks[np.searchsorted(needed_ticks, k)])   # the last is needed
+            wake = min(wake, int(np.searchsorted(t, life.next_wake_s(float(t[k - 1])))))
+            if wake > k:                    # the skipped ticks were quiet for the sensors
+                health.skip_quiet(tau_m[wake - 1])
+                k = wake
         waiting_before = known and life.waiting
         out = monitor.step(float(t[k]), tau_m[k], tau_d[k], unit_d[k])
         dtau[k], g[k], f_eq[k] = out.dtau, out.g, out.f_eq
@@ -170,7 +213,7 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None) -> OfflineRun:
         if not known and out.state.phase == 'idle':    # nothing on record any more
             known, life.pending = True, False
             life.active.clear()
-        skip = waiting_before and not hot[k]
+        skip = waiting_before and life.waiting and not hot[k]
         k += 1
         if progress is not None and k >= next_report:
             progress(k, n)
