@@ -71,10 +71,13 @@ class Analysis:
 
 
 def rotations_from_quaternions(quat: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) rotation matrices of (N, 4) quaternions (x, y, z, w), normalised here."""
+    """(N, 3, 3) rotation matrices of (N, 4) quaternions (x, y, z, w), normalised here.
+
+    A zero or non-finite quaternion gives a NaN matrix: `finite_mask` drops that tick."""
     norm = np.linalg.norm(quat, axis=1)
-    if not (np.isfinite(norm).all() and (norm > 0.0).all()):
-        raise AnalysisError('platform/desired_pose: orientation is zero or not finite')
+    bad = ~(norm > 0.0)        # zero or NaN (an inf norm divides to NaN below)
+    if bad.any():
+        norm = np.where(bad, np.nan, norm)
     x, y, z, w = np.ascontiguousarray((quat / norm[:, None]).T)
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz, xw, yw, zw = x * y, x * z, y * z, x * w, y * w, z * w

@@ -119,3 +119,46 @@ def test_bench_returns_figures():
     figures = bench_analysis.run(duration_s=2.0)
     assert figures['ticks'] == 2000
     assert figures['offline_analysis_realtime_factor'] > 0
+
+
+def _copy_with_bad_values(source, target, bad_ticks):
+    """Copy the three input topics of bag `source` to `target` with NaN tensions on the
+    measured tick `bad_ticks[0]` and a zero orientation on the desired pose of the others."""
+    from cdpr_bringup import bag_io
+    from cdpr_msgs_py import names
+
+    store = bag_io.typestore()
+    topics = {key: names.full_name(key) for key in analyze.INPUT_TOPICS}
+    types = {topics[names.CABLES_MEASURED]: names.JOINT_STATE,
+             topics[names.CABLES_DESIRED]: names.JOINT_STATE,
+             topics[names.DESIRED_POSE]: names.POSE_STAMPED}
+    reader = bag_io.open_bag(source)
+    with bag_io.BagWriter(target) as bag:
+        for topic, msgtype in types.items():
+            bag.add_topic(topic, msgtype, bag_io.make_qos(depth=50))
+        counts = dict.fromkeys(types, 0)
+        for topic, _, stamp_ns, raw in reader.raw_messages(list(types)):
+            k, counts[topic] = counts[topic], counts[topic] + 1
+            if k in bad_ticks:
+                msg = store.deserialize_cdr(raw, types[topic])
+                if topic == topics[names.CABLES_MEASURED] and k == bad_ticks[0]:
+                    effort = msg.effort.copy()
+                    effort[3] = np.nan
+                    msg.effort = effort
+                elif topic == topics[names.DESIRED_POSE] and k != bad_ticks[0]:
+                    orientation = msg.pose.orientation
+                    orientation.x = orientation.y = orientation.z = orientation.w = 0.0
+                raw = bag_io.serialize(msg, types[topic], store)
+            bag.write(topic, stamp_ns, raw)
+
+
+def test_non_finite_ticks_are_dropped_with_a_warning_and_the_rest_analysed(push_bag, tmp_path,
+                                                                          robot):
+    bag = tmp_path / 'bad_values'
+    _copy_with_bad_values(push_bag, bag, (500, 700, 701))
+    warnings = []
+    analysis = analyze.analyze_bag(bag, robot, warn=warnings.append)
+    assert any('3 ticks with non-finite values dropped' in w for w in warnings)
+    assert len(analysis.ticks.t) == 8000 - 3
+    assert np.isfinite(analysis.dtau).all() and np.isfinite(analysis.ticks.rotation_d).all()
+    assert [row['cable'] for row in analysis.collisions] == [8]
