@@ -559,8 +559,10 @@ def joint_arrays(raws: RawMessages, topic: str = 'JointState',
     return JointArrays(_stamps(block), tuple(names), *fields)
 
 
-def pose_arrays(raws: RawMessages, topic: str = 'PoseStamped') -> PoseArrays:
-    """Decode raw PoseStamped CDR messages into arrays, vectorised (see ``joint_arrays``)."""
+def _stamped_pair(raws: RawMessages, topic: str, second: int):
+    """Stamps (N,) [ns] and the two float64 vectors (N, 3), (N, `second`) that follow the
+    header of a raw Stamped CDR message (PoseStamped: position, quaternion; WrenchStamped:
+    force, torque), vectorised (see ``joint_arrays``)."""
     if len(raws) == 0:
         raise EmptyBagError(f'{topic}: no message')
     _check_little_endian(raws, topic)
@@ -569,21 +571,18 @@ def pose_arrays(raws: RawMessages, topic: str = 'PoseStamped') -> PoseArrays:
     if block is None or not (block[:, 4 + 8:4 + end] == block[0, 4 + 8:4 + end]).all():
         raise BagError(f'{topic}: messages do not share one layout (frame id changes)')
     off = 4 + _align(end, 8)
-    return PoseArrays(_stamps(block), _f64(block, off, 3), _f64(block, off + 24, 4))
+    return _stamps(block), _f64(block, off, 3), _f64(block, off + 24, second)
+
+
+def pose_arrays(raws: RawMessages, topic: str = 'PoseStamped') -> PoseArrays:
+    """Decode raw PoseStamped CDR messages into arrays, vectorised (see ``joint_arrays``)."""
+    return PoseArrays(*_stamped_pair(raws, topic, 4))
 
 
 def wrench_arrays(raws: RawMessages, topic: str = 'WrenchStamped') -> dict:
     """Raw WrenchStamped messages -> {'t': (N,) [s], 'force': (N, 3) [N], 'torque': (N, 3)}."""
-    if len(raws) == 0:
-        raise EmptyBagError(f'{topic}: no message')
-    _check_little_endian(raws, topic)
-    block = _stack(raws)
-    end = _header_end(bytes(raws[0]))
-    if block is None or not (block[:, 4 + 8:4 + end] == block[0, 4 + 8:4 + end]).all():
-        raise BagError(f'{topic}: messages do not share one layout (frame id changes)')
-    off = 4 + _align(end, 8)
-    return {'t': _stamps(block) * 1e-9, 'force': _f64(block, off, 3),
-            'torque': _f64(block, off + 24, 3)}
+    stamps, force, torque = _stamped_pair(raws, topic, 3)
+    return {'t': stamps * 1e-9, 'force': force, 'torque': torque}
 
 
 def read_topics_raw(reader: BagReader, topics: Sequence[str]
