@@ -32,7 +32,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description='Run benchmark groups; print each figure and write them all to --out.')
     parser.add_argument('--only', action='append', choices=sorted(GROUPS), metavar='GROUP',
                         help=f'run only this group (repeatable; one of {", ".join(GROUPS)})')
-    parser.add_argument('--out', default='bench.json', help='JSON file to write (default: %(default)s)')
+    parser.add_argument('--out', default='bench.json',
+                        help='JSON file to write (default: %(default)s)')
     parser.set_defaults(func=run)
 
 

@@ -35,7 +35,7 @@ from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.node_runtime import (
-    LATEST_ONLY, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
+    LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
@@ -73,9 +73,7 @@ PARAMS = (
                   's', 0.001, 1.0),
     ParameterSpec('managed_republish_s', 0.5, 'steady-time period of management/managed',
                   's', 0.05, 60.0, read_only=True),
-    ParameterSpec('sensor_qos', 'reliable', 'reliability of the cables/platform stream '
-                  'subscriptions: best_effort only in real-time mode (lockstep needs reliable)',
-                  choices=qos.SENSOR_QOS_CHOICES, read_only=True),
+    SENSOR_QOS,
     TIME_JUMP_TOLERANCE,
 )
 

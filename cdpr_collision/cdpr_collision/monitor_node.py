@@ -41,7 +41,7 @@ from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.node_runtime import (
-    LATEST_ONLY, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
+    LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
@@ -107,9 +107,7 @@ PARAMS = (
     ParameterSpec('restore_wait_s', 3.0, "steady time from the start to wait for the arbiter's "
                   'managed cables before processing ticks (0 = start idle at once)', 's',
                   0.0, 60.0, read_only=True),
-    ParameterSpec('sensor_qos', 'reliable', 'reliability of the cables/platform stream '
-                  'subscriptions: best_effort only in real-time mode (lockstep needs reliable)',
-                  choices=qos.SENSOR_QOS_CHOICES, read_only=True),
+    SENSOR_QOS,
     TIME_JUMP_TOLERANCE,
 )
 

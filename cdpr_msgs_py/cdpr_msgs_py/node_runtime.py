@@ -30,6 +30,8 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.waitable import NumberOfEntities
 
+from cdpr_msgs_py.qos import SENSOR_QOS_CHOICES
+
 _INT64_MIN, _INT64_MAX = -2 ** 63, 2 ** 63 - 1
 
 
@@ -373,6 +375,12 @@ TIME_JUMP_TOLERANCE = ParameterSpec(
     'time_jump_tolerance_s', 0.2, 'input stamps going back by more than this are a time jump '
     '(a bag replayed in loop): the node resets its state and carries on', 's', 0.001, 3600.0,
     read_only=True)
+
+#: reliability of the monitor's and arbiter's cables/platform stream subscriptions
+SENSOR_QOS = ParameterSpec(
+    'sensor_qos', 'reliable', 'reliability of the cables/platform stream subscriptions: '
+    'best_effort only in real-time mode (lockstep needs reliable)',
+    choices=SENSOR_QOS_CHOICES, read_only=True)
 
 #: the 1 kHz readers' history in real time (``cdpr_msgs_py.qos.stream_reader``)
 LATEST_ONLY = ParameterSpec(
