@@ -216,8 +216,9 @@ def identification_suite(contacts: int = 200, seed: int = 0, workers: int = 2) -
     Returns per variant the share identified right (`accuracy_<variant>`, undetected counts
     as wrong), the default's share among the detected ones (`accuracy_default_detected`: the
     contacts that never lift a residual above T_h are beyond any rule), the max-dtau
-    heuristic at the detection tick (`accuracy_max_dtau`), the number never detected, the detection delay p50 / max [ms] after the true tension increment
-    crosses T_h, and detections before the contact started (`early_detections`).
+    heuristic at the detection tick (`accuracy_max_dtau`), the number never detected, the
+    detection delay p50 / max [ms] after the true tension increment crosses T_h, and
+    detections before the contact started (`early_detections`).
     """
     with _pool(workers) as pool:
         runs = list(pool.map(_simulated_contact, range(contacts), [seed] * contacts))
