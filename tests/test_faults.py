@@ -65,6 +65,12 @@ def cell(tmp_path):
         cell.close()
 
 
+def _only(*topics: str) -> dict[str, type]:
+    """The STREAMS entries of ``topics``: a test that checks no stream for non-finite values
+    watches only what it reads, so the watcher takes no CPU from the cell it waits on."""
+    return {topic: STREAMS[topic] for topic in topics}
+
+
 def _count(cell, topic):
     return len(cell.streams[topic])
 
@@ -156,7 +162,7 @@ def test_restarted_arbiter_keeps_the_collided_cable_relieved(tmp_path):
     cell = _fault_cell('fault_push', tmp_path)
     nominal = NOMINAL_CEILING_8_N
     try:
-        watcher = cell.start_and_activate(STREAMS)
+        watcher = cell.start_and_activate(_only(names.MANAGEMENT_COMMAND, names.TORQUE_COMMAND))
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
         # managing: the ceiling of cable 8 is on its way down (10 N below nominal)
         watcher.wait_until(lambda: mgmt and mgmt[-1].effort[7] < nominal - 10.0, 90,
@@ -197,7 +203,7 @@ def test_restarted_monitor_rebuilds_the_managed_cable_and_the_end_still_comes(tm
     nominal = NOMINAL_CEILING_8_N
     events_file = tmp_path / 'events.jsonl'
     try:
-        watcher = cell.start_and_activate(STREAMS)
+        watcher = cell.start_and_activate(_only(names.MANAGEMENT_COMMAND))
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
         # managing (the push lasts to 3.3 s): the ceiling of cable 8 on its way down
         watcher.wait_until(lambda: mgmt and mgmt[-1].effort[7] < nominal - 2.0, 60,
@@ -234,7 +240,7 @@ def test_push_detected_identified_and_managed_with_lost_measurements(tmp_path):
                        {'hw_bridge': {'drop_measured_ratio': LOSS_RATIO, 'drop_seed': 3}})
     events_file = tmp_path / 'events.jsonl'
     try:
-        watcher = cell.start_and_activate(STREAMS)
+        watcher = cell.start_and_activate(_only(names.CABLES_MEASURED, names.WINCH_JOINT_STATES))
         watcher.wait_until(lambda: 'classified' in [e['event'] for e in _events(events_file)],
                            40, 'the push classified', lambda: cell.check_alive(CELL))
         watcher.wait_until(lambda: int(cell.status_values('cdpr/hw_bridge').get(
