@@ -7,33 +7,39 @@ repo="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 "$repo/scripts/setup_venv.sh"
 source "$repo/scripts/ros_env.sh"
 # ./run.sh test ARGS: pytest ARGS. Without ARGS, the whole suite in two parts so that both cores
-# work: (1) the paper experiments (lockstep cell runs, tests/test_paper_experiments.py) in the
-# background, on a ROS domain of their own above the 1..100 the other tests draw from, beside
-# every other test but (2) the ones that time the wall clock, kill nodes or compare two runs
-# tick by tick, which then run alone. The background part's output is printed when it has
-# ended; the exit status is 1 when a test of any part failed (130 on Ctrl-C).
-PAPER_TESTS=(tests/test_paper_experiments.py)
+# work. Part 1: the lockstep cell runs that only read what the cell wrote (BACKGROUND_TESTS) in
+# the background, on a ROS domain of their own above the 1..100 the other tests draw from,
+# beside every other test but ALONE_TESTS (they time the wall clock, kill nodes or compare two
+# runs tick by tick). Part 2: ALONE_TESTS, alone. The background output is printed when it has
+# ended; the exit status is 1 when a test of either part failed, 130 on Ctrl-C / SIGTERM.
+BACKGROUND_TESTS=(tests/test_paper_experiments.py tests/test_sensor_faults.py)
 ALONE_TESTS=(tests/test_faults.py tests/test_replay_loop.py tests/test_composed_cell.py)
 run_test_suite() {
   local pytest=("$repo/.venv/bin/python" -m pytest)
   if (( $# )); then exec "${pytest[@]}" "$@"; fi
   local status=0 ignore=() file
-  paper_log="$(mktemp)"
-  trap 'rm -f "$paper_log"' EXIT
-  for file in "${PAPER_TESTS[@]}" "${ALONE_TESTS[@]}"; do ignore+=(--ignore="$file"); done
-  # own process group, so an interrupt can stop it with the cell it runs
+  for file in "${BACKGROUND_TESTS[@]}" "${ALONE_TESTS[@]}"; do ignore+=(--ignore="$file"); done
+  background_log="$(mktemp)"
+  trap 'rm -f "$background_log"' EXIT
+  # every pytest in a process group of its own; an interrupt is passed on to each, so each
+  # stops its cell nodes as on Ctrl-C
+  set -m
+  groups=()
+  trap 'kill -INT -- "${groups[@]/#/-}" 2>/dev/null; wait; exit 130' INT TERM
+  echo "== part 1/2: ${BACKGROUND_TESTS[*]} in the background (output at its end), the rest"
   CDPR_KEEP_DOMAIN_ID=1 ROS_DOMAIN_ID=$((101 + $$ % 100)) \
-    setsid "${pytest[@]}" -p no:cacheprovider "${PAPER_TESTS[@]}" >"$paper_log" 2>&1 &
-  paper=$!
-  trap 'kill -TERM -- "-$paper" 2>/dev/null; exit 130' INT TERM
-  echo "== part 1/2: ${PAPER_TESTS[*]} in the background (output after the other tests)"
-  "${pytest[@]}" "${ignore[@]}" || status=1
-  wait "$paper" || status=1
-  trap - INT TERM
-  echo "== part 1/2: ${PAPER_TESTS[*]}"
-  cat "$paper_log"
+    "${pytest[@]}" -p no:cacheprovider "${BACKGROUND_TESTS[@]}" >"$background_log" 2>&1 &
+  groups=($!)
+  "${pytest[@]}" "${ignore[@]}" &
+  groups+=($!)
+  wait "${groups[1]}" || status=1
+  wait "${groups[0]}" || status=1
+  echo "== part 1/2, background: ${BACKGROUND_TESTS[*]}"
+  cat "$background_log"
   echo "== part 2/2: ${ALONE_TESTS[*]}, alone"
-  "${pytest[@]}" "${ALONE_TESTS[@]}" || status=1
+  "${pytest[@]}" "${ALONE_TESTS[@]}" &
+  groups=($!)
+  wait "${groups[0]}" || status=1
   return "$status"
 }
 
