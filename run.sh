@@ -24,22 +24,22 @@ run_test_suite() {
   # every pytest in a process group of its own; an interrupt is passed on to each, so each
   # stops its cell nodes as on Ctrl-C
   set -m
-  groups=()
-  trap 'kill -INT -- "${groups[@]/#/-}" 2>/dev/null; wait; exit 130' INT TERM
+  part_pids=()
+  trap 'kill -INT -- "${part_pids[@]/#/-}" 2>/dev/null; wait; exit 130' INT TERM
   echo "== part 1/2: ${BACKGROUND_TESTS[*]} in the background (output at its end), the rest"
   CDPR_KEEP_DOMAIN_ID=1 ROS_DOMAIN_ID=$((101 + $$ % 100)) \
     "${pytest[@]}" -p no:cacheprovider "${BACKGROUND_TESTS[@]}" >"$background_log" 2>&1 &
-  groups=($!)
+  part_pids=($!)
   "${pytest[@]}" "${ignore[@]}" &
-  groups+=($!)
-  wait "${groups[1]}" || status=1
-  wait "${groups[0]}" || status=1
+  part_pids+=($!)
+  wait "${part_pids[1]}" || status=1
+  wait "${part_pids[0]}" || status=1
   echo "== part 1/2, background: ${BACKGROUND_TESTS[*]}"
   cat "$background_log"
   echo "== part 2/2: ${ALONE_TESTS[*]}, alone"
   "${pytest[@]}" "${ALONE_TESTS[@]}" &
-  groups=($!)
-  wait "${groups[0]}" || status=1
+  part_pids=($!)
+  wait "${part_pids[0]}" || status=1
   return "$status"
 }
 

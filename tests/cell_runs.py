@@ -3,6 +3,7 @@ lockstep) once per test session, and read what they wrote back as arrays."""
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -17,6 +18,8 @@ from cdpr_msgs_py.names import CABLES_DESIRED, CABLES_MEASURED, DESIRED_POSE, PL
 
 CDPR = str(Path(sys.executable).parent / 'cdpr')
 NS = '/cdpr/'
+#: wall s a runner needs to stop its nodes (processes.ProcessGroup.stop: 10 + 3 + 3 s at most)
+RUNNER_STOP_S = 20.0
 
 
 @dataclass
@@ -42,13 +45,41 @@ class CellRun:
 
 
 def run_cell(scenario: str, out: Path, *extra: str, timeout: float = 600) -> CellRun:
-    """Run ``cdpr sim --scenario scenario --out out``; raise with the log when it fails."""
-    result = subprocess.run([CDPR, 'sim', '--scenario', scenario, '--out', str(out), *extra],
-                            capture_output=True, text=True, timeout=timeout)
-    if result.returncode != 0:
-        raise AssertionError(f'cdpr sim {scenario} exited {result.returncode}:\n'
-                             f'{result.stderr[-4000:]}')
-    return load_run(out, result.stderr)
+    """Run ``cdpr sim --scenario scenario --out out``; raise with the log when it fails.
+
+    Interrupted (Ctrl-C reaches the runner too: same process group) or past ``timeout`` [s],
+    the runner is given the time to stop its nodes (they run in sessions of their own, so
+    killing the runner would leave them behind)."""
+    with subprocess.Popen([CDPR, 'sim', '--scenario', scenario, '--out', str(out), *extra],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as runner:
+        try:
+            _, log = runner.communicate(timeout=timeout)
+        except KeyboardInterrupt:
+            _stop_runner(runner, signalled=True)
+            raise
+        except subprocess.TimeoutExpired:
+            _, log = _stop_runner(runner, signalled=False)
+            raise AssertionError(f'cdpr sim {scenario} still running after {timeout:.0f} s, '
+                                 f'stopped:\n{log[-4000:]}') from None
+    if runner.returncode != 0:
+        raise AssertionError(f'cdpr sim {scenario} exited {runner.returncode}:\n'
+                             f'{log[-4000:]}')
+    return load_run(out, log)
+
+
+def _stop_runner(runner: subprocess.Popen, signalled: bool) -> tuple[str, str]:
+    """Let ``runner`` stop its nodes (SIGINT unless ``signalled``); kill it only when it is
+    still there after RUNNER_STOP_S twice. Returns its (stdout, stderr)."""
+    if not signalled:
+        runner.send_signal(signal.SIGINT)
+    for last in (False, True):
+        try:
+            return runner.communicate(timeout=RUNNER_STOP_S)
+        except subprocess.TimeoutExpired:
+            if last:
+                runner.kill()
+                return runner.communicate()
+            runner.send_signal(signal.SIGINT)   # the interrupt was for this process alone
 
 
 def _by_stamp(stamps: np.ndarray, values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
