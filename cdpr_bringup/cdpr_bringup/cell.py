@@ -192,7 +192,7 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
         print('\ncdpr sim: interrupted, stopping the cell', file=sys.stderr)
         return 130
     finally:
-        codes = group.stop()
+        codes = group.stop(first=('recorder',))   # it drains while its publishers live
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}

@@ -81,21 +81,18 @@ class ProcessGroup:
         except subprocess.TimeoutExpired:
             return None
 
-    def stop(self, grace: float = 10.0) -> dict[str, int]:
-        """Stop every child: SIGINT, then SIGTERM, then SIGKILL; return exit codes by name."""
+    def stop(self, grace: float = 10.0, first: tuple[str, ...] = ()) -> dict[str, int]:
+        """Stop every child: SIGINT, then SIGTERM, then SIGKILL; return exit codes by name.
+
+        The children named in ``first`` are stopped (and waited for) before the others, e.g. a
+        recorder that drains what its publishers still have queued for it: a publisher's
+        queue is gone once its process has exited.
+        """
         codes: dict[str, int] = {}
-        for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            running = [c for c in self.children.values() if c.popen.poll() is None]
-            if not running:
-                break
-            for child in running:
-                _signal_group(child.popen, sig)
-            deadline = time.monotonic() + wait
-            for child in running:
-                try:
-                    child.popen.wait(max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
+        early = [c for name, c in self.children.items() if name in first]
+        rest = [c for name, c in self.children.items() if name not in first]
+        for children in (early, rest):
+            _stop_children(children, grace)
         for child in self.children.values():
             _signal_group(child.popen, signal.SIGKILL)  # grandchildren, if any were left
             codes[child.name] = child.popen.wait()
@@ -107,6 +104,23 @@ class ProcessGroup:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+def _stop_children(children, grace: float) -> None:
+    """SIGINT, then SIGTERM, then SIGKILL to the process groups of ``children`` until each has
+    exited (``grace`` [s] after SIGINT, 3 s after each of the others)."""
+    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+        running = [c for c in children if c.popen.poll() is None]
+        if not running:
+            break
+        for child in running:
+            _signal_group(child.popen, sig)
+        deadline = time.monotonic() + wait
+        for child in running:
+            try:
+                child.popen.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
 
 
 def _signal_group(popen: subprocess.Popen, sig: int) -> None:
