@@ -21,7 +21,7 @@ import yaml
 
 from cdpr_collision.arbiter_core import Arbiter
 from cdpr_collision.identification import RANKINGS, g_values, identify
-from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
+from cdpr_collision.monitor_core import PAPER_IDENTIFICATION, CollisionMonitor, MonitorParams
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_collision.synthetic import contact_residuals
 from cdpr_control.kinematics import cable_geometry, rotation_rpy
@@ -98,8 +98,7 @@ TRAJECTORY_FILE = (Path(__file__).resolve().parents[2] / 'cdpr_control' / 'confi
 SUITE_VARIANTS = {
     'default': {},
     'composite': {'identification_method': 'composite'},
-    'paper': {'identification_method': 'composite', 'identification_window_s': 0.0,
-              'baseline_window_s': 0.0},
+    'paper': PAPER_IDENTIFICATION,
 }
 CONTACT_LEAD_S = (0.6, 1.2)      # contact start after the (re)start of the trajectory [s]
 CONTACT_FOLLOW_S = 0.7           # simulated time after the contact start [s]
