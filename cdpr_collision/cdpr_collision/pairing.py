@@ -4,11 +4,13 @@
 class StampPairer:
     """Collects one sample per stream for each stamp [ns]; complete sets come out in stamp order.
 
-    Streams may arrive in any interleaving. A complete set waits while an older stamp is still
-    incomplete, so the consumer always sees increasing stamps. The buffer holds at most `depth`
-    stamps: on overflow the oldest incomplete stamp is dropped (a lost message stalls output by
-    at most `depth` stamps). A sample for a stamp already emitted or dropped is dropped. Drops
-    are counted in `dropped`, emitted sets in `paired`.
+    Streams may arrive in any interleaving; each stream on its own arrives in stamp order (one
+    DDS writer per topic delivers in order). A complete set waits while an older stamp is still
+    incomplete, so the consumer always sees increasing stamps. An incomplete stamp is dropped
+    as soon as every stream it lacks has delivered a newer stamp (that sample was lost), and
+    the buffer holds at most `depth` stamps: on overflow the oldest incomplete stamp is
+    dropped. A sample for a stamp already emitted or dropped is dropped. Drops are counted in
+    `dropped`, emitted sets in `paired`.
     """
 
     def __init__(self, streams: tuple, depth: int = 50):
@@ -20,11 +22,18 @@ class StampPairer:
         self.paired = 0
         self._pending: dict[int, dict] = {}
         self._last_out: int | None = None
+        self._newest: dict[str, int] = {}      # newest stamp [ns] each stream delivered
 
     def reset(self) -> None:
         """Forget every buffered sample."""
         self._pending.clear()
         self._last_out = None
+        self._newest.clear()
+
+    def _lost(self, stamp_ns: int, samples: dict) -> bool:
+        """True when every stream missing from `samples` has delivered a newer stamp."""
+        newest = self._newest
+        return all(newest.get(s, stamp_ns) > stamp_ns for s in self.streams if s not in samples)
 
     def add(self, stream: str, stamp_ns: int, sample) -> list:
         """Store a sample; return the sets now ready, in order: [(stamp_ns, {stream: sample})]."""
@@ -34,6 +43,8 @@ class StampPairer:
             self.dropped += 1
             return []
         self._pending.setdefault(stamp_ns, {})[stream] = sample
+        if stamp_ns > self._newest.get(stream, stamp_ns - 1):
+            self._newest[stream] = stamp_ns
         ready = []
         while self._pending:
             oldest = min(self._pending)
@@ -41,7 +52,7 @@ class StampPairer:
             if len(samples) == len(self.streams):
                 ready.append((oldest, samples))
                 self.paired += 1
-            elif len(self._pending) > self.depth:
+            elif len(self._pending) > self.depth or self._lost(oldest, samples):
                 self.dropped += 1
             else:
                 break
