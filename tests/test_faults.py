@@ -31,6 +31,11 @@ LOCKSTEP_TIMEOUT_MS = 200.0    # bridge: a dead controller costs 200 ms wall per
 #                               answers well within it, also on a loaded machine)
 WATCHDOG_MS = 10.0             # bridge default: 10 ticks without a valid command
 MANAGEMENT_TIMEOUT_MS = 20.0   # controller: wait per tick for a missing management command
+INPUT_TIMEOUT_MS = 1000.0      # controller: wall time without joint states before it holds,
+SAFE_HOLD_AFTER_MS = 10000.0   # ... and before it asks the bridge for safe hold (100 / 2000 ms by
+#                               default: once, on a loaded machine, a starved controller asked
+#                               for safe hold while a collision node was down; here the bridge's
+#                               own watchdog is what the tests exercise)
 NOMINAL_CEILING_8_N = 100.0   # robot tau_max of cable 8 [N]
 RECOVERY_S = 2.0               # monitor and arbiter: shorter recovery, shorter test
 LOSS_RATIO = 0.05              # the loss rate the core study supports fully (loss_study.py)
@@ -42,10 +47,12 @@ STREAMS = {names.TORQUE_COMMAND: JointState, names.WINCH_JOINT_STATES: JointStat
 
 def _fault_cell(scenario: str, tmp_path, overrides: dict | None = None) -> CellUnderTest:
     """The cell of ``scenario`` with the fault tests' timing (LOCKSTEP_TIMEOUT_MS, WATCHDOG_MS,
-    MANAGEMENT_TIMEOUT_MS) and per-node ``overrides`` on top."""
+    MANAGEMENT_TIMEOUT_MS, INPUT_TIMEOUT_MS, SAFE_HOLD_AFTER_MS) and per-node ``overrides``."""
     timing = {'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS,
                             'watchdog_ms': WATCHDOG_MS},
-              'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS}}
+              'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS,
+                             'input_timeout_ms': INPUT_TIMEOUT_MS,
+                             'safe_hold_after_ms': SAFE_HOLD_AFTER_MS}}
     for node, values in (overrides or {}).items():
         timing[node] = {**timing.get(node, {}), **values}
     return CellUnderTest(cell_specs(scenario, tmp_path, timing), tmp_path)
