@@ -5,9 +5,21 @@ Eq. (1) `e_ddot + Kd e_dot + Kp e + Ki int(e) = 0` with `e = q_d - q` gives
 (the paper's eq. (2) prints the error signs flipped, which diverges; docs/ARCHITECTURE.md).
 Eq. (3): `Gamma_c = I_m q_ddot_cmd + f_s sign(q_dot_d) + f_v q_dot_d` [N m]. Eq. (7):
 `Gamma = sat(r_d tau_d + k_fb Gamma_c)` at +-torque_limit, with `k_fb` the per-cable feedback
-factor of the management command (Strategy 1). Anti-windup: the integral does not grow while
-the output is saturated in the error's direction, its increment is scaled by `k_fb` (frozen
-while the loop is faded out) and `Ki I_m int(e)` is bounded by the torque limit.
+factor of the management command (Strategy 1).
+
+Beyond the paper, a faded cable keeps following the trajectory (docs/ARCHITECTURE.md):
+`Gamma = sat(r_d tau_d + k_fb Gamma_c + (1 - k_fb) Gamma_f)` with
+`Gamma_f = I_m (kr (q_dot_d - q_dot) + kr^2/4 min(q_d - q, 0)) + f_s sign(q_dot_d) + f_v q_dot_d`.
+A non-backdrivable drive cannot be dragged into the pay-out the trajectory asks of a released
+cable (it slips at the cable's excess torque over the backdrive damping), so eq. (7) alone lets
+the trajectory tension it. `Gamma_f` pays that out actively: it follows q_dot_d and corrects a
+drum lagging behind the pay-out (q > q_d, critically damped with the rate gain), but never
+pulls back a drum paid out beyond q_d, so a hand's extra path length still only slips out
+against the brake. `kr = 0` (term off) is eq. (7) exactly.
+
+Anti-windup: the integral does not grow while the output is saturated in the error's direction,
+its increment is scaled by `k_fb` (frozen while the loop is faded out) and `Ki I_m int(e)` is
+bounded by the torque limit.
 """
 
 import dataclasses
@@ -19,19 +31,24 @@ from cdpr_msgs_py.yaml_fields import ConfigError
 
 # Default: triple real pole at -60 rad/s (about 10 Hz), critically damped.
 _DEFAULT_POLE = 60.0
+# Faded-cable following: double pole at -50 rad/s; 200 1/s makes the encoder's rate quantum
+# (0.05 rad/s) chatter the drive in and out of its brake band, 50 1/s lags the pay-out.
+_DEFAULT_FOLLOW_GAIN = 100.0
 
 
 @dataclasses.dataclass(frozen=True)
 class JointGains:
-    """PID gains on the winch angle: kp [1/s^2], kd [1/s], ki [1/s^3] (all >= 0)."""
+    """PID gains on the winch angle: kp [1/s^2], kd [1/s], ki [1/s^3]; faded-cable following
+    gain kr [1/s] (all >= 0; kr = 0 is the paper's eq. (7))."""
 
     kp: float = 3.0 * _DEFAULT_POLE ** 2
     kd: float = 3.0 * _DEFAULT_POLE
     ki: float = _DEFAULT_POLE ** 3
+    kr: float = _DEFAULT_FOLLOW_GAIN
 
     def __post_init__(self):
         """Refuse negative or non-finite gains (ConfigError naming the gain)."""
-        for name in ('kp', 'kd', 'ki'):
+        for name in ('kp', 'kd', 'ki', 'kr'):
             value = getattr(self, name)
             if isinstance(value, bool) or not np.isfinite(value) or value < 0.0:
                 raise ConfigError(f'gains.{name}', f'must be a finite number >= 0, got {value}')
@@ -87,9 +104,14 @@ class JointController:
                               self._integral_bound)
         q_ddot_cmd = (q_ddot_d + gains.kd * (q_dot_d - q_dot) + gains.kp * error
                       + gains.ki * integral)
-        gamma_c = (self._inertia * q_ddot_cmd + self._coulomb * np.sign(q_dot_d)
-                   + self._viscous * q_dot_d)
+        friction = self._coulomb * np.sign(q_dot_d) + self._viscous * q_dot_d
+        gamma_c = self._inertia * q_ddot_cmd + friction
         raw = self._drum * tau_d + feedback_factor * gamma_c
+        if gains.kr > 0.0:
+            behind_payout = np.minimum(error, 0.0)
+            gamma_follow = self._inertia * (gains.kr * (q_dot_d - q_dot)
+                                            + 0.25 * gains.kr ** 2 * behind_payout) + friction
+            raw = raw + (1.0 - feedback_factor) * gamma_follow
         saturated = np.abs(raw) > self._limit
         winding_up = saturated & (np.sign(raw) == np.sign(error))
         self._integral = np.where(winding_up, self._integral, integral)

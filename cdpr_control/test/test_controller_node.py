@@ -161,6 +161,10 @@ def test_gain_parameters_are_validated_and_applied(graph):
     accepted = controller.set_parameters([Parameter('gains.kp', value=900.0)])[0]
     assert accepted.successful
     assert controller._core.gains.kp == 900.0
+    negative_rate = controller.set_parameters([Parameter('gains.kr', value=-5.0)])[0]
+    assert not negative_rate.successful
+    assert controller.set_parameters([Parameter('gains.kr', value=0.0)])[0].successful
+    assert controller._core.gains.kr == 0.0
     read_only = controller.set_parameters([Parameter('trajectory', value='other')])[0]
     assert not read_only.successful
 
