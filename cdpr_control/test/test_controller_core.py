@@ -6,6 +6,7 @@ import pytest
 from cdpr_control import benchmarks
 from cdpr_control.controller_core import ControllerCore, ControllerInputError
 from cdpr_control.elastostatics import motor_angle, unstretched_length
+from cdpr_control.joint_control import JointGains
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.tension import TdaStatus
 from cdpr_control.trajectory import Trajectory
@@ -64,7 +65,7 @@ def test_management_command_is_applied(robot, trajectory):
     factor[7] = 0.0
     tau_max = np.full(8, 100.0)
     tau_max[7] = 2.0
-    core = ControllerCore(robot, trajectory)
+    core = ControllerCore(robot, trajectory, JointGains(kr=0.0))      # the paper's eq. (7)
     managed = core.step(20.0, np.zeros(8), np.zeros(8),
                         ManagementCommand(20_000_000_000, delta_q, factor, tau_max))
     assert managed.tau_d[7] <= 2.0 + 1e-6
