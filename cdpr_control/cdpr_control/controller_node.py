@@ -62,9 +62,10 @@ PARAMS = (
                   0.0, 1e5),
     ParameterSpec('gains.ki', _DEFAULT_GAINS.ki, 'joint PID integral gain, eq. (1)', '1/s^3',
                   0.0, 1e10),
-    ParameterSpec('gains.kr', _DEFAULT_GAINS.kr, 'rate-following gain of a cable whose feedback '
-                  'is faded (k_fb < 1): Gamma += (1 - k_fb) (I_m kr (q_dot_d - q_dot) + friction '
-                  'feed-forward); 0 = the paper\'s eq. (7)', '1/s', 0.0, 1e4),
+    ParameterSpec('gains.kr', _DEFAULT_GAINS.kr, 'following gain of a cable whose feedback is '
+                  'faded (k_fb < 1): (1 - k_fb) (I_m (kr (q_dot_d - q_dot) + kr^2/4 min(q_d - q, '
+                  '0)) + friction feed-forward) added to eq. (7); 0 = the paper\'s eq. (7)',
+                  '1/s', 0.0, 1e4),
     ParameterSpec('management_delay_ticks', 2, 'a tick uses the management command stamped '
                   'this many ticks earlier', 'ticks', 0, 100, read_only=True),
     ParameterSpec('wait_for_management', True, 'park a tick until its management command '
