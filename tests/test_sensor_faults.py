@@ -5,21 +5,26 @@ reported as `sensor_fault` with its kind and re-admitted (`sensor_recovered`); n
 for a collision, no management starts, and nothing non-finite is published.
 """
 
+from pathlib import Path
+
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 
-from fault_utils import CellUnderTest, activate_bridge, cell_specs, non_finite_in
+from fault_utils import CellUnderTest, activate_bridge, cell_specs, non_finite_in, stamp_ns
+from cdpr_bringup.cell import TAIL_TICKS_NS
 from cdpr_hw_bridge.bridge_node import FINISHED_QOS
 from cdpr_msgs_py import names
 from cdpr_msgs_py.events import read_events
+from cdpr_msgs_py.scenario import load_scenario
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(120)]
 CELL = ['hw_bridge', 'controller', 'monitor', 'arbiter']
 STREAMS = {names.CABLES_MEASURED: JointState, names.COLLISION_RESIDUALS: Float64MultiArray,
            names.MANAGEMENT_COMMAND: JointState}
 FAULTS = {1: 'dropout', 3: 'stuck', 5: 'spike', 7: 'nan'}
+DURATION_S = load_scenario(Path(__file__).parent / 'scenarios' / 'sensor_faults.yaml').duration
 
 
 def test_sensor_faults_are_reported_never_as_collisions(tmp_path):
@@ -33,6 +38,12 @@ def test_sensor_faults_are_reported_never_as_collisions(tmp_path):
         activate_bridge(watcher, specs, cell.group.check_alive)
         watcher.wait_until(lambda: any(m.data for m in finished), 90, 'hw_bridge finished',
                            cell.group.check_alive)
+        # the monitor and arbiter may lag the bridge (a loaded machine): their events and
+        # streams are complete once the management command answers the last ticks
+        commands = cell.streams[names.MANAGEMENT_COMMAND]
+        last_ns = round(DURATION_S * 1e9) - TAIL_TICKS_NS
+        watcher.wait_until(lambda: commands and stamp_ns(commands[-1]) >= last_ns, 30,
+                           'the management command of the last tick', cell.group.check_alive)
         events_file = tmp_path / 'events.jsonl'
 
         def recovered():

@@ -216,13 +216,20 @@ def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> in
     """Init rclpy, build the node(s), spin them in one :class:`LeanExecutor`, shut down.
 
     SIGINT and SIGTERM both shut the context down through rclpy's signal handlers (installed
-    for both here), which ends the spin cleanly: the exit code is then 0. The nodes are
-    destroyed and rclpy shut down whatever happens. Returns the exit code.
+    for both here), which ends the spin cleanly: the exit code is then 0, also when the signal
+    comes while the nodes are still being built (their next rcl call then fails on the shut
+    down context). The nodes are destroyed and rclpy shut down whatever happens. Returns the
+    exit code.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
     nodes = []
     try:
-        made = node_factory()
+        try:
+            made = node_factory()
+        except Exception:
+            if rclpy.ok():
+                raise
+            return 0        # stopped during start-up
         nodes = [made] if isinstance(made, Node) else list(made)
         executor = make_executor()
         for node in nodes:

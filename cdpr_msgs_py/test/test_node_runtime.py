@@ -159,6 +159,34 @@ def test_run_node_exits_cleanly_on_signal(signal_name):
             process.wait()
 
 
+# a node factory that takes a signal half-way through building its node (the signal lands
+# before its next rcl call, as when a node is stopped while it starts up)
+STOPPED_WHILE_STARTING = textwrap.dedent('''
+    import os, signal, sys
+    from rclpy.node import Node
+    from std_msgs.msg import Bool
+    from cdpr_msgs_py.node_runtime import run_node
+
+    def make():
+        node = Node('run_node_test')
+        os.kill(os.getpid(), signal.SIGNAL_NAME)
+        node.create_publisher(Bool, 'after_the_signal', 1)
+        print('built', flush=True)
+        return node
+
+    sys.exit(run_node(make))
+''')
+
+
+@pytest.mark.parametrize('signal_name', ['SIGTERM', 'SIGINT'])
+def test_run_node_exits_cleanly_on_a_signal_during_start_up(signal_name):
+    result = subprocess.run(
+        [sys.executable, '-c', STOPPED_WHILE_STARTING.replace('SIGNAL_NAME', signal_name)],
+        capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    assert result.returncode == 0, result.stderr
+    assert 'built' not in result.stdout and 'Traceback' not in result.stderr
+
+
 # --- LeanExecutor: every entity kind runs, entities made while spinning join ---
 
 def _spin_until(executor, predicate, what, timeout=10.0):
