@@ -107,7 +107,7 @@ class JointController:
         friction = self._coulomb * np.sign(q_dot_d) + self._viscous * q_dot_d
         gamma_c = self._inertia * q_ddot_cmd + friction
         raw = self._drum * tau_d + feedback_factor * gamma_c
-        if gains.kr > 0.0:
+        if gains.kr > 0.0 and np.any(feedback_factor < 1.0):     # some cable is faded
             behind_payout = np.minimum(error, 0.0)
             gamma_follow = self._inertia * (gains.kr * (q_dot_d - q_dot)
                                             + 0.25 * gains.kr ** 2 * behind_payout) + friction
