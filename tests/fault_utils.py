@@ -84,8 +84,15 @@ class CellUnderTest:
         watcher = self.watch(topics)
         watcher.wait_for_nodes([f'/{NAMESPACE}/{name}' for name in self.specs], timeout,
                                self.group.check_alive)
+        self.wait_for_watched_streams(topics, timeout)
         activate_bridge(watcher, list(self.specs.values()), self.group.check_alive)
         return watcher
+
+    def wait_for_watched_streams(self, topics, timeout: float = 60.0) -> None:
+        """Wait until the watcher's subscription of each of ``topics`` has a matched publisher
+        (before the bridge starts, so none of their first ticks is missed)."""
+        self.watcher.wait_for_publishers([f'/{NAMESPACE}/{topic}' for topic in topics],
+                                         timeout, self.group.check_alive)
 
     def watch(self, topics: dict[str, type]) -> GraphWatcher:
         """Open the watcher; record ``topics`` ({relative name: type}) and /diagnostics."""

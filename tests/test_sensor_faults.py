@@ -35,6 +35,7 @@ def test_sensor_faults_are_reported_never_as_collisions(tmp_path):
         watcher = cell.watch(STREAMS)
         finished = watcher.collect('/cdpr/hw_bridge/finished', Bool, FINISHED_QOS)
         watcher.wait_for_nodes([f'/cdpr/{n}' for n in CELL], 60, cell.group.check_alive)
+        cell.wait_for_watched_streams(STREAMS)
         activate_bridge(watcher, specs, cell.group.check_alive)
         watcher.wait_until(lambda: any(m.data for m in finished), 90, 'hw_bridge finished',
                            cell.group.check_alive)
@@ -59,7 +60,7 @@ def test_sensor_faults_are_reported_never_as_collisions(tmp_path):
 
     events = read_events(events_file)
     faults = {e['cable']: e['kind'] for e in events if e['event'] == 'sensor_fault'}
-    assert faults == FAULTS
+    assert faults == FAULTS, cell.status_values('cdpr/monitor')   # its pairing drops, if any
     assert {e['cable']: e['kind'] for e in events if e['event'] == 'sensor_recovered'} == FAULTS
     kinds = {e['event'] for e in events}
     assert not kinds & {'collision_detected', 'cable_identified', 'management_started'}, events

@@ -31,6 +31,7 @@ class GraphWatcher:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._messages: dict[str, list[Any]] = {}
+        self._subscriptions: dict[str, Any] = {}
 
     def close(self) -> None:
         """Destroy the node and shut the context down."""
@@ -104,8 +105,17 @@ class GraphWatcher:
             if callback is not None:
                 callback(msg)
 
-        self.node.create_subscription(msg_type, topic, on_message, qos)
+        self._subscriptions[topic] = self.node.create_subscription(msg_type, topic, on_message,
+                                                                   qos)
         return store
+
+    def wait_for_publishers(self, topics, timeout: float = 30.0,
+                            check: Callable[[], None] | None = None) -> None:
+        """Wait until the subscription of each collected topic in ``topics`` has matched a
+        publisher, so that it sees the stream from its first message on."""
+        subscriptions = [self._subscriptions[topic] for topic in topics]
+        self.wait_until(lambda: all(s.get_publisher_count() > 0 for s in subscriptions),
+                        timeout, f'publishers matched on {", ".join(topics)}', check)
 
     def call(self, srv_type: type, name: str, request: Any, timeout: float = 10.0,
              check: Callable[[], None] | None = None) -> Any:
