@@ -261,5 +261,7 @@ def test_push_detected_identified_and_managed_with_lost_measurements(tmp_path):
     kinds = [e['event'] for e in events]
     print(f'{1 - measured / ticks:.3f} of cables/measured lost over {ticks} ticks; {kinds}')
     assert 0.5 * LOSS_RATIO < 1 - measured / ticks < 2 * LOSS_RATIO
-    assert kinds[:3] == ['collision_detected', 'cable_identified', 'management_started'], kinds
+    # release_limited (the pose cannot hold cable 8 at 1 N there) may come before the start
+    steps = [k for k in kinds if k != 'release_limited']
+    assert steps[:3] == ['collision_detected', 'cable_identified', 'management_started'], kinds
     assert events[0]['t'] > 1.0 and events[1]['cable'] == 8 and events[2]['cable'] == 8

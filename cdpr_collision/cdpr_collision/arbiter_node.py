@@ -46,7 +46,7 @@ PARAMS = (
                   read_only=True),
     ParameterSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
     LATEST_ONLY,
-    ParameterSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs',
+    ParameterSpec('pairing_depth', 1000, 'stamps buffered while pairing the three inputs',
                   'stamps', 1, 10000, read_only=True),
     ParameterSpec('mode', 'auto', 'management mode', choices=MODES),
     ParameterSpec('management_time_s', 5.0, 'duration of the s(t) ramps of management', 's',

@@ -54,7 +54,7 @@ PARAMS = (
                   read_only=True),
     ParameterSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
     LATEST_ONLY,
-    ParameterSpec('pairing_depth', 50, 'stamps buffered while pairing the three inputs',
+    ParameterSpec('pairing_depth', 1000, 'stamps buffered while pairing the three inputs',
                   'stamps', 1, 10000, read_only=True),
     ParameterSpec('detection_threshold_n', 5.0, 'T_h, eq. (9)', 'N', 0.1, 1000.0),
     ParameterSpec('detection_samples', 1, 'consecutive ticks above T_h (1 = paper)', 'ticks',
