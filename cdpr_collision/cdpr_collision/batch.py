@@ -15,8 +15,8 @@ with no event. Such a *waiting* monitor stays waiting over quiet ticks, so they 
 tick above T_h or until a recovering record is due to retire (stepped from `RETIRE_MARGIN_S`
 before `t_ended + recovery_time_s` to as long after). The monitor keeps a history of dtau on
 every tick (its learned baseline before a detection): every tick within that history's span
-(:func:`history_span_s`, plus `WARM_UP_MARGIN_S`) before a tick above T_h is stepped too, so
-the history the monitor sees at a detection holds the same ticks. The monitor's sensor-health
+(`MonitorParams.history_span_s`, plus `WARM_UP_MARGIN_S`) before a tick above T_h is stepped
+too, so the history the monitor sees at a detection holds the same ticks. The monitor's sensor-health
 check runs first in every step: a skipped tick must also be one it passes as quiet
 (`SensorHealth.quiet_ticks`: no spike, no low or repeated reading), the ticks it would check
 are stepped, no tick is skipped while a sensor is faulty, and after skipped ticks the check
@@ -110,12 +110,6 @@ def _residuals(tau_m, tau_d, unit_d):
     return dtau, g, f_eq
 
 
-def history_span_s(params) -> float:
-    """How far back [s] the monitor's residual history reaches from a detection at t
-    (`MonitorParams.history_span_s`: its baseline window and its identification lead)."""
-    return params.history_span_s
-
-
 class _Lifecycle:
     """Pending / active collisions, retirement times [s] and faulty sensors (cables 1..8),
     followed through the events."""
@@ -182,7 +176,7 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None,
         raise ValueError('t: expected strictly increasing tick times')
     hot = dtau.max(axis=1) > monitor.params.detection_threshold_n
     health = monitor.sensor_health
-    warm_up_s = history_span_s(monitor.params) + WARM_UP_MARGIN_S
+    warm_up_s = monitor.params.history_span_s + WARM_UP_MARGIN_S
     # the ticks a waiting monitor is stepped on: the hot ticks and the history span before
     # each, the ticks the sensor-health check looks at, and the last one; to carry on, the
     # last history span (so the monitor ends as after stepping every tick)

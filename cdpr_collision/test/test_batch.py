@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cdpr_collision.batch import (
-    g_values_batch, history_span_s, residuals, run_offline, WARM_UP_MARGIN_S)
+    g_values_batch, residuals, run_offline, WARM_UP_MARGIN_S)
 from cdpr_collision.identification import g_values
 from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
 from cdpr_collision.synthetic import contact_residuals
@@ -102,7 +102,7 @@ def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
         np.testing.assert_allclose(getattr(run, name), full, rtol=0.0, atol=1e-12)
         np.testing.assert_array_equal(getattr(run, name)[run.stepped], full[run.stepped])
     if data == 'ticks':     # quiet until the first contact (less the history span): skipped
-        warm_up_s = history_span_s(PARAMS[params]) + WARM_UP_MARGIN_S
+        warm_up_s = PARAMS[params].history_span_s + WARM_UP_MARGIN_S
         assert run.stepped[0] == 0 and t[run.stepped[1]] >= CONTACTS[0][1] - warm_up_s
 
 
@@ -128,7 +128,7 @@ def test_a_run_that_does_not_carry_on_skips_the_quiet_last_span(robot, ticks):
     assert states_per_tick(run, len(t)) == [out.state for out in outputs]
     assert outputs[-1].state.phase == 'recovering'
     full = run_offline(CollisionMonitor(robot), t, tau_m, tau_d, unit_d)
-    last_span = int(np.searchsorted(t, t[-1] - history_span_s(MonitorParams())))
+    last_span = int(np.searchsorted(t, t[-1] - MonitorParams().history_span_s))
     assert full.stepped[-2] == len(t) - 2 and run.stepped[-1] == len(t) - 1
     assert not np.isin(np.arange(last_span, len(t) - 1), run.stepped).any()
     for name in ('dtau', 'g', 'f_eq'):
