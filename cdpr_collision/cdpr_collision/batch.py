@@ -16,8 +16,8 @@ tick above T_h or until a recovering record is due to retire (stepped from `RETI
 before `t_ended + recovery_time_s` to as long after). The monitor keeps a history of dtau on
 every tick (its learned baseline before a detection): every tick within that history's span
 (`MonitorParams.history_span_s`, plus `WARM_UP_MARGIN_S`) before a tick above T_h is stepped
-too, so the history the monitor sees at a detection holds the same ticks. The monitor's sensor-health
-check runs first in every step: a skipped tick must also be one it passes as quiet
+too, so the history the monitor sees at a detection holds the same ticks. The monitor's
+sensor-health check runs first in every step: a skipped tick must also be one it passes as quiet
 (`SensorHealth.quiet_ticks`: no spike, no low or repeated reading), the ticks it would check
 are stepped, no tick is skipped while a sensor is faulty, and after skipped ticks the check
 takes their last reading (`SensorHealth.skip_quiet`). Pending and active collisions and
