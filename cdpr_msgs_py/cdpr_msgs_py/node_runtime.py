@@ -33,6 +33,9 @@ from rclpy.waitable import NumberOfEntities
 from cdpr_msgs_py.qos import SENSOR_QOS_CHOICES
 
 _INT64_MIN, _INT64_MAX = -2 ** 63, 2 ** 63 - 1
+#: entity kinds in the order their ready callbacks run (LeanExecutor)
+_KINDS = ('guard_condition', 'subscription', 'timer', 'service', 'client')
+_KINDS_BUT_SERVICES = tuple(kind for kind in _KINDS if kind != 'service')
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -48,21 +51,24 @@ class LeanExecutor(SingleThreadedExecutor):
     through rclpy's generic machinery, so they behave as in the base class.
     The waitables (in our nodes: the QoS-event handlers rclpy gives every publisher and
     subscription, e.g. 'incompatible QoS' warnings) join the wait set at most every
-    ``waitable_period_s`` of wall time (their status stays set until taken, so none is lost:
-    they are handled that much later), because re-adding and polling them per spin cost more
-    than the 1 kHz callbacks. With ``take_all`` a ready subscription is drained (every queued
+    ``waitable_period_s`` of wall time, and the services (parameter, lifecycle, type
+    description: ~8 per node) at most every ``service_period_s`` (their status and requests
+    stay queued until taken, so none is lost: they are handled that much later), because
+    re-adding and polling them per spin cost more than the 1 kHz callbacks. With ``take_all`` a ready subscription is drained (every queued
     message taken in one go; rclpy takes one per wait), which suits a recorder. Callback groups
     are not consulted: one thread runs one callback at a time.
     """
 
     def __init__(self, *, context=None, waitable_period_s: float = 0.05,
-                 take_all: bool = False) -> None:
+                 service_period_s: float = 0.005, take_all: bool = False) -> None:
         super().__init__(context=context)
         self._take_limit = 1_000_000 if take_all else 1
         self._stale = True
         self._wait_set = None
         self._waitable_period_ns = int(waitable_period_s * 1e9)
+        self._service_period_ns = int(service_period_s * 1e9)
         self._next_waitables_ns = 0
+        self._next_services_ns = 0
 
     def wake(self) -> None:
         """An entity or node was added or removed: rebuild the wait set before the next wait."""
@@ -81,6 +87,7 @@ class LeanExecutor(SingleThreadedExecutor):
 
     def _rebuild(self) -> None:
         self._stale = False
+        self._coroutine = {}        # callback -> is a coroutine function
         nodes = self.get_nodes()
         self._subscriptions = [s for n in nodes for s in n.subscriptions]
         self._timers = [t for n in nodes for t in n.timers]
@@ -116,7 +123,41 @@ class LeanExecutor(SingleThreadedExecutor):
             self._rebuild()
         if isinstance(timeout_sec, TimeoutObject):
             timeout_sec = timeout_sec.timeout
+        now_ns = time.monotonic_ns()
+        with_waitables = now_ns >= self._next_waitables_ns
+        if with_waitables:
+            self._next_waitables_ns = now_ns + self._waitable_period_ns
         wait_set = self._wait_set
+        ready = None
+        if now_ns < self._next_services_ns:
+            # quick look without the services; wait with them only when nothing is ready
+            self._fill(wait_set, False, with_waitables)
+            wait_set.wait(0)
+            ready = self._ready(wait_set, with_waitables)
+        if ready is None:
+            self._next_services_ns = now_ns + self._service_period_ns
+            self._fill(wait_set, True, with_waitables)
+            wait_set.wait(timeout_sec_to_nsec(timeout_sec))
+            ready = self._ready(wait_set, with_waitables, services=True) or {}
+        if self._is_shutdown:
+            return
+        ready_guards = ready.get('guard_condition', ())
+        if not self._context.ok() or self._sigint_gc.handle.pointer in ready_guards:
+            # rclpy shuts the context down from its signal thread after it triggered the
+            # guard: waiting for that could block for ever, the signal alone means stop
+            raise ExternalShutdownException()
+        for waitable in ready.get('waitable', ()):
+            self.create_task(waitable.execute, waitable.take_data())
+        for kind in _KINDS:
+            by_pointer = self._by_pointer[kind]
+            for pointer in ready.get(kind, ()):
+                entity = by_pointer.get(pointer)
+                if entity is not None and not self._stale:
+                    self._execute(kind, entity)
+
+    def _fill(self, wait_set, services: bool, waitables: bool) -> None:
+        """Put the entities into the (cleared) wait set: always subscriptions, timers,
+        clients and guard conditions; the services and the waitables when asked."""
         wait_set.clear_entities()
         for entity in self._subscriptions:
             wait_set.add_subscription(entity.handle)
@@ -124,36 +165,23 @@ class LeanExecutor(SingleThreadedExecutor):
             wait_set.add_timer(entity.handle)
         for entity in self._clients:
             wait_set.add_client(entity.handle)
-        for entity in self._services:
-            wait_set.add_service(entity.handle)
         for entity in self._guards:
             wait_set.add_guard_condition(entity.handle)
-        now_ns = time.monotonic_ns()
-        with_waitables = now_ns >= self._next_waitables_ns
-        if with_waitables:
-            self._next_waitables_ns = now_ns + self._waitable_period_ns
+        if services:
+            for entity in self._services:
+                wait_set.add_service(entity.handle)
+        if waitables:
             for waitable in self._waitables:
                 waitable.add_to_wait_set(wait_set)
-        wait_set.wait(timeout_sec_to_nsec(timeout_sec))
-        if self._is_shutdown:
-            return
-        ready_guards = wait_set.get_ready_entities('guard_condition')
-        if not self._context.ok() or self._sigint_gc.handle.pointer in ready_guards:
-            # rclpy shuts the context down from its signal thread after it triggered the
-            # guard: waiting for that could block for ever, the signal alone means stop
-            raise ExternalShutdownException()
-        if with_waitables:
-            for waitable in self._waitables:
-                if waitable.is_ready(wait_set):
-                    self.create_task(waitable.execute, waitable.take_data())
-        for kind in ('guard_condition', 'subscription', 'timer', 'service', 'client'):
-            by_pointer = self._by_pointer[kind]
-            ready = (ready_guards if kind == 'guard_condition'
-                     else wait_set.get_ready_entities(kind))
-            for pointer in ready:
-                entity = by_pointer.get(pointer)
-                if entity is not None and not self._stale:
-                    self._execute(kind, entity)
+
+    def _ready(self, wait_set, waitables: bool, services: bool = False) -> dict | None:
+        """{kind: ready handle pointers (kind 'waitable': the ready waitables)} after a wait,
+        None when nothing is ready."""
+        ready = {kind: wait_set.get_ready_entities(kind)
+                 for kind in (_KINDS if services else _KINDS_BUT_SERVICES)}
+        if waitables:
+            ready['waitable'] = [w for w in self._waitables if w.is_ready(wait_set)]
+        return ready if any(ready.values()) else None
 
     def _execute(self, kind: str, entity) -> None:
         """Run the callback of one ready entity (a destroyed one is skipped)."""
@@ -196,7 +224,10 @@ class LeanExecutor(SingleThreadedExecutor):
     def _call(self, callback, *args) -> None:
         if callback is None:
             return
-        if inspect.iscoroutinefunction(callback):
+        coroutine = self._coroutine.get(callback)
+        if coroutine is None:       # inspect's check costs more than most 1 kHz callbacks
+            coroutine = self._coroutine[callback] = inspect.iscoroutinefunction(callback)
+        if coroutine:
             self.create_task(callback, *args)
         else:
             callback(*args)

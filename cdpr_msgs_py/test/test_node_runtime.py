@@ -336,3 +336,65 @@ def test_a_latest_only_reader_skips_a_backlog(context):
         publisher.publish(Int32(data=number))
     _spin_until(executor, lambda: 4 in received, 'the newest message')
     assert received == [4]
+
+
+def test_lean_executor_serves_a_service_behind_a_busy_subscription(context):
+    """Services join the wait set every service_period_s only; a stream that keeps a
+    subscription ready at every spin must not starve them."""
+    import time
+
+    from std_msgs.msg import Int32
+    from std_srvs.srv import SetBool
+
+    from cdpr_msgs_py.node_runtime import LeanExecutor
+
+    node = Node('lean_busy', context=context)
+    executor = LeanExecutor(context=context, service_period_s=0.02)
+    executor.add_node(node)
+    received, served = [], []
+    node.create_subscription(Int32, 'busy', lambda msg: received.append(msg.data), 10)
+    publisher = node.create_publisher(Int32, 'busy', 10)
+    node.create_service(SetBool, 'busy_toggle',
+                        lambda request, response: served.append(request.data) or response)
+    client = node.create_client(SetBool, 'busy_toggle')
+    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    _spin_until(executor, client.service_is_ready, 'service discovery')
+    future = client.call_async(SetBool.Request(data=True))
+    deadline = time.monotonic() + 10.0
+    while not future.done():
+        assert time.monotonic() < deadline, 'the service starved behind the subscription'
+        publisher.publish(Int32(data=len(received)))     # ready at every spin
+        executor.spin_once(timeout_sec=1.0)
+    assert served == [True] and len(received) > 0
+
+
+def test_lean_executor_blocking_spin_serves_a_request_at_once(context):
+    """A spin that finds nothing ready waits with the services in the wait set."""
+    import threading
+    import time
+
+    from std_srvs.srv import SetBool
+
+    from cdpr_msgs_py.node_runtime import LeanExecutor
+
+    server = Node('lean_server', context=context)
+    executor = LeanExecutor(context=context, service_period_s=3600.0)
+    executor.add_node(server)
+    server.create_service(SetBool, 'idle_toggle', lambda request, response: response)
+    executor.spin_once(timeout_sec=0)       # services polled now: next poll in an hour
+    client_node = Node('lean_client', context=context)
+    client = client_node.create_client(SetBool, 'idle_toggle')
+    assert client.wait_for_service(timeout_sec=10.0)
+    client_executor = LeanExecutor(context=context)
+    client_executor.add_node(client_node)
+    served = threading.Event()
+    thread = threading.Thread(target=lambda: (executor.spin_once(timeout_sec=30.0),
+                                              served.set()))
+    thread.start()
+    future = client.call_async(SetBool.Request(data=True))
+    start = time.monotonic()
+    while not future.done():
+        assert time.monotonic() - start < 10.0, 'request not served by the blocking spin'
+        client_executor.spin_once(timeout_sec=0.05)
+    assert served.wait(10.0)
+    thread.join(10.0)
