@@ -34,6 +34,7 @@ from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
+from cdpr_msgs_py.management import ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
     LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
@@ -114,7 +115,7 @@ class ArbiterNode(Node):
                                  qos.sensor_stream('reliable', values['latest_only']), raw=True)
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._pose_cdr = PoseStampedCdr()
-        self._command_cdr = JointStateCdr(names.CABLE_NAMES)
+        self._command_cdr = ManagementCommandCdr()
         sensor_qos = qos.sensor_stream(values['sensor_qos'], values['latest_only'])
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_measured,
                                  sensor_qos, raw=True)
@@ -199,9 +200,7 @@ class ArbiterNode(Node):
             command, events = self._core.step(stamp / NS_PER_S, samples['residuals'],
                                               measured['effort'], measured['position'],
                                               *samples['pose'], stamp_ns=stamp)
-            self._command_pub.publish(self._command_cdr.encode(
-                command.stamp_ns, position=command.delta_q, velocity=command.feedback_factor,
-                effort=command.tau_max))
+            self._command_pub.publish(self._command_cdr.encode(command))
             self.commands_sent += 1
             self._events.write(events)
             self._publish_managed(stamp)

@@ -39,7 +39,7 @@ from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
-from cdpr_msgs_py.management import ManagementCommand
+from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
     LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
@@ -160,7 +160,7 @@ class MonitorNode(Node):
                                  lambda raw: self._on_tensions('desired', raw), sensor_qos,
                                  raw=True)
         self._pose_cdr = PoseStampedCdr()
-        self._management_cdr = JointStateCdr(names.CABLE_NAMES)
+        self._management_cdr = ManagementCommandCdr()
         self.create_subscription(PoseStamped, names.DESIRED_POSE, self._on_pose, sensor_qos,
                                  raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
@@ -225,13 +225,11 @@ class MonitorNode(Node):
     def _on_management(self, raw: bytes) -> None:
         """A serialised management JointState (layout: cdpr_msgs_py.management)."""
         try:
-            stamp_ns, arrays = self._management_cdr.decode(raw)
-            command = ManagementCommand(stamp_ns, arrays['position'], arrays['velocity'],
-                                        arrays['effort'])
+            command = self._management_cdr.decode(raw)
         except MessageError as error:
             self._refuse('management', error)
             return
-        if not self._in_time(stamp_ns):
+        if not self._in_time(command.stamp_ns):
             return
         self._command = command
         nominal = self._robot.tension_max

@@ -35,7 +35,7 @@ from cdpr_control.tension import TdaStatus
 from cdpr_control.trajectory import Trajectory
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr, TwistStampedCdr
-from cdpr_msgs_py.management import ManagementCommand
+from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
     LATEST_ONLY, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
@@ -126,7 +126,7 @@ class ControllerNode(Node):
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._torque_cdr = JointStateCdr(names.WINCH_NAMES, ('effort',))
         self._desired_cdr = JointStateCdr(names.CABLE_NAMES)
-        self._management_cdr = JointStateCdr(names.CABLE_NAMES)
+        self._management_cdr = ManagementCommandCdr()
         self._pose_cdr = PoseStampedCdr()
         self._twist_cdr = TwistStampedCdr()
         self._torque_pub = self.create_publisher(JointState, names.TORQUE_COMMAND, qos.STREAM)
@@ -230,13 +230,11 @@ class ControllerNode(Node):
     def _on_management(self, raw: bytes) -> None:
         """A serialised management JointState (layout: cdpr_msgs_py.management)."""
         try:
-            stamp_ns, arrays = self._management_cdr.decode(raw)
-            command = ManagementCommand(stamp_ns, arrays['position'], arrays['velocity'],
-                                        arrays['effort'])
+            command = self._management_cdr.decode(raw)
         except MessageError as error:
             self._refuse('management', error)
             return
-        if not self._in_time(stamp_ns):
+        if not self._in_time(command.stamp_ns):
             return
         self._pairing.add(command)
         if self._parked is not None:

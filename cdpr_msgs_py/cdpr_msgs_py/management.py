@@ -12,7 +12,8 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from cdpr_msgs_py.convert import (
-    OutOfRangeError, checked_vector, arrays_to_joint_state, joint_state_to_arrays, stamp_to_ns)
+    JointStateCdr, OutOfRangeError, checked_vector, arrays_to_joint_state, joint_state_to_arrays,
+    stamp_to_ns)
 from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
 
 
@@ -91,11 +92,17 @@ class ManagementCommand:
     @classmethod
     def from_msg(cls, msg: JointState) -> 'ManagementCommand':
         """Decode and validate a management JointState (MessageError subclasses on bad input)."""
-        arrays = joint_state_to_arrays(msg, CABLE_NAMES)
+        return cls._from_arrays(stamp_to_ns(msg.header.stamp),
+                                joint_state_to_arrays(msg, CABLE_NAMES))
+
+    @classmethod
+    def _from_arrays(cls, stamp_ns: int, arrays: dict) -> 'ManagementCommand':
+        """The command of decoded JointState arrays (finite, (8,), in cable order: checked by
+        the decoder), its factors and ceilings checked here."""
         _check_factor(arrays['velocity'], 'velocity')
         _check_tau_max(arrays['effort'], 'effort')
         command = object.__new__(cls)  # fields validated above: skip the re-validation
-        object.__setattr__(command, 'stamp_ns', stamp_to_ns(msg.header.stamp))
+        object.__setattr__(command, 'stamp_ns', stamp_ns)
         for field, key in (('delta_q', 'position'), ('feedback_factor', 'velocity'),
                            ('tau_max', 'effort')):
             arrays[key].setflags(write=False)
@@ -111,3 +118,21 @@ class ManagementCommand:
                 and np.array_equal(self.tau_max, other.tau_max))
 
     __hash__ = None
+
+
+class ManagementCommandCdr:
+    """Serialised management JointState <-> :class:`ManagementCommand` (the nodes' raw
+    subscriptions and publisher), validated as :meth:`ManagementCommand.from_msg`."""
+
+    def __init__(self):
+        self._cdr = JointStateCdr(CABLE_NAMES)
+
+    def encode(self, command: ManagementCommand) -> bytes:
+        """The serialised JointState of ``command``."""
+        return self._cdr.encode(command.stamp_ns, position=command.delta_q,
+                                velocity=command.feedback_factor, effort=command.tau_max)
+
+    def decode(self, raw: bytes) -> ManagementCommand:
+        """The command of a serialised JointState; raises a MessageError subclass naming the
+        field of a malformed one."""
+        return ManagementCommand._from_arrays(*self._cdr.decode(raw))

@@ -8,11 +8,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import MultiArrayDimension
 
 from cdpr_msgs_py import convert as cv
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
-from cdpr_msgs_py.management import ManagementCommand
+from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.names import CABLE_NAMES
 from cdpr_msgs_py.residuals import DATA_LENGTH, LAYOUT, Residuals
 
@@ -32,6 +33,11 @@ def test_management_round_trip(ns, delta_q, factor, tau_max):
     back = ManagementCommand.from_msg(msg)
     assert back == command
     assert not back.tau_max.flags.writeable
+    cdr = ManagementCommandCdr()
+    raw = cdr.encode(command)
+    assert ManagementCommand.from_msg(deserialize_message(raw, type(msg))) == command
+    decoded = cdr.decode(raw)
+    assert decoded == command and not decoded.feedback_factor.flags.writeable
 
 
 def test_management_nominal():
@@ -69,6 +75,8 @@ def test_management_from_bad_msg(change, error, match):
     change(msg)
     with pytest.raises(error, match=match):
         ManagementCommand.from_msg(msg)
+    with pytest.raises(error, match=match):     # the same from the nodes' raw subscription
+        ManagementCommandCdr().decode(serialize_message(msg))
 
 
 def test_management_constructor_validates():
