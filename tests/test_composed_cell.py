@@ -35,4 +35,7 @@ def test_the_composed_cell_writes_the_events_of_the_multi_process_cell(tmp_path)
         np.testing.assert_array_equal(getattr(composed, name)[rows[0]],
                                       getattr(separate, name)[rows[1]], err_msg=name)
     assert composed.t[-1] == pytest.approx(3.0, abs=0.1)
+    # the start gate (cdpr_msgs_py.start_gate): every stream, the arbiter's and the
+    # controller's too, has tick 0 in the bag (each stream's writer matched before it)
+    assert composed.t[0] == 0.0 and separate.t[0] == 0.0
     assert (tmp_path / 'composed' / 'bridge_stats.json').is_file()

@@ -29,6 +29,23 @@ def test_missing_endpoints_names_node_verb_and_topic():
     assert missing_endpoints(specs, lookup(seen_pub), lookup(seen_sub)) == []
 
 
+def test_every_stream_writer_is_gated_before_the_first_tick(tmp_path):
+    """cell_nodes: each node's expected_subscribers counts the table's subscribers of its
+    streams; the bridge waits for every other node that has some (cdpr_msgs_py.start_gate)."""
+    specs = cell_specs('fault_hold', tmp_path, record=True)
+    ready = []
+    for spec in specs:
+        counts = {topic: sum(topic in other.subscribes for other in specs)
+                  for topic in spec.publishes}
+        expected = ' '.join(f'{topic}={n}' for topic, n in counts.items() if n)
+        assert spec.parameters.get('expected_subscribers', '') == expected, spec.name
+        if expected and spec.executable != 'hw_bridge':
+            ready.append(spec.name)
+    bridge = next(spec for spec in specs if spec.executable == 'hw_bridge')
+    assert sorted(bridge.parameters['expected_ready'].split()) == sorted(ready)
+    assert {'controller', 'monitor', 'arbiter'} <= set(ready)
+
+
 @pytest.mark.graph
 def test_every_node_has_exactly_the_streams_of_the_table(tmp_path):
     specs = cell_specs('fault_hold', tmp_path, record=True)

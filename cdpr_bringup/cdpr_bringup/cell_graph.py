@@ -19,9 +19,9 @@ from cdpr_msgs_py.paths import share_dir
 
 #: The per-tick data streams each cell executable publishes and subscribes (relative names),
 #: plus the arbiter's latched `management/managed` (the monitor waits for it before its first
-#: tick). The runner waits until the graph shows all of them before the bridge ticks, so no
-#: node misses the first ticks; tests/test_stream_endpoints.py checks the table against the
-#: live graph.
+#: tick). The runner waits until the graph shows all of them, and the bridge's first tick until
+#: every writer is matched (cdpr_msgs_py.start_gate), so no node misses the first ticks;
+#: tests/test_stream_endpoints.py checks the table against the live graph.
 STREAM_ENDPOINTS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     'hw_bridge': ((names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.PLATFORM_POSE,
                    names.SIM_CONTACT, names.SIM_CONTACT_POINT), (names.TORQUE_COMMAND,)),
@@ -117,14 +117,22 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
     if record and out_dir is not None:
         nodes.append(NodeSpec('cdpr_bringup', 'recorder', 'recorder', sim_time,
                               ('--output', str(out_dir / 'bag'))))
+    ready = []
+    for spec in nodes:
+        expected = expected_subscribers(spec, nodes)
+        if expected:
+            spec.parameters['expected_subscribers'] = expected
+            if spec.executable != 'hw_bridge':
+                ready.append(spec.name)
     bridge = next(spec for spec in nodes if spec.executable == 'hw_bridge')
-    bridge.parameters['expected_subscribers'] = expected_subscribers(bridge, nodes)
+    bridge.parameters['expected_ready'] = ' '.join(ready)
     return nodes
 
 
 def expected_subscribers(publisher: NodeSpec, nodes: list[NodeSpec]) -> str:
     """'topic=count ...' for each stream ``publisher`` publishes: how many of ``nodes``
-    subscribe it (the bridge's start gate, parameter ``expected_subscribers``)."""
+    subscribe it (the start gate, parameter ``expected_subscribers``, cdpr_msgs_py.start_gate:
+    the bridge's first tick waits for these matches of every node's writers)."""
     counts = {topic: sum(topic in spec.subscribes for spec in nodes)
               for topic in publisher.publishes}
     return ' '.join(f'{topic}={count}' for topic, count in counts.items() if count)

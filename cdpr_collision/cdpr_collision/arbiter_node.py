@@ -36,8 +36,10 @@ from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.management import ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
-    LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
+    EXPECTED_SUBSCRIBERS, LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec,
+    declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
+from cdpr_msgs_py.start_gate import ReadyAnnouncer
 from cdpr_msgs_py.residuals import Residuals
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
@@ -76,6 +78,7 @@ PARAMS = (
                   's', 0.05, 60.0, read_only=True),
     SENSOR_QOS,
     TIME_JUMP_TOLERANCE,
+    EXPECTED_SUBSCRIBERS,
 )
 
 
@@ -101,6 +104,9 @@ class ArbiterNode(Node):
                                                       qos.DIAGNOSTICS)
         self._managed_pub = self.create_publisher(DiagnosticArray, names.MANAGED_CABLES,
                                                   qos.STATE)
+        self.ready = ReadyAnnouncer(self, {names.MANAGEMENT_COMMAND: self._command_pub,
+                                           names.MANAGED_CABLES: self._managed_pub},
+                                    values['expected_subscribers'])
         self._published_managed = ()
         self._managed_pub.publish(managed_cables.to_msg(0, ()))
         self._managed_stamp_ns = 0

@@ -41,8 +41,10 @@ from cdpr_msgs_py.convert import (
     Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
-    LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
+    EXPECTED_SUBSCRIBERS, LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec,
+    declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
+from cdpr_msgs_py.start_gate import ReadyAnnouncer
 from cdpr_msgs_py.residuals import Residuals
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
@@ -109,6 +111,7 @@ PARAMS = (
                   0.0, 60.0, read_only=True),
     SENSOR_QOS,
     TIME_JUMP_TOLERANCE,
+    EXPECTED_SUBSCRIBERS,
 )
 
 
@@ -147,6 +150,8 @@ class MonitorNode(Node):
         self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, _ZERO8, _ZERO8, _ZERO3).to_msg())
         self._residuals_pub = self.create_publisher(
             Float64MultiArray, names.COLLISION_RESIDUALS, qos.STREAM)
+        self.ready = ReadyAnnouncer(self, {names.COLLISION_RESIDUALS: self._residuals_pub},
+                                    values['expected_subscribers'])
         self._state_pub = self.create_publisher(DiagnosticArray, names.COLLISION_STATE,
                                                 qos.STATE)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,

@@ -37,8 +37,10 @@ from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr, TwistStampedCdr
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
-    LATEST_ONLY, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters, run_node)
+    EXPECTED_SUBSCRIBERS, LATEST_ONLY, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters,
+    run_node)
 from cdpr_msgs_py.paths import resolve_named
+from cdpr_msgs_py.start_gate import ReadyAnnouncer
 from cdpr_msgs_py.scenario import load_scenario
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
@@ -84,6 +86,7 @@ PARAMS = (
                   'std_srvs/Trigger service of the bridge (relative to the namespace)',
                   read_only=True),
     TIME_JUMP_TOLERANCE,
+    EXPECTED_SUBSCRIBERS,
 )
 _REFUSAL_STREAMS = ('joint_states', 'cables_measured', 'management', 'core')
 
@@ -135,6 +138,10 @@ class ControllerNode(Node):
         self._twist_pub = self.create_publisher(TwistStamped, names.DESIRED_TWIST, qos.STREAM)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS)
+        self.ready = ReadyAnnouncer(self, {
+            names.TORQUE_COMMAND: self._torque_pub, names.CABLES_DESIRED: self._desired_pub,
+            names.DESIRED_POSE: self._pose_pub, names.DESIRED_TWIST: self._twist_pub},
+            values['expected_subscribers'])
         stream = qos.stream_reader(values['latest_only'])
         self.create_subscription(JointState, names.WINCH_JOINT_STATES, self._on_joint_state,
                                  stream, raw=True)

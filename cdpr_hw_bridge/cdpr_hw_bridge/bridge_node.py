@@ -35,8 +35,11 @@ from cdpr_hw_bridge.tension_guard import TensionGuard
 from cdpr_hw_bridge.udp_backend import UdpBackend
 from cdpr_hw_bridge.watchdog import CommandSupervisor, HoldingLaw, SupervisorState
 from cdpr_msgs_py import convert, names, qos
-from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, run_node
+from cdpr_msgs_py.node_runtime import (
+    EXPECTED_SUBSCRIBERS, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import config_file, resolve_named
+from cdpr_msgs_py.start_gate import (
+    GATE_POLL_S, ReadyListener, WriterGate, parse_expected_ready, parse_expected_subscribers)
 
 TICK_NS = 1_000_000
 WORLD = 'world'
@@ -44,7 +47,6 @@ FINISHED = '~/finished'
 FINISHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STARTUP_REPUBLISH_S = 0.1
-GATE_POLL_S = 0.01      # [s] steady: how often the start gate looks at the matched subscriptions
 RCLError = _rclpy.RCLError
 _ZERO3 = np.zeros(3)
 
@@ -88,10 +90,11 @@ PARAMETERS = (
                   'on)', min=0.0, max=0.9, read_only=True),
     ParameterSpec('drop_seed', 0, 'seed of the cables/measured drops', min=0, max=2 ** 31 - 1,
                   read_only=True),
-    ParameterSpec('expected_subscribers', '', "start gate: 'topic=count ...' (relative names "
-                  "of this node's streams); the first tick waits until each has that many "
-                  "matched subscriptions ('' = no wait; the cell runner fills it in)",
-                  read_only=True),
+    EXPECTED_SUBSCRIBERS,
+    ParameterSpec('expected_ready', '', "start gate: names of the nodes (in this namespace) "
+                  'whose own stream writers must be matched first: each says so on '
+                  "lockstep/ready (cdpr_msgs_py.start_gate; '' = none; the cell runner fills "
+                  'it in)', read_only=True),
     ParameterSpec('subscriber_wait_s', 30.0, 'longest wait of that start gate (then WARN and '
                   'start)', 's', 0.0, 600.0, read_only=True),
     ParameterSpec('udp_local_port', 0, 'UDP port the bridge binds, 0 = any free one', min=0,
@@ -133,6 +136,7 @@ class HwBridgeNode(LifecycleNode):
         self.create_service(Trigger, '~/safe_hold', self._on_safe_hold)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self._guard_change_state_service()
+        self._ready = ReadyListener(self)
         self._clock_msg = ClockMsg()
         self._pose_cdr = convert.PoseStampedCdr(WORLD)
         self._contact_cdr = convert.WrenchStampedCdr(WORLD)
@@ -210,8 +214,9 @@ class HwBridgeNode(LifecycleNode):
             self._backend = None
             return TransitionCallbackReturn.FAILURE
         try:
-            self._expected_subscribers = parse_expected_subscribers(
-                p['expected_subscribers'], self._stream_publishers)
+            self._writer_gate = WriterGate(self._stream_publishers, parse_expected_subscribers(
+                p['expected_subscribers'], self._stream_publishers))
+            self._expected_ready = parse_expected_ready(p['expected_ready'])
         except ValueError as error:
             self.get_logger().error(f'configure failed: {error}')
             self._backend = None
@@ -274,9 +279,9 @@ class HwBridgeNode(LifecycleNode):
         return result
 
     def _gate_open(self) -> bool:
-        """Start gate: every stream has its expected matched subscriptions."""
-        return all(self._stream_publishers[topic].get_subscription_count() >= count
-                   for topic, count in self._expected_subscribers.items())
+        """Start gate: every stream has its expected matched subscriptions, and every node of
+        ``expected_ready`` said its own have theirs."""
+        return self._writer_gate.open() and not self._ready.missing(self._expected_ready)
 
     def _on_gate(self) -> None:
         opened = self._gate_open()
@@ -284,10 +289,10 @@ class HwBridgeNode(LifecycleNode):
             return
         self._gate_timer.cancel()
         if not opened:
-            lacking = {topic: f'{self._stream_publishers[topic].get_subscription_count()}/{n}'
-                       for topic, n in self._expected_subscribers.items()}
-            self.get_logger().warning(f'starting without every expected subscriber after '
-                                      f'{self.params["subscriber_wait_s"]} s: {lacking}')
+            self.get_logger().warning(
+                f'starting without every expected subscriber after '
+                f'{self.params["subscriber_wait_s"]} s: {self._writer_gate.lacking()}, nodes '
+                f'not ready: {self._ready.missing(self._expected_ready)}')
         self._start_ticking()
 
     def _start_ticking(self) -> None:
@@ -576,19 +581,6 @@ def _loop_values(window: dict) -> dict[str, str]:
     keys = ('fresh_command_ratio', 'loop_latency_ms_p50', 'loop_latency_ms_p99',
             'tick_lateness_ms_p99')
     return {key: '' if window[key] < 0 else f'{window[key]:.4g}' for key in keys}
-
-
-def parse_expected_subscribers(text: str, topics) -> dict[str, int]:
-    """'topic=count ...' -> {topic: count}; ValueError naming the parameter when malformed or
-    when a topic is not one of ``topics``."""
-    expected = {}
-    for item in text.split():
-        topic, sep, count = item.partition('=')
-        if not sep or topic not in topics or not count.isdigit():
-            raise ValueError(f'expected_subscribers: {item!r} is not <topic>=<count> with a '
-                             f'topic of {sorted(topics)}')
-        expected[topic] = int(count)
-    return expected
 
 
 def _reason(error: Exception) -> str:

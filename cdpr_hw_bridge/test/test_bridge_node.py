@@ -237,6 +237,29 @@ def test_an_impossible_change_state_request_is_refused_not_fatal(graph):
     assert g.bridge.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
 
 
+def test_the_first_tick_waits_until_the_expected_nodes_are_ready(graph):
+    """expected_ready: no tick before the named nodes said their own writers are matched."""
+    from std_msgs.msg import String
+
+    from cdpr_msgs_py.start_gate import READY_QOS
+    bad = graph(lockstep(autostart=False, expected_ready='controller 2x'), controller=False)
+    assert bad.bridge.trigger_configure() == TransitionCallbackReturn.FAILURE
+    g = graph(lockstep(autostart=False, expected_ready='controller monitor'), controller=False)
+    cables = []
+    g.probe.create_subscription(JointState, names.CABLES_MEASURED, cables.append, qos.STREAM)
+    ready = g.probe.create_publisher(String, names.LOCKSTEP_READY, READY_QOS)
+    assert g.bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    assert g.bridge.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    ready.publish(String(data='controller'))
+    g.spin_until(lambda: 'controller' in g.bridge._ready.heard, what='controller heard')
+    for _ in range(20):                     # the monitor has not said it is ready: no tick
+        g.executor.spin_once(timeout_sec=0.01)
+    assert cables == []
+    ready.publish(String(data='monitor'))
+    g.spin_until(lambda: cables, what='tick 0 once every expected node is ready')
+    assert convert.stamp_to_ns(cables[0].header.stamp) == 0
+
+
 def test_lockstep_runs_to_duration_and_is_deterministic_under_load(graph):
     g = graph(lockstep())
     first = record(g)

@@ -43,6 +43,9 @@ MANAGED_CABLES = 'management/managed'
 SIM_CONTACT = 'sim/contact'
 #: contact point of the hand in world [m] (simulation only), published only while in contact
 SIM_CONTACT_POINT = 'sim/contact_point'
+#: start-up handshake, not data (std_msgs/String: a node's name, latched per writer): the
+#: node's stream writers are matched (cdpr_msgs_py.start_gate); not recorded
+LOCKSTEP_READY = 'lockstep/ready'
 DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
 #: /diagnostics status of the bridge's held (non-finite) tension readings, named

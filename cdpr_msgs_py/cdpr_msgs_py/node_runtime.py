@@ -414,6 +414,12 @@ TIME_JUMP_TOLERANCE = ParameterSpec(
     '(a bag replayed in loop): the node resets its state and carries on', 's', 0.001, 3600.0,
     read_only=True)
 
+#: the lockstep start gate of a node's stream writers (``cdpr_msgs_py.start_gate``)
+EXPECTED_SUBSCRIBERS = ParameterSpec(
+    'expected_subscribers', '', "start gate: 'topic=count ...' (relative names of this node's "
+    'streams): the matched subscriptions each must have before the first tick of the bridge '
+    "('' = no wait; the cell runner and the launch file fill it in)", read_only=True)
+
 #: reliability of the monitor's and arbiter's cables/platform stream subscriptions
 SENSOR_QOS = ParameterSpec(
     'sensor_qos', 'reliable', 'reliability of the cables/platform stream subscriptions: '
