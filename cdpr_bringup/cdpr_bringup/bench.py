@@ -22,6 +22,7 @@ GROUPS = {
     'loss': 'cdpr_collision.loss_study',
     'analysis': 'cdpr_bringup.bench_analysis',
     'graph': 'cdpr_bringup.bench_graph',
+    'floor': 'cdpr_bringup.bench_floor',
 }
 
 

@@ -62,10 +62,10 @@ def run(duration_s: float = DEFAULT_DURATION_S, composed: bool = True,
         sim_s = load_scenario(scenario).duration
         variants = [('', ())] + ([('composed_', ('--composed',))] if composed else [])
         for prefix, extra in variants:
-            wall_s, _ = _run_cell(scenario, Path(tmp) / 'run', sim_s, extra)
+            wall_s, _ = run_cell(scenario, Path(tmp) / 'run', sim_s, extra)
             figures[f'{prefix}lockstep_realtime_factor'] = sim_s / wall_s
             figures[f'{prefix}lockstep_wall_s'] = wall_s
-            _, stats = _run_cell(scenario, Path(tmp) / 'run', sim_s, (*extra, '--realtime'))
+            _, stats = run_cell(scenario, Path(tmp) / 'run', sim_s, (*extra, '--realtime'))
             for key in LOOP_FIGURES:
                 figures[f'{prefix}graph_{key}'] = stats[key]
     figures['lockstep_bench_duration_s'] = sim_s
@@ -118,7 +118,7 @@ def timer_probe(seconds: float) -> dict[str, float]:
             'probe_skipped_ratio': summary['skipped_ticks'] / slots if slots else -1.0}
 
 
-def _run_cell(scenario: Path, out: Path, sim_s: float, extra: tuple[str, ...]):
+def run_cell(scenario: Path, out: Path, sim_s: float, extra: tuple[str, ...]):
     """Run ``cdpr sim`` once; return (wall s, the bridge's loop figures)."""
     command = [sys.executable, '-m', 'cdpr_bringup.cli', 'sim', '--scenario', str(scenario),
                '--out', str(out), '--no-rrd', '--no-figures', *extra]

@@ -8,7 +8,9 @@ bridge's steady timers):
 - **loop latency**: wall time from publishing the measurement stamped t_k to receiving the
   first command stamped t_k (controller + DDS, both ways);
 - **tick lateness**: how late each 1 ms timer callback fires against the timer's schedule
-  (the schedule rcl keeps: ``next += period``, slots already past are skipped and counted).
+  (the schedule rcl keeps: ``next += period``, slots already past are skipped and counted);
+- **answered wall ms per tick**: from the first timed command to the last, per timed command
+  after the first (lockstep: the cell's pace with start-up and shutdown excluded).
 
 :class:`LoopStats` stores every sample (an ``array('q')`` append per tick: no object per tick
 beyond the int) so a run's percentiles are exact; :meth:`LoopStats.window` gives the figures
@@ -43,6 +45,8 @@ class LoopStats:
         self._next_tick_ns: int | None = None
         self.skipped_ticks = 0
         self._window_start = (0, 0, 0)
+        self._first_answer_ns: int | None = None
+        self._last_answer_ns: int | None = None
 
     # ------------------------------------------------------------------ samples
     def timer_started(self, wall_ns: int) -> None:
@@ -62,6 +66,9 @@ class LoopStats:
             return
         self._published_stamp[slot] = -1
         self._latency_ns.append(wall_ns - self._published_wall[slot])
+        if self._first_answer_ns is None:
+            self._first_answer_ns = wall_ns
+        self._last_answer_ns = wall_ns
 
     def tick(self, wall_ns: int, held_stamp_ns: int | None, latest_stamp_ns: int | None) -> None:
         """A real-time tick fired at ``wall_ns`` holding the command answering ``held_stamp_ns``.
@@ -89,9 +96,16 @@ class LoopStats:
                         self._lateness_ns[start[2]:])
 
     def summary(self) -> dict[str, float | int]:
-        """Figures of every sample so far, plus ``skipped_ticks``."""
+        """Figures of every sample so far, plus ``skipped_ticks`` and
+        ``answered_wall_ms_per_tick``: wall ms from the first answered measurement's command
+        to the last one's, per answered measurement after the first (start-up excluded; -1
+        with fewer than two)."""
         figures = _figures(self._fresh, self._latency_ns, self._lateness_ns)
         figures['skipped_ticks'] = self.skipped_ticks
+        answered = len(self._latency_ns)
+        figures['answered_wall_ms_per_tick'] = (
+            (self._last_answer_ns - self._first_answer_ns) * 1e-6 / (answered - 1)
+            if answered > 1 else -1.0)
         return figures
 
     def write(self, path: str, **extra) -> None:

@@ -80,3 +80,13 @@ def test_write_is_strict_json_with_the_extra_fields(tmp_path):
 def test_a_non_positive_period_is_refused():
     with pytest.raises(ValueError, match='period_ns'):
         LoopStats(0)
+
+
+def test_answered_wall_ms_per_tick_spans_the_first_to_the_last_answer():
+    stats = LoopStats(MS)
+    assert stats.summary()['answered_wall_ms_per_tick'] == -1.0
+    for tick, answer_wall in enumerate((50 * MS, 52 * MS, 53 * MS, 56 * MS)):
+        stats.measurement_published(tick * MS, answer_wall - 100_000)
+        stats.command_received(tick * MS, answer_wall)
+    stats.command_received(3 * MS, 90 * MS)             # a duplicate answer does not count
+    assert stats.summary()['answered_wall_ms_per_tick'] == pytest.approx(2.0)

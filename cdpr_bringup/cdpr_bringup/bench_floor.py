@@ -1,0 +1,573 @@
+"""``cdpr bench --only floor``: what rclpy + Fast DDS alone cost the cell's lockstep graph.
+
+The cell's lockstep message pattern with no computation: the same nodes (names, namespace,
+``use_sim_time`` from ``cell_graph.cell_nodes``), the same per-tick topics, message types and
+QoS (``cell_graph.STREAM_ENDPOINTS``, ``cdpr_msgs_py.qos``), payloads of the same serialised
+size (the project's CDR encoders, constant arrays, only the stamp patched per tick), and the
+same lockstep rule (ARCHITECTURE §3):
+
+- ``hw_bridge`` (the ticker) publishes ``winch/joint_states``, ``cables/measured``,
+  ``platform/pose``, ``sim/contact`` of tick k only once ``winch/torque_command`` of tick k-1
+  arrived, and ``/clock`` every ``clock_period_ms`` of sim time and on the last tick;
+- ``controller`` answers each joint state with ``winch/torque_command``, ``cables/desired``,
+  ``platform/desired_pose``, ``platform/desired_twist`` once the management command of tick
+  k - ``management_delay_ticks`` is in (ticks before the first need none);
+- ``monitor`` publishes ``collision/residuals`` of a stamp once ``cables/measured``,
+  ``cables/desired`` and ``platform/desired_pose`` of it are in;
+- ``arbiter`` publishes ``management/command`` of a stamp once ``collision/residuals``,
+  ``cables/measured`` and ``platform/desired_pose`` of it are in (``ArbiterNode._add``);
+- ``recorder`` takes every topic of ``names.TOPICS`` raw with the real recorder's QoS and
+  batching, counting (``count``), or the real ``recorder`` executable writes the bag
+  (``bag``), or there is none (``none``).
+
+Every other subscription of the nodes (``/diagnostics``, ``collision/state``,
+``management/managed``, ``/clock`` through ``use_sim_time``) exists too; the event-driven
+publishes (``sim/contact_point`` outside a contact, ``collision/state``, ``/diagnostics``,
+``management/managed`` after its first latch) are not made: a few per second. Like
+``cdpr sim``, the bench process watches the graph (``GraphWatcher``) and takes ``/clock`` and
+``management/command`` while the run lasts.
+
+Variants: one process per node, and the four nodes composed on one ``LeanExecutor`` (the
+recorder in its own process). The figures are measured by the ticker from the answer to tick 0
+to the answer to the last tick (start-up, discovery and shutdown excluded), per tick:
+``floor_wall_ms_per_tick``, ``floor_lockstep_realtime_factor`` (1 ms of sim time per tick /
+wall ms per tick) and ``floor_composed_*``, with the counting recorder; ``floor_*no_recorder_*``
+and ``floor_*bag_recorder_*`` for the other recorders. With ``with_cell`` the real cell runs
+the same number of ticks (``cdpr sim`` on the nominal scenario, same window, from the
+bridge's ``answered_wall_ms_per_tick``): ``cell_wall_ms_per_tick``,
+``cell_composed_wall_ms_per_tick``, and ``cell_code_ms_per_tick`` /
+``cell_composed_code_ms_per_tick``, what the cell's own code adds to the floor with the bag
+recorder.
+
+One role process: ``python -m cdpr_bringup.bench_floor ROLE[,ROLE...] --ticks N ...``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import struct
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cdpr_msgs_py import names
+from cdpr_msgs_py.qos import qos_for
+
+NAMESPACE = names.DEFAULT_NAMESPACE
+DEFAULT_TICKS = 20_000
+TICK_NS = 1_000_000
+#: the four nodes of the control loop, in ``cell_graph.cell_nodes`` / ``composed_cell`` order
+LOOP_ROLES = ('hw_bridge', 'controller', 'monitor', 'arbiter')
+RECORDERS = ('count', 'none', 'bag')
+#: what each node pairs by stamp before it answers (monitor_node / arbiter_node StampPairer)
+PAIRED = {
+    'monitor': (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE),
+    'arbiter': (names.COLLISION_RESIDUALS, names.CABLES_MEASURED, names.DESIRED_POSE),
+}
+#: publishers of STREAM_ENDPOINTS that are event-driven, not per tick (no publish in the floor)
+EVENT_DRIVEN = (names.SIM_CONTACT_POINT, names.MANAGED_CABLES)
+#: the nodes' subscriptions outside STREAM_ENDPOINTS (monitor_node, arbiter_node)
+EXTRA_SUBSCRIPTIONS = {'monitor': (names.DIAGNOSTICS,), 'arbiter': (names.COLLISION_STATE,)}
+GATE_POLL_S = 0.005
+START_TIMEOUT_S = 60.0
+#: wall s allowed per tick before a run counts as hung (start-up aside)
+TICK_TIMEOUT_S = 0.05
+_STAMP = struct.Struct('<iI')
+_RESIDUAL_STAMP = struct.Struct('<2d')
+
+
+class StampedPayload:
+    """A serialised message of fixed content whose stamp is rewritten per tick."""
+
+    def __init__(self, template: bytes, offset: int, packer: struct.Struct):
+        self._buffer = bytearray(template)
+        self._offset = offset
+        self._packer = packer
+
+    def at(self, stamp_ns: int) -> bytes:
+        """The message stamped ``stamp_ns`` [ns]."""
+        self._packer.pack_into(self._buffer, self._offset, *divmod(stamp_ns, 1_000_000_000))
+        return bytes(self._buffer)
+
+    def stamp_ns(self, raw: bytes) -> int:
+        """The stamp [ns] of a message of this layout."""
+        sec, nanosec = self._packer.unpack_from(raw, self._offset)
+        return int(sec) * 1_000_000_000 + int(nanosec)
+
+
+def payloads() -> dict[str, StampedPayload]:
+    """Per-tick topic -> payload, encoded with the encoders (layouts, frames, fields) the nodes
+    use, constant arrays."""
+    from cdpr_msgs_py import convert
+    from cdpr_msgs_py.residuals import Residuals
+
+    ones8, zeros3 = np.ones(8), np.zeros(3)
+    joint = {
+        names.WINCH_JOINT_STATES: convert.JointStateCdr(names.WINCH_NAMES).encode(
+            0, position=ones8, velocity=ones8, effort=ones8),
+        names.CABLES_MEASURED: convert.JointStateCdr(names.CABLE_NAMES).encode(
+            0, position=ones8, velocity=ones8, effort=ones8),
+        names.CABLES_DESIRED: convert.JointStateCdr(names.CABLE_NAMES).encode(
+            0, position=ones8, velocity=ones8, effort=ones8),
+        names.MANAGEMENT_COMMAND: convert.JointStateCdr(names.CABLE_NAMES).encode(
+            0, position=ones8, velocity=ones8, effort=ones8),
+        names.TORQUE_COMMAND: convert.JointStateCdr(names.WINCH_NAMES, ('effort',)).encode(
+            0, effort=ones8),
+        names.PLATFORM_POSE: convert.PoseStampedCdr().encode(0, zeros3, np.eye(3)),
+        names.DESIRED_POSE: convert.PoseStampedCdr().encode(0, zeros3, np.eye(3)),
+        names.DESIRED_TWIST: convert.TwistStampedCdr().encode(0, np.zeros(6)),
+        names.SIM_CONTACT: convert.WrenchStampedCdr().encode(0, zeros3, zeros3),
+    }
+    built = {topic: StampedPayload(raw, 4, _STAMP) for topic, raw in joint.items()}
+    zeros8 = np.zeros(8)
+    template = Residuals(0, zeros8, zeros8, zeros3).to_msg()
+    encoder = convert.Float64MultiArrayCdr(template)
+    marker_ns = 1234 * 1_000_000_000 + 5678
+    marked = encoder.encode(Residuals(marker_ns, zeros8, zeros8, zeros3).to_msg().data)
+    offset = marked.index(_RESIDUAL_STAMP.pack(1234.0, 5678.0))
+    built[names.COLLISION_RESIDUALS] = _ResidualsPayload(encoder.encode(template.data), offset)
+    return built
+
+
+class _ResidualsPayload(StampedPayload):
+    """Residuals carry their stamp as two doubles (sec, nanosec) in the ``stamp`` dim."""
+
+    def __init__(self, template: bytes, offset: int):
+        super().__init__(template, offset, _RESIDUAL_STAMP)
+
+    def at(self, stamp_ns: int) -> bytes:
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        self._packer.pack_into(self._buffer, self._offset, float(sec), float(nanosec))
+        return bytes(self._buffer)
+
+
+# ------------------------------------------------------------------ the role nodes (rclpy)
+
+def _make_role_node(role: str, settings: argparse.Namespace, payload: dict):
+    """The node of one role; see the module docstring for what it does."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from cdpr_bringup.cell_graph import STREAM_ENDPOINTS
+
+    publishes, subscribes = STREAM_ENDPOINTS[role]
+    subscribes = subscribes + EXTRA_SUBSCRIPTIONS.get(role, ())
+    overrides = [Parameter('use_sim_time', Parameter.Type.BOOL, role in settings.sim_time)]
+    node = Node(role, namespace=NAMESPACE, parameter_overrides=overrides)
+    publishers = {topic: node.create_publisher(_message_class(topic), topic, qos_for(topic))
+                  for topic in publishes}
+    behaviour = _BEHAVIOURS[role](node, settings, payload, publishers)
+    for topic in subscribes:
+        callback = behaviour.callbacks.get(topic, _ignore)
+        node.create_subscription(_message_class(topic), topic, callback, qos_for(topic),
+                                 raw=True)
+    return node
+
+
+def _message_class(topic: str):
+    return names.message_class(names.topic_spec(topic).type)
+
+
+def _ignore(raw: bytes) -> None:
+    """A subscription whose messages the floor only takes."""
+
+
+class _Ticker:
+    """The bridge's lockstep: tick k after the torque command of tick k-1."""
+
+    def __init__(self, node, settings, payload, publishers):
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Bool
+        from std_srvs.srv import Trigger
+
+        from cdpr_hw_bridge.bridge_node import FINISHED, FINISHED_QOS
+
+        self.node, self.settings, self.payload = node, settings, payload
+        self.publishers = publishers
+        self.streams = [(publishers[t], payload[t]) for t in (
+            names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.PLATFORM_POSE,
+            names.SIM_CONTACT)]
+        self.expected = _parse_expected(settings.expected_subscribers)
+        self.clock_publisher = node.create_publisher(Clock, names.CLOCK, qos_for(names.CLOCK))
+        self.finished_publisher = node.create_publisher(Bool, FINISHED, FINISHED_QOS)
+        self.clock_msg = Clock()
+        self.callbacks = {names.TORQUE_COMMAND: self.on_torque}
+        self.tick = -1
+        self.answer_wall_ns: list[int] = []
+        self.out_of_order: list[tuple[int, int]] = []
+        self.gate_timer = None
+        node.create_service(Trigger, '~/start', self.on_start)
+
+    def on_start(self, request, response):
+        """Start ticking once every stream has its expected matched subscriptions."""
+        if self.gate_timer is None and self.tick < 0:
+            self.gate_timer = self.node.create_timer(GATE_POLL_S, self.on_gate)
+        response.success = True
+        return response
+
+    def on_gate(self) -> None:
+        if not all(self.publishers[topic].get_subscription_count() >= count
+                   for topic, count in self.expected.items()):
+            return
+        self.node.destroy_timer(self.gate_timer)
+        self.publish(0)
+
+    def publish(self, tick: int) -> None:
+        self.tick = tick
+        stamp_ns = tick * TICK_NS
+        if tick % self.settings.clock_period_ticks == 0 or tick == self.settings.ticks - 1:
+            self.clock_msg.clock.sec, self.clock_msg.clock.nanosec = divmod(stamp_ns,
+                                                                            1_000_000_000)
+            self.clock_publisher.publish(self.clock_msg)
+        for publisher, payload in self.streams:
+            publisher.publish(payload.at(stamp_ns))
+
+    def on_torque(self, raw: bytes) -> None:
+        stamp_ns = self.payload[names.TORQUE_COMMAND].stamp_ns(raw)
+        if stamp_ns != self.tick * TICK_NS:
+            self.out_of_order.append((self.tick, stamp_ns))
+            return
+        self.answer_wall_ns.append(time.monotonic_ns())
+        if self.tick + 1 < self.settings.ticks:
+            self.publish(self.tick + 1)
+        else:
+            self.finish()
+
+    def finish(self) -> None:
+        """Write the result and say so on ``~/finished`` (as the bridge does)."""
+        from std_msgs.msg import Bool
+
+        walls = self.answer_wall_ns
+        result = {'ticks': self.settings.ticks, 'answered': len(walls),
+                  'out_of_order': self.out_of_order,
+                  'wall_ms_per_tick': (walls[-1] - walls[0]) * 1e-6 / (len(walls) - 1)
+                  if len(walls) > 1 else -1.0}
+        Path(self.settings.result).write_text(json.dumps(result))
+        self.finished_publisher.publish(Bool(data=True))
+
+
+class _Controller:
+    """Answer each joint state once the management command of k - delay is in."""
+
+    def __init__(self, node, settings, payload, publishers):
+        self.payload = payload
+        self.delay_ns = settings.delay_ticks * TICK_NS
+        self.outputs = [(publishers[t], payload[t]) for t in (
+            names.TORQUE_COMMAND, names.CABLES_DESIRED, names.DESIRED_POSE,
+            names.DESIRED_TWIST)]
+        self.first_ns = None
+        self.parked = None
+        self.management: set[int] = set()
+        self.callbacks = {names.WINCH_JOINT_STATES: self.on_joint_state,
+                          names.MANAGEMENT_COMMAND: self.on_management}
+
+    def on_joint_state(self, raw: bytes) -> None:
+        self.parked = self.payload[names.WINCH_JOINT_STATES].stamp_ns(raw)
+        if self.first_ns is None:
+            self.first_ns = self.parked
+        self.answer()
+
+    def on_management(self, raw: bytes) -> None:
+        self.management.add(self.payload[names.MANAGEMENT_COMMAND].stamp_ns(raw))
+        self.answer()
+
+    def answer(self) -> None:
+        if self.parked is None:
+            return
+        needed = self.parked - self.delay_ns
+        if needed >= self.first_ns:
+            if needed not in self.management:
+                return
+            self.management.discard(needed)
+        stamp_ns, self.parked = self.parked, None
+        for publisher, payload in self.outputs:
+            publisher.publish(payload.at(stamp_ns))
+
+
+class _Pairer:
+    """Publish one message of a stamp once every paired stream of that stamp is in."""
+
+    def __init__(self, node, settings, payload, publishers, role: str, output: str):
+        self.payload = payload
+        self.need = len(PAIRED[role])
+        self.output = (publishers[output], payload[output])
+        self.seen: dict[int, int] = {}
+        self.callbacks = {topic: self._callback(topic) for topic in PAIRED[role]}
+
+    def _callback(self, topic: str):
+        stamp_of = self.payload[topic].stamp_ns
+        seen, publisher, payload = self.seen, *self.output
+
+        def on_message(raw: bytes) -> None:
+            stamp_ns = stamp_of(raw)
+            count = seen.get(stamp_ns, 0) + 1
+            if count < self.need:
+                seen[stamp_ns] = count
+                return
+            seen.pop(stamp_ns, None)
+            publisher.publish(payload.at(stamp_ns))
+        return on_message
+
+
+def _monitor(node, settings, payload, publishers):
+    return _Pairer(node, settings, payload, publishers, 'monitor', names.COLLISION_RESIDUALS)
+
+
+def _arbiter(node, settings, payload, publishers):
+    from cdpr_msgs_py import managed_cables
+
+    pairer = _Pairer(node, settings, payload, publishers, 'arbiter', names.MANAGEMENT_COMMAND)
+    publishers[names.MANAGED_CABLES].publish(managed_cables.to_msg(0, ()))   # the first latch
+    return pairer
+
+
+_BEHAVIOURS = {'hw_bridge': _Ticker, 'controller': _Controller, 'monitor': _monitor,
+               'arbiter': _arbiter}
+
+
+def _parse_expected(text: str) -> dict[str, int]:
+    """'topic=count ...' (cell_graph.expected_subscribers) -> {topic: count}."""
+    pairs = (item.split('=') for item in text.split())
+    return {topic: int(count) for topic, count in pairs}
+
+
+class _CountingRecorder:
+    """The real recorder's subscriptions and batching, counting instead of writing."""
+
+    def __init__(self):
+        from rclpy.node import Node
+        from rclpy.parameter import Parameter
+
+        from cdpr_bringup.recorder_node import QUEUE_DEPTH, subscription_qos
+
+        self.node = Node('recorder', namespace=NAMESPACE, parameter_overrides=[
+            Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        self.received = {spec.name: 0 for spec in names.TOPICS}
+        for spec in names.TOPICS:
+            self.node.create_subscription(
+                names.message_class(spec.type), spec.name, self._callback(spec.name),
+                subscription_qos(qos_for(spec.name), QUEUE_DEPTH), raw=True)
+
+    def _callback(self, topic: str):
+        received = self.received
+
+        def on_message(raw: bytes) -> None:
+            received[topic] += 1
+        return on_message
+
+    def total_received(self) -> int:
+        """Messages received on all topics so far (recorder_node.drain)."""
+        return sum(self.received.values())
+
+
+def _run_counting_recorder(result: str) -> int:
+    """Spin like ``recorder_node.record`` until SIGINT / SIGTERM; write the counts."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from cdpr_bringup.recorder_node import BATCH_S, drain
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    stop = []
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
+    recorder = _CountingRecorder()
+    executor = make_executor(take_all=True)
+    executor.add_node(recorder.node)
+    try:
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
+            time.sleep(BATCH_S)     # the real recorder's batching, not a synchronisation
+        drain(executor, recorder)
+        Path(result).write_text(json.dumps(recorder.received))
+    finally:
+        recorder.node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """One process of the floor: the roles given (comma-separated) on one LeanExecutor."""
+    parser = argparse.ArgumentParser(prog='bench_floor', description=__doc__.split('\n\n')[0])
+    parser.add_argument('roles', help=f'comma-separated: {", ".join(LOOP_ROLES)} or recorder')
+    parser.add_argument('--ticks', type=int, default=DEFAULT_TICKS)
+    parser.add_argument('--delay-ticks', type=int, default=2,
+                        help='management_delay_ticks of the controller')
+    parser.add_argument('--clock-period-ticks', type=int, default=10,
+                        help='clock_period_ms of the bridge, in ticks')
+    parser.add_argument('--expected-subscribers', default='',
+                        help="the bridge's start gate: 'topic=count ...'")
+    parser.add_argument('--sim-time', default='', help='comma-separated roles on sim time')
+    parser.add_argument('--result', default='', help='JSON file of the ticker / recorder')
+    settings = parser.parse_args(argv)
+    roles = settings.roles.split(',')
+    unknown = set(roles) - set(LOOP_ROLES) - {'recorder'}
+    if unknown:
+        parser.error(f'roles: unknown {sorted(unknown)}')
+    if settings.ticks < 2:
+        parser.error(f'--ticks: expected >= 2, got {settings.ticks}')
+    settings.sim_time = set(filter(None, settings.sim_time.split(',')))
+    if roles == ['recorder']:
+        return _run_counting_recorder(settings.result)
+    from cdpr_msgs_py.node_runtime import run_node
+
+    payload = payloads()
+    return run_node(lambda: [_make_role_node(role, settings, payload) for role in roles],
+                    ['bench_floor'])
+
+
+# ------------------------------------------------------------------ the bench (runner)
+
+def run(ticks: int = DEFAULT_TICKS, composed: bool = True, recorders=RECORDERS,
+        with_cell: bool = True) -> dict:
+    """Return the figures of the module docstring (``floor_ticks`` = ticks per run).
+
+    Raises RuntimeError (naming the run and the last log lines) when a run fails.
+    """
+    figures: dict[str, float] = {'floor_ticks': ticks}
+    variants = [('', False)] + ([('composed_', True)] if composed else [])
+    with tempfile.TemporaryDirectory(prefix='cdpr_bench_floor_') as tmp:
+        for prefix, is_composed in variants:
+            for recorder in recorders:
+                label = {'count': '', 'none': 'no_recorder_', 'bag': 'bag_recorder_'}[recorder]
+                result = run_floor(ticks, is_composed, recorder, Path(tmp) / f'{prefix}{label}')
+                ms = result['wall_ms_per_tick']
+                figures[f'floor_{prefix}{label}wall_ms_per_tick'] = ms
+                figures[f'floor_{prefix}{label}lockstep_realtime_factor'] = 1.0 / ms
+            if with_cell:
+                ms = cell_ms_per_tick(ticks, is_composed, Path(tmp))
+                figures[f'cell_{prefix}wall_ms_per_tick'] = ms
+                floor = figures.get(f'floor_{prefix}bag_recorder_wall_ms_per_tick')
+                if floor is not None:
+                    figures[f'cell_{prefix}code_ms_per_tick'] = ms - floor
+    return figures
+
+
+def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
+    """One floor run; returns the ticker's result (``ticks``, ``answered``, ``out_of_order``,
+    ``wall_ms_per_tick``) plus ``recorded`` (per topic, the counting recorder only)."""
+    from cdpr_bringup.graph_watch import GraphTimeout, GraphWatcher
+    from cdpr_bringup.processes import NodeDiedError, ProcessGroup, resolve_executable
+    from cdpr_msgs_py.convert import raw_stamp_ns
+    from cdpr_msgs_py.isolation import isolate_ros_environment
+    from rosgraph_msgs.msg import Clock
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool
+    from std_srvs.srv import Trigger
+
+    from cdpr_hw_bridge.bridge_node import FINISHED_QOS
+
+    if recorder not in RECORDERS:
+        raise ValueError(f'recorder: expected one of {RECORDERS}, got {recorder!r}')
+    out.mkdir(parents=True, exist_ok=True)
+    specs = [spec for spec in _cell_specs(out) if recorder != 'none'
+             or spec.executable != 'recorder']
+    settings = _role_arguments(ticks, specs, out)
+    env = dict(os.environ)
+    isolate_ros_environment(env)
+    saved = {key: os.environ.get(key) for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    command = [sys.executable, '-m', 'cdpr_bringup.bench_floor']
+    processes = [('cell', [*command, ','.join(LOOP_ROLES), *settings])] if composed else [
+        (role, [*command, role, *settings]) for role in LOOP_ROLES]
+    if recorder == 'count':
+        processes.append(('recorder', [*command, 'recorder', '--result',
+                                       str(out / 'recorded.json')]))
+    elif recorder == 'bag':
+        processes.append(('recorder', [resolve_executable('cdpr_bringup', 'recorder'),
+                                       '--output', str(out / 'bag'), '--ros-args', '-r',
+                                       f'__ns:=/{NAMESPACE}', '-p', 'use_sim_time:=true']))
+    group = ProcessGroup(out / 'logs', env)
+    answered = {'ns': -1}
+    try:
+        for name, argv in processes:
+            group.start(name, argv)
+        with GraphWatcher('cdpr_floor_runner') as watcher:
+            watcher.wait_for_nodes([f'/{NAMESPACE}/{s.name}' for s in specs], START_TIMEOUT_S,
+                                   group.check_alive)
+            watcher.wait_for_streams(specs, START_TIMEOUT_S, group.check_alive)
+            watcher.collect(names.CLOCK, Clock, qos_profile_sensor_data)
+            finished = watcher.collect(f'/{NAMESPACE}/hw_bridge/finished', Bool, FINISHED_QOS)
+            watcher.node.create_subscription(
+                JointState, names.full_name(names.MANAGEMENT_COMMAND, NAMESPACE),
+                lambda raw: answered.update(ns=raw_stamp_ns(raw)),
+                qos_for(names.MANAGEMENT_COMMAND), raw=True)
+            watcher.call(Trigger, f'/{NAMESPACE}/hw_bridge/start', Trigger.Request(),
+                         START_TIMEOUT_S, group.check_alive)
+            last_ns = (ticks - 1) * TICK_NS
+            watcher.wait_until(
+                lambda: answered['ns'] >= last_ns and any(m.data for m in finished),
+                START_TIMEOUT_S + TICK_TIMEOUT_S * ticks, 'the answer to the last tick',
+                group.check_alive)
+    except (NodeDiedError, GraphTimeout) as error:
+        tails = '\n'.join(f'--- {c.name}\n{c.tail(10)}' for c in group.children.values())
+        raise RuntimeError(f'floor run {out.name}: {error}\n{tails}') from None
+    finally:
+        codes = group.stop(first=('recorder',))    # it drains while its publishers live
+        for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):
+            if saved.get(key) is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = saved[key]
+    bad = {name: code for name, code in codes.items() if code not in (0, -signal.SIGINT)}
+    if bad:
+        raise RuntimeError(f'floor run {out.name}: processes exited uncleanly: {bad}')
+    result = json.loads((out / 'ticker.json').read_text())
+    if recorder == 'count':
+        result['recorded'] = json.loads((out / 'recorded.json').read_text())
+    return result
+
+
+def _cell_specs(out: Path):
+    """The cell's NodeSpecs (names, sim time, recorder) of a lockstep run on the nominal
+    scenario with the shipped robot and mock hardware."""
+    from cdpr_bringup.cell_graph import cell_nodes
+    from cdpr_msgs_py.paths import resolve_named, share_dir
+
+    return cell_nodes(resolve_named('scenario', 'nominal'), resolve_named('robot', 'craft'),
+                      share_dir('cdpr_hw_bridge') / 'config' / 'mock_hardware.yaml', out)
+
+
+def _role_arguments(ticks: int, specs, out: Path) -> list[str]:
+    """Arguments of every role process: the lockstep parameters the nodes run with."""
+    from cdpr_bringup.cell_graph import expected_subscribers
+    from cdpr_control.controller_node import PARAMS as CONTROLLER
+    from cdpr_hw_bridge.bridge_node import PARAMETERS as BRIDGE
+
+    delay = next(s.default for s in CONTROLLER if s.name == 'management_delay_ticks')
+    clock_ms = next(s.default for s in BRIDGE if s.name == 'clock_period_ms')
+    bridge = next(spec for spec in specs if spec.executable == 'hw_bridge')
+    sim_time = [spec.executable for spec in specs if spec.parameters.get('use_sim_time')]
+    return ['--ticks', str(ticks), '--delay-ticks', str(delay),
+            '--clock-period-ticks', str(max(1, round(clock_ms * 1e6 / TICK_NS))),
+            '--expected-subscribers', expected_subscribers(bridge, specs),
+            '--sim-time', ','.join(sim_time), '--result', str(out / 'ticker.json')]
+
+
+def cell_ms_per_tick(ticks: int, composed: bool, tmp: Path) -> float:
+    """Wall ms per tick of the real cell (``cdpr sim``, nominal scenario cut to ``ticks``,
+    lockstep) from the bridge's answer to tick 0 to its answer to the last tick."""
+    import yaml
+
+    from cdpr_bringup.bench_graph import run_cell
+    from cdpr_msgs_py.paths import resolve_named
+
+    content = yaml.safe_load(Path(resolve_named('scenario', 'nominal')).read_text())
+    content['duration'] = ticks * TICK_NS * 1e-9
+    scenario = tmp / 'floor_nominal.yaml'
+    scenario.write_text(yaml.safe_dump(content))
+    extra = ('--composed',) if composed else ()
+    _, stats = run_cell(scenario, tmp / 'cell_run', ticks * TICK_NS * 1e-9, extra)
+    return stats['answered_wall_ms_per_tick']
+
+
+if __name__ == '__main__':
+    sys.exit(main())
