@@ -521,6 +521,9 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
     if bad:
         raise RuntimeError(f'floor run {out.name}: processes exited uncleanly: {bad}')
     result = json.loads((out / 'ticker.json').read_text())
+    if result['answered'] != ticks or result['out_of_order']:
+        raise RuntimeError(f"floor run {out.name}: {result['answered']} of {ticks} ticks "
+                           f"answered, out of order (tick, stamp ns): {result['out_of_order']}")
     if recorder == 'count':
         result['recorded'] = json.loads((out / 'recorded.json').read_text())
     return result
