@@ -79,6 +79,7 @@ START_TIMEOUT_S = 60.0
 #: wall s allowed per tick before a run counts as hung (start-up aside)
 TICK_TIMEOUT_S = 0.05
 _STAMP = struct.Struct('<iI')
+_ROS_KEYS = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
 _RESIDUAL_STAMP = struct.Struct('<2d')
 
 
@@ -473,8 +474,8 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
     settings = _role_arguments(ticks, specs, out)
     env = dict(os.environ)
     isolate_ros_environment(env)
-    saved = {key: os.environ.get(key) for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    saved = {key: os.environ.get(key) for key in _ROS_KEYS}
+    os.environ.update({key: env[key] for key in _ROS_KEYS})     # read by the watcher's init
     command = [sys.executable, '-m', 'cdpr_bringup.bench_floor']
     processes = [('cell', [*command, ','.join(LOOP_ROLES), *settings])] if composed else [
         (role, [*command, role, *settings]) for role in LOOP_ROLES]
@@ -512,7 +513,7 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
         raise RuntimeError(f'floor run {out.name}: {error}\n{tails}') from None
     finally:
         codes = group.stop(first=('recorder',))    # it drains while its publishers live
-        for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):
+        for key in _ROS_KEYS:
             if saved.get(key) is None:
                 os.environ.pop(key, None)
             else:
