@@ -58,6 +58,9 @@ import numpy as np
 
 from cdpr_msgs_py import names
 from cdpr_msgs_py.qos import qos_for
+from cdpr_msgs_py.start_gate import (
+    GATE_POLL_S, ReadyAnnouncer, ReadyListener, WriterGate, parse_expected_ready,
+    parse_expected_subscribers)
 
 NAMESPACE = names.DEFAULT_NAMESPACE
 DEFAULT_TICKS = 20_000
@@ -74,7 +77,6 @@ PAIRED = {
 EVENT_DRIVEN = (names.SIM_CONTACT_POINT, names.MANAGED_CABLES)
 #: the nodes' subscriptions outside STREAM_ENDPOINTS (monitor_node, arbiter_node)
 EXTRA_SUBSCRIPTIONS = {'monitor': (names.DIAGNOSTICS,), 'arbiter': (names.COLLISION_STATE,)}
-GATE_POLL_S = 0.005
 START_TIMEOUT_S = 60.0
 #: wall s allowed per tick before a run counts as hung (start-up aside)
 TICK_TIMEOUT_S = 0.05
@@ -164,6 +166,9 @@ def _make_role_node(role: str, settings: argparse.Namespace, payload: dict):
     publishers = {topic: node.create_publisher(_message_class(topic), topic, qos_for(topic))
                   for topic in publishes}
     behaviour = _BEHAVIOURS[role](node, settings, payload, publishers)
+    if role != 'hw_bridge':                 # the cell's start gate (cdpr_msgs_py.start_gate)
+        behaviour.ready = ReadyAnnouncer(node, publishers,
+                                         settings.expected_subscribers.get(role, ''))
     for topic in subscribes:
         callback = behaviour.callbacks.get(topic, _ignore)
         node.create_subscription(_message_class(topic), topic, callback, qos_for(topic),
@@ -194,7 +199,9 @@ class _Ticker:
         self.streams = [(publishers[t], payload[t]) for t in (
             names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.PLATFORM_POSE,
             names.SIM_CONTACT)]
-        self.expected = _parse_expected(settings.expected_subscribers)
+        self.writer_gate = WriterGate(publishers, parse_expected_subscribers(
+            settings.expected_subscribers.get('hw_bridge', ''), publishers))
+        self.ready = ReadyListener(node)
         self.clock_publisher = node.create_publisher(Clock, names.CLOCK, qos_for(names.CLOCK))
         self.finished_publisher = node.create_publisher(Bool, FINISHED, FINISHED_QOS)
         self.clock_msg = Clock()
@@ -206,15 +213,15 @@ class _Ticker:
         node.create_service(Trigger, '~/start', self.on_start)
 
     def on_start(self, request, response):
-        """Start ticking once every stream has its expected matched subscriptions."""
+        """Start ticking once every stream has its expected matched subscriptions and every
+        expected node said its own have theirs (the bridge's start gate)."""
         if self.gate_timer is None and self.tick < 0:
             self.gate_timer = self.node.create_timer(GATE_POLL_S, self.on_gate)
         response.success = True
         return response
 
     def on_gate(self) -> None:
-        if not all(self.publishers[topic].get_subscription_count() >= count
-                   for topic, count in self.expected.items()):
+        if not self.writer_gate.open() or self.ready.missing(self.settings.expected_ready):
             return
         self.node.destroy_timer(self.gate_timer)
         self.publish(0)
@@ -332,12 +339,6 @@ _BEHAVIOURS = {'hw_bridge': _Ticker, 'controller': _Controller, 'monitor': _moni
                'arbiter': _arbiter}
 
 
-def _parse_expected(text: str) -> dict[str, int]:
-    """'topic=count ...' (cell_graph.expected_subscribers) -> {topic: count}."""
-    pairs = (item.split('=') for item in text.split())
-    return {topic: int(count) for topic, count in pairs}
-
-
 class _CountingRecorder:
     """The real recorder's subscriptions and batching, counting instead of writing."""
 
@@ -403,8 +404,11 @@ def main(argv: list[str] | None = None) -> int:
                         help='management_delay_ticks of the controller')
     parser.add_argument('--clock-period-ticks', type=int, default=10,
                         help='clock_period_ms of the bridge, in ticks')
-    parser.add_argument('--expected-subscribers', default='',
-                        help="the bridge's start gate: 'topic=count ...'")
+    parser.add_argument('--expected-subscribers', default='{}', type=json.loads,
+                        help="the start gate: JSON {role: 'topic=count ...'} "
+                             '(cdpr_msgs_py.start_gate)')
+    parser.add_argument('--expected-ready', default='',
+                        help="the bridge's start gate: the roles whose writers must be matched")
     parser.add_argument('--sim-time', default='', help='comma-separated roles on sim time')
     parser.add_argument('--result', default='', help='JSON file of the ticker / recorder')
     settings = parser.parse_args(argv)
@@ -415,6 +419,7 @@ def main(argv: list[str] | None = None) -> int:
     if settings.ticks < 2:
         parser.error(f'--ticks: expected >= 2, got {settings.ticks}')
     settings.sim_time = set(filter(None, settings.sim_time.split(',')))
+    settings.expected_ready = parse_expected_ready(settings.expected_ready)
     if roles == ['recorder']:
         return _run_counting_recorder(settings.result)
     from cdpr_msgs_py.node_runtime import run_node
@@ -542,7 +547,6 @@ def _cell_specs(out: Path):
 
 def _role_arguments(ticks: int, specs, out: Path) -> list[str]:
     """Arguments of every role process: the lockstep parameters the nodes run with."""
-    from cdpr_bringup.cell_graph import expected_subscribers
     from cdpr_control.controller_node import PARAMS as CONTROLLER
     from cdpr_hw_bridge.bridge_node import PARAMETERS as BRIDGE
 
@@ -552,7 +556,10 @@ def _role_arguments(ticks: int, specs, out: Path) -> list[str]:
     sim_time = [spec.executable for spec in specs if spec.parameters.get('use_sim_time')]
     return ['--ticks', str(ticks), '--delay-ticks', str(delay),
             '--clock-period-ticks', str(max(1, round(clock_ms * 1e6 / TICK_NS))),
-            '--expected-subscribers', expected_subscribers(bridge, specs),
+            '--expected-subscribers', json.dumps(
+                {spec.executable: spec.parameters.get('expected_subscribers', '')
+                 for spec in specs}),
+            '--expected-ready', bridge.parameters['expected_ready'],
             '--sim-time', ','.join(sim_time), '--result', str(out / 'ticker.json')]
 
 
