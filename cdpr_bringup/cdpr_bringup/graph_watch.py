@@ -13,8 +13,9 @@ from typing import Any, Callable
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
+
+from cdpr_msgs_py.node_runtime import make_executor
 
 
 class GraphTimeout(TimeoutError):
@@ -28,7 +29,8 @@ class GraphWatcher:
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        # drains every queued message per spin: the 1 kHz streams a runner or test watches
+        self.executor = make_executor(context=self.context, take_all=True)
         self.executor.add_node(self.node)
         self._messages: dict[str, list[Any]] = {}
         self._subscriptions: dict[str, Any] = {}
@@ -46,7 +48,7 @@ class GraphWatcher:
         self.close()
 
     def spin_for(self, seconds: float) -> None:
-        """Process callbacks for up to ``seconds`` (returns early when nothing is pending)."""
+        """Process callbacks for up to ``seconds`` (returns early once something was ready)."""
         self.executor.spin_once(timeout_sec=seconds)
 
     def wait_until(self, predicate: Callable[[], bool], timeout: float,
