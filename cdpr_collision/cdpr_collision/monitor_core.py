@@ -74,12 +74,14 @@ class MonitorParams:
     baseline_window_s: float = 0.2
     baseline_gap_s: float = 0.2
     secondary_fit_ratio: float = 1.5
+    desired_fall_share: float = 0.5
 
     def __post_init__(self):
         for name in ('identification_window_s', 'identification_lead_s',
                      'classification_window_s', 'end_hold_s',
                      'recovery_time_s', 'secondary_holdoff_s', 'severe_hold_s',
-                     'baseline_window_s', 'baseline_gap_s', 'secondary_fit_ratio'):
+                     'baseline_window_s', 'baseline_gap_s', 'secondary_fit_ratio',
+                     'desired_fall_share'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
         if self.identification_method not in IDENTIFICATION_METHODS:
@@ -171,6 +173,7 @@ class CollisionMonitor:
         ticks = math.ceil((params.history_span_s + params.identification_window_s)
                           / NOMINAL_TICK_S) + 1
         self._history_dtau = np.zeros((ticks, NUM_CABLES))
+        self._history_tau_d = np.zeros((ticks, NUM_CABLES))
         self._history_t = np.full(ticks, -np.inf)
         self._history_next = 0
 
@@ -246,6 +249,7 @@ class CollisionMonitor:
             raise ValueError(f'{field}: expected finite numbers')
         slot = self._history_next
         self._history_dtau[slot] = dtau
+        self._history_tau_d[slot] = tau_d
         self._history_t[slot] = t
         self._history_next = (slot + 1) % len(self._history_t)
         if (not self._records and self._pending is None
@@ -276,8 +280,9 @@ class CollisionMonitor:
         self._records = [r for r in self._records if r.phase != 'recovering'
                          or t < r.t_ended + self.params.recovery_time_s - TIME_EPS_S]
 
-    def _baseline(self, t_detected: float) -> np.ndarray:
-        """Median dtau (8,) [N] over the baseline window ending baseline_gap_s before t [s]."""
+    def _baseline(self, t_detected: float, history=None) -> np.ndarray:
+        """Median (8,) [N] of `history` (default dtau) over the baseline window ending
+        baseline_gap_s before t [s]."""
         params = self.params
         if params.baseline_window_s <= 0.0:
             return np.zeros(NUM_CABLES)
@@ -286,14 +291,18 @@ class CollisionMonitor:
                   & (self._history_t <= end + TIME_EPS_S))
         if not inside.any():
             return np.zeros(NUM_CABLES)
-        return np.median(self._history_dtau[inside], axis=0)
+        history = self._history_dtau if history is None else history
+        return np.median(history[inside], axis=0)
 
-    def _identification_mean(self, pending) -> np.ndarray:
-        """Mean dtau (8,) [N] from identification_lead_s before the detection to now, minus
-        the baseline (the history holds every tick of that span)."""
+    def _identification_mean(self, pending, history=None, baseline=None) -> np.ndarray:
+        """Mean (8,) [N] of `history` (default dtau) from identification_lead_s before the
+        detection to now, minus `baseline` (default the pending record's; the history holds
+        every tick of that span)."""
         start = pending.t_detected - self.params.identification_lead_s - TIME_EPS_S
         inside = self._history_t > start
-        return self._history_dtau[inside].mean(axis=0) - pending.baseline
+        history = self._history_dtau if history is None else history
+        baseline = pending.baseline if baseline is None else baseline
+        return history[inside].mean(axis=0) - baseline
 
     def _healthy_rows(self) -> np.ndarray | None:
         """Cables (8,) bool whose reading the wrench fit may use (None: all)."""
@@ -335,7 +344,8 @@ class CollisionMonitor:
         mean_dtau = self._identification_mean(pending)
         mean_g = g_values(unit_d, mean_dtau)
         if managed:
-            if self._explained_by_active(mean_dtau, unit_d, managed, dtau):
+            if (self._management_lag(pending, mean_dtau, dtau)
+                    or self._explained_by_active(mean_dtau, unit_d, managed, dtau)):
                 self._pending = None
                 self._holdoff_until = t + self.params.secondary_holdoff_s
                 return
@@ -360,6 +370,31 @@ class CollisionMonitor:
         return make_event('collision_detected', pending.t_detected,
                           cable_max_dtau=pending.cable_max_dtau + 1,
                           dtau_max=round(pending.dtau_max, 4))
+
+    def _management_lag(self, pending, mean_dtau, dtau) -> bool:
+        """Is the detected cable's residual the lag of its measured tension behind the
+        desired one, not a contact (checked only while cables are managed)?
+
+        Under management the tension distribution moves load between cables as ceilings
+        ramp down and back up; a cable whose tau_d falls faster than its tension follows shows
+        a positive dtau without any contact, while a hand's push raises the measured tension.
+        True when the residual of `cable_max_dtau` already stood above T_h in the baseline
+        window and the current dtau (8,) [N] is less than T_h above it (the detector met it
+        again after a hold-off), or when its tau_d fell, from the baseline window to the
+        identification mean, by at least `desired_fall_share` of its mean dtau rise.
+        """
+        share = self.params.desired_fall_share
+        if share <= 0.0:
+            return False
+        cable = pending.cable_max_dtau
+        threshold = self.params.detection_threshold_n
+        if (pending.baseline[cable] > threshold
+                and dtau[cable] - pending.baseline[cable] < threshold):
+            return True
+        fall = -self._identification_mean(
+            pending, self._history_tau_d, self._baseline(pending.t_detected,
+                                                         self._history_tau_d))[cable]
+        return mean_dtau[cable] > 0.0 and fall >= share * mean_dtau[cable]
 
     def _explained_by_active(self, mean_dtau, unit_d, active, dtau) -> bool:
         """Wrench rule only: is the change since the baseline a managed cable evolving (its
