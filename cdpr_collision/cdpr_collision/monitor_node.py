@@ -72,6 +72,9 @@ PARAMS = (
     ParameterSpec('secondary_fit_ratio', 1.5, 'a second detection an active collision fits '
                   'this much as well as a new cable is that collision evolving (0 = off)', '',
                   0.0, 100.0),
+    ParameterSpec('desired_fall_share', 0.5, 'while cables are managed, a detection whose tau_d '
+                  'fell by this share of its residual rise is a tension lag (0 = off)', '',
+                  0.0, 100.0),
     ParameterSpec('severe_hold_s', 0.05, 'severe needs |f_eq| above severe_threshold_n this '
                   'long', 's', 0.0, 5.0),
     ParameterSpec('severe_threshold_n', 10.0, '|f_eq| above which a collision is severe', 'N',

@@ -217,6 +217,26 @@ def test_a_change_the_first_collision_fits_is_not_a_second_one(robot, pose, geom
     assert found[1.5] == [8] and len(found[0.0]) == 2
 
 
+def test_a_tension_lagging_a_falling_desired_one_is_not_a_second_collision(robot, pose,
+                                                                           geometry):
+    """While cable 8 is managed, tau_d of cable 2 falls by 20 N over 1 s (the distribution
+    moving load as ceilings ramp) and its measured tension stays: dtau_2 climbs past T_h."""
+    first = _contact(robot, pose, geometry, 7)
+    found = {}
+    for share in (0.0, 0.5):
+        monitor = CollisionMonitor(robot, MonitorParams(desired_fall_share=share,
+                                                        secondary_fit_ratio=0.0))
+        events = []
+        for k in range(3000):
+            t = k * DT
+            fall = 20.0 * min(max(t - 1.0, 0.0), 1.0) * np.eye(8)[1]
+            tau_d = TAU_D - fall
+            dtau = first if t >= 0.5 else np.zeros(8)
+            events += monitor.step(t, tau_d + dtau + fall, tau_d, geometry.unit).events
+        found[share] = [e['cable'] for e in events if e['event'] == 'cable_identified']
+    assert found[0.5] == [8] and len(found[0.0]) > 1
+
+
 def _restarted(robot, geometry, contact, managed, t_restart):
     """A fresh monitor restored at ``t_restart`` [s] from ``managed``, run to 10 s."""
     monitor = CollisionMonitor(robot, MonitorParams())
