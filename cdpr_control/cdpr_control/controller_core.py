@@ -20,7 +20,7 @@ import numpy as np
 
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.joint_control import JointController, JointGains
-from cdpr_control.kinematics import cable_geometry
+from cdpr_control.kinematics import cable_lengths_and_wrench
 from cdpr_control.tension import TdaStatus, TensionDistributor
 
 
@@ -109,18 +109,17 @@ class ControllerCore:
             delta_q, factor = mgmt.delta_q, mgmt.feedback_factor
             tau_max = np.minimum(mgmt.tau_max, self._tau_max)
         sample = self.trajectory.sample(t)
-        geometry = cable_geometry(self.robot, sample.position, sample.rotation)
-        wrench = geometry.wrench
+        l_d, wrench = cable_lengths_and_wrench(self.robot, sample.position, sample.rotation)
         w_ext = self._dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
         tda = self._distributor.distribute(wrench, w_ext, self._tau_min, tau_max)
         tau_d = tda.tensions
-        l_d = geometry.lengths
-        l_dot_d = -(sample.twist @ wrench)
+        shortening = sample.twist @ wrench          # -l_dot_d = W^T v_d
+        l_dot_d = -shortening
         inv_stretch = 1.0 / (1.0 + tau_d * self._inv_es)
         l_u = l_d * inv_stretch
         q_d = (self._zero_length - l_u) * self._inv_drum
         scale = inv_stretch * self._inv_drum
-        rigid_rate = -l_dot_d * scale
+        rigid_rate = shortening * scale
         previous = self._previous
         if previous is not None and abs(t - previous[0] - self.dt) < 0.5 * self.dt:
             limit = self._tension_rate_limit
@@ -136,4 +135,4 @@ class ControllerCore:
         command = self._joints.step(q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, factor)
         return ControllerOutput(
             command.torque, l_d, l_dot_d, tau_d, q_d, q_dot_d, sample.position, sample.rotation,
-            sample.twist, geometry.unit, command.gamma_c, tda.status, command.saturated)
+            sample.twist, wrench[:3], command.gamma_c, tda.status, command.saturated)

@@ -13,13 +13,13 @@ runs along the axis into `A_i`, wraps the pulley by the angle `beta` and leaves 
 tangent point `L_i`, then runs straight to the anchor. Length `l = r beta + |B - L|`.
 """
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
 
 _TINY = 1e-12
 _BATCH_CHUNK = 1024     # poses per vectorised step of the batched IGM (cache-sized arrays)
-_add_reduce = np.add.reduce
 
 
 class CableGeometry(NamedTuple):
@@ -108,6 +108,34 @@ def rotation_from_quaternion(quaternion) -> np.ndarray:
     ])
 
 
+class _CableConstants(NamedTuple):
+    """Per-robot constants of the IGM in the column layout (3, 8), C-contiguous."""
+
+    anchors: np.ndarray        # (3, 8) [m] b_i in `platform` (contiguous: the fast matmul)
+    exit_points: np.ndarray    # (3, 8) [m] A_i in `world`
+    axis: np.ndarray           # (3, 8) unit a_i
+    radius: np.ndarray         # (8,) [m]
+    radius_sq: np.ndarray      # (8,) [m^2]
+    tiny: np.ndarray           # (8,) floor of |perp| (an anchor on the pulley axis)
+
+
+@functools.lru_cache(maxsize=16)
+def _constants(robot) -> _CableConstants:
+    """Constants of `robot` (RobotParams is immutable and hashed by identity)."""
+    columns = [np.ascontiguousarray(array.T)
+               for array in (robot.anchors, robot.exit_points, robot.pulley_axis)]
+    radius = robot.pulley_radius
+    return _CableConstants(*columns, radius, radius * radius, np.full(radius.shape, _TINY))
+
+
+# Levi-Civita tensor as a (3, 9) matrix: (r x u)_i = sum_jk eps_ijk r_j u_k = EPS @ (r u^T).ravel
+_LEVI_CIVITA = np.zeros((3, 9))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _LEVI_CIVITA[_i, 3 * _j + _k] = 1.0
+    _LEVI_CIVITA[_i, 3 * _k + _j] = -1.0
+_LEVI_CIVITA.setflags(write=False)
+
+
 class _Tangency(NamedTuple):
     """Shared swivel-pulley solution for one pose (3, 8) or N poses (N, 3, 8): vector
     components on axis -2, cables on the last axis."""
@@ -119,39 +147,61 @@ class _Tangency(NamedTuple):
     free: np.ndarray           # (..., 8) [m] straight segment leave point -> anchor
 
 
-def _tangency(robot, moment_arms, position) -> _Tangency:
+def _tangency(constants: _CableConstants, moment_arms, position) -> _Tangency:
     """Solve the pulley tangency at one pose or at N poses at once.
 
     `moment_arms` = R b_i (..., 3, 8) [m], `position` (..., 3, 1) [m] in `world`. Only
-    element-wise operations and sums over the 3 components, so one pose and a batch of
-    poses give bit-identical results.
+    element-wise operations and dot products over the 3 components, so one pose and a batch
+    of poses give bit-identical results.
     """
-    radius = robot.pulley_radius                  # (8,)
-    axis = robot.pulley_axis.T                    # (3, 8) columns per cable
+    radius, axis = constants.radius, constants.axis
     anchors_world = moment_arms + position
-    d = anchors_world - robot.exit_points.T       # exit point -> anchor
-    along = _add_reduce(d * axis, axis=-2)        # component along the axis (towards winch)
+    d = anchors_world - constants.exit_points     # exit point -> anchor
+    along = np.vecdot(d, axis, axis=-2)           # component along the axis (towards winch)
     perp = d - along[..., None, :] * axis
-    perp_norm = np.sqrt(_add_reduce(perp * perp, axis=-2))
-    e = perp / np.maximum(perp_norm, _TINY)[..., None, :]
+    perp_norm = np.sqrt(np.vecdot(perp, perp, axis=-2))
+    e = perp / np.maximum(perp_norm, constants.tiny)[..., None, :]
     # Pulley-plane coordinates of the anchor relative to the pulley centre:
-    # h along e, w along -axis (away from the winch side).
+    # h along e, w = -along along -axis (away from the winch side).
     h = perp_norm - radius
-    w = -along
-    dist_sq = h * h + w * w
-    free = np.sqrt(dist_sq - radius * radius)     # straight segment leave point -> anchor
+    dist_sq = h * h + along * along
+    free = np.sqrt(dist_sq - constants.radius_sq)  # straight segment leave point -> anchor
     # Leave point at angle phi on the pulley (from e towards -axis): phi = psi + alpha with
-    # psi the anchor's direction from the centre and cos(alpha) = r / dist (tangency).
-    cos_phi = (h * radius - w * free) / dist_sq
-    sin_phi = (w * radius + h * free) / dist_sq
+    # psi the anchor's direction from the centre and cos(alpha) = r / dist (tangency):
+    # cos(phi) = (h r - w free) / dist^2, sin(phi) = (w r + h free) / dist^2.
+    cos_phi = (h * radius + along * free) / dist_sq
+    sin_phi = (h * free - along * radius) / dist_sq
     return _Tangency(anchors_world, e, cos_phi, sin_phi, free)
 
 
-def _unit_vectors(robot, tangency: _Tangency, out: np.ndarray) -> np.ndarray:
+def _unit_vectors(constants: _CableConstants, tangency: _Tangency, out: np.ndarray):
     """u_i = -sin(phi) e - cos(phi) a (anchor -> leave point), written into `out`."""
     np.multiply(-tangency.sin_phi[..., None, :], tangency.e, out=out)
-    out -= tangency.cos_phi[..., None, :] * robot.pulley_axis.T
+    out -= tangency.cos_phi[..., None, :] * constants.axis
     return out
+
+
+def _solve(robot, position, rotation):
+    """Tangency, lengths (8,) [m], wrench (6, 8) and wrap angles (8,) [rad] at one pose."""
+    constants = _constants(robot)
+    moment_arms = rotation @ constants.anchors    # R b_i
+    tangency = _tangency(constants, moment_arms, position[:, None])
+    wrap = np.pi - np.arctan2(tangency.sin_phi, tangency.cos_phi)
+    lengths = constants.radius * wrap + tangency.free
+    wrench = np.empty((6, 8))
+    unit = _unit_vectors(constants, tangency, wrench[:3])
+    # Moment rows (R b_i) x u_i, all 8 cross products in one product with the Levi-Civita
+    # tensor.
+    np.matmul(_LEVI_CIVITA, (moment_arms[:, None, :] * unit).reshape(9, 8), out=wrench[3:])
+    return constants, tangency, lengths, wrench, wrap
+
+
+def cable_lengths_and_wrench(robot, position, rotation):
+    """Path lengths l (8,) [m] and wrench matrix W (6, 8) at pose (`position` (3,) [m],
+    `rotation` (3, 3)); unit vectors U = W[:3]. The numbers of :func:`cable_geometry`, without
+    the anchors and leave points (the 1 kHz controller's part)."""
+    _, _, lengths, wrench, _ = _solve(robot, position, rotation)
+    return lengths, wrench
 
 
 def cable_geometry(robot, position, rotation) -> CableGeometry:
@@ -160,21 +210,10 @@ def cable_geometry(robot, position, rotation) -> CableGeometry:
     `robot` is a `cdpr_control.robot.RobotParams`. A pulley radius of 0 gives point anchors:
     `l = |A - B|`, `u = (A - B) / l`.
     """
-    radius = robot.pulley_radius                  # (8,)
-    axis = robot.pulley_axis.T                    # (3, 8) columns per cable
-    moment_arms = rotation @ robot.anchors.T      # R b_i
-    tangency = _tangency(robot, moment_arms, position[:, None])
-    cos_phi, sin_phi = tangency.cos_phi, tangency.sin_phi
-    wrap = np.pi - np.arctan2(sin_phi, cos_phi)
-    lengths = radius * wrap + tangency.free
-    leave = (robot.exit_points.T + (radius * (1.0 + cos_phi)) * tangency.e
-             - (radius * sin_phi) * axis)
-    wrench = np.empty((6, 8))
-    ux, uy, uz = _unit_vectors(robot, tangency, wrench[:3])
-    rx, ry, rz = moment_arms
-    wrench[3] = ry * uz - rz * uy
-    wrench[4] = rz * ux - rx * uz
-    wrench[5] = rx * uy - ry * ux
+    constants, tangency, lengths, wrench, wrap = _solve(robot, position, rotation)
+    radius = constants.radius
+    leave = (constants.exit_points + (radius * (1.0 + tangency.cos_phi)) * tangency.e
+             - (radius * tangency.sin_phi) * constants.axis)
     return CableGeometry(lengths, wrench[:3], wrench, tangency.anchors_world.T, leave.T, wrap)
 
 
@@ -191,10 +230,11 @@ def cable_unit_vectors_batch(robot, positions, rotations) -> np.ndarray:
     if positions.shape != (n, 3) or rotations.shape != (n, 3, 3):
         raise ValueError(f'positions/rotations: expected shapes (N, 3) and (N, 3, 3), got '
                          f'{positions.shape} and {rotations.shape}')
+    constants = _constants(robot)
     out = np.empty((n, 3, 8))
     for start in range(0, n, _BATCH_CHUNK):      # chunks that stay in the CPU cache
         chunk = slice(start, start + _BATCH_CHUNK)
-        tangency = _tangency(robot, np.matmul(rotations[chunk], robot.anchors.T),
+        tangency = _tangency(constants, np.matmul(rotations[chunk], constants.anchors),
                              positions[chunk, :, None])
-        _unit_vectors(robot, tangency, out[chunk])
+        _unit_vectors(constants, tangency, out[chunk])
     return out

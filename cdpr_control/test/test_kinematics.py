@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from cdpr_control.kinematics import (
-    angular_velocity_map, angular_velocity_map_rate, cable_geometry, cable_unit_vectors_batch,
-    quaternion_from_rotation, rotation_from_quaternion, rotation_rpy, rpy_from_rotation)
+    angular_velocity_map, angular_velocity_map_rate, cable_geometry, cable_lengths_and_wrench,
+    cable_unit_vectors_batch, quaternion_from_rotation, rotation_from_quaternion, rotation_rpy,
+    rpy_from_rotation)
 
 
 def _pose(robot):
@@ -133,7 +134,20 @@ def test_batched_unit_vectors_equal_cable_geometry_per_pose(robot, radius_scale)
     assert batch.shape == (count, 3, 8) and batch.flags['C_CONTIGUOUS']
     single = np.array([cable_geometry(model, p, rot).unit
                        for p, rot in zip(positions, rotations)])
-    np.testing.assert_allclose(batch, single, rtol=0.0, atol=1e-12)
+    np.testing.assert_array_equal(batch, single)   # bit for bit (the offline analysis relies on it)
+
+
+@pytest.mark.parametrize('radius_scale', [1.0, 0.0])
+def test_lengths_and_wrench_are_the_numbers_of_cable_geometry(robot, radius_scale):
+    model = robot.replace(pulley_radius=robot.pulley_radius * radius_scale)
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        p = robot.initial_position + rng.uniform(-0.3, 0.3, 3)
+        rot = rotation_rpy(rng.uniform(-0.3, 0.3, 3))
+        lengths, wrench = cable_lengths_and_wrench(model, p, rot)
+        geo = cable_geometry(model, p, rot)
+        np.testing.assert_array_equal(lengths, geo.lengths)
+        np.testing.assert_array_equal(wrench, geo.wrench)
 
 
 def test_batched_unit_vectors_accept_broadcast_rotation_and_refuse_bad_shapes(robot):
