@@ -81,6 +81,7 @@ class JointController:
         self._viscous = np.array(robot.viscous_friction)
         self._drum = np.array(robot.drum_radius)
         self._limit = np.array(robot.torque_limit)
+        self._negative_limit = -self._limit
         self._integral = np.zeros(robot.num_cables)
         self.set_gains(gains)
 
@@ -88,7 +89,8 @@ class JointController:
         """Use new gains from the next tick (the integral is kept, re-bounded)."""
         self.gains = gains
         self._integral_bound = self._limit / np.maximum(self._inertia * gains.ki, 1e-12)
-        self._integral = np.minimum(np.maximum(self._integral, -self._integral_bound),
+        self._negative_integral_bound = -self._integral_bound
+        self._integral = np.minimum(np.maximum(self._integral, self._negative_integral_bound),
                                     self._integral_bound)
 
     def reset(self):
@@ -100,20 +102,24 @@ class JointController:
         gains = self.gains
         error = q_d - q
         increment = error * (self.dt * feedback_factor)
-        integral = np.minimum(np.maximum(self._integral + increment, -self._integral_bound),
-                              self._integral_bound)
+        integral = np.minimum(np.maximum(self._integral + increment,
+                                         self._negative_integral_bound), self._integral_bound)
         q_ddot_cmd = (q_ddot_d + gains.kd * (q_dot_d - q_dot) + gains.kp * error
                       + gains.ki * integral)
         friction = self._coulomb * np.sign(q_dot_d) + self._viscous * q_dot_d
         gamma_c = self._inertia * q_ddot_cmd + friction
         raw = self._drum * tau_d + feedback_factor * gamma_c
-        if gains.kr > 0.0 and np.any(feedback_factor < 1.0):     # some cable is faded
+        if gains.kr > 0.0 and feedback_factor.min() < 1.0:     # some cable is faded
             behind_payout = np.minimum(error, 0.0)
             gamma_follow = self._inertia * (gains.kr * (q_dot_d - q_dot)
                                             + 0.25 * gains.kr ** 2 * behind_payout) + friction
             raw = raw + (1.0 - feedback_factor) * gamma_follow
         saturated = np.abs(raw) > self._limit
-        winding_up = saturated & (np.sign(raw) == np.sign(error))
-        self._integral = np.where(winding_up, self._integral, integral)
-        torque = np.minimum(np.maximum(raw, -self._limit), self._limit)
+        if saturated.any():
+            # Saturated in the error's direction (sign(raw) == sign(error), raw != 0): hold.
+            winding_up = saturated & (raw * error > 0.0)
+            self._integral = np.where(winding_up, self._integral, integral)
+        else:
+            self._integral = integral
+        torque = np.minimum(np.maximum(raw, self._negative_limit), self._limit)
         return JointCommand(torque, gamma_c, saturated)
