@@ -33,7 +33,10 @@ from scipy.linalg.lapack import dposv
 
 _NUM = 8
 _KERNEL = 2
+# Reductions called directly: the ndarray methods .max() / .all() add a Python-level wrapper.
 _add_reduce = np.add.reduce
+_max_reduce = np.maximum.reduce
+_all = np.logical_and.reduce
 _LAMBDA_REGULARISATION = 1e-9
 _REGULARISATION_2X2 = _LAMBDA_REGULARISATION * np.eye(_KERNEL)
 _NEWTON_ITERATIONS = 50
@@ -122,13 +125,14 @@ class TensionDistributor:
             kernel = previous - back[:, 1:]
             (a, b), (_, d) = (kernel.T @ kernel).tolist()
             det = a * d - b * b
-            residual = np.abs(wrench_matrix @ back[:, 0] - w_ext).max()
-            exact = residual <= 1e-10 * (1.0 + np.abs(w_ext).max())
+            residual = _max_reduce(np.abs(wrench_matrix @ back[:, 0] - w_ext))
+            exact = residual <= 1e-10 * (1.0 + _max_reduce(np.abs(w_ext)))
             if info == 0 and exact and det > 0.25:   # columns kept over half their length
                 root_det = np.sqrt(det)
                 scale = 1.0 / (np.sqrt(a + d + 2.0 * root_det) * root_det)
                 # S = [[a, b], [b, d]]: S^1/2 = (S + sqrt(det) 1) / sqrt(tr + 2 sqrt(det))
-                inv_sqrt = np.array([[d + root_det, -b], [-b, a + root_det]]) * scale
+                inv_sqrt = np.array([[(d + root_det) * scale, -b * scale],
+                                     [-b * scale, (a + root_det) * scale]])
                 return back[:, 0], kernel @ inv_sqrt
         u, s, vt = np.linalg.svd(wrench_matrix)
         if not s[-1] > 1e-9 * s[0]:
@@ -155,9 +159,9 @@ class TensionDistributor:
             return self._fallback()
         self._kernel = kernel
         tol = self._tolerance
-        if (tau0 >= tau_min - tol).all() and (tau0 <= tau_max + tol).all():
+        if _all(tau0 >= tau_min - tol) and _all(tau0 <= tau_max + tol):
             return self._accept(tau0, kernel, np.zeros(_KERNEL), 0.0)
-        if not self._was_relaxed and (tau_min <= tau_max).all():
+        if not self._was_relaxed and _all(tau_min <= tau_max):
             lam = self._solve_qp(tau0, kernel, tau_min, tau_max)
             if lam is not None:
                 tensions = tau0 + kernel @ lam
@@ -236,7 +240,8 @@ class TensionDistributor:
         return float(start + (end - start) * (-start_slope) / (end_slope - start_slope))
 
     def _violation(self, tensions, tau_min, tau_max):
-        return max(float((tau_min - tensions).max()), float((tensions - tau_max).max()), 0.0)
+        return max(float(_max_reduce(tau_min - tensions)), float(_max_reduce(tensions - tau_max)),
+                   0.0)
 
     def _accept(self, tensions, kernel, lam, violation):
         relaxed = violation > self._tolerance

@@ -54,8 +54,11 @@ class Trajectory:
         if np.any(self._durations <= 0.0) or not np.all(np.isfinite(self._waypoints)):
             raise ConfigError('phases', 'durations must be > 0 and waypoints finite')
         self._starts = np.r_[0.0, np.cumsum(self._durations)]
-        self._start_list = self._starts[:-1].tolist()
         self._steps = np.diff(self._waypoints, axis=0)
+        # Python floats for the scalar maths of `sample` (NumPy scalars are slower, same IEEE).
+        self._start_list = self._starts[:-1].tolist()
+        self._duration_list = self._durations.tolist()
+        self._step_list = self._steps.tolist()
         self.duration = float(self._starts[-1])
         self.loop = bool(loop)
 
@@ -117,17 +120,16 @@ class Trajectory:
         if self.loop:
             t %= self.duration
         t = min(max(t, 0.0), self.duration)
-        phase = min(bisect.bisect_right(self._start_list, t) - 1, len(self._durations) - 1)
-        length = self._durations[phase]
-        tau = (t - self._starts[phase]) / length
+        phase = min(bisect.bisect_right(self._start_list, t) - 1, len(self._duration_list) - 1)
+        length = self._duration_list[phase]
+        tau = (t - self._start_list[phase]) / length
         tau2 = tau * tau
         s = tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2)
         s_dot = tau2 * (30.0 - 60.0 * tau + 30.0 * tau2) / length
         s_ddot = tau * (60.0 - 180.0 * tau + 120.0 * tau2) / (length * length)
-        step = self._steps[phase]
-        pose = self._waypoints[phase] + s * step
+        pose = self._waypoints[phase] + s * self._steps[phase]
         roll, pitch, yaw = pose[3:].tolist()
-        dx, dy, dz, d_roll, d_pitch, d_yaw = step.tolist()
+        dx, dy, dz, d_roll, d_pitch, d_yaw = self._step_list[phase]
         # omega = E(rpy) rpy_dot and omega_dot = E rpy_ddot + E_dot rpy_dot written out
         # (kinematics.angular_velocity_map / _rate), scalar maths for speed.
         cr, sr = math.cos(roll), math.sin(roll)
