@@ -23,6 +23,8 @@ from cdpr_control.joint_control import JointController, JointGains
 from cdpr_control.kinematics import cable_lengths_and_wrench
 from cdpr_control.tension import TdaStatus, TensionDistributor
 
+_add_reduce = np.add.reduce
+
 
 class ControllerInputError(ValueError):
     """A controller input (q, q_dot, t) is malformed; the message names the field."""
@@ -50,7 +52,7 @@ def _checked(values, field):
     array = np.asarray(values, dtype=float)
     if array.shape != (8,):
         raise ControllerInputError(f'{field}: expected 8 values, got shape {array.shape}')
-    if not math.isfinite(array.sum()):
+    if not math.isfinite(_add_reduce(array)):
         raise ControllerInputError(f'{field}: values must be finite')
     return array
 
@@ -70,7 +72,8 @@ class ControllerCore:
         self._inv_es = 1.0 / np.array(robot.es)
         self._inv_drum = 1.0 / np.array(robot.drum_radius)
         self._inv_dt = 1.0 / self.dt
-        self._tension_rate_limit = float(tension_rate_limit)
+        self._tension_rate_limit = np.full(8, float(tension_rate_limit))
+        self._negative_tension_rate_limit = -self._tension_rate_limit
         self._zeros = np.zeros(8)
         self._zero_length = np.array(robot.zero_angle_length)
         self._tau_min = np.array(robot.tension_min)
@@ -122,9 +125,9 @@ class ControllerCore:
         rigid_rate = shortening * scale
         previous = self._previous
         if previous is not None and abs(t - previous[0] - self.dt) < 0.5 * self.dt:
-            limit = self._tension_rate_limit
-            tau_dot_d = np.minimum(np.maximum((tau_d - previous[1]) * self._inv_dt, -limit),
-                                   limit)
+            tau_dot_d = np.minimum(np.maximum((tau_d - previous[1]) * self._inv_dt,
+                                              self._negative_tension_rate_limit),
+                                   self._tension_rate_limit)
             q_dot_d = rigid_rate + l_u * tau_dot_d * self._inv_es * scale
             q_ddot_d = (rigid_rate - previous[2]) * self._inv_dt
         else:
