@@ -131,3 +131,54 @@ def test_continuity_along_the_trajectory_with_active_ceiling(robot):
             assert np.abs(result.kernel - previous.kernel).max() < 0.02
         previous = result
     assert statuses <= {TdaStatus.OK, TdaStatus.RELAXED}
+
+
+class _ThroughPublicApi:
+    """The extension solver's methods that TensionDistributor calls, routed through the public
+    osqp.OSQP wrapper (update / warm_start / solve)."""
+
+    def __init__(self, solver):
+        self._solver = solver
+        self._result = None
+
+    def update_data_vec(self, q, l, u):
+        self._solver.update(l=l, u=u)
+
+    def update_data_mat(self, P_x, P_i, A_x, A_i):
+        self._solver.update(Ax=A_x)
+
+    def warm_start(self, x, y):
+        self._solver.warm_start(x=x, y=y)
+
+    def solve(self):
+        self._result = self._solver.solve(raise_error=False)
+
+    @property
+    def info(self):
+        return self._result.info
+
+    @property
+    def solution(self):
+        return self._result
+
+
+def test_direct_solver_calls_equal_the_public_osqp_api(robot):
+    """The hot path calls the osqp extension directly: bit for bit what the wrapper gives."""
+    trajectory = Trajectory.load('craft_8phase', robot)
+    dynamics = InverseDynamics(robot)
+    direct = TensionDistributor(robot)
+    public = TensionDistributor(robot)
+    public._native = _ThroughPublicApi(public._solver)
+    tau_max = np.full(8, 100.0)
+    tau_max[7] = 5.0
+    solved = 0
+    for t in np.arange(20.0, 22.0, 0.01):
+        sample = trajectory.sample(t)
+        geometry = cable_geometry(robot, sample.position, sample.rotation)
+        w_ext = dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
+        expected = public.distribute(geometry.wrench, w_ext, tau_max=tau_max)
+        result = direct.distribute(geometry.wrench, w_ext, tau_max=tau_max)
+        np.testing.assert_array_equal(result.tensions, expected.tensions)
+        assert result.status == expected.status
+        solved += bool(np.any(result.lam))
+    assert solved > 150
