@@ -29,6 +29,9 @@ import numpy as np
 
 from cdpr_msgs_py.yaml_fields import ConfigError
 
+# Reductions called directly: the ndarray methods .min() / .any() add a Python-level wrapper.
+_min_reduce = np.minimum.reduce
+_any = np.logical_or.reduce
 # Default: triple real pole at -60 rad/s (about 10 Hz), critically damped.
 _DEFAULT_POLE = 60.0
 # Faded-cable following: double pole at -50 rad/s; 200 1/s makes the encoder's rate quantum
@@ -109,13 +112,13 @@ class JointController:
         friction = self._coulomb * np.sign(q_dot_d) + self._viscous * q_dot_d
         gamma_c = self._inertia * q_ddot_cmd + friction
         raw = self._drum * tau_d + feedback_factor * gamma_c
-        if gains.kr > 0.0 and feedback_factor.min() < 1.0:     # some cable is faded
+        if gains.kr > 0.0 and _min_reduce(feedback_factor) < 1.0:    # some cable is faded
             behind_payout = np.minimum(error, 0.0)
             gamma_follow = self._inertia * (gains.kr * (q_dot_d - q_dot)
                                             + 0.25 * gains.kr ** 2 * behind_payout) + friction
             raw = raw + (1.0 - feedback_factor) * gamma_follow
         saturated = np.abs(raw) > self._limit
-        if saturated.any():
+        if _any(saturated):
             # Saturated in the error's direction (sign(raw) == sign(error), raw != 0): hold.
             winding_up = saturated & (raw * error > 0.0)
             self._integral = np.where(winding_up, self._integral, integral)
