@@ -128,11 +128,11 @@ def _constants(robot) -> _CableConstants:
     return _CableConstants(*columns, radius, radius * radius, np.full(radius.shape, _TINY))
 
 
-# Levi-Civita tensor as a (3, 9) matrix: (r x u)_i = sum_jk eps_ijk r_j u_k = EPS @ (r u^T).ravel
-_LEVI_CIVITA = np.zeros((3, 9))
-for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _LEVI_CIVITA[_i, 3 * _j + _k] = 1.0
-    _LEVI_CIVITA[_i, 3 * _k + _j] = -1.0
+# Levi-Civita tensor eps_ijk as a (3, 9) matrix, column 3 j + k (xx, xy, xz, yx, ..., zz):
+# (r x u)_i = sum_jk eps_ijk r_j u_k, i.e. r x u = _LEVI_CIVITA @ (r u^T).ravel().
+_LEVI_CIVITA = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0],    # y z - z y
+                         [0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],    # z x - x z
+                         [0.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])   # x y - y x
 _LEVI_CIVITA.setflags(write=False)
 
 
@@ -190,8 +190,8 @@ def _solve(robot, position, rotation):
     lengths = constants.radius * wrap + tangency.free
     wrench = np.empty((6, 8))
     unit = _unit_vectors(constants, tangency, wrench[:3])
-    # Moment rows (R b_i) x u_i, all 8 cross products in one product with the Levi-Civita
-    # tensor.
+    # Moment rows (R b_i) x u_i: the 8 cross products as one product with the Levi-Civita
+    # tensor of the outer products (R b_i) u_i^T.
     np.matmul(_LEVI_CIVITA, (moment_arms[:, None, :] * unit).reshape(9, 8), out=wrench[3:])
     return constants, tangency, lengths, wrench, wrap
 

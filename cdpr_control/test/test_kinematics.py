@@ -134,7 +134,7 @@ def test_batched_unit_vectors_equal_cable_geometry_per_pose(robot, radius_scale)
     assert batch.shape == (count, 3, 8) and batch.flags['C_CONTIGUOUS']
     single = np.array([cable_geometry(model, p, rot).unit
                        for p, rot in zip(positions, rotations)])
-    np.testing.assert_array_equal(batch, single)   # bit for bit (the offline analysis relies on it)
+    np.testing.assert_array_equal(batch, single)   # bit for bit: the offline analysis relies on it
 
 
 @pytest.mark.parametrize('radius_scale', [1.0, 0.0])
