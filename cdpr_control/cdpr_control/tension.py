@@ -125,7 +125,7 @@ class TensionDistributor:
         if previous is not None:
             rhs = np.empty((6, 1 + _KERNEL))
             rhs[:, 0] = w_ext
-            rhs[:, 1:] = wrench_matrix @ previous
+            np.matmul(wrench_matrix, previous, out=rhs[:, 1:])
             _, solved, info = dposv(wrench_matrix @ wrench_matrix.T, rhs)
             back = wrench_matrix.T @ solved
             kernel = previous - back[:, 1:]
@@ -134,8 +134,8 @@ class TensionDistributor:
             residual = _max_reduce(np.abs(wrench_matrix @ back[:, 0] - w_ext))
             exact = residual <= 1e-10 * (1.0 + _max_reduce(np.abs(w_ext)))
             if info == 0 and exact and det > 0.25:   # columns kept over half their length
-                root_det = np.sqrt(det)
-                scale = 1.0 / (np.sqrt(a + d + 2.0 * root_det) * root_det)
+                root_det = math.sqrt(det)
+                scale = 1.0 / (math.sqrt(a + d + 2.0 * root_det) * root_det)
                 # S = [[a, b], [b, d]]: S^1/2 = (S + sqrt(det) 1) / sqrt(tr + 2 sqrt(det))
                 inv_sqrt = np.array([[(d + root_det) * scale, -b * scale],
                                      [-b * scale, (a + root_det) * scale]])

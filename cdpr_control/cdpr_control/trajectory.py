@@ -54,11 +54,11 @@ class Trajectory:
         if np.any(self._durations <= 0.0) or not np.all(np.isfinite(self._waypoints)):
             raise ConfigError('phases', 'durations must be > 0 and waypoints finite')
         self._starts = np.r_[0.0, np.cumsum(self._durations)]
-        self._steps = np.diff(self._waypoints, axis=0)
         # Python floats for the scalar maths of `sample` (NumPy scalars are slower, same IEEE).
         self._start_list = self._starts[:-1].tolist()
         self._duration_list = self._durations.tolist()
-        self._step_list = self._steps.tolist()
+        self._waypoint_list = self._waypoints.tolist()
+        self._step_list = np.diff(self._waypoints, axis=0).tolist()
         self.duration = float(self._starts[-1])
         self.loop = bool(loop)
 
@@ -127,9 +127,9 @@ class Trajectory:
         s = tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2)
         s_dot = tau2 * (30.0 - 60.0 * tau + 30.0 * tau2) / length
         s_ddot = tau * (60.0 - 180.0 * tau + 120.0 * tau2) / (length * length)
-        pose = self._waypoints[phase] + s * self._steps[phase]
-        roll, pitch, yaw = pose[3:].tolist()
+        x0, y0, z0, roll0, pitch0, yaw0 = self._waypoint_list[phase]
         dx, dy, dz, d_roll, d_pitch, d_yaw = self._step_list[phase]
+        roll, pitch, yaw = roll0 + s * d_roll, pitch0 + s * d_pitch, yaw0 + s * d_yaw
         # omega = E(rpy) rpy_dot and omega_dot = E rpy_ddot + E_dot rpy_dot written out
         # (kinematics.angular_velocity_map / _rate), scalar maths for speed.
         cr, sr = math.cos(roll), math.sin(roll)
@@ -151,4 +151,6 @@ class Trajectory:
             [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
             [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
             [-sp, cp * sr, cp * cr]])
-        return TrajectorySample(pose[:3], rotation, pose[3:], twist, twist_rate)
+        position = np.array([x0 + s * dx, y0 + s * dy, z0 + s * dz])
+        return TrajectorySample(position, rotation, np.array([roll, pitch, yaw]), twist,
+                                twist_rate)
