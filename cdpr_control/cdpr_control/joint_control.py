@@ -32,6 +32,7 @@ from cdpr_msgs_py.yaml_fields import ConfigError
 # Reductions called directly: the ndarray methods .min() / .any() add a Python-level wrapper.
 _min_reduce = np.minimum.reduce
 _any = np.logical_or.reduce
+
 # Default: triple real pole at -60 rad/s (about 10 Hz), critically damped.
 _DEFAULT_POLE = 60.0
 # Faded-cable following: double pole at -50 rad/s; 200 1/s makes the encoder's rate quantum

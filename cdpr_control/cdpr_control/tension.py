@@ -104,7 +104,7 @@ class TensionDistributor:
         # The wrapper's update() / solve() spend more Python per call than the 2-variable solve
         # itself (derivative cache, a namespace of every info field): the hot path calls the
         # extension solver it wraps directly, the same C calls in the same order (osqp 1.1.3,
-        # requirements.lock; test_tension checks both give the same lambda).
+        # requirements.lock; test_tension checks both give the same tensions).
         self._native = solver._solver
         self._infinity = solver.constant('OSQP_INFTY')
 
