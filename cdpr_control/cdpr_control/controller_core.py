@@ -20,8 +20,10 @@ import numpy as np
 
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.joint_control import JointController, JointGains
-from cdpr_control.kinematics import cable_geometry
+from cdpr_control.kinematics import cable_lengths_and_wrench
 from cdpr_control.tension import TdaStatus, TensionDistributor
+
+_add_reduce = np.add.reduce
 
 
 class ControllerInputError(ValueError):
@@ -50,7 +52,7 @@ def _checked(values, field):
     array = np.asarray(values, dtype=float)
     if array.shape != (8,):
         raise ControllerInputError(f'{field}: expected 8 values, got shape {array.shape}')
-    if not math.isfinite(array.sum()):
+    if not math.isfinite(_add_reduce(array)):
         raise ControllerInputError(f'{field}: values must be finite')
     return array
 
@@ -70,7 +72,8 @@ class ControllerCore:
         self._inv_es = 1.0 / np.array(robot.es)
         self._inv_drum = 1.0 / np.array(robot.drum_radius)
         self._inv_dt = 1.0 / self.dt
-        self._tension_rate_limit = float(tension_rate_limit)
+        self._tension_rate_limit = np.full(8, float(tension_rate_limit))
+        self._negative_tension_rate_limit = -self._tension_rate_limit
         self._zeros = np.zeros(8)
         self._zero_length = np.array(robot.zero_angle_length)
         self._tau_min = np.array(robot.tension_min)
@@ -109,23 +112,22 @@ class ControllerCore:
             delta_q, factor = mgmt.delta_q, mgmt.feedback_factor
             tau_max = np.minimum(mgmt.tau_max, self._tau_max)
         sample = self.trajectory.sample(t)
-        geometry = cable_geometry(self.robot, sample.position, sample.rotation)
-        wrench = geometry.wrench
+        l_d, wrench = cable_lengths_and_wrench(self.robot, sample.position, sample.rotation)
         w_ext = self._dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
         tda = self._distributor.distribute(wrench, w_ext, self._tau_min, tau_max)
         tau_d = tda.tensions
-        l_d = geometry.lengths
-        l_dot_d = -(sample.twist @ wrench)
+        shortening = sample.twist @ wrench          # -l_dot_d = W^T v_d
+        l_dot_d = -shortening
         inv_stretch = 1.0 / (1.0 + tau_d * self._inv_es)
         l_u = l_d * inv_stretch
         q_d = (self._zero_length - l_u) * self._inv_drum
         scale = inv_stretch * self._inv_drum
-        rigid_rate = -l_dot_d * scale
+        rigid_rate = shortening * scale
         previous = self._previous
         if previous is not None and abs(t - previous[0] - self.dt) < 0.5 * self.dt:
-            limit = self._tension_rate_limit
-            tau_dot_d = np.minimum(np.maximum((tau_d - previous[1]) * self._inv_dt, -limit),
-                                   limit)
+            tau_dot_d = np.minimum(np.maximum((tau_d - previous[1]) * self._inv_dt,
+                                              self._negative_tension_rate_limit),
+                                   self._tension_rate_limit)
             q_dot_d = rigid_rate + l_u * tau_dot_d * self._inv_es * scale
             q_ddot_d = (rigid_rate - previous[2]) * self._inv_dt
         else:
@@ -136,4 +138,4 @@ class ControllerCore:
         command = self._joints.step(q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, factor)
         return ControllerOutput(
             command.torque, l_d, l_dot_d, tau_d, q_d, q_dot_d, sample.position, sample.rotation,
-            sample.twist, geometry.unit, command.gamma_c, tda.status, command.saturated)
+            sample.twist, wrench[:3], command.gamma_c, tda.status, command.saturated)

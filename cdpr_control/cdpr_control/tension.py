@@ -33,7 +33,10 @@ from scipy.linalg.lapack import dposv
 
 _NUM = 8
 _KERNEL = 2
+# Reductions called directly: the ndarray methods .max() / .all() add a Python-level wrapper.
 _add_reduce = np.add.reduce
+_max_reduce = np.maximum.reduce
+_all = np.logical_and.reduce
 _LAMBDA_REGULARISATION = 1e-9
 _REGULARISATION_2X2 = _LAMBDA_REGULARISATION * np.eye(_KERNEL)
 _NEWTON_ITERATIONS = 50
@@ -92,12 +95,18 @@ class TensionDistributor:
         self._max_violation = 0.0
         self._warm = None
         self._was_relaxed = False
-        self._solver = osqp.OSQP()
-        self._solver.setup(
+        self._solver = solver = osqp.OSQP()
+        solver.setup(
             P=sparse.csc_matrix(2.0 * np.eye(_KERNEL)), q=np.zeros(_KERNEL),
             A=sparse.csc_matrix(np.ones((_NUM, _KERNEL))), l=-np.ones(_NUM), u=np.ones(_NUM),
             verbose=False, polishing=True, warm_starting=True, eps_abs=1e-6, eps_rel=1e-6,
             rho=0.1, check_termination=1, max_iter=int(max_iter))
+        # The wrapper's update() / solve() spend more Python per call than the 2-variable solve
+        # itself (derivative cache, a namespace of every info field): the hot path calls the
+        # extension solver it wraps directly, the same C calls in the same order (osqp 1.1.3,
+        # requirements.lock; test_tension checks both give the same tensions).
+        self._native = solver._solver
+        self._infinity = solver.constant('OSQP_INFTY')
 
     @property
     def kernel(self):
@@ -116,19 +125,20 @@ class TensionDistributor:
         if previous is not None:
             rhs = np.empty((6, 1 + _KERNEL))
             rhs[:, 0] = w_ext
-            rhs[:, 1:] = wrench_matrix @ previous
+            np.matmul(wrench_matrix, previous, out=rhs[:, 1:])
             _, solved, info = dposv(wrench_matrix @ wrench_matrix.T, rhs)
             back = wrench_matrix.T @ solved
             kernel = previous - back[:, 1:]
             (a, b), (_, d) = (kernel.T @ kernel).tolist()
             det = a * d - b * b
-            residual = np.abs(wrench_matrix @ back[:, 0] - w_ext).max()
-            exact = residual <= 1e-10 * (1.0 + np.abs(w_ext).max())
+            residual = _max_reduce(np.abs(wrench_matrix @ back[:, 0] - w_ext))
+            exact = residual <= 1e-10 * (1.0 + _max_reduce(np.abs(w_ext)))
             if info == 0 and exact and det > 0.25:   # columns kept over half their length
-                root_det = np.sqrt(det)
-                scale = 1.0 / (np.sqrt(a + d + 2.0 * root_det) * root_det)
+                root_det = math.sqrt(det)
+                scale = 1.0 / (math.sqrt(a + d + 2.0 * root_det) * root_det)
                 # S = [[a, b], [b, d]]: S^1/2 = (S + sqrt(det) 1) / sqrt(tr + 2 sqrt(det))
-                inv_sqrt = np.array([[d + root_det, -b], [-b, a + root_det]]) * scale
+                inv_sqrt = np.array([[(d + root_det) * scale, -b * scale],
+                                     [-b * scale, (a + root_det) * scale]])
                 return back[:, 0], kernel @ inv_sqrt
         u, s, vt = np.linalg.svd(wrench_matrix)
         if not s[-1] > 1e-9 * s[0]:
@@ -155,9 +165,9 @@ class TensionDistributor:
             return self._fallback()
         self._kernel = kernel
         tol = self._tolerance
-        if (tau0 >= tau_min - tol).all() and (tau0 <= tau_max + tol).all():
+        if _all(tau0 >= tau_min - tol) and _all(tau0 <= tau_max + tol):
             return self._accept(tau0, kernel, np.zeros(_KERNEL), 0.0)
-        if not self._was_relaxed and (tau_min <= tau_max).all():
+        if not self._was_relaxed and _all(tau_min <= tau_max):
             lam = self._solve_qp(tau0, kernel, tau_min, tau_max)
             if lam is not None:
                 tensions = tau0 + kernel @ lam
@@ -170,16 +180,21 @@ class TensionDistributor:
 
     def _solve_qp(self, tau0, kernel, tau_min, tau_max):
         """Eq. (5) in lambda by OSQP; None when not solved (infeasible or not converged)."""
-        solver = self._solver
-        solver.update(Ax=kernel.ravel(order='F'), l=tau_min - tau0, u=tau_max - tau0)
+        native = self._native
+        infinity = self._infinity
+        # As osqp.OSQP.update(Ax=..., l=..., u=...): bounds clipped to +-OSQP_INFTY.
+        native.update_data_vec(q=None, l=np.maximum(tau_min - tau0, -infinity),
+                               u=np.minimum(tau_max - tau0, infinity))
+        native.update_data_mat(P_x=None, P_i=None, A_x=kernel.ravel(order='F'), A_i=None)
         if self._warm is not None:
-            solver.warm_start(x=self._warm[0], y=self._warm[1])
-        result = solver.solve(raise_error=False)
-        if result.info.status_val not in _SOLVED or not np.all(np.isfinite(result.x)):
+            native.warm_start(self._warm[0], self._warm[1])
+        native.solve()
+        x = native.solution.x
+        if native.info.status_val not in _SOLVED or not math.isfinite(_add_reduce(x)):
             self._warm = None
             return None
-        self._warm = (result.x.copy(), result.y.copy())
-        return result.x.copy()
+        self._warm = (x.copy(), native.solution.y.copy())
+        return x.copy()
 
     def _relax(self, tau0, kernel, tau_min, tau_max):
         """Lambda minimising the weighted squared bound violation (active-set Newton).
@@ -236,7 +251,8 @@ class TensionDistributor:
         return float(start + (end - start) * (-start_slope) / (end_slope - start_slope))
 
     def _violation(self, tensions, tau_min, tau_max):
-        return max(float((tau_min - tensions).max()), float((tensions - tau_max).max()), 0.0)
+        return max(float(_max_reduce(tau_min - tensions)), float(_max_reduce(tensions - tau_max)),
+                   0.0)
 
     def _accept(self, tensions, kernel, lam, violation):
         relaxed = violation > self._tolerance
