@@ -95,18 +95,12 @@ class TensionDistributor:
         self._max_violation = 0.0
         self._warm = None
         self._was_relaxed = False
-        self._solver = solver = osqp.OSQP()
-        solver.setup(
+        self._solver = osqp.OSQP()
+        self._solver.setup(
             P=sparse.csc_matrix(2.0 * np.eye(_KERNEL)), q=np.zeros(_KERNEL),
             A=sparse.csc_matrix(np.ones((_NUM, _KERNEL))), l=-np.ones(_NUM), u=np.ones(_NUM),
             verbose=False, polishing=True, warm_starting=True, eps_abs=1e-6, eps_rel=1e-6,
             rho=0.1, check_termination=1, max_iter=int(max_iter))
-        # The wrapper's update() / solve() spend more Python per call than the 2-variable solve
-        # itself (derivative cache, a namespace of every info field): the hot path calls the
-        # extension solver it wraps directly, the same C calls in the same order (osqp 1.1.3,
-        # requirements.lock; test_tension checks both give the same tensions).
-        self._native = solver._solver
-        self._infinity = solver.constant('OSQP_INFTY')
 
     @property
     def kernel(self):
@@ -180,21 +174,16 @@ class TensionDistributor:
 
     def _solve_qp(self, tau0, kernel, tau_min, tau_max):
         """Eq. (5) in lambda by OSQP; None when not solved (infeasible or not converged)."""
-        native = self._native
-        infinity = self._infinity
-        # As osqp.OSQP.update(Ax=..., l=..., u=...): bounds clipped to +-OSQP_INFTY.
-        native.update_data_vec(q=None, l=np.maximum(tau_min - tau0, -infinity),
-                               u=np.minimum(tau_max - tau0, infinity))
-        native.update_data_mat(P_x=None, P_i=None, A_x=kernel.ravel(order='F'), A_i=None)
+        solver = self._solver
+        solver.update(Ax=kernel.ravel(order='F'), l=tau_min - tau0, u=tau_max - tau0)
         if self._warm is not None:
-            native.warm_start(self._warm[0], self._warm[1])
-        native.solve()
-        x = native.solution.x
-        if native.info.status_val not in _SOLVED or not math.isfinite(_add_reduce(x)):
+            solver.warm_start(x=self._warm[0], y=self._warm[1])
+        result = solver.solve(raise_error=False)
+        if result.info.status_val not in _SOLVED or not math.isfinite(_add_reduce(result.x)):
             self._warm = None
             return None
-        self._warm = (x.copy(), native.solution.y.copy())
-        return x.copy()
+        self._warm = (result.x.copy(), result.y.copy())
+        return result.x.copy()
 
     def _relax(self, tau0, kernel, tau_min, tau_max):
         """Lambda minimising the weighted squared bound violation (active-set Newton).
