@@ -547,6 +547,7 @@ def _cell_specs(out: Path):
 
 def _role_arguments(ticks: int, specs, out: Path) -> list[str]:
     """Arguments of every role process: the lockstep parameters the nodes run with."""
+    from cdpr_bringup.cell_graph import start_gate_parameters
     from cdpr_control.controller_node import PARAMS as CONTROLLER
     from cdpr_hw_bridge.bridge_node import PARAMETERS as BRIDGE
 
@@ -557,9 +558,9 @@ def _role_arguments(ticks: int, specs, out: Path) -> list[str]:
     return ['--ticks', str(ticks), '--delay-ticks', str(delay),
             '--clock-period-ticks', str(max(1, round(clock_ms * 1e6 / TICK_NS))),
             '--expected-subscribers', json.dumps(
-                {spec.executable: spec.parameters.get('expected_subscribers', '')
+                {spec.executable: start_gate_parameters(spec, specs)['expected_subscribers']
                  for spec in specs}),
-            '--expected-ready', bridge.parameters['expected_ready'],
+            '--expected-ready', start_gate_parameters(bridge, specs)['expected_ready'],
             '--sim-time', ','.join(sim_time), '--result', str(out / 'ticker.json')]
 
 

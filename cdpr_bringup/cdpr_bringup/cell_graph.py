@@ -117,16 +117,21 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
     if record and out_dir is not None:
         nodes.append(NodeSpec('cdpr_bringup', 'recorder', 'recorder', sim_time,
                               ('--output', str(out_dir / 'bag'))))
-    ready = []
     for spec in nodes:
-        expected = expected_subscribers(spec, nodes)
-        if expected:
-            spec.parameters['expected_subscribers'] = expected
-            if spec.executable != 'hw_bridge':
-                ready.append(spec.name)
-    bridge = next(spec for spec in nodes if spec.executable == 'hw_bridge')
-    bridge.parameters['expected_ready'] = ' '.join(ready)
+        spec.parameters.update(start_gate_parameters(spec, nodes))
     return nodes
+
+
+def start_gate_parameters(spec: NodeSpec, nodes: list[NodeSpec]) -> dict[str, str]:
+    """The start-gate parameters (cdpr_msgs_py.start_gate) of ``spec`` among ``nodes``:
+    ``expected_subscribers`` of every node, and for the bridge ``expected_ready``, the other
+    nodes whose writers it waits for."""
+    gate = {'expected_subscribers': expected_subscribers(spec, nodes)}
+    if spec.executable == 'hw_bridge':
+        gate['expected_ready'] = ' '.join(
+            other.name for other in nodes
+            if other.executable != 'hw_bridge' and expected_subscribers(other, nodes))
+    return gate
 
 
 def expected_subscribers(publisher: NodeSpec, nodes: list[NodeSpec]) -> str:

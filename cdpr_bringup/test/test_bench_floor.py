@@ -24,8 +24,8 @@ def test_payloads_keep_the_stamp_of_each_tick_and_the_size_of_the_cell_messages(
 
 @pytest.mark.graph
 def test_floor_runs_answer_every_tick_in_order_in_both_variants():
-    figures = bench_floor.run(ticks=TICKS, recorders=('count',), with_cell=False)
-    for prefix in ('', 'composed_'):
+    figures = bench_floor.run(ticks=TICKS, recorders=('count', 'none'), with_cell=False)
+    for prefix in ('', 'composed_', 'no_recorder_', 'composed_no_recorder_'):
         ms = figures[f'floor_{prefix}wall_ms_per_tick']
         assert ms > 0.0
         assert figures[f'floor_{prefix}lockstep_realtime_factor'] == pytest.approx(1.0 / ms)
