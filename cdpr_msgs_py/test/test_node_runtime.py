@@ -11,7 +11,6 @@ import textwrap
 import pytest
 import rclpy
 from rcl_interfaces.msg import ParameterType
-from rclpy.context import Context
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -26,14 +25,6 @@ SPECS = (
     ParameterSpec('gains', [1.0, 2.0], 'PID gains', '1/s'),
     ParameterSpec('robot_file', '', 'robot YAML path', read_only=True),
 )
-
-
-@pytest.fixture
-def context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def _node(context, overrides=()):
@@ -189,15 +180,7 @@ def test_run_node_exits_cleanly_on_a_signal_during_start_up(signal_name):
 
 # --- LeanExecutor: every entity kind runs, entities made while spinning join ---
 
-def _spin_until(executor, predicate, what, timeout=10.0):
-    import time
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f'{what} not within {timeout} s'
-        executor.spin_once(timeout_sec=0.01)
-
-
-def test_lean_executor_runs_subscriptions_timers_services_clients_and_tasks(context):
+def test_lean_executor_runs_subscriptions_timers_services_clients_and_tasks(context, spin_until):
     from std_msgs.msg import Int32
     from std_srvs.srv import SetBool
 
@@ -217,23 +200,23 @@ def test_lean_executor_runs_subscriptions_timers_services_clients_and_tasks(cont
 
     node.create_service(SetBool, 'toggle', serve)
     client = node.create_client(SetBool, 'toggle')
-    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
     for number in range(5):
         publisher.publish(Int32(data=number))
-    _spin_until(executor, lambda: len(received) == 5, 'five messages')
+    spin_until(executor, lambda: len(received) == 5, 'five messages')
     assert received == [0, 1, 2, 3, 4]
-    _spin_until(executor, lambda: len(ticks) >= 3, 'three timer ticks')
+    spin_until(executor, lambda: len(ticks) >= 3, 'three timer ticks')
     timer.cancel()
-    _spin_until(executor, client.service_is_ready, 'service discovery')
+    spin_until(executor, client.service_is_ready, 'service discovery')
     future = client.call_async(SetBool.Request(data=True))
     future.add_done_callback(lambda f: done.append(f.result().message))  # runs as a task
-    _spin_until(executor, lambda: done, 'response and its done-callback')
+    spin_until(executor, lambda: done, 'response and its done-callback')
     assert done == ['got True']
 
     async def coroutine_callback():
         done.append('coroutine')
     executor.create_task(coroutine_callback)
-    _spin_until(executor, lambda: done[-1] == 'coroutine', 'task')
+    spin_until(executor, lambda: done[-1] == 'coroutine', 'task')
     executor.shutdown()
 
 
@@ -255,7 +238,7 @@ def test_lean_executor_returns_on_timeout_and_on_context_shutdown(context):
         executor.spin_once(timeout_sec=5.0)
 
 
-def test_lean_executor_delivers_qos_events_to_their_handlers(context):
+def test_lean_executor_delivers_qos_events_to_their_handlers(context, spin_until):
     from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Int32
@@ -272,11 +255,11 @@ def test_lean_executor_delivers_qos_events_to_their_handlers(context):
         event_callbacks=SubscriptionEventCallbacks(incompatible_qos=events.append))
     node.create_publisher(Int32, 'mismatch',
                           QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-    _spin_until(executor, lambda: events, 'incompatible-QoS event')
+    spin_until(executor, lambda: events, 'incompatible-QoS event')
     assert events[0].total_count >= 1
 
 
-def test_lean_executor_take_all_drains_a_subscription_in_one_spin(context):
+def test_lean_executor_take_all_drains_a_subscription_in_one_spin(context, spin_until):
     from std_msgs.msg import Int32
 
     from cdpr_msgs_py.node_runtime import make_executor
@@ -287,14 +270,14 @@ def test_lean_executor_take_all_drains_a_subscription_in_one_spin(context):
     received = []
     node.create_subscription(Int32, 'burst', lambda msg: received.append(msg.data), 10)
     publisher = node.create_publisher(Int32, 'burst', 10)
-    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
     for number in range(5):
         publisher.publish(Int32(data=number))
-    _spin_until(executor, lambda: received, 'the burst')
+    spin_until(executor, lambda: received, 'the burst')
     assert received == [0, 1, 2, 3, 4]     # intra-process delivery: all queued at the first wait
 
 
-def test_lean_executor_runs_a_ready_subscription_before_a_ready_timer(context):
+def test_lean_executor_runs_a_ready_subscription_before_a_ready_timer(context, spin_until):
     """A real-time tick (timer) must see the command that arrived before it fired."""
     import time
 
@@ -308,17 +291,17 @@ def test_lean_executor_runs_a_ready_subscription_before_a_ready_timer(context):
     order = []
     node.create_subscription(Int32, 'order', lambda msg: order.append('subscription'), 10)
     publisher = node.create_publisher(Int32, 'order', 10)
-    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
     timer = node.create_timer(0.001, lambda: order.append('timer'))
     deadline = time.monotonic() + 1.0
     while timer.time_until_next_call() > 0:       # the timer is due: both ready at the wait
         assert time.monotonic() < deadline, 'timer never due'
     publisher.publish(Int32(data=1))
-    _spin_until(executor, lambda: 'subscription' in order, 'the message')
+    spin_until(executor, lambda: 'subscription' in order, 'the message')
     assert order[0] == 'subscription'
 
 
-def test_a_latest_only_reader_skips_a_backlog(context):
+def test_a_latest_only_reader_skips_a_backlog(context, spin_until):
     from std_msgs.msg import Int32
 
     from cdpr_msgs_py import qos
@@ -331,14 +314,14 @@ def test_a_latest_only_reader_skips_a_backlog(context):
     node.create_subscription(Int32, 'latest', lambda msg: received.append(msg.data),
                              qos.stream_reader(latest_only=True))
     publisher = node.create_publisher(Int32, 'latest', qos.STREAM)
-    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
     for number in range(5):
         publisher.publish(Int32(data=number))
-    _spin_until(executor, lambda: 4 in received, 'the newest message')
+    spin_until(executor, lambda: 4 in received, 'the newest message')
     assert received == [4]
 
 
-def test_lean_executor_serves_a_service_behind_a_busy_subscription(context):
+def test_lean_executor_serves_a_service_behind_a_busy_subscription(context, spin_until):
     """Services join the wait set every service_period_s only; a stream that keeps a
     subscription ready at every spin must not starve them."""
     import time
@@ -357,8 +340,8 @@ def test_lean_executor_serves_a_service_behind_a_busy_subscription(context):
     node.create_service(SetBool, 'busy_toggle',
                         lambda request, response: served.append(request.data) or response)
     client = node.create_client(SetBool, 'busy_toggle')
-    _spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
-    _spin_until(executor, client.service_is_ready, 'service discovery')
+    spin_until(executor, lambda: publisher.get_subscription_count() == 1, 'subscription match')
+    spin_until(executor, client.service_is_ready, 'service discovery')
     future = client.call_async(SetBool.Request(data=True))
     deadline = time.monotonic() + 10.0
     while not future.done():

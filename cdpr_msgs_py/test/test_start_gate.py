@@ -1,10 +1,6 @@
 """The lockstep start gate: parameter parsing, a node's announcement, the bridge's listener."""
 
-import time
-
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.node import Node
 from std_msgs.msg import Int32
 
@@ -30,22 +26,7 @@ def test_expected_ready_names_are_node_names():
             parse_expected_ready(text)
 
 
-@pytest.fixture
-def context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.try_shutdown(context=context)
-
-
-def _spin_until(executor, predicate, what, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f'{what} not within {timeout} s'
-        executor.spin_once(timeout_sec=0.01)
-
-
-def test_a_node_announces_once_its_writers_are_matched(context):
+def test_a_node_announces_once_its_writers_are_matched(context, spin_until):
     executor = make_executor(context=context)
     writer = Node('gated_writer', context=context)
     bridge_side = Node('gate_listener', context=context)
@@ -62,12 +43,12 @@ def test_a_node_announces_once_its_writers_are_matched(context):
     assert not announcer.announced and listener.missing(['gated_writer']) == ['gated_writer']
     assert gate.lacking() == {'stream': '0/1'}
     bridge_side.create_subscription(Int32, 'stream', lambda msg: None, qos.STREAM)
-    _spin_until(executor, lambda: not listener.missing(['gated_writer']), 'the announcement')
+    spin_until(executor, lambda: not listener.missing(['gated_writer']), 'the announcement')
     assert announcer.announced and gate.open() and gate.lacking() == {}
     executor.shutdown()
 
 
-def test_a_late_listener_still_hears_an_earlier_announcement(context):
+def test_a_late_listener_still_hears_an_earlier_announcement(context, spin_until):
     executor = make_executor(context=context)
     writer = Node('early_writer', context=context)
     executor.add_node(writer)
@@ -76,5 +57,5 @@ def test_a_late_listener_still_hears_an_earlier_announcement(context):
     late = Node('late_listener', context=context)
     executor.add_node(late)
     listener = ReadyListener(late)
-    _spin_until(executor, lambda: 'early_writer' in listener.heard, 'the latched announcement')
+    spin_until(executor, lambda: 'early_writer' in listener.heard, 'the latched announcement')
     executor.shutdown()
