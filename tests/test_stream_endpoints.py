@@ -2,10 +2,13 @@
 graph: the runner waits for exactly these endpoints before the bridge ticks, so a stream a node
 uses but the table lacks could lose its first ticks again."""
 
+import os
+
 import pytest
 
 from cdpr_bringup.cell_graph import STREAM_ENDPOINTS, NodeSpec, missing_endpoints
 from cdpr_msgs_py import names
+from cdpr_msgs_py.isolation import DOMAIN_ID_MAX, DOMAIN_ID_MIN
 from fault_utils import NAMESPACE, CellUnderTest, cell_specs
 
 DATA_STREAMS = {names.full_name(spec.name) for spec in names.TOPICS
@@ -47,7 +50,12 @@ def test_every_stream_writer_is_gated_before_the_first_tick(tmp_path):
 
 
 @pytest.mark.graph
-def test_every_node_has_exactly_the_streams_of_the_table(tmp_path):
+def test_every_node_has_exactly_the_streams_of_the_table(tmp_path, monkeypatch):
+    # a domain of its own: the graph is read by node name, and in-process nodes of earlier
+    # tests of this run (a bridge node test's hw_bridge) may still be in the run's domain
+    session_domain = int(os.environ['ROS_DOMAIN_ID'])
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_ID_MIN + (session_domain - DOMAIN_ID_MIN + 50)
+                                            % (DOMAIN_ID_MAX - DOMAIN_ID_MIN + 1)))
     specs = cell_specs('fault_hold', tmp_path, record=True)
     cell = CellUnderTest(specs, tmp_path)
     try:

@@ -199,7 +199,7 @@ class _Ticker:
         self.streams = [(publishers[t], payload[t]) for t in (
             names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.PLATFORM_POSE,
             names.SIM_CONTACT)]
-        self.writer_gate = WriterGate(publishers, parse_expected_subscribers(
+        self.writer_gate = WriterGate(node, publishers, parse_expected_subscribers(
             settings.expected_subscribers.get('hw_bridge', ''), publishers))
         self.ready = ReadyListener(node)
         self.clock_publisher = node.create_publisher(Clock, names.CLOCK, qos_for(names.CLOCK))

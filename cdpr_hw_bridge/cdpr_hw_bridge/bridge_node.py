@@ -214,8 +214,10 @@ class HwBridgeNode(LifecycleNode):
             self._backend = None
             return TransitionCallbackReturn.FAILURE
         try:
-            self._writer_gate = WriterGate(self._stream_publishers, parse_expected_subscribers(
-                p['expected_subscribers'], self._stream_publishers))
+            self._writer_gate = WriterGate(self, self._stream_publishers,
+                                           parse_expected_subscribers(
+                                               p['expected_subscribers'],
+                                               self._stream_publishers))
             self._expected_ready = parse_expected_ready(p['expected_ready'])
         except ValueError as error:
             self.get_logger().error(f'configure failed: {error}')

@@ -11,7 +11,10 @@ lost the first 0.35 s of desired poses (and so answered nothing before 0.47 s) a
 recorder the first management commands: the controller's and the arbiter's writers matched
 their readers after the bridge had started.
 
-``expected_subscribers`` is ``'topic=count ...'`` (relative names); '' means no wait.
+``expected_subscribers`` is ``'topic=count ...'`` (relative names); '' means no wait. A writer
+is ready when it has matched that many subscriptions and every subscription its node sees on
+the topic (an observer such as the runner, which subscribes to ``management/command`` before
+the start, then cannot stand in for a cell node's subscription still matching).
 """
 
 from __future__ import annotations
@@ -63,24 +66,38 @@ def parse_expected_ready(text: str) -> frozenset[str]:
 
 
 class WriterGate:
-    """Whether ``publishers`` ({relative topic: Publisher}) have their expected matched
-    subscriptions (``expected`` {topic: count})."""
+    """Whether ``publishers`` ({relative topic: Publisher} of ``node``) have their expected
+    matched subscriptions (``expected`` {topic: count}).
 
-    def __init__(self, publishers: Mapping[str, Publisher], expected: Mapping[str, int]):
+    A topic is ready when its writer has matched at least ``count`` subscriptions and every
+    subscription ``node`` sees on it in the graph: an observer that subscribed early (a test's
+    watcher, ``ros2 topic echo``) cannot stand in for a cell node not matched yet, unless that
+    node is not even discovered. A subscription whose QoS can never match holds the gate
+    (the bridge then starts after ``subscriber_wait_s``, naming the topic).
+    """
+
+    def __init__(self, node: Node, publishers: Mapping[str, Publisher],
+                 expected: Mapping[str, int]):
+        self._node = node
         self._publishers = dict(publishers)
         self._expected = dict(expected)
 
+    def _counts(self, topic: str) -> tuple[int, int]:
+        """(matched, needed) subscriptions of ``topic``."""
+        publisher = self._publishers[topic]
+        discovered = self._node.count_subscribers(publisher.topic_name)
+        return publisher.get_subscription_count(), max(self._expected[topic], discovered)
+
     def open(self) -> bool:
-        """True when every expected topic has at least its count of matched subscriptions."""
-        return all(self._publishers[topic].get_subscription_count() >= count
-                   for topic, count in self._expected.items())
+        """True when every expected topic has its matched subscriptions."""
+        return all(matched >= needed
+                   for matched, needed in map(self._counts, self._expected))
 
     def lacking(self) -> dict[str, str]:
-        """{topic: 'matched/expected'} of the topics still short of subscriptions."""
-        counts = {topic: self._publishers[topic].get_subscription_count()
-                  for topic in self._expected}
-        return {topic: f'{counts[topic]}/{count}' for topic, count in self._expected.items()
-                if counts[topic] < count}
+        """{topic: 'matched/needed'} of the topics still short of subscriptions."""
+        counts = {topic: self._counts(topic) for topic in self._expected}
+        return {topic: f'{matched}/{needed}' for topic, (matched, needed) in counts.items()
+                if matched < needed}
 
 
 class ReadyAnnouncer:
@@ -93,8 +110,8 @@ class ReadyAnnouncer:
 
     def __init__(self, node: Node, publishers: Mapping[str, Publisher], expected_text: str):
         self._node = node
-        self._gate = WriterGate(publishers, parse_expected_subscribers(expected_text,
-                                                                       publishers))
+        self._gate = WriterGate(node, publishers,
+                                parse_expected_subscribers(expected_text, publishers))
         self._publisher = node.create_publisher(String, names.LOCKSTEP_READY, READY_QOS)
         self.announced = False
         self._timer = None

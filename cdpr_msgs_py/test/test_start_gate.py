@@ -34,7 +34,7 @@ def test_a_node_announces_once_its_writers_are_matched(context, spin_until):
         executor.add_node(node)
     listener = ReadyListener(bridge_side)
     publisher = writer.create_publisher(Int32, 'stream', qos.STREAM)
-    gate = WriterGate({'stream': publisher}, {'stream': 1})
+    gate = WriterGate(writer, {'stream': publisher}, {'stream': 1})
     with pytest.raises(ValueError, match='^expected_subscribers: '):
         ReadyAnnouncer(writer, {'stream': publisher}, 'other=1')
     announcer = ReadyAnnouncer(writer, {'stream': publisher}, 'stream=1')
@@ -58,4 +58,26 @@ def test_a_late_listener_still_hears_an_earlier_announcement(context, spin_until
     executor.add_node(late)
     listener = ReadyListener(late)
     spin_until(executor, lambda: 'early_writer' in listener.heard, 'the latched announcement')
+    executor.shutdown()
+
+
+def test_every_discovered_subscription_must_be_matched(context, spin_until):
+    """An early observer cannot stand in for a reader that has not matched: here a reader
+    whose QoS never matches holds the gate although the count is met."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    executor = make_executor(context=context)
+    writer = Node('gate_writer', context=context)
+    readers = Node('gate_readers', context=context)
+    for node in (writer, readers):
+        executor.add_node(node)
+    publisher = writer.create_publisher(Int32, 'stream', qos.STREAM)
+    gate = WriterGate(writer, {'stream': publisher}, {'stream': 1})
+    readers.create_subscription(Int32, 'stream', lambda msg: None, qos.STREAM)
+    spin_until(executor, gate.open, 'the compatible reader matched')
+    never = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)   # a volatile writer: never
+    readers.create_subscription(Int32, 'stream', lambda msg: None, never)
+    spin_until(executor, lambda: writer.count_subscribers('/stream') == 2, 'discovery')
+    assert not gate.open() and gate.lacking() == {'stream': '1/2'}
     executor.shutdown()
