@@ -54,9 +54,11 @@ class LeanExecutor(SingleThreadedExecutor):
     ``waitable_period_s`` of wall time, and the services (parameter, lifecycle, type
     description: ~8 per node) at most every ``service_period_s`` (their status and requests
     stay queued until taken, so none is lost: they are handled that much later), because
-    re-adding and polling them per spin cost more than the 1 kHz callbacks. With ``take_all`` a ready subscription is drained (every queued
-    message taken in one go; rclpy takes one per wait), which suits a recorder. Callback groups
-    are not consulted: one thread runs one callback at a time.
+    re-adding and polling them per spin cost more than the 1 kHz callbacks. A spin that finds
+    nothing else ready waits with the services too, so an idle node answers at once. With
+    ``take_all`` a ready subscription is drained (every queued message taken in one go; rclpy
+    takes one per wait), which suits a recorder and a watcher. Callback groups are not
+    consulted: one thread runs one callback at a time.
     """
 
     def __init__(self, *, context=None, waitable_period_s: float = 0.05,
