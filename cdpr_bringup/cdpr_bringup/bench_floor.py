@@ -567,15 +567,9 @@ def _role_arguments(ticks: int, specs, out: Path) -> list[str]:
 def cell_ms_per_tick(ticks: int, composed: bool, tmp: Path) -> float:
     """Wall ms per tick of the real cell (``cdpr sim``, nominal scenario cut to ``ticks``,
     lockstep) from the bridge's answer to tick 0 to its answer to the last tick."""
-    import yaml
+    from cdpr_bringup.bench_graph import nominal_scenario, run_cell
 
-    from cdpr_bringup.bench_graph import run_cell
-    from cdpr_msgs_py.paths import resolve_named
-
-    content = yaml.safe_load(Path(resolve_named('scenario', 'nominal')).read_text())
-    content['duration'] = ticks * TICK_NS * 1e-9
-    scenario = tmp / 'floor_nominal.yaml'
-    scenario.write_text(yaml.safe_dump(content))
+    scenario = nominal_scenario(ticks * TICK_NS * 1e-9, tmp)
     extra = ('--composed',) if composed else ()
     _, stats = run_cell(scenario, tmp / 'cell_run', ticks * TICK_NS * 1e-9, extra)
     return stats['answered_wall_ms_per_tick']

@@ -53,12 +53,9 @@ def run(duration_s: float = DEFAULT_DURATION_S, composed: bool = True,
     Raises RuntimeError (with the runner's last output) when a run fails.
     """
     figures = timer_probe(probe_s)
-    nominal = resolve_named('scenario', 'nominal')
-    content = yaml.safe_load(Path(nominal).read_text())
-    content['duration'] = min(float(duration_s), float(content['duration']))
+    full_s = load_scenario(resolve_named('scenario', 'nominal')).duration
     with tempfile.TemporaryDirectory(prefix='cdpr_bench_graph_') as tmp:
-        scenario = Path(tmp) / 'bench_nominal.yaml'
-        scenario.write_text(yaml.safe_dump(content))
+        scenario = nominal_scenario(min(float(duration_s), full_s), Path(tmp))
         sim_s = load_scenario(scenario).duration
         variants = [('', ())] + ([('composed_', ('--composed',))] if composed else [])
         for prefix, extra in variants:
@@ -116,6 +113,16 @@ def timer_probe(seconds: float) -> dict[str, float]:
     return {'probe_tick_lateness_ms_p50': summary['tick_lateness_ms_p50'],
             'probe_tick_lateness_ms_p99': summary['tick_lateness_ms_p99'],
             'probe_skipped_ratio': summary['skipped_ticks'] / slots if slots else -1.0}
+
+
+def nominal_scenario(duration_s: float, directory: Path) -> Path:
+    """Write the nominal scenario with ``duration`` [s] ``duration_s`` into ``directory``;
+    return its path."""
+    content = yaml.safe_load(Path(resolve_named('scenario', 'nominal')).read_text())
+    content['duration'] = duration_s
+    path = directory / 'bench_nominal.yaml'
+    path.write_text(yaml.safe_dump(content))
+    return path
 
 
 def run_cell(scenario: Path, out: Path, sim_s: float, extra: tuple[str, ...]):
