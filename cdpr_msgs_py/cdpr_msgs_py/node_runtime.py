@@ -250,26 +250,26 @@ def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> in
 
     SIGINT and SIGTERM both shut the context down through rclpy's signal handlers (installed
     for both here), which ends the spin cleanly: the exit code is then 0, also when the signal
-    comes while the nodes are still being built (their next rcl call then fails on the shut
-    down context). The nodes are destroyed and rclpy shut down whatever happens. Returns the
-    exit code.
+    comes while the nodes are still being built: rclpy shuts the context down from its own
+    thread, so any rcl call after the signal may fail on it, in the factory or after it (the
+    executor is therefore made before the factory runs). The nodes are destroyed and rclpy
+    shut down whatever happens. Returns the exit code.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
+    executor = make_executor()      # before the factory: a signal can shut the context any time
     nodes = []
     try:
-        try:
-            made = node_factory()
-        except Exception:
-            if rclpy.ok():
-                raise
-            return 0        # stopped during start-up
+        made = node_factory()
         nodes = [made] if isinstance(made, Node) else list(made)
-        executor = make_executor()
         for node in nodes:
             executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # stopped during start-up: the signal shut the context down under an rcl call
     finally:
         for node in nodes:
             node.destroy_node()

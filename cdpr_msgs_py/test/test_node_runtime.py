@@ -150,10 +150,15 @@ def test_run_node_exits_cleanly_on_signal(signal_name):
             process.wait()
 
 
-# a node factory that takes a signal half-way through building its node (the signal lands
-# before its next rcl call, as when a node is stopped while it starts up)
+# a node factory that takes a signal half-way through building its node. rclpy shuts the
+# context down from its own thread, so the shutdown lands at some rcl call after the signal:
+# 'in_factory' makes one more rcl call at once (it fails on the shut down context, or not yet),
+# 'after_factory' first waits for the shutdown and returns, so the runner's own next rcl call
+# is the first on the shut down context (the race that once failed CI; SIGTERM only: SIGINT
+# also raises KeyboardInterrupt in the factory at once).
 STOPPED_WHILE_STARTING = textwrap.dedent('''
-    import os, signal, sys
+    import os, signal, sys, time
+    import rclpy
     from rclpy.node import Node
     from std_msgs.msg import Bool
     from cdpr_msgs_py.node_runtime import run_node
@@ -161,6 +166,12 @@ STOPPED_WHILE_STARTING = textwrap.dedent('''
     def make():
         node = Node('run_node_test')
         os.kill(os.getpid(), signal.SIGNAL_NAME)
+        if 'WHEN' == 'after_factory':
+            deadline = time.monotonic() + 20
+            while rclpy.ok() and time.monotonic() < deadline:
+                time.sleep(0.001)
+            print('shut down' if not rclpy.ok() else 'still up', flush=True)
+            return node
         node.create_publisher(Bool, 'after_the_signal', 1)
         print('built', flush=True)
         return node
@@ -169,13 +180,16 @@ STOPPED_WHILE_STARTING = textwrap.dedent('''
 ''')
 
 
-@pytest.mark.parametrize('signal_name', ['SIGTERM', 'SIGINT'])
-def test_run_node_exits_cleanly_on_a_signal_during_start_up(signal_name):
-    result = subprocess.run(
-        [sys.executable, '-c', STOPPED_WHILE_STARTING.replace('SIGNAL_NAME', signal_name)],
-        capture_output=True, text=True, timeout=60, env=dict(os.environ))
+@pytest.mark.parametrize('signal_name, when', [
+    ('SIGTERM', 'in_factory'), ('SIGINT', 'in_factory'), ('SIGTERM', 'after_factory')])
+def test_run_node_exits_cleanly_on_a_signal_during_start_up(signal_name, when):
+    script = STOPPED_WHILE_STARTING.replace('SIGNAL_NAME', signal_name).replace('WHEN', when)
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            timeout=60, env=dict(os.environ))
     assert result.returncode == 0, result.stderr
-    assert 'built' not in result.stdout and 'Traceback' not in result.stderr
+    assert 'Traceback' not in result.stderr and 'Exception' not in result.stderr
+    if when == 'after_factory':
+        assert result.stdout.strip() == 'shut down'
 
 
 # --- LeanExecutor: every entity kind runs, entities made while spinning join ---
