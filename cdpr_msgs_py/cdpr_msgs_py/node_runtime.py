@@ -12,8 +12,10 @@ hands accepted changes to the node through a post-set callback.
 """
 
 import array
+import ctypes
 import inspect
 import math
+import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -36,6 +38,8 @@ _INT64_MIN, _INT64_MAX = -2 ** 63, 2 ** 63 - 1
 #: entity kinds in the order their ready callbacks run (LeanExecutor)
 _KINDS = ('guard_condition', 'subscription', 'timer', 'service', 'client')
 _KINDS_BUT_SERVICES = tuple(kind for kind in _KINDS if kind != 'service')
+#: take limit that drains a subscription's queue (any depth the cell uses)
+_DRAIN = 1_000_000
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -57,20 +61,24 @@ class LeanExecutor(SingleThreadedExecutor):
     re-adding and polling them per spin cost more than the 1 kHz callbacks. A spin that finds
     nothing else ready waits with the services too, so an idle node answers at once. With
     ``take_all`` a ready subscription is drained (every queued message taken in one go; rclpy
-    takes one per wait), which suits a recorder and a watcher. Callback groups are not
-    consulted: one thread runs one callback at a time.
+    takes one per wait), which suits a recorder and a watcher. A node whose class sets
+    ``executor_poll_period_s`` (an observer such as the recorder) is not waited on at all: its
+    subscriptions are drained every that many seconds of wall time (and a blocking wait lasts
+    at most until then), which takes them out of every 1 kHz wait set and batches their
+    wake-ups. Callback groups are not consulted: one thread runs one callback at a time.
     """
 
     def __init__(self, *, context=None, waitable_period_s: float = 0.05,
                  service_period_s: float = 0.005, take_all: bool = False) -> None:
         super().__init__(context=context)
-        self._take_limit = 1_000_000 if take_all else 1
+        self._take_limit = _DRAIN if take_all else 1
         self._stale = True
         self._wait_set = None
         self._waitable_period_ns = int(waitable_period_s * 1e9)
         self._service_period_ns = int(service_period_s * 1e9)
         self._next_waitables_ns = 0
         self._next_services_ns = 0
+        self._next_poll_ns = 0
 
     def wake(self) -> None:
         """An entity or node was added or removed: rebuild the wait set before the next wait."""
@@ -91,7 +99,11 @@ class LeanExecutor(SingleThreadedExecutor):
         self._stale = False
         self._coroutine = {}        # callback -> is a coroutine function
         nodes = self.get_nodes()
-        self._subscriptions = [s for n in nodes for s in n.subscriptions]
+        polled = [n for n in nodes if getattr(n, 'executor_poll_period_s', 0.0) > 0.0]
+        self._polled = [s for n in polled for s in n.subscriptions]
+        self._poll_period_ns = min(
+            (int(n.executor_poll_period_s * 1e9) for n in polled), default=0)
+        self._subscriptions = [s for n in nodes if n not in polled for s in n.subscriptions]
         self._timers = [t for n in nodes for t in n.timers]
         self._clients = [c for n in nodes for c in n.clients]
         self._services = [s for n in nodes for s in n.services]
@@ -126,6 +138,13 @@ class LeanExecutor(SingleThreadedExecutor):
         if isinstance(timeout_sec, TimeoutObject):
             timeout_sec = timeout_sec.timeout
         now_ns = time.monotonic_ns()
+        if self._polled:
+            if now_ns >= self._next_poll_ns:
+                self._next_poll_ns = now_ns + self._poll_period_ns
+                self._poll()
+            until_poll_s = (self._next_poll_ns - now_ns) * 1e-9
+            if timeout_sec is None or timeout_sec < 0 or timeout_sec > until_poll_s:
+                timeout_sec = until_poll_s
         with_waitables = now_ns >= self._next_waitables_ns
         if with_waitables:
             self._next_waitables_ns = now_ns + self._waitable_period_ns
@@ -156,6 +175,11 @@ class LeanExecutor(SingleThreadedExecutor):
                 entity = by_pointer.get(pointer)
                 if entity is not None and not self._stale:
                     self._execute(kind, entity)
+
+    def _poll(self) -> None:
+        """Drain the subscriptions of the polled nodes (see the class docstring)."""
+        for entity in self._polled:
+            self._take(entity, _DRAIN)
 
     def _fill(self, wait_set, services: bool, waitables: bool) -> None:
         """Put the entities into the (cleared) wait set: always subscriptions, timers,
@@ -189,15 +213,7 @@ class LeanExecutor(SingleThreadedExecutor):
         """Run the callback of one ready entity (a destroyed one is skipped)."""
         handle = entity.handle
         if kind == 'subscription':
-            message_only = entity._callback_type is Subscription.CallbackType.MessageOnly
-            for _ in range(self._take_limit):
-                taken = handle.take_message(entity.msg_type, entity.raw)
-                if taken is None:
-                    return
-                if message_only:
-                    self._call(entity.callback, taken[0])
-                else:
-                    self._call(entity.callback, *taken)
+            self._take(entity, self._take_limit)
         elif kind == 'timer':
             if handle.is_timer_ready():
                 handle.call_timer()
@@ -223,6 +239,19 @@ class LeanExecutor(SingleThreadedExecutor):
             entity._executor_triggered = False
             self._call(entity.callback)
 
+    def _take(self, subscription, limit: int) -> None:
+        """Take up to ``limit`` queued messages of ``subscription`` and run its callback."""
+        handle = subscription.handle
+        message_only = subscription._callback_type is Subscription.CallbackType.MessageOnly
+        for _ in range(limit):
+            taken = handle.take_message(subscription.msg_type, subscription.raw)
+            if taken is None:
+                return
+            if message_only:
+                self._call(subscription.callback, taken[0])
+            else:
+                self._call(subscription.callback, *taken)
+
     def _call(self, callback, *args) -> None:
         if callback is None:
             return
@@ -245,8 +274,27 @@ def make_executor(context=None, take_all: bool = False) -> LeanExecutor:
     return LeanExecutor(context=context, take_all=take_all)
 
 
+#: timer slack [ns] of a node process (Linux ``prctl(PR_SET_TIMERSLACK)``; the default 50 us
+#: makes every timed wait sleep up to that much longer: a 1 kHz tick fires late by it, and a
+#: zero-timeout look into an empty wait set costs ~85 us instead of ~25 on the dev machine)
+TIMER_SLACK_NS = 1000
+_PR_SET_TIMERSLACK = 29
+
+
+def tighten_timer_slack(slack_ns: int = TIMER_SLACK_NS) -> bool:
+    """Set the calling thread's timer slack (threads it starts later inherit it, so call it
+    before ``rclpy.init``); returns False where that is not available (not Linux)."""
+    if not sys.platform.startswith('linux'):
+        return False
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_TIMERSLACK, slack_ns, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
 def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> int:
-    """Init rclpy, build the node(s), spin them in one :class:`LeanExecutor`, shut down.
+    """Init rclpy (timer slack tightened first), build the node(s), spin them in one
+    :class:`LeanExecutor`, shut down.
 
     SIGINT and SIGTERM both shut the context down through rclpy's signal handlers (installed
     for both here), which ends the spin cleanly: the exit code is then 0, also when the signal
@@ -255,6 +303,7 @@ def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> in
     executor is therefore made before the factory runs). The nodes are destroyed and rclpy
     shut down whatever happens. Returns the exit code.
     """
+    tighten_timer_slack()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
     executor = make_executor()      # before the factory: a signal can shut the context any time
     nodes = []

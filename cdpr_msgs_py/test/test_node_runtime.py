@@ -14,6 +14,7 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from std_msgs.msg import Int32
 
 from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters
 
@@ -291,6 +292,62 @@ def test_lean_executor_take_all_drains_a_subscription_in_one_spin(context, spin_
     assert received == [0, 1, 2, 3, 4]     # intra-process delivery: all queued at the first wait
 
 
+class _Observer(Node):
+    """A node the LeanExecutor polls instead of waiting on (like the recorder)."""
+
+    def __init__(self, period_s: float, topic: str, **kwargs):
+        self.executor_poll_period_s = period_s
+        super().__init__('lean_observer', **kwargs)
+        self.received = []
+        self.create_subscription(Int32, topic, lambda msg: self.received.append(msg.data), 10)
+
+
+def test_lean_executor_polls_an_observer_node_instead_of_waiting_on_it(context, spin_until):
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    observer = _Observer(period_s=30.0, topic='observed', context=context)
+    node = Node('lean_observed', context=context)
+    executor = make_executor(context=context)
+    executor.add_node(observer)
+    executor.add_node(node)
+    received = []
+    node.create_subscription(Int32, 'observed', lambda msg: received.append(msg.data), 10)
+    publisher = node.create_publisher(Int32, 'observed', 10)
+    spin_until(executor, lambda: publisher.get_subscription_count() >= 2, 'subscription match')
+    executor.spin_once(timeout_sec=0.0)     # the first spin polls: nothing yet
+    for number in range(3):
+        publisher.publish(Int32(data=number))
+    spin_until(executor, lambda: len(received) == 3, 'the waited-on subscription')
+    assert observer.received == []      # its next poll is 30 s away
+    executor._next_poll_ns = 0          # as when the period has passed
+    executor.spin_once(timeout_sec=0.0)
+    assert observer.received == [0, 1, 2]   # drained in one go
+    executor.shutdown()
+    observer.destroy_node()
+    node.destroy_node()
+
+
+def test_lean_executor_blocking_spin_wakes_for_the_next_poll(context, spin_until):
+    import time
+
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    observer = _Observer(period_s=0.05, topic='polled', context=context)
+    publisher = Node('lean_publisher', context=context).create_publisher(Int32, 'polled', 10)
+    executor = make_executor(context=context)
+    executor.add_node(observer)
+    spin_until(executor, lambda: publisher.get_subscription_count() >= 1, 'subscription match')
+    executor.spin_once(timeout_sec=0.0)     # a poll: nothing yet
+    publisher.publish(Int32(data=7))
+    start = time.monotonic()
+    while not observer.received and time.monotonic() - start < 30.0:
+        executor.spin_once(timeout_sec=30.0)    # nothing is waited on: only the poll wakes it
+    assert observer.received == [7]
+    assert time.monotonic() - start < 15.0      # not the 30 s timeout
+    executor.shutdown()
+    observer.destroy_node()
+
+
 def test_lean_executor_runs_a_ready_subscription_before_a_ready_timer(context, spin_until):
     """A real-time tick (timer) must see the command that arrived before it fired."""
     import time
@@ -395,3 +452,24 @@ def test_lean_executor_blocking_spin_serves_a_request_at_once(context):
         client_executor.spin_once(timeout_sec=0.05)
     assert served.wait(10.0)
     thread.join(10.0)
+
+
+def test_tighten_timer_slack_sets_the_threads_slack():
+    """run_node's processes wait with 1 us of timer slack, not the kernel's 50 us."""
+    import ctypes
+
+    from cdpr_msgs_py.node_runtime import TIMER_SLACK_NS, tighten_timer_slack
+
+    if not sys.platform.startswith('linux'):
+        assert tighten_timer_slack() is False
+        return
+    pr_get_timerslack = 30
+    libc = ctypes.CDLL(None)
+    previous = libc.prctl(pr_get_timerslack, 0, 0, 0, 0)
+    try:
+        assert tighten_timer_slack(2000) is True
+        assert libc.prctl(pr_get_timerslack, 0, 0, 0, 0) == 2000
+        assert tighten_timer_slack() is True
+        assert libc.prctl(pr_get_timerslack, 0, 0, 0, 0) == TIMER_SLACK_NS
+    finally:
+        libc.prctl(29, previous, 0, 0, 0)
