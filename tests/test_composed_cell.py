@@ -19,8 +19,8 @@ def test_the_composed_cell_writes_the_events_of_the_multi_process_cell(tmp_path)
                         '--no-figures', timeout=120)
     separate = run_cell(SCENARIO, tmp_path / 'separate', '--no-rrd', '--no-figures',
                         timeout=120)
-    assert sorted(p.name for p in (tmp_path / 'composed' / 'logs').iterdir()) == [
-        'cell.log', 'recorder.log']
+    # one process: the recorder is composed with the cell nodes (composed_cell --record)
+    assert sorted(p.name for p in (tmp_path / 'composed' / 'logs').iterdir()) == ['cell.log']
     early = [[e for e in run.events if e['t'] < COMPARED_UNTIL_S] for run in (composed, separate)]
     kinds = [event['event'] for event in early[0]]
     assert 'collision_detected' in kinds and 'management_started' in kinds

@@ -126,21 +126,29 @@ def _prepare_out_dir(out: Path, scenario) -> None:
 
 def _processes(nodes, params: Path, composed: bool) -> list[tuple[str, list[str]]]:
     """(process name, argv) of each process to start: one per node, or, ``composed``, one
-    process ``cell`` for the nodes of ``composed_cell.COMPOSED`` and one per other node."""
-    from cdpr_bringup.composed_cell import COMPOSED
+    process ``cell`` for the nodes of ``composed_cell.COMPOSED`` and the recorder (its bag
+    directory passed as ``--record``) and one per other node."""
+    from cdpr_bringup.composed_cell import COMPOSED, RECORDER
 
     ros_args = ['--ros-args', '-r', f'__ns:=/{NAMESPACE}', '--params-file', str(params)]
     processes = []
     if composed:
+        record = [arg for spec in nodes if (spec.package, spec.executable) == RECORDER
+                  for arg in ('--record', _option(spec.arguments, '--output'))]
         processes.append(('cell', [sys.executable, '-m', 'cdpr_bringup.composed_cell',
-                                   *ros_args]))
+                                   *record, *ros_args]))
     for spec in nodes:
-        if composed and (spec.package, spec.executable) in COMPOSED:
+        if composed and (spec.package, spec.executable) in (*COMPOSED, RECORDER):
             continue
         processes.append((spec.name, [resolve_executable(spec.package, spec.executable),
                                       *spec.arguments, *ros_args[:3], '-r',
                                       f'__node:={spec.name}', *ros_args[3:]]))
     return processes
+
+
+def _option(arguments: tuple[str, ...], flag: str) -> str:
+    """The value following ``flag`` in a command line."""
+    return arguments[arguments.index(flag) + 1]
 
 
 def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: float,

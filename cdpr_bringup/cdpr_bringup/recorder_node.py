@@ -7,7 +7,9 @@ time from the node clock [ns] (``use_sim_time`` honoured). Subscriptions are REL
 deep KEEP_LAST queue (``queue_depth``) so a short stall loses nothing; the latched collision
 state is subscribed TRANSIENT_LOCAL. On SIGINT / SIGTERM the node drains what is still queued,
 closes the bag cleanly and writes ``recording_summary.json`` (per topic: type, received,
-written) into the bag directory; the same counts are logged.
+written) into the bag directory; the same counts are logged. Composed with the cell nodes
+(``cdpr_bringup.composed_cell --record``) the node does the same when it is destroyed: it takes
+what its subscriptions still hold and closes the bag.
 """
 
 import argparse
@@ -33,9 +35,10 @@ from cdpr_msgs_py.qos import qos_for
 SUMMARY_FILE = 'recording_summary.json'
 QUEUE_DEPTH = 1000
 DRAIN_QUIET_S = 0.2
-#: pause between spins [s]: the 1 kHz streams queue meanwhile (writer history 1000, reader
-#: ``queue_depth``) and are drained in one spin, so the recorder wakes ~200 times a second
-#: instead of ~13 000 (it competes with the lockstep chain for the cores)
+#: period [s] at which the executor drains the recorder's subscriptions: the 1 kHz streams
+#: queue meanwhile (writer history 1000, reader ``queue_depth``), so the recorder wakes ~200
+#: times a second instead of ~13 000 (it competes with the lockstep chain for the cores), and
+#: composed with the cell its 16 subscriptions stay out of the cell's 1 kHz wait set
 BATCH_S = 0.005
 DRAIN_LIMIT_S = 3.0
 
@@ -62,6 +65,9 @@ def subscription_qos(profile: QoSProfile, depth: int) -> QoSProfile:
 class RecorderNode(Node):
     """Record the cell topics; ``counts()`` gives received / written per topic."""
 
+    #: a LeanExecutor drains the subscriptions every BATCH_S instead of waiting on them
+    executor_poll_period_s = BATCH_S
+
     def __init__(self, output: str, storage: str = 'mcap', **kwargs) -> None:
         super().__init__('recorder', **kwargs)
         self.declare_parameter('queue_depth', QUEUE_DEPTH)
@@ -71,6 +77,7 @@ class RecorderNode(Node):
         self.writer = bag_io.BagWriter(output, storage=storage,
                                        custom_data={'recorder': 'cdpr_bringup.recorder_node'})
         self.writer.open()
+        self._summary: dict | None = None
         self.received: dict[str, int] = {}
         self.types: dict[str, str] = {}
         self._raw_subscriptions = []
@@ -103,8 +110,29 @@ class RecorderNode(Node):
         return {topic: {'type': self.types[topic], 'received': self.received[topic],
                         'written': self.writer.counts[topic]} for topic in self.received}
 
+    def take_queued(self) -> None:
+        """Write what the subscriptions still hold, without an executor (this works after the
+        context was shut down too: a composed recorder calls it when it is destroyed)."""
+        for subscription in self._raw_subscriptions:
+            while (taken := subscription.handle.take_message(
+                    subscription.msg_type, subscription.raw)) is not None:
+                subscription.callback(taken[0])
+
+    def destroy_node(self) -> None:
+        """Take what is still queued and close the bag (if :meth:`finish` has not), then
+        destroy the node."""
+        if self._summary is None:
+            try:
+                self.take_queued()
+            finally:
+                self.finish()
+        super().destroy_node()
+
     def finish(self) -> dict:
-        """Close the bag, write and log the summary; returns it."""
+        """Close the bag, write and log the summary; returns it (once: later calls return the
+        same summary)."""
+        if self._summary is not None:
+            return self._summary
         self.writer.close()
         summary = {'bag': str(self.writer.path), 'storage': self.writer.storage,
                    'topics': self.counts(),
@@ -118,6 +146,7 @@ class RecorderNode(Node):
                                        f"written {count['written']}")
         self.get_logger().info(f"bag closed: {self.writer.path} "
                                f"({sum(self.writer.counts.values())} messages)")
+        self._summary = summary
         return summary
 
 
@@ -141,12 +170,11 @@ def record(output: str, storage: str, namespace: str, duration_s: float | None,
     node = None
     try:
         node = RecorderNode(output, storage, namespace=namespace)
-        executor = make_executor(take_all=True)
+        executor = make_executor()
         executor.add_node(node)
         end = None if duration_s is None else time.monotonic() + duration_s
         while not stop and (end is None or time.monotonic() < end):
             executor.spin_once(timeout_sec=0.1)
-            time.sleep(BATCH_S)     # let a few ticks queue: one wake-up per batch, not per message
         drain(executor, node)
         summary = node.finish()
         return 0 if summary['lost'] == 0 else 1

@@ -128,3 +128,39 @@ def test_existing_output_is_refused(tmp_path, capsys):
                               duration=None)
     assert recorder_node.run(args) == 1
     assert 'exists already' in capsys.readouterr().err
+
+
+def test_a_composed_recorder_writes_what_is_still_queued_when_destroyed(tmp_path):
+    """Composed with the cell (``composed_cell --record``) the recorder is destroyed after the
+    context was shut down: what its subscriptions still hold goes into the bag all the same."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from cdpr_msgs_py import names
+    from cdpr_msgs_py.qos import qos_for
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        recorder = recorder_node.RecorderNode(str(tmp_path / 'bag'), namespace='cdpr',
+                                              context=context)
+        cell = Node('fake_cell', namespace='cdpr', context=context)
+        publisher = cell.create_publisher(JointState, names.CABLES_MEASURED,
+                                          qos_for(names.CABLES_MEASURED))
+        wait_for(lambda: publisher.get_subscription_count() > 0, 10, 'the recorder to match')
+        for k in range(25):     # never spun: all 25 stay queued in the recorder's reader
+            publisher.publish(JointState(effort=[float(k)] * 8))
+    finally:
+        rclpy.try_shutdown(context=context)
+    recorder.destroy_node()
+    summary = json.loads((tmp_path / 'bag' / recorder_node.SUMMARY_FILE).read_text())
+    measured = summary['topics']['/cdpr/' + names.CABLES_MEASURED]
+    assert measured == {'type': 'sensor_msgs/msg/JointState', 'received': 25, 'written': 25}
+    assert summary['lost'] == 0
+    assert recorder.finish()['topics'] == summary['topics']     # closed once
+    from rosbags.highlevel import AnyReader
+    with AnyReader([tmp_path / 'bag']) as reader:
+        assert sum(1 for _ in reader.messages()) == 25
+    cell.destroy_node()
