@@ -4,8 +4,12 @@ Runs the cell as a user would (``cdpr sim --scenario <nominal, cut to duration_s
 --no-rrd --no-figures``: one process per node over Fast DDS) on the nominal scenario
 (collision-free, seed 7), by default its full 60 s, four times:
 
-- **lockstep**: ``lockstep_realtime_factor`` = sim s / wall s of the subprocess, start-up
-  (imports, discovery, activation) and shutdown included;
+- **lockstep**: ``lockstep_realtime_factor`` = simulated s per wall s while the cell runs:
+  1 ms / the bridge's ``answered_wall_ms_per_tick`` (wall time from the answer to tick 0 to the
+  answer to the last tick, per tick); ``lockstep_realtime_factor_with_startup`` = sim s / wall
+  s of the whole ``cdpr sim`` subprocess, and ``lockstep_startup_shutdown_s`` the wall s of
+  it outside the ticks (imports, discovery, activation, stopping, closing the bag);
+  ``lockstep_wall_ms_per_tick`` the bridge's figure itself;
 - **real time** (``--realtime``): the bridge's loop figures from its ``bridge_stats.json``
   (``cdpr_hw_bridge.loop_stats``): ``graph_fresh_command_ratio`` (share of 1 ms ticks at which
   the held command answers the latest measurement), ``graph_loop_latency_ms_p50`` / ``_p99``
@@ -59,14 +63,21 @@ def run(duration_s: float = DEFAULT_DURATION_S, composed: bool = True,
         sim_s = load_scenario(scenario).duration
         variants = [('', ())] + ([('composed_', ('--composed',))] if composed else [])
         for prefix, extra in variants:
-            wall_s, _ = run_cell(scenario, Path(tmp) / 'run', sim_s, extra)
-            figures[f'{prefix}lockstep_realtime_factor'] = sim_s / wall_s
+            wall_s, stats = run_cell(scenario, Path(tmp) / 'run', sim_s, extra)
+            ms_per_tick = stats['answered_wall_ms_per_tick']
+            if ms_per_tick <= 0.0:
+                raise RuntimeError(f'cdpr sim {" ".join(extra)}: the bridge timed fewer than '
+                                   'two answered ticks')
+            figures[f'{prefix}lockstep_wall_ms_per_tick'] = ms_per_tick
+            ticks_wall_s = ms_per_tick * sim_s
+            figures[f'{prefix}lockstep_realtime_factor'] = sim_s / ticks_wall_s
+            figures[f'{prefix}lockstep_realtime_factor_with_startup'] = sim_s / wall_s
+            figures[f'{prefix}lockstep_startup_shutdown_s'] = wall_s - ticks_wall_s
             figures[f'{prefix}lockstep_wall_s'] = wall_s
             _, stats = run_cell(scenario, Path(tmp) / 'run', sim_s, (*extra, '--realtime'))
             for key in LOOP_FIGURES:
                 figures[f'{prefix}graph_{key}'] = stats[key]
     figures['lockstep_bench_duration_s'] = sim_s
-    figures['lockstep_wall_ms_per_tick'] = figures['lockstep_wall_s'] / sim_s
     return figures
 
 
