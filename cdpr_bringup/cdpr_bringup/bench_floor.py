@@ -24,11 +24,12 @@ Every other subscription of the nodes (``/diagnostics``, ``collision/state``,
 ``management/managed``, ``/clock`` through ``use_sim_time``) exists too; the event-driven
 publishes (``sim/contact_point`` outside a contact, ``collision/state``, ``/diagnostics``,
 ``management/managed`` after its first latch) are not made: a few per second. Like
-``cdpr sim``, the bench process watches the graph (``GraphWatcher``) and takes ``/clock`` and
-``management/command`` while the run lasts.
+``cdpr sim``, the bench process watches the graph (``GraphWatcher``), takes ``/clock`` while
+the run lasts and waits for the ticker's latched ``~/finished`` (after the answer to the last
+tick).
 
-Variants: one process per node, and the four nodes composed on one ``LeanExecutor`` (the
-recorder in its own process). The figures are measured by the ticker from the answer to tick 0
+Variants: one process per node, and, as ``cdpr sim --composed``, the four nodes and the
+recorder composed on one ``LeanExecutor``. The figures are measured by the ticker from the answer to tick 0
 to the answer to the last tick (start-up, discovery and shutdown excluded), per tick:
 ``floor_wall_ms_per_tick``, ``floor_lockstep_realtime_factor`` (1 ms of sim time per tick /
 wall ms per tick) and ``floor_composed_*``, with the counting recorder; ``floor_*no_recorder_*``
@@ -339,60 +340,82 @@ _BEHAVIOURS = {'hw_bridge': _Ticker, 'controller': _Controller, 'monitor': _moni
                'arbiter': _arbiter}
 
 
-class _CountingRecorder:
-    """The real recorder's subscriptions and batching, counting instead of writing."""
+def _counting_recorder(recorded: str):
+    """A node with the real recorder's subscriptions, QoS and polling (``BATCH_S``), counting
+    instead of writing; destroyed, it takes what is still queued and writes the counts per
+    topic to the JSON file ``recorded``."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
 
-    def __init__(self):
-        from rclpy.node import Node
-        from rclpy.parameter import Parameter
+    from cdpr_bringup.recorder_node import BATCH_S, QUEUE_DEPTH, subscription_qos, take_queued
 
-        from cdpr_bringup.recorder_node import QUEUE_DEPTH, subscription_qos
+    class CountingRecorder(Node):
+        executor_poll_period_s = BATCH_S
 
-        self.node = Node('recorder', namespace=NAMESPACE, parameter_overrides=[
-            Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        self.received = {spec.name: 0 for spec in names.TOPICS}
-        for spec in names.TOPICS:
-            self.node.create_subscription(
+        def __init__(self):
+            super().__init__('recorder', namespace=NAMESPACE, parameter_overrides=[
+                Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+            self.received = {spec.name: 0 for spec in names.TOPICS}
+            self._counted = [self.create_subscription(
                 names.message_class(spec.type), spec.name, self._callback(spec.name),
                 subscription_qos(qos_for(spec.name), QUEUE_DEPTH), raw=True)
+                for spec in names.TOPICS]
 
-    def _callback(self, topic: str):
-        received = self.received
+        def _callback(self, topic: str):
+            received = self.received
 
-        def on_message(raw: bytes) -> None:
-            received[topic] += 1
-        return on_message
+            def on_message(raw: bytes) -> None:
+                received[topic] += 1
+            return on_message
 
-    def total_received(self) -> int:
-        """Messages received on all topics so far (recorder_node.drain)."""
-        return sum(self.received.values())
+        def total_received(self) -> int:
+            """Messages received on all topics so far (recorder_node.drain)."""
+            return sum(self.received.values())
+
+        def destroy_node(self) -> None:
+            take_queued(self._counted)
+            Path(recorded).write_text(json.dumps(self.received))
+            super().destroy_node()
+
+    return CountingRecorder()
 
 
-def _run_counting_recorder(result: str) -> int:
+def _run_counting_recorder(recorded: str) -> int:
     """Spin like ``recorder_node.record`` until SIGINT / SIGTERM; write the counts."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from cdpr_bringup.recorder_node import BATCH_S, drain
+    from cdpr_bringup.recorder_node import drain
     from cdpr_msgs_py.node_runtime import make_executor
 
     stop = []
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
-    recorder = _CountingRecorder()
-    executor = make_executor(take_all=True)
-    executor.add_node(recorder.node)
+    recorder = _counting_recorder(recorded)
+    executor = make_executor()
+    executor.add_node(recorder)
     try:
         while not stop:
             executor.spin_once(timeout_sec=0.1)
-            time.sleep(BATCH_S)     # the real recorder's batching, not a synchronisation
         drain(executor, recorder)
-        Path(result).write_text(json.dumps(recorder.received))
     finally:
-        recorder.node.destroy_node()
+        recorder.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _recorder_node(settings: argparse.Namespace):
+    """The recorder composed with the loop roles: the real one writing ``--record``, else the
+    counting one."""
+    if not settings.record:
+        return _counting_recorder(settings.recorded)
+    from rclpy.parameter import Parameter
+
+    from cdpr_bringup.recorder_node import RecorderNode
+
+    return RecorderNode(settings.record, namespace=NAMESPACE, parameter_overrides=[
+        Parameter('use_sim_time', Parameter.Type.BOOL, True)])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -410,7 +433,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--expected-ready', default='',
                         help="the bridge's start gate: the roles whose writers must be matched")
     parser.add_argument('--sim-time', default='', help='comma-separated roles on sim time')
-    parser.add_argument('--result', default='', help='JSON file of the ticker / recorder')
+    parser.add_argument('--result', default='', help='JSON file of the ticker')
+    parser.add_argument('--recorded', default='',
+                        help='JSON file of the counting recorder (messages per topic)')
+    parser.add_argument('--record', default='',
+                        help='composed recorder role: the real recorder writes this bag')
     settings = parser.parse_args(argv)
     roles = settings.roles.split(',')
     unknown = set(roles) - set(LOOP_ROLES) - {'recorder'}
@@ -421,11 +448,12 @@ def main(argv: list[str] | None = None) -> int:
     settings.sim_time = set(filter(None, settings.sim_time.split(',')))
     settings.expected_ready = parse_expected_ready(settings.expected_ready)
     if roles == ['recorder']:
-        return _run_counting_recorder(settings.result)
+        return _run_counting_recorder(settings.recorded)
     from cdpr_msgs_py.node_runtime import run_node
 
     payload = payloads()
-    return run_node(lambda: [_make_role_node(role, settings, payload) for role in roles],
+    return run_node(lambda: [_make_role_node(role, settings, payload) if role != 'recorder'
+                             else _recorder_node(settings) for role in roles],
                     ['bench_floor'])
 
 
@@ -461,11 +489,9 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
     ``wall_ms_per_tick``) plus ``recorded`` (per topic, the counting recorder only)."""
     from cdpr_bringup.graph_watch import GraphTimeout, GraphWatcher
     from cdpr_bringup.processes import NodeDiedError, ProcessGroup, resolve_executable
-    from cdpr_msgs_py.convert import raw_stamp_ns
     from cdpr_msgs_py.isolation import isolate_ros_environment
     from rosgraph_msgs.msg import Clock
     from rclpy.qos import qos_profile_sensor_data
-    from sensor_msgs.msg import JointState
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
@@ -482,17 +508,20 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
     saved = {key: os.environ.get(key) for key in _ROS_KEYS}
     os.environ.update({key: env[key] for key in _ROS_KEYS})     # read by the watcher's init
     command = [sys.executable, '-m', 'cdpr_bringup.bench_floor']
-    processes = [('cell', [*command, ','.join(LOOP_ROLES), *settings])] if composed else [
-        (role, [*command, role, *settings]) for role in LOOP_ROLES]
-    if recorder == 'count':
-        processes.append(('recorder', [*command, 'recorder', '--result',
-                                       str(out / 'recorded.json')]))
-    elif recorder == 'bag':
-        processes.append(('recorder', [resolve_executable('cdpr_bringup', 'recorder'),
-                                       '--output', str(out / 'bag'), '--ros-args', '-r',
-                                       f'__ns:=/{NAMESPACE}', '-p', 'use_sim_time:=true']))
+    recording = ['--recorded', str(out / 'recorded.json')] if recorder == 'count' else [
+        '--record', str(out / 'bag')] if recorder == 'bag' else []
+    if composed:    # as the composed cell: the recorder in the same process
+        roles = ','.join((*LOOP_ROLES, 'recorder') if recording else LOOP_ROLES)
+        processes = [('cell', [*command, roles, *settings, *recording])]
+    else:
+        processes = [(role, [*command, role, *settings]) for role in LOOP_ROLES]
+        if recorder == 'count':
+            processes.append(('recorder', [*command, 'recorder', *recording]))
+        elif recorder == 'bag':
+            processes.append(('recorder', [resolve_executable('cdpr_bringup', 'recorder'),
+                                           '--output', str(out / 'bag'), '--ros-args', '-r',
+                                           f'__ns:=/{NAMESPACE}', '-p', 'use_sim_time:=true']))
     group = ProcessGroup(out / 'logs', env)
-    answered = {'ns': -1}
     try:
         for name, argv in processes:
             group.start(name, argv)
@@ -502,17 +531,11 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
             watcher.wait_for_streams(specs, START_TIMEOUT_S, group.check_alive)
             watcher.collect(names.CLOCK, Clock, qos_profile_sensor_data)
             finished = watcher.collect(f'/{NAMESPACE}/hw_bridge/finished', Bool, FINISHED_QOS)
-            watcher.node.create_subscription(
-                JointState, names.full_name(names.MANAGEMENT_COMMAND, NAMESPACE),
-                lambda raw: answered.update(ns=raw_stamp_ns(raw)),
-                qos_for(names.MANAGEMENT_COMMAND), raw=True)
             watcher.call(Trigger, f'/{NAMESPACE}/hw_bridge/start', Trigger.Request(),
                          START_TIMEOUT_S, group.check_alive)
-            last_ns = (ticks - 1) * TICK_NS
-            watcher.wait_until(
-                lambda: answered['ns'] >= last_ns and any(m.data for m in finished),
-                START_TIMEOUT_S + TICK_TIMEOUT_S * ticks, 'the answer to the last tick',
-                group.check_alive)
+            watcher.wait_until(lambda: any(m.data for m in finished),
+                               START_TIMEOUT_S + TICK_TIMEOUT_S * ticks,
+                               'the answer to the last tick', group.check_alive)
     except (NodeDiedError, GraphTimeout) as error:
         tails = '\n'.join(f'--- {c.name}\n{c.tail(10)}' for c in group.children.values())
         raise RuntimeError(f'floor run {out.name}: {error}\n{tails}') from None

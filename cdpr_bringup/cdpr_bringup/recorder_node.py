@@ -111,12 +111,8 @@ class RecorderNode(Node):
                         'written': self.writer.counts[topic]} for topic in self.received}
 
     def take_queued(self) -> None:
-        """Write what the subscriptions still hold, without an executor (this works after the
-        context was shut down too: a composed recorder calls it when it is destroyed)."""
-        for subscription in self._raw_subscriptions:
-            while (taken := subscription.handle.take_message(
-                    subscription.msg_type, subscription.raw)) is not None:
-                subscription.callback(taken[0])
+        """Write what the subscriptions still hold (see :func:`take_queued`)."""
+        take_queued(self._raw_subscriptions)
 
     def destroy_node(self) -> None:
         """Take what is still queued and close the bag (if :meth:`finish` has not), then
@@ -148,6 +144,16 @@ class RecorderNode(Node):
                                f"({sum(self.writer.counts.values())} messages)")
         self._summary = summary
         return summary
+
+
+def take_queued(subscriptions) -> None:
+    """Run the callback of every message the (raw) ``subscriptions`` still hold, without an
+    executor; this works after the context was shut down too, so a recorder composed with the
+    cell loses nothing when it is destroyed."""
+    for subscription in subscriptions:
+        while (taken := subscription.handle.take_message(subscription.msg_type,
+                                                         subscription.raw)) is not None:
+            subscription.callback(taken[0])
 
 
 def drain(executor, node: RecorderNode) -> None:
