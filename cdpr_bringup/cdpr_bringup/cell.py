@@ -36,8 +36,6 @@ NAMESPACE = 'cdpr'
 RUN_OUTPUTS = ('events.jsonl', 'bag', 'run.rrd', 'figures', 'logs', 'params.yaml',
                'scenario.yaml', 'summary.txt', 'bridge_stats.json')
 STALL_TIMEOUT_S = 60.0
-CHAIN_DRAIN_S = 5.0     # wall s the monitor and arbiter get for the last ticks at the end
-TAIL_TICKS_NS = 2_000_000   # the arbiter's last answer may be 2 ticks before the end
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -156,12 +154,11 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
     from cdpr_bringup.graph_watch import GraphTimeout, GraphWatcher
     from lifecycle_msgs.msg import Transition
     from lifecycle_msgs.srv import ChangeState
-    from rosgraph_msgs.msg import Clock
-    from rclpy.qos import qos_profile_sensor_data
-    from sensor_msgs.msg import JointState
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Bool
 
+    from cdpr_hw_bridge.bridge_node import FINISHED_QOS
     from cdpr_msgs_py import names, qos
-    from cdpr_msgs_py.convert import raw_stamp_ns, stamp_to_ns
 
     group = ProcessGroup(out / 'logs', env)
     previous = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -173,12 +170,12 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
             watcher.wait_for_nodes([f'/{NAMESPACE}/{s.name}' for s in nodes], timeout=60,
                                    check=group.check_alive)
             watcher.wait_for_streams(nodes, timeout=30, check=group.check_alive)
-            watcher.collect('/clock', Clock, qos_profile_sensor_data,
-                            callback=lambda m: latest.update(t=stamp_to_ns(m.clock) * 1e-9))
-            answered = {'ns': -1}   # stamp of the newest management command (end of the chain)
-            watcher.node.create_subscription(
-                JointState, names.full_name(names.MANAGEMENT_COMMAND, NAMESPACE),
-                lambda raw: answered.update(ns=raw_stamp_ns(raw)), qos.STREAM, raw=True)
+            # no 1 kHz stream (nor /clock) here: a subscriber in another process costs every
+            # publish of it in the cell tens of microseconds
+            watcher.collect(names.DIAGNOSTICS, DiagnosticArray, qos.DIAGNOSTICS,
+                            callback=_bridge_time(latest, names.status_name(NAMESPACE,
+                                                                            'hw_bridge')))
+            finished = watcher.collect(f'/{NAMESPACE}/hw_bridge/finished', Bool, FINISHED_QOS)
             for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
                 request = ChangeState.Request()
                 request.transition.id = transition
@@ -187,8 +184,7 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
                 if not response.success:
                     bridge = group.children.get('hw_bridge') or group.children['cell']
                     raise NodeDiedError('hw_bridge', -1, bridge.tail())
-            _follow_progress(watcher, group, latest, duration)
-            _wait_for_the_last_answer(watcher, group, answered, duration)
+            _follow_progress(watcher, group, latest, finished, duration)
         return 0
     except NodeDiedError as error:
         print(f'\ncdpr sim: {error}', file=sys.stderr)
@@ -208,12 +204,16 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
             print(f'cdpr sim: nodes exited uncleanly: {bad}', file=sys.stderr)
 
 
-def _follow_progress(watcher, group: ProcessGroup, latest: dict, duration: float) -> None:
-    """Spin until simulated time reaches ``duration``; raise when a node dies or time stalls."""
+def _follow_progress(watcher, group: ProcessGroup, latest: dict, finished: list,
+                     duration: float) -> None:
+    """Spin until the bridge's latched ``finished``, which it publishes with the answer to its
+    last tick (so the controller had the management command of two ticks before: the monitor
+    and the arbiter have answered the run up to there); raise when a node dies or simulated
+    time (``latest['t']``, from the bridge's 1 Hz diagnostics) stalls."""
     last_t, last_change = -1.0, time.monotonic()
     interactive = sys.stderr.isatty()
     next_print = 0.0
-    while latest['t'] < duration - 1e-9:
+    while not any(message.data for message in finished):
         watcher.spin_for(0.05)
         group.check_alive()
         now = time.monotonic()
@@ -229,18 +229,15 @@ def _follow_progress(watcher, group: ProcessGroup, latest: dict, duration: float
     print(file=sys.stderr)
 
 
-def _wait_for_the_last_answer(watcher, group: ProcessGroup, answered: dict,
-                              duration: float) -> None:
-    """Let the monitor and arbiter work through the last ticks before the cell is stopped: wait
-    (at most CHAIN_DRAIN_S) for the management command answering the end of the run."""
-    last_ns = round(duration * 1e9) - TAIL_TICKS_NS
-    deadline = time.monotonic() + CHAIN_DRAIN_S
-    while answered['ns'] < last_ns and time.monotonic() < deadline:
-        watcher.spin_for(0.05)
-        group.check_alive()
-    if answered['ns'] < last_ns:
-        print(f'cdpr sim: the arbiter had answered up to {answered["ns"] * 1e-9:.3f} s only '
-              f'when the cell was stopped; the last events may be missing', file=sys.stderr)
+def _bridge_time(latest: dict, status_name: str):
+    """A /diagnostics callback keeping the bridge's simulated time [s] in ``latest['t']``."""
+    def on_diagnostics(message) -> None:
+        for status in message.status:
+            if status.name == status_name:
+                t = next((kv.value for kv in status.values if kv.key == 't'), '')
+                if t:
+                    latest['t'] = float(t)
+    return on_diagnostics
 
 
 def _print_progress(t: float, duration: float, interactive: bool) -> None:
