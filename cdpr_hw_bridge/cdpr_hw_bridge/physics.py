@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import minimize
 
-from cdpr_control.kinematics import cable_geometry, rotation_rpy
+from cdpr_control.kinematics import cable_geometry, cable_lengths_and_wrench, rotation_rpy
 from cdpr_hw_bridge.contact import (
     active_contact, contact_geometry, depth_for_force, push_normal)
 from cdpr_hw_bridge.mock_hardware import true_robot
@@ -53,9 +53,13 @@ def _skew(x) -> np.ndarray:
 
 
 def _cross(a, b) -> np.ndarray:
-    """Cross product of two 3-vectors (cheaper than np.cross for one pair)."""
-    a0, a1, a2 = a
-    b0, b1, b2 = b
+    """Cross product of two 3-vectors (cheaper than np.cross for one pair).
+
+    The components are taken as Python floats: the same IEEE products as NumPy's scalars at a
+    fraction of their cost.
+    """
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
@@ -136,6 +140,12 @@ class CraftSimulator:
         self._attach = np.array(hardware_config.payload_attach_point_m)
         self._com_at_origin = not np.any(self.robot.center_of_mass)
         self._inverse_inertia = np.linalg.inv(self.robot.inertia)
+        self._weight = self.robot.mass * self.robot.gravity           # (3,) [N], `world`
+        self._payload_per_hanging_m = (hardware_config.payload_linear_density_kg_per_m
+                                       * hardware_config.payload_carried_fraction)  # [kg/m]
+        # the translational block of the inverse mass matrix when the CoM is at the origin
+        self._inverse_mass_template = np.zeros((6, 6))
+        self._inverse_mass_template[:3, :3] = np.eye(3) / self.robot.mass
         self.reset()
 
     # --- state -----------------------------------------------------------------------------
@@ -176,12 +186,11 @@ class CraftSimulator:
         """External wrench (6,) on the platform about its origin: gravity + payload, `world`."""
         robot = self.robot
         com = self.R @ robot.center_of_mass
-        weight = robot.mass * robot.gravity
+        weight = self._weight
         attach = self.R @ self._attach
         offset = self._feed - (self.p + attach)
         hanging = math.sqrt(offset @ offset)
-        payload = (self.config.payload_linear_density_kg_per_m
-                   * self.config.payload_carried_fraction * hanging) * robot.gravity
+        payload = (self._payload_per_hanging_m * hanging) * robot.gravity
         load = np.empty(6)
         load[:3] = weight + payload
         load[3:] = _cross(com, weight) + _cross(attach, payload)
@@ -193,9 +202,11 @@ class CraftSimulator:
         torque = np.asarray(torque, dtype=float)
         if torque.shape != (self.robot.num_cables,):
             raise ValueError(f'torque: expected 8 values, got shape {torque.shape}')
-        finite = np.isfinite(torque)
-        if not finite.all():
-            raise ValueError(f'torque: non-finite value at cable {int(np.argmin(finite)) + 1}')
+        if not math.isfinite(torque.sum()):     # one reduction on the 1 kHz path
+            finite = np.isfinite(torque)
+            if not finite.all():                # (a finite sum can overflow)
+                raise ValueError(f'torque: non-finite value at cable '
+                                 f'{int(np.argmin(finite)) + 1}')
         self.applied = self.winches.saturate(torque)
         lengths, wrench, contact = self._tick_geometry()
         self._integrate(lengths, wrench)
@@ -210,14 +221,13 @@ class CraftSimulator:
 
     def _tick_geometry(self):
         """Exact lengths (8,) and wrench (6, 8) at the tick start, with the hand's push."""
-        geometry = cable_geometry(self.robot, self.p, self.R)
-        lengths = geometry.lengths.copy()
-        wrench = geometry.wrench.copy()
         index, level = active_contact(self.contacts, self.t)
         if index != self._contact_index:
             self._contact_index, self._depth = index, 0.0
-        if index < 0 or level <= 0.0:
-            return lengths, wrench, None
+        if index < 0 or level <= 0.0:       # no push: the IGM without anchors / leave points
+            return (*cable_lengths_and_wrench(self.robot, self.p, self.R), None)
+        geometry = cable_geometry(self.robot, self.p, self.R)
+        lengths, wrench = geometry.lengths, geometry.wrench     # fresh arrays of this call
         contact = self.contacts[index]
         c = contact.cable - 1
         anchor, leave = geometry.anchors_world[c], geometry.leave_points[c]
@@ -245,8 +255,7 @@ class CraftSimulator:
         omega = self.v[3:]
         bias = np.zeros(6)
         if self._com_at_origin:
-            inverse = np.zeros((6, 6))
-            inverse[:3, :3] = np.eye(3) / robot.mass
+            inverse = self._inverse_mass_template.copy()
             inverse[3:, 3:] = R @ self._inverse_inertia @ R.T
             bias[3:] = _cross(omega, R @ (robot.inertia @ (R.T @ omega)))
             return inverse, bias

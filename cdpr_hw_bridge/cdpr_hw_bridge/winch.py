@@ -43,31 +43,40 @@ class WinchBank:
         self.engagement_ramp = config.engagement_ramp_nm
         self.angle = np.zeros(robot.num_cables)
         self.rate = np.zeros(robot.num_cables)
+        self._lower_limit = -self.torque_limit
+        self._h = None
+
+    def _set_substep(self, h: float) -> None:
+        """Per-substep constants of the drums for substep `h` [s] (computed once per `h`)."""
+        inertia = self.inertia
+        self._h = h
+        self._tension_step = h * self.drum_radius / inertia
+        self._stick = h * self.coulomb / inertia
+        self._winding_factor = 1.0 / (1.0 + h * self.viscous / inertia)
 
     def saturate(self, torque) -> np.ndarray:
         """Motor torque [N m] clipped to +-torque_limit."""
-        return np.clip(torque, -self.torque_limit, self.torque_limit)
+        # minimum(maximum()) is np.clip's result without its Python wrapper (1 kHz path)
+        return np.minimum(np.maximum(torque, self._lower_limit), self.torque_limit)
 
     def brake_engagement(self, applied, tension) -> np.ndarray:
         """Backdrive brake engagement a in [0, 1] from motor torque [N m] and tension [N]."""
         ramp = self.engagement_ramp
         overhauled = (self.drum_radius * tension - applied - self.overhaul_threshold) / ramp
         released = (self.release_torque - applied) / ramp
-        holding = np.clip(applied / ramp + 1.0, 0.0, 1.0)
-        return np.clip(np.maximum(overhauled, released), 0.0, 1.0) * holding
+        holding = np.minimum(np.maximum(applied / ramp + 1.0, 0.0), 1.0)
+        return np.minimum(np.maximum(np.maximum(overhauled, released), 0.0), 1.0) * holding
 
     def begin_tick(self, applied, tension, h: float) -> None:
         """Fix the tick's motor torque `applied` [N m] (saturated) and substep `h` [s].
 
         The brake engagement is evaluated once per tick from the tick-start `tension` [N].
         """
+        if h != self._h:
+            self._set_substep(h)
         inertia = self.inertia
-        self._h = h
         self._drive_step = h * applied / inertia
-        self._tension_step = h * self.drum_radius / inertia
-        self._stick = h * self.coulomb / inertia
         engaged = self.viscous + self.brake_damping * self.brake_engagement(applied, tension)
-        self._winding_factor = 1.0 / (1.0 + h * self.viscous / inertia)
         self._unwinding_factor = 1.0 / (1.0 + h * engaged / inertia)
 
     def substep(self, tension) -> None:

@@ -188,6 +188,50 @@ def test_bad_torque_is_refused_naming_the_field(robot, hardware):
         sim.step(np.array([0, 0, np.nan, 0, 0, 0, 0, 0], dtype=float))
 
 
+@pytest.mark.filterwarnings('ignore:overflow encountered:RuntimeWarning')
+def test_huge_finite_torque_is_saturated_not_refused(robot, hardware):
+    """The one-sum finiteness check overflows to inf here; the element check decides."""
+    sim = CraftSimulator(robot, hardware, _Scenario())
+    measurement = sim.step(np.full(8, 1e308))
+    np.testing.assert_array_equal(measurement.applied_torque, robot.torque_limit)
+
+
+def test_winch_fast_clips_equal_np_clip(robot, hardware):
+    bank = WinchBank(robot, hardware)
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        torque = rng.normal(0.0, 20.0, 8)
+        tension = rng.uniform(0.0, 400.0, 8)
+        np.testing.assert_array_equal(
+            bank.saturate(torque), np.clip(torque, -bank.torque_limit, bank.torque_limit))
+        ramp = bank.engagement_ramp
+        overhauled = (bank.drum_radius * tension - torque - bank.overhaul_threshold) / ramp
+        released = (bank.release_torque - torque) / ramp
+        expected = (np.clip(np.maximum(overhauled, released), 0.0, 1.0)
+                    * np.clip(torque / ramp + 1.0, 0.0, 1.0))
+        np.testing.assert_array_equal(bank.brake_engagement(torque, tension), expected)
+
+
+def test_tick_geometry_without_contact_is_the_full_igm(robot, hardware):
+    sim = CraftSimulator(robot, hardware, _Scenario())
+    sim.reset()
+    for _ in range(20):
+        sim.step(_holding_torque(sim) + 0.3)
+    lengths, wrench, contact = sim._tick_geometry()
+    geometry = cable_geometry(sim.robot, sim.p, sim.R)
+    assert contact is None
+    np.testing.assert_array_equal(lengths, geometry.lengths)
+    np.testing.assert_array_equal(wrench, geometry.wrench)
+
+
+def test_cross_equals_np_cross():
+    from cdpr_hw_bridge.physics import _cross
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        a, b = rng.normal(size=3), rng.normal(size=3)
+        np.testing.assert_array_equal(_cross(a, b), np.cross(a, b))
+
+
 def test_torque_is_saturated(robot, hardware):
     sim = CraftSimulator(robot, hardware, _Scenario())
     sim.reset()
