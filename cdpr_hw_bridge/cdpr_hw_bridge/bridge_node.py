@@ -111,6 +111,8 @@ class HwBridgeNode(LifecycleNode):
     def __init__(self, **kwargs):
         super().__init__('hw_bridge', **kwargs)
         self.params = declare_parameters(self, PARAMETERS, on_change=self._on_parameter)
+        # the timers' clock; its time is CLOCK_MONOTONIC, which the node reads as
+        # time.monotonic_ns() (no rclpy Time object per tick)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         stream = qos.STREAM
         self._pub_clock = self.create_lifecycle_publisher(ClockMsg, names.CLOCK, qos.CLOCK)
@@ -228,7 +230,7 @@ class HwBridgeNode(LifecycleNode):
         self._publish_truth = self._backend.simulated or p['udp_ground_truth']
         self._duration_ns = round(duration * 1e9) if duration > 0 else None
         self._clock_period_ns = max(TICK_NS, round(p['clock_period_ms'] * 1e6))
-        self._drum_radius = robot.drum_radius
+        self._negative_drum_radius = -robot.drum_radius    # cable rate = -r_d q_dot [m/s]
         holding = HoldingLaw(robot.drum_radius, robot.torque_limit, p['hold_kp'], p['hold_kd'])
         self._supervisor = CommandSupervisor(
             holding, max(1, round(p['watchdog_ms'] * 1e6 / TICK_NS)), self._lockstep)
@@ -244,7 +246,7 @@ class HwBridgeNode(LifecycleNode):
         self._current = None
         self._submitted_for_ns: int | None = None
         self._submitted = None
-        self._last_event_ns = self._steady.now().nanoseconds
+        self._last_event_ns = time.monotonic_ns()
         self._deadline_misses = 0
         self._target_timeouts = 0
         self._ticks = 0
@@ -271,7 +273,7 @@ class HwBridgeNode(LifecycleNode):
         self._timers.append(self.create_timer(1.0, self._publish_diagnostics,
                                               clock=self._steady))
         self._tick_period_s = period
-        self._gate_deadline_ns = (self._steady.now().nanoseconds
+        self._gate_deadline_ns = (time.monotonic_ns()
                                   + round(self.params['subscriber_wait_s'] * 1e9))
         if self._gate_open():
             self._start_ticking()
@@ -287,7 +289,7 @@ class HwBridgeNode(LifecycleNode):
 
     def _on_gate(self) -> None:
         opened = self._gate_open()
-        if not opened and self._steady.now().nanoseconds < self._gate_deadline_ns:
+        if not opened and time.monotonic_ns() < self._gate_deadline_ns:
             return
         self._gate_timer.cancel()
         if not opened:
@@ -301,7 +303,7 @@ class HwBridgeNode(LifecycleNode):
         """Publish the first measurement and start the tick timer."""
         self._timers.append(self.create_timer(self._tick_period_s, self._on_timer,
                                               clock=self._steady))
-        self._last_event_ns = self._steady.now().nanoseconds
+        self._last_event_ns = time.monotonic_ns()
         self._drain()
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -355,7 +357,7 @@ class HwBridgeNode(LifecycleNode):
             self._publish_tension_status()
         self._current = sample
         self._submitted_for_ns = None
-        self._last_event_ns = self._steady.now().nanoseconds
+        self._last_event_ns = time.monotonic_ns()
         self._ticks += 1
         self._publish(sample)
         if self._duration_ns is not None and sample.stamp_ns >= self._duration_ns:
@@ -370,7 +372,7 @@ class HwBridgeNode(LifecycleNode):
                                                   current.tension_measured)
         self._submitted = torque
         self._submitted_for_ns = current.stamp_ns
-        self._last_event_ns = self._steady.now().nanoseconds
+        self._last_event_ns = time.monotonic_ns()
         self._backend.submit(torque, current.stamp_ns)
 
     def _on_timer(self) -> None:
@@ -391,7 +393,7 @@ class HwBridgeNode(LifecycleNode):
                 self._advance()
             self._drain()
             return
-        waited_ms = (self._steady.now().nanoseconds - self._last_event_ns) * 1e-6
+        waited_ms = (time.monotonic_ns() - self._last_event_ns) * 1e-6
         if self._current is None or self._supervisor.last_command_stamp_ns is None:
             if waited_ms >= STARTUP_REPUBLISH_S * 1e3:
                 self._republish_start()
@@ -405,12 +407,12 @@ class HwBridgeNode(LifecycleNode):
                 self._drain()
         elif waited_ms >= self.params['udp_resend_ms']:
             self._target_timeouts += 1
-            self._last_event_ns = self._steady.now().nanoseconds
+            self._last_event_ns = time.monotonic_ns()
             self._backend.submit(self._submitted, self._submitted_for_ns)
 
     def _republish_start(self) -> None:
         """Lockstep start-up: repeat tick 0 until a controller answers (time does not move)."""
-        self._last_event_ns = self._steady.now().nanoseconds
+        self._last_event_ns = time.monotonic_ns()
         if self._current is None:
             self._backend.request_state()
             self._drain()
@@ -502,8 +504,8 @@ class HwBridgeNode(LifecycleNode):
             self.measured_dropped += 1
         else:
             self._pub_cables.publish(self._cables_cdr.encode(
-                s.stamp_ns, position=s.cable_lengths, velocity=-self._drum_radius * s.q_dot,
-                effort=s.tension_measured))
+                s.stamp_ns, position=s.cable_lengths,
+                velocity=self._negative_drum_radius * s.q_dot, effort=s.tension_measured))
         if not self._publish_truth:
             return
         self._pub_pose.publish(self._pose_cdr.encode(s.stamp_ns, s.p, s.R))
@@ -515,7 +517,7 @@ class HwBridgeNode(LifecycleNode):
         sup = self._supervisor
         if sup is None or not self._active:
             return
-        now_ns = self._steady.now().nanoseconds
+        now_ns = time.monotonic_ns()
         elapsed_s = max(1e-9, (now_ns - self._last_diag_ns) * 1e-9)
         rate = (self._ticks - self._ticks_at_last_diag) / elapsed_s
         self._ticks_at_last_diag, self._last_diag_ns = self._ticks, now_ns

@@ -65,7 +65,7 @@ def _cross(a, b) -> np.ndarray:
 
 def _rotation_from_vector(theta) -> np.ndarray:
     """Rotation matrix of the rotation vector `theta` [rad] (Rodrigues)."""
-    x, y, z = (float(value) for value in theta)
+    x, y, z = np.asarray(theta, dtype=float).tolist()
     angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-15:
         return np.eye(3)

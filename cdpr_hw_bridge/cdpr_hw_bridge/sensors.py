@@ -39,7 +39,8 @@ class Encoders:
 
     def quantise(self, angle) -> np.ndarray:
         """Angle rounded to whole encoder counts [rad]."""
-        return np.round(np.asarray(angle) / self.resolution) * self.resolution
+        # rint: np.round's result for 0 decimals (half to even) without its Python wrapper
+        return np.rint(np.asarray(angle) / self.resolution) * self.resolution
 
     def read(self, angle):
         """(quantised angle, filtered rate) for the true `angle` (8,) at this tick."""

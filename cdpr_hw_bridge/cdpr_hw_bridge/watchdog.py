@@ -19,6 +19,7 @@ captured when the hold began.
 from __future__ import annotations
 
 import enum
+import math
 from collections import Counter
 
 import numpy as np
@@ -127,7 +128,9 @@ class CommandSupervisor:
     def _refusal_reason(self, stamp_ns, torque, current_stamp_ns) -> str | None:
         if torque.shape != (self.holding.drum_radius.size,):
             return 'wrong_length'
-        if not np.all(np.isfinite(torque)):
+        # one reduction on the 1 kHz path; the element check only when the sum is not finite
+        # (a NaN / inf, or finite values overflowing)
+        if not math.isfinite(torque.sum()) and not np.all(np.isfinite(torque)):
             return 'non_finite'
         if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
             return 'out_of_order'
