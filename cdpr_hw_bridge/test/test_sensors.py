@@ -23,6 +23,15 @@ def test_encoder_rate_follows_a_constant_speed():
     np.testing.assert_allclose(angle, speed * 0.199, atol=2 * np.pi / 131072)
 
 
+def test_encoder_quantisation_rounds_half_counts_like_np_round():
+    encoders = Encoders(131072, 250.0, 1e-3)
+    counts = np.random.default_rng(6).uniform(-3e5, 3e5, 2000)
+    counts[:500] = np.floor(counts[:500]) + 0.5        # ties: half to even, as np.round
+    angle = counts * encoders.resolution
+    np.testing.assert_array_equal(encoders.quantise(angle),
+                                  np.round(angle / encoders.resolution) * encoders.resolution)
+
+
 def test_dynamometers_are_seeded_and_unbiased_without_bias():
     tension = np.full(8, 20.0)
     first = Dynamometers(np.random.default_rng(4), 0.6, 0.0)

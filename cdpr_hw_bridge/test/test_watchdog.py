@@ -38,6 +38,7 @@ def test_waits_with_holding_law_then_runs_the_command():
 @pytest.mark.parametrize('stamp, torque, reason', [
     (1 * MS, np.ones(7), 'wrong_length'),
     (1 * MS, np.array([0, 0, np.nan, 0, 0, 0, 0, 0.0]), 'non_finite'),
+    (1 * MS, np.array([0, -np.inf, 0, 0, 0, 0, 0, 0.0]), 'non_finite'),
     (0, np.ones(8), 'out_of_order'),
     (2 * MS, np.ones(8), 'future_stamp'),
 ])
@@ -47,6 +48,14 @@ def test_refusals_are_counted_by_reason_and_never_applied(stamp, torque, reason)
     assert sup.admit(stamp, torque, current_stamp_ns=1 * MS) == reason
     assert sup.refused == {reason: 1}
     np.testing.assert_array_equal(sup.torque_for_tick(Q, Q_DOT, TENSION), np.zeros(8))
+
+
+@pytest.mark.filterwarnings('ignore:overflow encountered:RuntimeWarning')
+def test_finite_values_whose_sum_overflows_are_admitted():
+    sup = supervisor()
+    huge = np.full(8, 1e308)
+    assert sup.admit(0, huge, current_stamp_ns=0) is None
+    np.testing.assert_array_equal(sup.torque_for_tick(Q, Q_DOT, TENSION), huge)
 
 
 def test_lockstep_refuses_a_late_answer_realtime_takes_it():
