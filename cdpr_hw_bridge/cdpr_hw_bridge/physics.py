@@ -232,7 +232,8 @@ class CraftSimulator:
         c = contact.cable - 1
         anchor, leave = geometry.anchors_world[c], geometry.leave_points[c]
         normal = push_normal(anchor, leave, np.asarray(contact.direction, dtype=float))
-        free_length = float(np.linalg.norm(leave - anchor))
+        straight = leave - anchor
+        free_length = math.sqrt(straight @ straight)     # np.linalg.norm's sum, no wrapper
         max_depth = self.config.max_depth_fraction * free_length
         if contact.depth is not None:
             depth = min(level * contact.depth, max_depth)
