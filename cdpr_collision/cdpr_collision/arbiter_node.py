@@ -17,7 +17,6 @@ stamps jumping back (a looped replay) reset the core and the pairing (`cdpr_msgs
 """
 
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
@@ -32,15 +31,14 @@ from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState
-from cdpr_msgs_py.convert import (
-    Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
+from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
 from cdpr_msgs_py.management import ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
     EXPECTED_SUBSCRIBERS, LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec,
     declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.start_gate import ReadyAnnouncer
-from cdpr_msgs_py.residuals import Residuals
+from cdpr_msgs_py.residuals import ResidualsCdr
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S
@@ -112,8 +110,7 @@ class ArbiterNode(Node):
         self._managed_stamp_ns = 0
         self.create_timer(values['managed_republish_s'], self._republish_managed,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        zero8, zero3 = np.zeros(8), np.zeros(3)
-        self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, zero8, zero8, zero3).to_msg())
+        self._residuals_cdr = ResidualsCdr()
         self.create_subscription(DiagnosticArray, names.COLLISION_STATE, self._on_state,
                                  qos.STATE)
         self.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
@@ -140,9 +137,9 @@ class ArbiterNode(Node):
         self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
 
     def _on_residuals(self, raw: bytes) -> None:
-        """Serialised residuals (layout: cdpr_msgs_py.residuals), validated by from_msg."""
+        """Serialised residuals (layout: cdpr_msgs_py.residuals), validated on decode."""
         try:
-            residuals = Residuals.from_msg(self._residuals_cdr.decode(raw))
+            residuals = self._residuals_cdr.decode(raw)
         except MessageError as error:
             self._refuse('residuals', error)
             return

@@ -19,6 +19,7 @@ when its first tick is the start of a run (t < 0.1 s: nothing can be under manag
 Core: `monitor_core.CollisionMonitor` (with its `sensor_health.SensorHealth`).
 """
 
+import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -37,18 +38,18 @@ from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
-from cdpr_msgs_py.convert import (
-    Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
+from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
     EXPECTED_SUBSCRIBERS, LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec,
     declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.start_gate import ReadyAnnouncer
-from cdpr_msgs_py.residuals import Residuals
+from cdpr_msgs_py.residuals import ResidualsCdr
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
-_ZERO8, _ZERO3 = np.zeros(8), np.zeros(3)
+_PHASE_CODES = {member.label: int(member) for member in Phase}       # MonitorState labels
+_SEVERITY_CODES = {member.label: int(member) for member in Severity}
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S (true division: 5430000000 -> 5.43 exactly)
 RUN_START_S = 0.1  # [s] a first tick before this is the start of a run, not a restart
 PARAMS = (
@@ -149,8 +150,7 @@ class MonitorNode(Node):
         self._published_state = None
         self._strategy = {}
         self._command: ManagementCommand | None = None   # the last one heard
-        self._residuals_msg = Float64MultiArray()
-        self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, _ZERO8, _ZERO8, _ZERO3).to_msg())
+        self._residuals_cdr = ResidualsCdr()
         self._residuals_pub = self.create_publisher(
             Float64MultiArray, names.COLLISION_RESIDUALS, qos.STREAM)
         self.ready = ReadyAnnouncer(self, {names.COLLISION_RESIDUALS: self._residuals_pub},
@@ -308,15 +308,14 @@ class MonitorNode(Node):
             self._refuse('core', error)
             return
         state = out.state
-        residuals = Residuals(stamp_ns, out.dtau, out.g, out.f_eq, int(Phase.parse(state.phase)),
-                              state.cable, int(Severity.parse(state.severity)),
-                              self._strategy.get(state.cable, 0))
-        self._residuals_pub.publish(
-            self._residuals_cdr.encode(residuals.to_msg(self._residuals_msg).data))
+        strategy = self._strategy.get(state.cable, 0)
+        self._residuals_pub.publish(self._residuals_cdr.encode(
+            stamp_ns, out.dtau, out.g, out.f_eq, _PHASE_CODES[state.phase], state.cable,
+            _SEVERITY_CODES[state.severity], strategy))
         self._last_stamp_ns = stamp_ns
-        self._last_f_eq_norm = float(np.linalg.norm(out.f_eq))
+        self._last_f_eq_norm = math.sqrt(out.f_eq.dot(out.f_eq))   # np.linalg.norm's sum
         self._events.write(out.events)
-        if (state, residuals.strategy) != self._published_state:
+        if (state, strategy) != self._published_state:
             self._publish_state()
 
     def collision_state(self) -> CollisionState:

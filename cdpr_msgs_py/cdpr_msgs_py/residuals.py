@@ -5,9 +5,13 @@ each a ``MultiArrayDimension(label, size, stride=size)``, ``data_offset = 0``:
 ``dtau`` (8) [N] = tau_m - tau_d, ``g`` (8) [N] eq. (16), ``f_eq`` (3) [N] eq. (17) in world,
 ``stamp`` (2: sec, nanosec of the tick; exact in float64), ``verdict`` (4: phase code, cable
 1..8 or 0, severity code, strategy 0/1/2). The layout is checked on decode.
+
+:class:`ResidualsCdr` is the 1 kHz path (monitor -> arbiter): serialised bytes straight from
+and to the fields, with the same checks and errors as :class:`Residuals` and ``from_msg``.
 """
 
 import array
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -16,8 +20,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from cdpr_msgs_py.collision_state import Phase, Severity, check_cable, check_strategy
 from cdpr_msgs_py.convert import (
-    NS_PER_S, LayoutError, NonFiniteError, OutOfRangeError, WrongLengthError, checked_vector,
-    ns_to_stamp)
+    NS_PER_S, Float64MultiArrayCdr, LayoutError, NonFiniteError, OutOfRangeError,
+    WrongLengthError, checked_vector, ns_to_stamp)
 from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
 
 #: (label, size) of each segment, in wire order
@@ -28,6 +32,11 @@ _CODES_START = DATA_LENGTH - 6  # stamp (2) + verdict (4)
 _DATA_LABELS = tuple(f'{label}[{index}]' for label, size in LAYOUT for index in range(size))
 _PHASE_CODES = frozenset(int(member) for member in Phase)
 _SEVERITY_CODES = frozenset(int(member) for member in Severity)
+#: every valid (phase_code, cable, severity_code, strategy): one set lookup per tick checks a
+#: verdict of plain ints (anything else goes through _check_verdict for its typed error)
+_VALID_VERDICTS = frozenset(itertools.product(sorted(_PHASE_CODES), range(N_CABLES + 1),
+                                              sorted(_SEVERITY_CODES), (0, 1, 2)))
+_INT32_LIMIT = 2 ** 31     # stamp.sec must fit in int32 (as in ns_to_stamp)
 
 
 def _frozen(vector: np.ndarray) -> np.ndarray:
@@ -96,26 +105,27 @@ class Residuals:
     def from_msg(cls, msg: Float64MultiArray) -> 'Residuals':
         """Decode and validate (layout, finiteness, codes); MessageError subclasses if bad."""
         check_layout(msg)
-        values = msg.data
-        if not math.isfinite(sum(values)):
-            for index, value in enumerate(values):
+        data = np.array(msg.data, dtype=np.float64)
+        if not math.isfinite(data.sum()):
+            for index, value in enumerate(data.tolist()):
                 if not math.isfinite(value):
                     raise NonFiniteError('data', f'data[{index}] ({_DATA_LABELS[index]}) '
                                                  f'is {value}')
-        codes = values[_CODES_START:].tolist()
-        for offset, code in enumerate(codes):
-            if not code.is_integer():
-                index = _CODES_START + offset
-                raise OutOfRangeError('data', f'data[{index}] ({_DATA_LABELS[index]}): '
-                                              f'expected an integer, got {code!r}')
-        sec, nanosec, phase, cable, severity, strategy = (int(code) for code in codes)
+        codes = data[_CODES_START:].tolist()
+        if not all(code.is_integer() for code in codes):
+            offset = next(i for i, code in enumerate(codes) if not code.is_integer())
+            index = _CODES_START + offset
+            raise OutOfRangeError('data', f'data[{index}] ({_DATA_LABELS[index]}): '
+                                          f'expected an integer, got {codes[offset]!r}')
+        sec, nanosec, phase, cable, severity, strategy = map(int, codes)
         if not 0 <= nanosec < NS_PER_S:
             raise OutOfRangeError('data', f'data[{_CODES_START + 1}] (stamp[1]): nanosec '
                                           f'{nanosec} not in [0, 1e9)')
         stamp_ns = sec * NS_PER_S + nanosec
-        ns_to_stamp(stamp_ns)
-        _check_verdict(phase, cable, severity, strategy)
-        data = np.array(values, dtype=np.float64)
+        if not -_INT32_LIMIT <= sec < _INT32_LIMIT:
+            ns_to_stamp(stamp_ns)       # raises its OutOfRangeError
+        if (phase, cable, severity, strategy) not in _VALID_VERDICTS:
+            _check_verdict(phase, cable, severity, strategy)
         data.setflags(write=False)
         residuals = object.__new__(cls)  # fields validated above: skip the re-validation
         for field, value in (('stamp_ns', stamp_ns), ('dtau', data[0:8]), ('g', data[8:16]),
@@ -123,6 +133,55 @@ class Residuals:
                              ('severity_code', severity), ('strategy', strategy)):
             object.__setattr__(residuals, field, value)
         return residuals
+
+
+class ResidualsCdr:
+    """Serialised residuals (the fixed layout) <-> fields, without a message per tick.
+
+    :meth:`encode` gives the bytes of ``Residuals(...).to_msg()`` and raises as the
+    constructor does; :meth:`decode` gives ``Residuals.from_msg`` of the message (any other
+    layout is deserialised and checked, so it is refused as there). About 30 us per tick less
+    than building the dataclass and a Float64MultiArray on both sides.
+    """
+
+    def __init__(self):
+        zeros = np.zeros(N_CABLES)
+        self._cdr = Float64MultiArrayCdr(Residuals(0, zeros, zeros, zeros[:3]).to_msg())
+        self._data = np.zeros(DATA_LENGTH)
+
+    def encode(self, stamp_ns: int, dtau, g, f_eq, phase_code: int = int(Phase.IDLE),
+               cable: int = 0, severity_code: int = int(Severity.NONE),
+               strategy: int = 0) -> bytes:
+        """Serialised residuals of stamp_ns [ns], dtau (8,), g (8,), f_eq (3,) [N] and the
+        verdict codes."""
+        if not (type(stamp_ns) is int and _is_float_vector(dtau, N_CABLES)
+                and _is_float_vector(g, N_CABLES) and _is_float_vector(f_eq, 3)
+                and math.isfinite(dtau.sum() + g.sum() + f_eq.sum())
+                and (phase_code, cable, severity_code, strategy) in _VALID_VERDICTS
+                and type(phase_code) is int and type(cable) is int
+                and type(severity_code) is int and type(strategy) is int):
+            checked = Residuals(stamp_ns, dtau, g, f_eq, phase_code, cable, severity_code,
+                                strategy)   # raises the constructor's error, or converts
+            stamp_ns, dtau, g, f_eq = checked.stamp_ns, checked.dtau, checked.g, checked.f_eq
+            phase_code, cable = checked.phase_code, checked.cable
+            severity_code, strategy = checked.severity_code, checked.strategy
+        data = self._data
+        data[0:8] = dtau
+        data[8:16] = g
+        data[16:19] = f_eq
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        data[_CODES_START:] = (sec, nanosec, phase_code, cable, severity_code, strategy)
+        return self._cdr.encode(data)
+
+    def decode(self, raw: bytes) -> Residuals:
+        """The validated residuals of a serialised message (MessageError subclasses if bad)."""
+        msg = self._cdr.decode(raw)
+        return Residuals.from_msg(msg)
+
+
+def _is_float_vector(values, length: int) -> bool:
+    return type(values) is np.ndarray and values.dtype == np.float64 \
+        and values.shape == (length,)
 
 
 def _check_verdict(phase_code, cable, severity_code, strategy, prefix: str = 'verdict.'):

@@ -9,13 +9,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from rclpy.serialization import deserialize_message, serialize_message
-from std_msgs.msg import MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from cdpr_msgs_py import convert as cv
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.names import CABLE_NAMES
-from cdpr_msgs_py.residuals import DATA_LENGTH, LAYOUT, Residuals
+from cdpr_msgs_py.residuals import DATA_LENGTH, LAYOUT, Residuals, ResidualsCdr
 
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
 stamps = st.integers(min_value=0, max_value=(2 ** 31 - 1) * cv.NS_PER_S)
@@ -104,6 +104,41 @@ def test_residuals_round_trip(ns, dtau, g, f_eq, phase, cable, severity, strateg
     assert Residuals.from_msg(residuals.to_msg(msg)).stamp_ns == ns
 
 
+@given(stamps, vector8, vector8, hnp.arrays(np.float64, 3, elements=finite),
+       st.sampled_from(Phase), st.integers(0, 8), st.sampled_from(Severity),
+       st.sampled_from((0, 1, 2)))
+def test_residuals_cdr_is_the_message_path(ns, dtau, g, f_eq, phase, cable, severity, strategy):
+    codes = (int(phase), cable, int(severity), strategy)
+    raw = ResidualsCdr().encode(ns, dtau, g, f_eq, *codes)
+    assert raw == serialize_message(Residuals(ns, dtau, g, f_eq, *codes).to_msg())
+    fast = ResidualsCdr().decode(raw)
+    slow = Residuals.from_msg(deserialize_message(raw, Float64MultiArray))
+    for field in ('stamp_ns', 'phase_code', 'cable', 'severity_code', 'strategy'):
+        assert getattr(fast, field) == getattr(slow, field)
+        assert type(getattr(fast, field)) is int
+    for field in ('dtau', 'g', 'f_eq'):
+        assert np.array_equal(getattr(fast, field), getattr(slow, field))
+        assert not getattr(fast, field).flags.writeable
+
+
+def test_residuals_cdr_encode_checks_and_converts_as_the_constructor():
+    cdr = ResidualsCdr()
+    with pytest.raises(cv.NonFiniteError, match=r'^g\[0\] \(cable_1\) is NaN'):
+        cdr.encode(0, np.zeros(8), np.array([math.nan] + [0.0] * 7), np.zeros(3))
+    with pytest.raises(cv.WrongLengthError, match='^dtau: expected 8 values, got 7'):
+        cdr.encode(0, np.zeros(7), np.zeros(8), np.zeros(3))
+    with pytest.raises(cv.OutOfRangeError, match='^severity_code'):
+        cdr.encode(0, np.zeros(8), np.zeros(8), np.zeros(3), severity_code=5)
+    with pytest.raises(cv.OutOfRangeError, match='^phase_code'):
+        cdr.encode(0, np.zeros(8), np.zeros(8), np.zeros(3), phase_code=True)
+    with pytest.raises(TypeError, match='stamp_ns'):
+        cdr.encode(0.5, np.zeros(8), np.zeros(8), np.zeros(3))
+    converted = cdr.encode(np.int64(7), [1] * 8, np.ones(8, dtype=np.float32), (0, 0, 2),
+                           np.int64(2), 3, 1, np.int8(1))
+    assert converted == serialize_message(
+        Residuals(7, np.ones(8), np.ones(8), np.array([0.0, 0.0, 2.0]), 2, 3, 1, 1).to_msg())
+
+
 def _residuals_msg():
     return Residuals(5_000_000, np.ones(8), np.ones(8), np.zeros(3), 1, 8, 2, 2).to_msg()
 
@@ -124,12 +159,15 @@ def _residuals_msg():
      r'^data\[23\] \(verdict\[2\]\): expected an integer'),
     (lambda m: m.data.__setitem__(24, 3.0), cv.OutOfRangeError, r'^verdict\.strategy'),
     (lambda m: m.data.__setitem__(20, 2e9), cv.OutOfRangeError, r'^data\[20\] \(stamp\[1\]\)'),
+    (lambda m: m.data.__setitem__(19, 2.0 ** 31), cv.OutOfRangeError, r'^stamp\.sec: 2147483648'),
 ])
 def test_residuals_bad_layout_or_data(change, error, match):
     msg = _residuals_msg()
     change(msg)
     with pytest.raises(error, match=match):
         Residuals.from_msg(msg)
+    with pytest.raises(error, match=match):
+        ResidualsCdr().decode(serialize_message(msg))
 
 
 def test_residuals_to_msg_repairs_a_reused_bad_layout():
