@@ -13,15 +13,17 @@ and to the fields, with the same checks and errors as :class:`Residuals` and ``f
 import array
 import itertools
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from cdpr_msgs_py.collision_state import Phase, Severity, check_cable, check_strategy
 from cdpr_msgs_py.convert import (
-    NS_PER_S, Float64MultiArrayCdr, LayoutError, NonFiniteError, OutOfRangeError,
-    WrongLengthError, checked_vector, ns_to_stamp)
+    NS_PER_S, LayoutError, NonFiniteError, OutOfRangeError, WrongLengthError, checked_vector,
+    deserialize_raw, ns_to_stamp)
 from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
 
 #: (label, size) of each segment, in wire order
@@ -105,7 +107,11 @@ class Residuals:
     def from_msg(cls, msg: Float64MultiArray) -> 'Residuals':
         """Decode and validate (layout, finiteness, codes); MessageError subclasses if bad."""
         check_layout(msg)
-        data = np.array(msg.data, dtype=np.float64)
+        return cls._from_data(np.array(msg.data, dtype=np.float64))
+
+    @classmethod
+    def _from_data(cls, data: np.ndarray) -> 'Residuals':
+        """The validated residuals of the DATA_LENGTH doubles of a message (a fresh array)."""
         if not math.isfinite(data.sum()):
             for index, value in enumerate(data.tolist()):
                 if not math.isfinite(value):
@@ -139,15 +145,24 @@ class ResidualsCdr:
     """Serialised residuals (the fixed layout) <-> fields, without a message per tick.
 
     :meth:`encode` gives the bytes of ``Residuals(...).to_msg()`` and raises as the
-    constructor does; :meth:`decode` gives ``Residuals.from_msg`` of the message (any other
-    layout is deserialised and checked, so it is refused as there). About 30 us per tick less
-    than building the dataclass and a Float64MultiArray on both sides.
+    constructor does; :meth:`decode` gives ``Residuals.from_msg`` of the message. The data are
+    the last DATA_LENGTH doubles of the CDR; a message whose bytes before them are those
+    :meth:`encode` writes (the layout, padding zeroed) is read at that offset, any other
+    (another serialiser's padding, a bad layout) is deserialised and checked by ``from_msg``,
+    so it is refused as there. About 30 us per tick less than a Residuals and a Float64MultiArray on both sides.
     """
 
     def __init__(self):
-        zeros = np.zeros(N_CABLES)
-        self._cdr = Float64MultiArrayCdr(Residuals(0, zeros, zeros, zeros[:3]).to_msg())
-        self._data = np.zeros(DATA_LENGTH)
+        prefix = _layout_prefix()
+        probe = Residuals(0, np.zeros(N_CABLES), np.zeros(N_CABLES), np.zeros(3),
+                          cable=N_CABLES).to_msg()
+        serialised = prefix + np.asarray(probe.data).tobytes()
+        if len(serialised) != len(serialize_message(probe)) or Residuals.from_msg(
+                deserialize_message(serialised, Float64MultiArray)).cable != N_CABLES:
+            raise RuntimeError("Float64MultiArray CDR layout differs from the serialiser's")
+        self._prefix, self._offset = prefix, len(prefix)
+        self._buffer = bytearray(serialised)
+        self._data = np.frombuffer(self._buffer, np.float64, DATA_LENGTH, self._offset)
 
     def encode(self, stamp_ns: int, dtau, g, f_eq, phase_code: int = int(Phase.IDLE),
                cable: int = 0, severity_code: int = int(Severity.NONE),
@@ -171,12 +186,33 @@ class ResidualsCdr:
         data[16:19] = f_eq
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
         data[_CODES_START:] = (sec, nanosec, phase_code, cable, severity_code, strategy)
-        return self._cdr.encode(data)
+        return bytes(self._buffer)
 
     def decode(self, raw: bytes) -> Residuals:
         """The validated residuals of a serialised message (MessageError subclasses if bad)."""
-        msg = self._cdr.decode(raw)
-        return Residuals.from_msg(msg)
+        offset = self._offset
+        if len(raw) == len(self._buffer) and raw[:offset] == self._prefix:
+            return Residuals._from_data(np.frombuffer(raw, np.float64, DATA_LENGTH, offset).copy())
+        return Residuals.from_msg(deserialize_raw(raw, Float64MultiArray))
+
+
+def _layout_prefix() -> bytes:
+    """The CDR (little endian) of a residuals message up to its data: the layout and the data
+    count, padding zeroed (rclpy's serialiser leaves its padding bytes undefined)."""
+    out = bytearray(b'\x00\x01\x00\x00')     # encapsulation header: plain CDR, little endian
+
+    def pad(alignment: int) -> None:        # alignment counts from after that header
+        out.extend(bytes(-(len(out) - 4) % alignment))
+
+    out += struct.pack('<I', len(LAYOUT))
+    for label, size in LAYOUT:
+        text = label.encode() + b'\0'
+        out += struct.pack('<I', len(text)) + text
+        pad(4)
+        out += struct.pack('<II', size, size)
+    out += struct.pack('<II', 0, DATA_LENGTH)   # data_offset, data count
+    pad(8)
+    return bytes(out)
 
 
 def _is_float_vector(values, length: int) -> bool:

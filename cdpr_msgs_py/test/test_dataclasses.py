@@ -110,15 +110,17 @@ def test_residuals_round_trip(ns, dtau, g, f_eq, phase, cable, severity, strateg
 def test_residuals_cdr_is_the_message_path(ns, dtau, g, f_eq, phase, cable, severity, strategy):
     codes = (int(phase), cable, int(severity), strategy)
     raw = ResidualsCdr().encode(ns, dtau, g, f_eq, *codes)
-    assert raw == serialize_message(Residuals(ns, dtau, g, f_eq, *codes).to_msg())
-    fast = ResidualsCdr().decode(raw)
+    assert _same_message(raw, serialize_message(Residuals(ns, dtau, g, f_eq, *codes).to_msg()))
     slow = Residuals.from_msg(deserialize_message(raw, Float64MultiArray))
-    for field in ('stamp_ns', 'phase_code', 'cable', 'severity_code', 'strategy'):
-        assert getattr(fast, field) == getattr(slow, field)
-        assert type(getattr(fast, field)) is int
-    for field in ('dtau', 'g', 'f_eq'):
-        assert np.array_equal(getattr(fast, field), getattr(slow, field))
-        assert not getattr(fast, field).flags.writeable
+    # ours read at the data offset; rclpy's (undefined padding) deserialised first
+    for fast in (ResidualsCdr().decode(raw), ResidualsCdr().decode(serialize_message(
+            Residuals(ns, dtau, g, f_eq, *codes).to_msg()))):
+        for field in ('stamp_ns', 'phase_code', 'cable', 'severity_code', 'strategy'):
+            assert getattr(fast, field) == getattr(slow, field)
+            assert type(getattr(fast, field)) is int
+        for field in ('dtau', 'g', 'f_eq'):
+            assert np.array_equal(getattr(fast, field), getattr(slow, field))
+            assert not getattr(fast, field).flags.writeable
 
 
 def test_residuals_cdr_encode_checks_and_converts_as_the_constructor():
@@ -135,8 +137,24 @@ def test_residuals_cdr_encode_checks_and_converts_as_the_constructor():
         cdr.encode(0.5, np.zeros(8), np.zeros(8), np.zeros(3))
     converted = cdr.encode(np.int64(7), [1] * 8, np.ones(8, dtype=np.float32), (0, 0, 2),
                            np.int64(2), 3, 1, np.int8(1))
-    assert converted == serialize_message(
-        Residuals(7, np.ones(8), np.ones(8), np.array([0.0, 0.0, 2.0]), 2, 3, 1, 1).to_msg())
+    assert _same_message(converted, serialize_message(
+        Residuals(7, np.ones(8), np.ones(8), np.array([0.0, 0.0, 2.0]), 2, 3, 1, 1).to_msg()))
+
+
+def test_residuals_cdr_writes_the_same_bytes_before_the_data_every_time():
+    """Padding zeroed (rclpy's serialiser leaves it undefined): the decoder's fast path."""
+    cdr = ResidualsCdr()
+    first = cdr.encode(1, np.ones(8), np.ones(8), np.ones(3))
+    second = ResidualsCdr().encode(2, np.zeros(8), np.zeros(8), np.zeros(3), 1, 8, 2, 2)
+    assert first[:-8 * DATA_LENGTH] == second[:-8 * DATA_LENGTH]
+
+
+def _same_message(raw: bytes, expected: bytes) -> bool:
+    """Same Float64MultiArray (the padding bytes of `expected` are undefined) and the same
+    data bytes."""
+    ours, theirs = (deserialize_message(r, Float64MultiArray) for r in (raw, expected))
+    return (len(raw) == len(expected) and raw[-8 * DATA_LENGTH:] == expected[-8 * DATA_LENGTH:]
+            and ours.layout == theirs.layout and list(ours.data) == list(theirs.data))
 
 
 def _residuals_msg():
