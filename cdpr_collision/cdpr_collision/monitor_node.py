@@ -34,7 +34,7 @@ from cdpr_collision.monitor_core import IDENTIFICATION_METHODS, CollisionMonitor
 from cdpr_collision.node_common import EventSink, core_params, publish_status
 from cdpr_collision.pairing import StampPairer
 from cdpr_collision.sensor_health import SensorHealthParams
-from cdpr_control.kinematics import cable_geometry
+from cdpr_control.kinematics import cable_unit_vectors_batch
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
@@ -298,7 +298,8 @@ class MonitorNode(Node):
         if self._restore_pending and not self._restored(stamp_ns / NS_PER_S):
             return
         position, rotation = samples['pose']
-        unit = cable_geometry(self._robot, position, rotation).unit
+        # only the unit vectors (bit for bit cable_geometry's): ~5 us less than the full IGM
+        unit = cable_unit_vectors_batch(self._robot, position[None], rotation[None])[0]
         while self._held_changes and self._held_changes[0][0] <= stamp_ns:
             self._held = self._held_changes.pop(0)[1]
         try:
