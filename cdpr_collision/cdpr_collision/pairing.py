@@ -33,7 +33,10 @@ class StampPairer:
     def _lost(self, stamp_ns: int, samples: dict) -> bool:
         """True when every stream missing from `samples` has delivered a newer stamp."""
         newest = self._newest
-        return all(newest.get(s, stamp_ns) > stamp_ns for s in self.streams if s not in samples)
+        for stream in self.streams:     # a loop, not all(<generator>): twice per 1 kHz tick
+            if stream not in samples and newest.get(stream, stamp_ns) <= stamp_ns:
+                return False
+        return True
 
     def add(self, stream: str, stamp_ns: int, sample) -> list:
         """Store a sample; return the sets now ready, in order: [(stamp_ns, {stream: sample})]."""
@@ -42,20 +45,24 @@ class StampPairer:
         if self._last_out is not None and stamp_ns <= self._last_out:
             self.dropped += 1
             return []
-        self._pending.setdefault(stamp_ns, {})[stream] = sample
+        pending = self._pending
+        samples = pending.get(stamp_ns)
+        if samples is None:
+            samples = pending[stamp_ns] = {}
+        samples[stream] = sample
         if stamp_ns > self._newest.get(stream, stamp_ns - 1):
             self._newest[stream] = stamp_ns
         ready = []
-        while self._pending:
-            oldest = min(self._pending)
-            samples = self._pending[oldest]
+        while pending:
+            oldest = min(pending)
+            samples = pending[oldest]
             if len(samples) == len(self.streams):
                 ready.append((oldest, samples))
                 self.paired += 1
-            elif len(self._pending) > self.depth or self._lost(oldest, samples):
+            elif len(pending) > self.depth or self._lost(oldest, samples):
                 self.dropped += 1
             else:
                 break
-            del self._pending[oldest]
+            del pending[oldest]
             self._last_out = oldest
         return ready
