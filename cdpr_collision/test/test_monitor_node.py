@@ -1,4 +1,5 @@
 import json
+import struct
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from cdpr_collision.monitor_node import MonitorNode
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
-from cdpr_msgs_py.management import ManagementCommand
+from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.residuals import Residuals
 
 TAU_D = np.full(8, 15.0)
@@ -124,6 +125,37 @@ def test_strategy_shown_from_the_management_command(graph, robot, spin):
     _publish_tick(pubs, robot, 1, push)
     assert spin(executor, lambda: received)
     assert received[0].cable == 8 and received[0].strategy == 2
+
+
+def test_a_repeated_management_command_is_read_as_a_decoded_one(graph, robot):
+    """The callback's fast path (same bytes after the stamp): the same strategy, stamps still
+    guarded, a bad stamp refused, a changed command decoded."""
+    monitor = graph[0]
+    cdr = ManagementCommandCdr()
+    delta_q = np.zeros(8)
+    delta_q[7] = -0.01
+    tau_max = robot.tension_max.copy()
+    tau_max[3] = 50.0
+
+    def command(k, managed=True):
+        if managed:
+            return cdr.encode(ManagementCommand(k * MS, delta_q, np.ones(8), tau_max))
+        return cdr.encode(ManagementCommand.nominal(k * MS, robot.tension_max))
+
+    for k in range(1, 4):
+        monitor._on_management(command(k))
+        assert monitor._strategy == {4: 1, 8: 2}
+    assert monitor._time_guard.check(3 * MS).name == 'OK'      # the stamps were guarded
+    bad = bytearray(command(4))
+    struct.pack_into('<I', bad, 8, 2_000_000_000)               # header.stamp.nanosec
+    monitor._on_management(bytes(bad))
+    assert monitor.refused['management'] == 1 and monitor._strategy == {4: 1, 8: 2}
+    monitor._on_management(command(1000))
+    monitor._on_management(command(5))       # a jump back: reset, the command still heard
+    assert monitor._time_guard.jumps == 1 and monitor._strategy == {4: 1, 8: 2}
+    assert monitor._command.tau_max[3] == 50.0
+    monitor._on_management(command(6, managed=False))
+    assert monitor._strategy == {}
 
 
 def test_backward_time_jump_resets_to_idle_and_carries_on(graph, robot, spin):
