@@ -38,9 +38,15 @@ class Identification:
 
 def g_values(unit_d: np.ndarray, dtau: np.ndarray) -> np.ndarray:
     """Eq. (16) for all x at once: unit_d (3, 8) desired unit vectors, dtau (8,) [N] -> (8,)."""
+    return g_values_and_sum(unit_d, dtau)[0]
+
+
+def g_values_and_sum(unit_d: np.ndarray, dtau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (16) (8,) [N] and the sum S = U_d dtau (3,) [N] it starts from (the monitor's f_eq
+    on an idle tick: one matrix product per tick, not two)."""
     total = unit_d @ dtau
     others = total[:, None] - unit_d * dtau
-    return np.sqrt(np.einsum('ij,ij->j', others, others)) - np.abs(dtau)
+    return np.sqrt(np.einsum('ij,ij->j', others, others)) - np.abs(dtau), total
 
 
 def _smallest(values: np.ndarray, allowed: np.ndarray, count: int) -> list[int]:

@@ -41,7 +41,8 @@ import numpy as np
 from cdpr_collision.classification import EndDetector, equivalent_force
 from cdpr_collision.detection import Detector
 from cdpr_collision.identification import (
-    RANKINGS, g_values, identify, identify_wrench, pose_from_unit_vectors, wrench_residuals)
+    RANKINGS, g_values, g_values_and_sum, identify, identify_wrench, pose_from_unit_vectors,
+    wrench_residuals)
 from cdpr_collision.sensor_health import SensorHealth, SensorHealthParams
 from cdpr_msgs_py.events import make_event
 
@@ -243,7 +244,7 @@ class CollisionMonitor:
         if self._faulty is not None:
             dtau[self._faulty] = 0.0
         # ----------------------------------------------------------------------------------
-        g = g_values(unit_d, dtau)
+        g, total = g_values_and_sum(unit_d, dtau)
         if not math.isfinite(g.sum()):     # NaN / inf in tau_d or unit_d reach g
             field = 'unit_d' if math.isfinite(dtau.sum()) else 'tau_m/tau_d'
             raise ValueError(f'{field}: expected finite numbers')
@@ -256,7 +257,7 @@ class CollisionMonitor:
                 and dtau.max() <= self.params.detection_threshold_n):
             self._detector.reset()      # fast path: nothing on record, nothing above T_h
             self._state = IDLE
-            return MonitorOutput(dtau, g, unit_d @ dtau, IDLE, list(sensor_events))
+            return MonitorOutput(dtau, g, total, IDLE, list(sensor_events))   # f_eq = U_d dtau
         events: list = list(sensor_events)
         self._retire(t)
         self._detect_and_identify(t, dtau, unit_d, events)
