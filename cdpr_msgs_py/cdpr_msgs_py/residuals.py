@@ -118,12 +118,13 @@ class Residuals:
                     raise NonFiniteError('data', f'data[{index}] ({_DATA_LABELS[index]}) '
                                                  f'is {value}')
         codes = data[_CODES_START:].tolist()
-        if not all(code.is_integer() for code in codes):
+        integers = [int(code) for code in codes]
+        if integers != codes:           # a code with a fraction
             offset = next(i for i, code in enumerate(codes) if not code.is_integer())
             index = _CODES_START + offset
             raise OutOfRangeError('data', f'data[{index}] ({_DATA_LABELS[index]}): '
                                           f'expected an integer, got {codes[offset]!r}')
-        sec, nanosec, phase, cable, severity, strategy = map(int, codes)
+        sec, nanosec, phase, cable, severity, strategy = integers
         if not 0 <= nanosec < NS_PER_S:
             raise OutOfRangeError('data', f'data[{_CODES_START + 1}] (stamp[1]): nanosec '
                                           f'{nanosec} not in [0, 1e9)')
@@ -134,10 +135,9 @@ class Residuals:
             _check_verdict(phase, cable, severity, strategy)
         data.setflags(write=False)
         residuals = object.__new__(cls)  # fields validated above: skip the re-validation
-        for field, value in (('stamp_ns', stamp_ns), ('dtau', data[0:8]), ('g', data[8:16]),
-                             ('f_eq', data[16:19]), ('phase_code', phase), ('cable', cable),
-                             ('severity_code', severity), ('strategy', strategy)):
-            object.__setattr__(residuals, field, value)
+        residuals.__dict__.update(stamp_ns=stamp_ns, dtau=data[0:8], g=data[8:16],
+                                  f_eq=data[16:19], phase_code=phase, cable=cable,
+                                  severity_code=severity, strategy=strategy)
         return residuals
 
 
