@@ -149,7 +149,8 @@ class ResidualsCdr:
     the last DATA_LENGTH doubles of the CDR; a message whose bytes before them are those
     :meth:`encode` writes (the layout, padding zeroed) is read at that offset, any other
     (another serialiser's padding, a bad layout) is deserialised and checked by ``from_msg``,
-    so it is refused as there. About 30 us per tick less than a Residuals and a Float64MultiArray on both sides.
+    so it is refused as there. About 30 us per tick less than a Residuals and a
+    Float64MultiArray on both sides.
     """
 
     def __init__(self):
