@@ -19,6 +19,7 @@ when its first tick is the start of a run (t < 0.1 s: nothing can be under manag
 Core: `monitor_core.CollisionMonitor` (with its `sensor_health.SensorHealth`).
 """
 
+import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -33,24 +34,25 @@ from cdpr_collision.monitor_core import IDENTIFICATION_METHODS, CollisionMonitor
 from cdpr_collision.node_common import EventSink, core_params, publish_status
 from cdpr_collision.pairing import StampPairer
 from cdpr_collision.sensor_health import SensorHealthParams
-from cdpr_control.kinematics import cable_geometry
+from cdpr_control.kinematics import cable_unit_vectors_batch
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
-from cdpr_msgs_py.convert import (
-    Float64MultiArrayCdr, JointStateCdr, MessageError, PoseStampedCdr)
+from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr, raw_stamp_ns
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
     EXPECTED_SUBSCRIBERS, LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec,
     declare_parameters, run_node)
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.start_gate import ReadyAnnouncer
-from cdpr_msgs_py.residuals import Residuals
+from cdpr_msgs_py.residuals import ResidualsCdr
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
-_ZERO8, _ZERO3 = np.zeros(8), np.zeros(3)
+_PHASE_CODES = {member.label: int(member) for member in Phase}       # MonitorState labels
+_SEVERITY_CODES = {member.label: int(member) for member in Severity}
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S (true division: 5430000000 -> 5.43 exactly)
 RUN_START_S = 0.1  # [s] a first tick before this is the start of a run, not a restart
+_ENCAPSULATION, _STAMP_END = 4, 12   # CDR: encapsulation header, then header.stamp (raw_stamp_ns)
 PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
@@ -149,8 +151,9 @@ class MonitorNode(Node):
         self._published_state = None
         self._strategy = {}
         self._command: ManagementCommand | None = None   # the last one heard
-        self._residuals_msg = Float64MultiArray()
-        self._residuals_cdr = Float64MultiArrayCdr(Residuals(0, _ZERO8, _ZERO8, _ZERO3).to_msg())
+        self._command_head = self._command_tail = b''    # its CDR around the stamp
+        self._nominal_tau_max = self._robot.tension_max.tolist()
+        self._residuals_cdr = ResidualsCdr()
         self._residuals_pub = self.create_publisher(
             Float64MultiArray, names.COLLISION_RESIDUALS, qos.STREAM)
         self.ready = ReadyAnnouncer(self, {names.COLLISION_RESIDUALS: self._residuals_pub},
@@ -232,6 +235,20 @@ class MonitorNode(Node):
 
     def _on_management(self, raw: bytes) -> None:
         """A serialised management JointState (layout: cdpr_msgs_py.management)."""
+        if self._command is not None and raw[_STAMP_END:] == self._command_tail \
+                and raw[:_ENCAPSULATION] == self._command_head:
+            # The arbiter repeats its arrays tick after tick (nominal while idle): the bytes
+            # after the stamp are those of the command kept, so only the stamp is new (~10 us
+            # of decoding and checking less per tick). A bad stamp is refused by the decode.
+            try:
+                stamp_ns = raw_stamp_ns(raw)
+            except MessageError:
+                stamp_ns = None
+            if stamp_ns is not None:
+                kept = self._command, self._strategy
+                if self._in_time(stamp_ns):     # kept also through a time-jump reset
+                    self._command, self._strategy = kept
+                return
         try:
             command = self._management_cdr.decode(raw)
         except MessageError as error:
@@ -240,10 +257,11 @@ class MonitorNode(Node):
         if not self._in_time(command.stamp_ns):
             return
         self._command = command
-        nominal = self._robot.tension_max
-        self._strategy = {c + 1: 2 if command.delta_q[c] != 0.0 else 1 for c in range(8)
-                          if command.delta_q[c] != 0.0 or command.tau_max[c] < nominal[c]
-                          or command.feedback_factor[c] < 1.0}
+        self._command_head, self._command_tail = raw[:_ENCAPSULATION], raw[_STAMP_END:]
+        delta_q, tau_max = command.delta_q.tolist(), command.tau_max.tolist()
+        factor, nominal = command.feedback_factor.tolist(), self._nominal_tau_max
+        self._strategy = {c + 1: 2 if delta_q[c] != 0.0 else 1 for c in range(8)
+                          if delta_q[c] != 0.0 or tau_max[c] < nominal[c] or factor[c] < 1.0}
 
     def _on_managed(self, msg: DiagnosticArray) -> None:
         """The arbiter's latched managed cables: kept until the first tick restores them
@@ -298,7 +316,8 @@ class MonitorNode(Node):
         if self._restore_pending and not self._restored(stamp_ns / NS_PER_S):
             return
         position, rotation = samples['pose']
-        unit = cable_geometry(self._robot, position, rotation).unit
+        # only the unit vectors (bit for bit cable_geometry's): ~5 us less than the full IGM
+        unit = cable_unit_vectors_batch(self._robot, position[None], rotation[None])[0]
         while self._held_changes and self._held_changes[0][0] <= stamp_ns:
             self._held = self._held_changes.pop(0)[1]
         try:
@@ -308,15 +327,14 @@ class MonitorNode(Node):
             self._refuse('core', error)
             return
         state = out.state
-        residuals = Residuals(stamp_ns, out.dtau, out.g, out.f_eq, int(Phase.parse(state.phase)),
-                              state.cable, int(Severity.parse(state.severity)),
-                              self._strategy.get(state.cable, 0))
-        self._residuals_pub.publish(
-            self._residuals_cdr.encode(residuals.to_msg(self._residuals_msg).data))
+        strategy = self._strategy.get(state.cable, 0)
+        self._residuals_pub.publish(self._residuals_cdr.encode(
+            stamp_ns, out.dtau, out.g, out.f_eq, _PHASE_CODES[state.phase], state.cable,
+            _SEVERITY_CODES[state.severity], strategy))
         self._last_stamp_ns = stamp_ns
-        self._last_f_eq_norm = float(np.linalg.norm(out.f_eq))
+        self._last_f_eq_norm = math.sqrt(out.f_eq.dot(out.f_eq))   # np.linalg.norm's sum
         self._events.write(out.events)
-        if (state, residuals.strategy) != self._published_state:
+        if (state, strategy) != self._published_state:
             self._publish_state()
 
     def collision_state(self) -> CollisionState:
