@@ -156,6 +156,7 @@ class HwBridgeNode(LifecycleNode):
         self._timers = []
         self._active = False
         self._finished = False
+        self._last_tick_published = False    # the duration's tick is out, its answer not yet
         self._current = None
         self._loop_stats: LoopStats | None = None
         if self.params['autostart']:
@@ -253,6 +254,7 @@ class HwBridgeNode(LifecycleNode):
         self._ticks_at_last_diag = 0
         self._last_diag_ns = self._last_event_ns
         self._finished = False
+        self._last_tick_published = False
         try:
             self._backend.start()
         except OSError as error:
@@ -361,7 +363,7 @@ class HwBridgeNode(LifecycleNode):
         self._ticks += 1
         self._publish(sample)
         if self._duration_ns is not None and sample.stamp_ns >= self._duration_ns:
-            self._finish()
+            self._last_tick_published = True    # finished with its answer (_on_command)
         elif not self._lockstep and not self._backend.simulated:
             self._advance()
 
@@ -378,6 +380,14 @@ class HwBridgeNode(LifecycleNode):
     def _on_timer(self) -> None:
         """Fixed-rate step: UDP poll; real-time sim tick; lockstep timeouts."""
         if self._finished:
+            return
+        if self._last_tick_published:
+            if (time.monotonic_ns() - self._last_event_ns) * 1e-6 >= \
+                    self.params['lockstep_timeout_ms']:
+                self._deadline_misses += 1
+                self.get_logger().warning('no command answered the last tick within '
+                                          f'{self.params["lockstep_timeout_ms"]} ms')
+                self._finish()
             return
         if not self._backend.simulated:
             self._drain()
@@ -420,6 +430,7 @@ class HwBridgeNode(LifecycleNode):
             self._publish(self._current)
 
     def _finish(self) -> None:
+        """End the run: nothing is stepped any more; ``finished`` says so (latched)."""
         self._finished = True
         self._pub_finished.publish(Bool(data=True))
         self.get_logger().info(f'finished at t = {self._current.stamp_ns * 1e-9:.3f} s')
@@ -460,6 +471,10 @@ class HwBridgeNode(LifecycleNode):
         if reason not in (None, 'safe_hold'):
             self.get_logger().warning(f'torque command stamped {stamp_ns} ns refused: {reason}',
                                       throttle_duration_sec=1.0)
+            return
+        if self._last_tick_published:
+            if stamp_ns == self._current.stamp_ns:
+                self._finish()      # the chain answered the run's last tick
             return
         if self._submitted_for_ns is not None:
             return

@@ -367,6 +367,31 @@ def test_realtime_writes_its_loop_figures_to_the_stats_file(graph, tmp_path):
     assert 0.0 <= stats['tick_lateness_ms_p50'] <= stats['tick_lateness_ms_max']
 
 
+def test_finished_comes_with_the_answer_to_the_last_tick(graph):
+    """A runner stops the cell on ``finished``: it must mean the chain answered the run."""
+    last = 300 * MS
+    g = graph(lockstep(), answer=lambda stamp_ns: stamp_ns != last)     # withhold the last
+    g.spin_until(lambda: last in g.controller.joints and last in g.controller.cables,
+                 what='the last tick published')
+    for _ in range(30):
+        g.executor.spin_once(timeout_sec=0.01)
+    assert g.probe.finished is False            # published, not answered: not finished
+    joints = g.controller.joints[last]
+    g.controller.send(last, g.controller.law.torque(joints['position'], joints['velocity'],
+                                                    g.controller.cables[last]['effort']))
+    g.spin_until(lambda: g.probe.finished, what='finished once the last tick is answered')
+    assert max(g.controller.joints) == last     # nothing stepped past the duration
+
+
+def test_finished_comes_after_the_lockstep_timeout_without_an_answer(graph):
+    last = 300 * MS
+    g = graph(lockstep(lockstep_timeout_ms=200.0), answer=lambda stamp_ns: stamp_ns != last)
+    g.spin_until(lambda: g.probe.finished, what='finished after the timeout')
+    g.diag(lambda p: p.value('finished') == 'true', 'finished on /diagnostics')
+    assert g.probe.value('deadline_misses') == '1'
+    assert max(g.controller.joints) == last
+
+
 def test_lockstep_times_every_answered_tick(graph, tmp_path):
     stats_file = tmp_path / 'stats.json'
     g = graph(lockstep(stats_file=str(stats_file)))
@@ -374,7 +399,8 @@ def test_lockstep_times_every_answered_tick(graph, tmp_path):
     g.spin_until(stats_file.exists, what='stats file on finish')
     stats = json.loads(stats_file.read_text())
     assert stats['time_mode'] == 'lockstep' and stats['ticks'] == 0
-    assert stats['commands_timed'] == 300 and stats['loop_latency_ms_p50'] > 0.0
+    # ticks 0..300: the answer to the last one is timed too (finished comes with it)
+    assert stats['commands_timed'] == 301 and stats['loop_latency_ms_p50'] > 0.0
 
 
 @pytest.fixture
