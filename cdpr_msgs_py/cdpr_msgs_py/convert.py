@@ -26,6 +26,9 @@ QUATERNION_NORM_TOLERANCE = 1e-3
 #: largest accepted entry of |R^T R - I| for a rotation matrix
 ROTATION_TOLERANCE = 1e-6
 _INT32_MIN, _INT32_MAX = -2 ** 31, 2 ** 31 - 1
+_FLOAT64 = np.dtype(np.float64)
+# the ufunc itself: ndarray.sum() adds a Python-level wrapper (~0.3 us) on the 1 kHz path
+_add_reduce = np.add.reduce
 
 
 class MessageError(ValueError):
@@ -107,7 +110,7 @@ def checked_vector(values, field: str, length: int, labels=None) -> np.ndarray:
     if vector.shape != (length,):
         got = vector.shape[0] if vector.ndim == 1 else f'shape {vector.shape}'
         raise WrongLengthError(field, f'{field}: expected {length} values, got {got}')
-    if not math.isfinite(vector.sum()):
+    if not math.isfinite(_add_reduce(vector)):
         _raise_if_not_finite(field, vector.tolist(), labels)
     return vector
 
@@ -265,6 +268,35 @@ class JointStateCdr:
         self._views = {field: np.frombuffer(self._buffer, np.float64, count, offset)
                        for field, offset in self._offsets.items()}
         self._count = count
+        self._written = (self._views[self.fields[0]] if len(self.fields) == 1
+                         else self._block(self._buffer, self.fields))
+        self._plans = {}
+
+    def _block(self, buffer, fields):
+        """The doubles of ``fields`` in ``buffer`` as one strided (len(fields), n) view, or
+        None when they are not equally spaced in this layout's field order."""
+        if not fields:
+            return None
+        offsets = [self._offsets[field] for field in fields]
+        stride = offsets[1] - offsets[0] if len(offsets) > 1 else 8 * self._count
+        if [field for field in self.fields if field in fields] != list(fields) or any(
+                b - a != stride for a, b in zip(offsets, offsets[1:])):
+            return None
+        return np.ndarray((len(fields), self._count), np.float64, buffer, offsets[0],
+                          (stride, 8))
+
+    def _plan(self, fields):
+        """(offset, shape, strides) of the block read for ``fields``, or None: read the message
+        through the validating converter (a field not in the layout, another order)."""
+        plan = self._plans.get(fields, False)
+        if plan is False:
+            plan = None
+            if fields and all(field in self._offsets for field in fields):
+                block = self._block(self._buffer, fields)
+                if block is not None:
+                    plan = (self._offsets[fields[0]], block.shape, block.strides)
+            self._plans[fields] = plan
+        return plan
 
     def encode(self, stamp_ns: int, **arrays) -> bytes:
         """Serialised JointState of ``stamp_ns`` and one finite (n,) array per field.
@@ -274,9 +306,24 @@ class JointStateCdr:
         sec, nanosec = _split_stamp(stamp_ns)
         buffer = self._buffer
         _STAMP.pack_into(buffer, _STAMP_OFFSET, sec, nanosec)
+        views, shape = self._views, (self._count,)
+        written = self._written
+        if written is not None:
+            # Fast path (float64 arrays of the right length, the usual case): copy them in and
+            # check all of them finite with one sum over the written block; anything else,
+            # including a non-finite value, takes the per-field checks below, which raise for
+            # the first bad field exactly as they always did.
+            for field in self.fields:
+                values = arrays[field]
+                if (type(values) is not np.ndarray or values.dtype is not _FLOAT64
+                        or values.shape != shape):
+                    break
+                views[field][:] = values
+            else:
+                if math.isfinite(_add_reduce(written, None)):
+                    return bytes(buffer)
         for field in self.fields:
-            self._views[field][:] = checked_vector(arrays[field], field, self._count,
-                                                   self.names)
+            views[field][:] = checked_vector(arrays[field], field, self._count, self.names)
         return bytes(buffer)
 
     def decode(self, raw: bytes, fields=None) -> tuple[int, dict]:
@@ -285,24 +332,26 @@ class JointStateCdr:
         ``fields`` (default: the layout's) are required; raises a :class:`MessageError`
         subclass naming the field for a malformed message.
         """
-        fields = self.fields if fields is None else fields
-        if len(raw) >= self._end and all(
-                raw[a:b] == constant for a, b, constant in self._constant):
+        fields = self.fields if fields is None else tuple(fields)
+        plan = self._plan(fields)
+        if plan is not None and len(raw) >= self._end and self._constant_runs_match(raw):
             sec, nanosec = _STAMP.unpack_from(raw, _STAMP_OFFSET)
-            arrays = {}
-            for field in fields:
-                offset = self._offsets.get(field)
-                if offset is None:
-                    break
-                vector = np.frombuffer(raw, np.float64, self._count, offset).copy()
-                if not math.isfinite(vector.sum()):
-                    break
-                arrays[field] = vector
-            else:
-                if nanosec < NS_PER_S:
-                    return sec * NS_PER_S + nanosec, arrays
+            # One strided read of all the fields (equally spaced: n doubles, then the next
+            # field's count and its alignment padding), one copy, one finiteness sum; each
+            # field a row of the copy. Non-finite (or a sum that overflows): the converter
+            # below names the field, or accepts the message.
+            offset, shape, strides = plan
+            block = np.ndarray(shape, np.float64, raw, offset, strides).copy()
+            if nanosec < NS_PER_S and math.isfinite(_add_reduce(block, None)):
+                return sec * NS_PER_S + nanosec, dict(zip(fields, block))
         msg = deserialize_raw(raw, JointState)
         return stamp_to_ns(msg.header.stamp), joint_state_to_arrays(msg, self.names, fields)
+
+    def _constant_runs_match(self, raw) -> bool:
+        for a, b, constant in self._constant:
+            if raw[a:b] != constant:
+                return False
+        return True
 
 
 class StampedDoublesCdr:
@@ -523,7 +572,8 @@ def _split_stamp(ns: int) -> tuple[int, int]:
 def quaternion_to_matrix(x: float, y: float, z: float, w: float,
                          field: str = 'orientation') -> np.ndarray:
     """Return R (3, 3) of a quaternion whose norm is within 1e-3 of 1 (normalised first)."""
-    _check_scalars(field, x=x, y=y, z=z, w=w)
+    if not math.isfinite(x + y + z + w):
+        _check_scalars(field, x=x, y=y, z=z, w=w)
     norm = math.sqrt(x * x + y * y + z * z + w * w)
     if norm == 0.0:
         raise QuaternionError(field, f'{field}: zero quaternion')
@@ -531,11 +581,11 @@ def quaternion_to_matrix(x: float, y: float, z: float, w: float,
         raise QuaternionError(field, f'{field}: quaternion norm {norm:.6g} is not 1 '
                                      f'(tolerance {QUATERNION_NORM_TOLERANCE:g})')
     x, y, z, w = x / norm, y / norm, z / norm, w / norm
-    return np.array([
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
-        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
-        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
-    ])
+    return np.array((   # built flat, then shaped: a nested list costs twice as much
+        1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
+        2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
+        2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y),
+    )).reshape(3, 3)
 
 
 def matrix_to_quaternion(rotation, field: str = 'R') -> tuple[float, float, float, float]:

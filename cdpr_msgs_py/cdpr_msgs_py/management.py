@@ -17,8 +17,11 @@ from cdpr_msgs_py.convert import (
 from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
 
 
+# The in-range tests of the 1 kHz path are done on Python floats (min / max of 8 floats
+# cost less than one NumPy reduction); a failing one is located with NumPy below.
 def _check_factor(factor: np.ndarray, field: str) -> None:
-    if factor.min() >= 0.0 and factor.max() <= 1.0:
+    values = factor.tolist()
+    if min(values) >= 0.0 and max(values) <= 1.0:
         return
     bad = np.flatnonzero((factor < 0.0) | (factor > 1.0))
     if bad.size:
@@ -28,7 +31,7 @@ def _check_factor(factor: np.ndarray, field: str) -> None:
 
 
 def _check_tau_max(tau_max: np.ndarray, field: str) -> None:
-    if tau_max.min() > 0.0:
+    if min(tau_max.tolist()) > 0.0:
         return
     bad = np.flatnonzero(tau_max <= 0.0)
     if bad.size:
@@ -99,14 +102,18 @@ class ManagementCommand:
     def _from_arrays(cls, stamp_ns: int, arrays: dict) -> 'ManagementCommand':
         """The command of decoded JointState arrays (finite, (8,), in cable order: checked by
         the decoder), its factors and ceilings checked here."""
-        _check_factor(arrays['velocity'], 'velocity')
-        _check_tau_max(arrays['effort'], 'effort')
+        delta_q, factor, tau_max = arrays['position'], arrays['velocity'], arrays['effort']
+        _check_factor(factor, 'velocity')
+        _check_tau_max(tau_max, 'effort')
+        delta_q.setflags(write=False)
+        factor.setflags(write=False)
+        tau_max.setflags(write=False)
         command = object.__new__(cls)  # fields validated above: skip the re-validation
-        object.__setattr__(command, 'stamp_ns', stamp_ns)
-        for field, key in (('delta_q', 'position'), ('feedback_factor', 'velocity'),
-                           ('tau_max', 'effort')):
-            arrays[key].setflags(write=False)
-            object.__setattr__(command, field, arrays[key])
+        fields = command.__dict__
+        fields['stamp_ns'] = stamp_ns
+        fields['delta_q'] = delta_q
+        fields['feedback_factor'] = factor
+        fields['tau_max'] = tau_max
         return command
 
     def __eq__(self, other):

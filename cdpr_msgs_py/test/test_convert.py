@@ -369,3 +369,77 @@ def test_multi_array_cdr_round_trips_and_leaves_other_layouts_to_the_caller():
     other.layout.dim = [MultiArrayDimension(label='dtaU', size=3, stride=3),
                         MultiArrayDimension(label='g', size=2, stride=2)]
     assert layout.decode(serialize_message(other)).layout.dim[0].label == 'dtaU'
+
+
+# --- the block fast paths of JointStateCdr give what the per-field computation gives ---
+
+def _decoded_by_the_converter(raw, names, fields):
+    from rclpy.serialization import deserialize_message
+    msg = deserialize_message(raw, JointState)
+    return cv.stamp_to_ns(msg.header.stamp), cv.joint_state_to_arrays(msg, names, fields)
+
+
+@settings(max_examples=30, deadline=None)
+@given(stamp=stamps.filter(lambda ns: ns >= 0), q=vector8, v=vector8, e=vector8,
+       fields=st.sampled_from([('position', 'velocity', 'effort'), ('position', 'velocity'),
+                               ('velocity', 'effort'), ('effort',), ('position', 'effort'),
+                               ('effort', 'position'), ('velocity',)]))
+def test_cdr_block_decode_equals_the_converter_for_any_fields(stamp, q, v, e, fields):
+    layout = cv.JointStateCdr(CABLE_NAMES)
+    raw = layout.encode(stamp, position=q, velocity=v, effort=e)
+    stamp_ns, arrays = layout.decode(raw, fields)
+    expected_stamp, expected = _decoded_by_the_converter(raw, CABLE_NAMES, fields)
+    assert stamp_ns == expected_stamp and list(arrays) == list(fields)
+    for field in fields:
+        assert arrays[field].dtype == np.float64 and arrays[field].shape == (8,)
+        assert arrays[field].tobytes() == expected[field].tobytes()
+    arrays[fields[0]][:] = 7.0                  # the rows are the caller's own, writable
+    assert layout.decode(raw, fields)[1][fields[0]].tobytes() == expected[fields[0]].tobytes()
+
+
+def test_cdr_block_paths_accept_finite_values_whose_sum_overflows():
+    big = np.full(8, 1e308)
+    layout = cv.JointStateCdr(CABLE_NAMES)
+    raw = layout.encode(3, position=big, velocity=big, effort=-big)
+    _, arrays = layout.decode(raw)
+    np.testing.assert_array_equal(arrays['effort'], -big)
+
+
+def test_cdr_encode_fast_path_bytes_equal_the_checked_path():
+    from rclpy.serialization import deserialize_message
+    layout = cv.JointStateCdr(WINCH_NAMES)
+    q = np.linspace(-1.0, 2.0, 8)
+    fast = layout.encode(5, position=q, velocity=2 * q, effort=3 * q)
+    checked = layout.encode(5, position=q.tolist(), velocity=(2 * q).tolist(),
+                            effort=(3 * q).astype(np.float32).astype(np.float64).tolist())
+    assert deserialize_message(fast, JointState).position == \
+        deserialize_message(checked, JointState).position
+    assert layout.encode(5, position=q, velocity=2 * q, effort=3 * q) == fast
+    ints = layout.encode(5, position=np.arange(8), velocity=np.arange(8), effort=np.arange(8))
+    assert layout.decode(ints)[1]['position'].tolist() == [float(i) for i in range(8)]
+
+
+def test_cdr_encode_raises_for_the_first_bad_field_in_order():
+    layout = cv.JointStateCdr(CABLE_NAMES)
+    nan = np.r_[np.zeros(7), math.nan]
+    with pytest.raises(cv.NonFiniteError, match=r'^position\[7\] \(cable_8\) is NaN$'):
+        layout.encode(0, position=nan, velocity=np.zeros(3), effort=np.zeros(8))
+    with pytest.raises(cv.WrongLengthError, match='^velocity: expected 8 values, got 3$'):
+        layout.encode(0, position=np.zeros(8), velocity=np.zeros(3), effort=nan)
+    with pytest.raises(cv.NonFiniteError, match=r'^effort\[7\] \(cable_8\) is NaN$'):
+        layout.encode(0, position=np.zeros(8), velocity=np.zeros(8), effort=nan)
+    with pytest.raises(KeyError):
+        layout.encode(0, position=np.zeros(8), velocity=np.zeros(8))
+
+
+@given(quaternions())
+def test_quaternion_to_matrix_is_the_nested_formula(q):
+    x, y, z, w = q.tolist()
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    expected = np.array([
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)]])
+    matrix = cv.quaternion_to_matrix(*q.tolist())
+    assert matrix.shape == (3, 3) and matrix.tobytes() == expected.tobytes()

@@ -237,3 +237,18 @@ def test_collision_state_carries_the_management_of_its_cable_optionally():
     _set_value(msg, 'tau_max', 'nan')
     with pytest.raises(cv.NonFiniteError, match='values.tau_max'):
         CollisionState.from_msg(msg)
+
+
+def test_management_range_checks_at_the_exact_bounds():
+    below_zero, above_one = np.nextafter(0.0, -1.0), np.nextafter(1.0, 2.0)
+    ok = ManagementCommand(0, np.zeros(8), [0.0, -0.0, 1.0, 1, 1, 1, 1, 1],
+                           [5e-324, 1, 1, 1, 1, 1, 1, 1])
+    assert ok.feedback_factor[1] == 0.0
+    for factor, bad in ((below_zero, 0), (above_one, 6)):
+        factors = np.ones(8)
+        factors[bad] = factor
+        with pytest.raises(cv.OutOfRangeError, match=rf'^feedback_factor\[{bad}\]'):
+            ManagementCommand(0, np.zeros(8), factors, np.ones(8))
+    for ceiling in (0.0, -0.0, -1.0):
+        with pytest.raises(cv.OutOfRangeError, match=r'^tau_max\[3\] \(cable_4\)'):
+            ManagementCommand(0, np.zeros(8), np.ones(8), [1, 1, 1, ceiling, 1, 1, 1, 1])
