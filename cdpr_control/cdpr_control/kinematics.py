@@ -22,15 +22,52 @@ _TINY = 1e-12
 _BATCH_CHUNK = 1024     # poses per vectorised step of the batched IGM (cache-sized arrays)
 
 
-class CableGeometry(NamedTuple):
-    """Cable geometry at one platform pose; arrays 0-based over the 8 cables."""
+class CableGeometry:
+    """Cable geometry at one platform pose; arrays 0-based over the 8 cables (not to be
+    modified: `unit` is a view of `wrench`).
 
-    lengths: np.ndarray        # (8,) [m] path length from exit point A_i to anchor B_i
-    unit: np.ndarray           # (3, 8) unit vectors from the anchor towards the leave point
-    wrench: np.ndarray         # (6, 8) wrench matrix W (world frame)
-    anchors_world: np.ndarray  # (8, 3) [m] anchors B_i in `world`
-    leave_points: np.ndarray   # (8, 3) [m] points where the cables leave the pulleys
-    wrap_angles: np.ndarray    # (8,) [rad] wrap angle of each cable on its pulley
+    The unit vectors are solved at construction, every other field on first use and then
+    kept (the 1 kHz monitor reads only `unit`, the physics the lengths and the wrench): the
+    same numbers as solving them all at once, for the cost of what is read.
+
+    lengths (8,) [m] path length from exit point A_i to anchor B_i; unit (3, 8) unit vectors
+    from the anchor towards the leave point; wrench (6, 8) wrench matrix W (world frame);
+    anchors_world (8, 3) [m] anchors B_i in `world`; leave_points (8, 3) [m] points where the
+    cables leave the pulleys; wrap_angles (8,) [rad] wrap angle of each cable on its pulley.
+    """
+
+    def __init__(self, constants: '_CableConstants', tangency: '_Tangency', moment_arms):
+        """The pose's solved tangency and moment arms R b_i (3, 8) [m]."""
+        self._constants = constants
+        self._tangency = tangency
+        self._moment_arms = moment_arms
+        self._wrench = np.empty((6, 8))
+        self.unit = _unit_vectors(constants, tangency, self._wrench[:3])
+
+    @functools.cached_property
+    def wrap_angles(self) -> np.ndarray:
+        return _wrap_angles(self._tangency)
+
+    @functools.cached_property
+    def lengths(self) -> np.ndarray:
+        return self._constants.radius * self.wrap_angles + self._tangency.free
+
+    @functools.cached_property
+    def wrench(self) -> np.ndarray:
+        _moment_rows(self._moment_arms, self.unit, self._wrench[3:])
+        return self._wrench
+
+    @functools.cached_property
+    def anchors_world(self) -> np.ndarray:
+        return self._tangency.anchors_world.T
+
+    @functools.cached_property
+    def leave_points(self) -> np.ndarray:
+        constants, tangency = self._constants, self._tangency
+        radius = constants.radius
+        leave = (constants.exit_points + (radius * (1.0 + tangency.cos_phi)) * tangency.e
+                 - (radius * tangency.sin_phi) * constants.axis)
+        return leave.T
 
 
 def rotation_rpy(rpy) -> np.ndarray:
@@ -181,26 +218,32 @@ def _unit_vectors(constants: _CableConstants, tangency: _Tangency, out: np.ndarr
     return out
 
 
-def _solve(robot, position, rotation):
-    """Tangency, lengths (8,) [m], wrench (6, 8) and wrap angles (8,) [rad] at one pose."""
+def _pose_solution(robot, position, rotation):
+    """Constants of `robot`, moment arms R b_i (3, 8) [m] and the tangency at one pose."""
     constants = _constants(robot)
     moment_arms = rotation @ constants.anchors    # R b_i
-    tangency = _tangency(constants, moment_arms, position[:, None])
-    wrap = np.pi - np.arctan2(tangency.sin_phi, tangency.cos_phi)
-    lengths = constants.radius * wrap + tangency.free
-    wrench = np.empty((6, 8))
-    unit = _unit_vectors(constants, tangency, wrench[:3])
-    # Moment rows (R b_i) x u_i: the 8 cross products as one product with the Levi-Civita
-    # tensor of the outer products (R b_i) u_i^T.
-    np.matmul(_LEVI_CIVITA, (moment_arms[:, None, :] * unit).reshape(9, 8), out=wrench[3:])
-    return constants, tangency, lengths, wrench, wrap
+    return constants, _tangency(constants, moment_arms, position[:, None]), moment_arms
+
+
+def _wrap_angles(tangency: _Tangency) -> np.ndarray:
+    """Wrap angles (8,) [rad] of the cables on their pulleys."""
+    return np.pi - np.arctan2(tangency.sin_phi, tangency.cos_phi)
+
+
+def _moment_rows(moment_arms, unit, out) -> None:
+    """(R b_i) x u_i written into `out` (3, 8): the 8 cross products as one product with the
+    Levi-Civita tensor of the outer products (R b_i) u_i^T."""
+    np.matmul(_LEVI_CIVITA, (moment_arms[:, None, :] * unit).reshape(9, 8), out=out)
 
 
 def cable_lengths_and_wrench(robot, position, rotation):
     """Path lengths l (8,) [m] and wrench matrix W (6, 8) at pose (`position` (3,) [m],
     `rotation` (3, 3)); unit vectors U = W[:3]. The numbers of :func:`cable_geometry`, without
     the anchors and leave points (the 1 kHz controller's part)."""
-    _, _, lengths, wrench, _ = _solve(robot, position, rotation)
+    constants, tangency, moment_arms = _pose_solution(robot, position, rotation)
+    lengths = constants.radius * _wrap_angles(tangency) + tangency.free
+    wrench = np.empty((6, 8))
+    _moment_rows(moment_arms, _unit_vectors(constants, tangency, wrench[:3]), wrench[3:])
     return lengths, wrench
 
 
@@ -208,13 +251,9 @@ def cable_geometry(robot, position, rotation) -> CableGeometry:
     """Swivel-pulley IGM at pose (`position` (3,) [m], `rotation` (3, 3)), all 8 cables at once.
 
     `robot` is a `cdpr_control.robot.RobotParams`. A pulley radius of 0 gives point anchors:
-    `l = |A - B|`, `u = (A - B) / l`.
+    `l = |A - B|`, `u = (A - B) / l`. The fields are solved on first use (CableGeometry).
     """
-    constants, tangency, lengths, wrench, wrap = _solve(robot, position, rotation)
-    radius = constants.radius
-    leave = (constants.exit_points + (radius * (1.0 + tangency.cos_phi)) * tangency.e
-             - (radius * tangency.sin_phi) * constants.axis)
-    return CableGeometry(lengths, wrench[:3], wrench, tangency.anchors_world.T, leave.T, wrap)
+    return CableGeometry(*_pose_solution(robot, position, rotation))
 
 
 def cable_unit_vectors_batch(robot, positions, rotations) -> np.ndarray:

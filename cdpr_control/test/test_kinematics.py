@@ -159,3 +159,26 @@ def test_batched_unit_vectors_accept_broadcast_rotation_and_refuse_bad_shapes(ro
         0, 3, 8)
     with pytest.raises(ValueError, match='positions/rotations'):
         cable_unit_vectors_batch(robot, positions, np.tile(rot, (4, 1, 1)))
+
+
+@pytest.mark.parametrize('radius_scale', [1.0, 0.0])
+def test_cable_geometry_fields_solved_on_use_do_not_depend_on_the_order(robot, radius_scale):
+    model = robot.replace(pulley_radius=robot.pulley_radius * radius_scale)
+    fields = ('unit', 'lengths', 'wrench', 'anchors_world', 'leave_points', 'wrap_angles')
+    rng = np.random.default_rng(13)
+    for _ in range(10):
+        p = robot.initial_position + rng.uniform(-0.3, 0.3, 3)
+        rot = rotation_rpy(rng.uniform(-0.3, 0.3, 3))
+        forward, backward = cable_geometry(model, p, rot), cable_geometry(model, p, rot)
+        for field in reversed(fields):
+            getattr(backward, field)
+        for field in fields:
+            assert getattr(forward, field).tobytes() == getattr(backward, field).tobytes()
+        assert forward.wrench is forward.wrench and np.shares_memory(forward.unit, forward.wrench)
+        # The eager formulas of the anchors, leave points and wrap angles:
+        anchors = (rot @ model.anchors.T + p[:, None]).T
+        np.testing.assert_array_equal(forward.anchors_world, anchors)
+        leave = forward.leave_points
+        np.testing.assert_allclose(model.pulley_radius * forward.wrap_angles
+                                   + np.linalg.norm(anchors - leave, axis=1), forward.lengths,
+                                   rtol=0, atol=1e-12)
