@@ -378,7 +378,10 @@ class StampedDoublesCdr:
         self._end = self._offset + 8 * count
         if len(serialised) < self._end or serialised[start + 4:start + 4 + len(text)] != text:
             raise RuntimeError(f'{msg_type.__name__} CDR layout differs from the serialiser\'s')
-        self._buffer = bytearray(serialised)
+        # Alignment padding zeroed (the serialiser leaves it undefined): the same bytes each run.
+        self._buffer = bytearray(len(serialised))
+        self._buffer[:self._run[1]] = serialised[:self._run[1]]
+        self._buffer[self._offset:] = serialised[self._offset:]
         self._view = np.frombuffer(self._buffer, np.float64, count, self._offset)
         self._count = count
 
@@ -475,7 +478,12 @@ class Float64MultiArrayCdr:
             raise RuntimeError('Float64MultiArray CDR layout differs from the serialiser\'s')
         self._constant = [(a, b, serialised[a:b]) for a, b in runs]
         self._offset, self._end, self._count = offset, end, count
-        self._buffer = bytearray(serialised)
+        # Alignment padding zeroed (the serialiser leaves it undefined): the same bytes each run.
+        self._buffer = bytearray(len(serialised))
+        self._buffer[:_STAMP_OFFSET] = serialised[:_STAMP_OFFSET]
+        for a, b, run in self._constant:
+            self._buffer[a:b] = run
+        self._buffer[offset:] = serialised[offset:]
         self._view = np.frombuffer(self._buffer, np.float64, count, offset)
         self._message = Float64MultiArray()
         self._message.layout = deserialize_message(serialised, Float64MultiArray).layout

@@ -443,3 +443,24 @@ def test_quaternion_to_matrix_is_the_nested_formula(q):
         [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)]])
     matrix = cv.quaternion_to_matrix(*q.tolist())
     assert matrix.shape == (3, 3) and matrix.tobytes() == expected.tobytes()
+
+
+def test_stamped_and_multi_array_encoders_zero_the_alignment_padding():
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    pose = cv.PoseStampedCdr()
+    raw = pose.encode(5, np.ones(3), np.eye(3))
+    a, b, _ = pose._run
+    assert raw[b:pose._offset] == bytes(pose._offset - b) and pose._offset > b
+    assert deserialize_message(raw, PoseStamped) == cv.arrays_to_pose(5, np.ones(3), np.eye(3))
+    template = Float64MultiArray(data=[0.0] * 5)
+    template.layout.dim = [MultiArrayDimension(label='abcde', size=5, stride=5)]
+    layout = cv.Float64MultiArrayCdr(template)
+    raw = layout.encode(np.arange(5.0))
+    covered = set(range(4)) | set(range(layout._offset, len(raw)))
+    for a, b, _ in layout._constant:
+        covered |= set(range(a, b))
+    padding = sorted(set(range(len(raw))) - covered)
+    assert padding and all(raw[index] == 0 for index in padding)
+    back = deserialize_message(raw, Float64MultiArray)
+    assert list(back.data) == [0.0, 1.0, 2.0, 3.0, 4.0] and back.layout == template.layout
