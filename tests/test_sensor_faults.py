@@ -13,7 +13,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 
 from fault_utils import CellUnderTest, activate_bridge, cell_specs, non_finite_in, stamp_ns
-from cdpr_bringup.cell import TAIL_TICKS_NS
 from cdpr_hw_bridge.bridge_node import FINISHED_QOS
 from cdpr_msgs_py import names
 from cdpr_msgs_py.events import read_events
@@ -39,10 +38,11 @@ def test_sensor_faults_are_reported_never_as_collisions(tmp_path):
         activate_bridge(watcher, specs, cell.group.check_alive)
         watcher.wait_until(lambda: any(m.data for m in finished), 90, 'hw_bridge finished',
                            cell.group.check_alive)
-        # the monitor and arbiter may lag the bridge (a loaded machine): their events and
-        # streams are complete once the management command answers the last ticks
+        # finished comes with the answer to the last tick, which needed the management
+        # command of two ticks before (management_delay_ticks): its events and streams are
+        # complete up to there once that command is in here too
         commands = cell.streams[names.MANAGEMENT_COMMAND]
-        last_ns = round(DURATION_S * 1e9) - TAIL_TICKS_NS
+        last_ns = round(DURATION_S * 1e9) - 2_000_000
         watcher.wait_until(lambda: commands and stamp_ns(commands[-1]) >= last_ns, 30,
                            'the management command of the last tick', cell.group.check_alive)
         events_file = tmp_path / 'events.jsonl'
