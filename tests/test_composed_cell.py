@@ -19,8 +19,9 @@ def test_the_composed_cell_writes_the_events_of_the_multi_process_cell(tmp_path)
                         '--no-figures', timeout=120)
     separate = run_cell(SCENARIO, tmp_path / 'separate', '--no-rrd', '--no-figures',
                         timeout=120)
-    # one process: the recorder is composed with the cell nodes (composed_cell --record)
-    assert sorted(p.name for p in (tmp_path / 'composed' / 'logs').iterdir()) == ['cell.log']
+    # two processes (composed_cell.GROUPS): bridge, controller and recorder; monitor, arbiter
+    assert sorted(p.name for p in (tmp_path / 'composed' / 'logs').iterdir()) == [
+        'cell.log', 'collision.log']
     early = [[e for e in run.events if e['t'] < COMPARED_UNTIL_S] for run in (composed, separate)]
     kinds = [event['event'] for event in early[0]]
     assert 'collision_detected' in kinds and 'management_started' in kinds
@@ -39,3 +40,16 @@ def test_the_composed_cell_writes_the_events_of_the_multi_process_cell(tmp_path)
     # controller's too, has tick 0 in the bag (each stream's writer matched before it)
     assert composed.t[0] == 0.0 and separate.t[0] == 0.0
     assert (tmp_path / 'composed' / 'bridge_stats.json').is_file()
+
+
+@pytest.mark.parametrize('arguments, named', [
+    (['--nodes', 'hw_bridge,planner'], "unknown ['planner']"),
+    (['--nodes', 'controller,recorder'], 'the recorder needs --record'),
+])
+def test_a_bad_composition_is_named_before_anything_starts(arguments, named):
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, '-m', 'cdpr_bringup.composed_cell', *arguments],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and named in done.stderr

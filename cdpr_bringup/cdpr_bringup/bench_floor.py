@@ -28,8 +28,9 @@ publishes (``sim/contact_point`` outside a contact, ``collision/state``, ``/diag
 the run lasts and waits for the ticker's latched ``~/finished`` (after the answer to the last
 tick).
 
-Variants: one process per node, and, as ``cdpr sim --composed``, the four nodes and the
-recorder composed on one ``LeanExecutor``. The figures are measured by the ticker from the answer to tick 0
+Variants: one process per node, and the nodes grouped as ``cdpr sim --composed`` groups them
+(``composed_cell.GROUPS``: bridge, controller and recorder on one ``LeanExecutor``, monitor
+and arbiter on another). The figures are measured by the ticker from the answer to tick 0
 to the answer to the last tick (start-up, discovery and shutdown excluded), per tick:
 ``floor_wall_ms_per_tick``, ``floor_lockstep_realtime_factor`` (1 ms of sim time per tick /
 wall ms per tick) and ``floor_composed_*``, with the counting recorder; ``floor_*no_recorder_*``
@@ -510,9 +511,14 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
     command = [sys.executable, '-m', 'cdpr_bringup.bench_floor']
     recording = ['--recorded', str(out / 'recorded.json')] if recorder == 'count' else [
         '--record', str(out / 'bag')] if recorder == 'bag' else []
-    if composed:    # as the composed cell: the recorder in the same process
-        roles = ','.join((*LOOP_ROLES, 'recorder') if recording else LOOP_ROLES)
-        processes = [('cell', [*command, roles, *settings, *recording])]
+    if composed:    # grouped as the composed cell (composed_cell.GROUPS)
+        from cdpr_bringup.composed_cell import GROUPS
+        processes = []
+        for group, members in GROUPS.items():
+            roles = [role for role in members if role in LOOP_ROLES
+                     or (role == 'recorder' and recording)]
+            processes.append((group, [*command, ','.join(roles), *settings,
+                                      *(recording if 'recorder' in roles else [])]))
     else:
         processes = [(role, [*command, role, *settings]) for role in LOOP_ROLES]
         if recorder == 'count':
@@ -540,7 +546,8 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
         tails = '\n'.join(f'--- {c.name}\n{c.tail(10)}' for c in group.children.values())
         raise RuntimeError(f'floor run {out.name}: {error}\n{tails}') from None
     finally:
-        codes = group.stop(first=('recorder',))    # it drains while its publishers live
+        # the recorder (composed: in 'cell') first: it drains while its publishers live
+        codes = group.stop(first=('recorder', 'cell'))
         for key in _ROS_KEYS:
             if saved.get(key) is None:
                 os.environ.pop(key, None)

@@ -59,9 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--hardware', default=None,
                         help='mock-hardware YAML (default: cdpr_hw_bridge config)')
     parser.add_argument('--composed', action='store_true',
-                        help='run hw_bridge, controller, monitor and arbiter in one process on '
-                             'one executor (cdpr_bringup.composed_cell; the recorder keeps its '
-                             'own process)')
+                        help='run hw_bridge, controller and the recorder in one process and '
+                             'monitor and arbiter in another, each on one executor '
+                             '(cdpr_bringup.composed_cell)')
     parser.add_argument('--no-figures', action='store_true', help='skip figures/')
     parser.add_argument('--no-rrd', action='store_true', help='skip run.rrd')
 
@@ -123,20 +123,25 @@ def _prepare_out_dir(out: Path, scenario) -> None:
 
 
 def _processes(nodes, params: Path, composed: bool) -> list[tuple[str, list[str]]]:
-    """(process name, argv) of each process to start: one per node, or, ``composed``, one
-    process ``cell`` for the nodes of ``composed_cell.COMPOSED`` and the recorder (its bag
+    """(process name, argv) of each process to start: one per node, or, ``composed``, one per
+    group of ``composed_cell.GROUPS`` (the nodes of it this run has; the recorder's bag
     directory passed as ``--record``) and one per other node."""
-    from cdpr_bringup.composed_cell import COMPOSED, RECORDER
+    from cdpr_bringup.composed_cell import GROUPS, NODES
 
     ros_args = ['--ros-args', '-r', f'__ns:=/{NAMESPACE}', '--params-file', str(params)]
+    by_name = {spec.name: spec for spec in nodes
+               if composed and NODES.get(spec.name) == (spec.package, spec.executable)}
     processes = []
-    if composed:
-        record = [arg for spec in nodes if (spec.package, spec.executable) == RECORDER
-                  for arg in ('--record', _option(spec.arguments, '--output'))]
-        processes.append(('cell', [sys.executable, '-m', 'cdpr_bringup.composed_cell',
-                                   *record, *ros_args]))
+    for group, members in GROUPS.items():
+        present = [name for name in members if name in by_name]
+        if not present:
+            continue
+        record = (['--record', _option(by_name['recorder'].arguments, '--output')]
+                  if 'recorder' in present else [])
+        processes.append((group, [sys.executable, '-m', 'cdpr_bringup.composed_cell',
+                                  '--nodes', ','.join(present), *record, *ros_args]))
     for spec in nodes:
-        if composed and (spec.package, spec.executable) in (*COMPOSED, RECORDER):
+        if spec.name in by_name:
             continue
         processes.append((spec.name, [resolve_executable(spec.package, spec.executable),
                                       *spec.arguments, *ros_args[:3], '-r',
@@ -196,7 +201,8 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
         print('\ncdpr sim: interrupted, stopping the cell', file=sys.stderr)
         return 130
     finally:
-        codes = group.stop(first=('recorder',))   # it drains while its publishers live
+        # the recorder (composed: in 'cell') first: it drains while its publishers live
+        codes = group.stop(first=('recorder', 'cell'))
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}

@@ -1,15 +1,20 @@
-"""The composed cell: hw_bridge, controller, monitor, arbiter (and the recorder) in one process.
+"""The composed cell: the cell's nodes in two processes, each spun by one executor.
 
-``cdpr sim --composed`` starts this module instead of one process per node. The nodes are the
-same classes with the same parameters (``--params-file``) and names, in the namespace given by
-the ROS arguments, spun by one :class:`~cdpr_msgs_py.node_runtime.LeanExecutor` on one thread:
-no process switches and no cross-process DDS hop on the 1 kHz chain. With ``--record BAG_DIR``
-the recorder joins them: every stream then stays inside the process (a subscriber in another
-process costs each publish of a 1 kHz stream tens of microseconds, the largest share of the
-messaging cost of a lockstep tick); the recorder closes its bag when the process stops. Usage::
+``cdpr sim --composed`` starts this module twice instead of one process per node (see
+:data:`GROUPS`): ``cell`` runs hw_bridge, controller and the recorder, ``collision`` runs the
+monitor and the arbiter. The nodes are the same classes with the same parameters
+(``--params-file``) and names, in the namespace given by the ROS arguments, each group spun by
+one :class:`~cdpr_msgs_py.node_runtime.LeanExecutor` on one thread. The 1 kHz control chain
+(measurement -> torque -> next tick) then never leaves its process; the collision chain runs
+on the other core in parallel with the next control ticks (the controller uses the management
+command of two ticks before, ``management_delay_ticks``): in paired runs on the 2-core dev
+machine this took less wall time per lockstep tick than all five nodes on one thread
+(cdpr_bringup/README.md). The recorder sits with the bridge and the
+controller, whose streams are most of what it takes: a subscriber in another process costs
+each publish of a 1 kHz stream tens of microseconds. Usage::
 
-    python -m cdpr_bringup.composed_cell [--record BAG_DIR] --ros-args -r __ns:=/cdpr \\
-        --params-file params.yaml
+    python -m cdpr_bringup.composed_cell --nodes hw_bridge,controller,recorder \\
+        --record BAG_DIR --ros-args -r __ns:=/cdpr --params-file params.yaml
 """
 
 from __future__ import annotations
@@ -21,36 +26,67 @@ from rclpy.utilities import remove_ros_args
 
 from cdpr_msgs_py.node_runtime import run_node
 
-#: (package, executable) of the nodes composed here, as in ``cell_graph.cell_nodes``
-COMPOSED = (('cdpr_hw_bridge', 'hw_bridge'), ('cdpr_control', 'controller'),
-            ('cdpr_collision', 'monitor'), ('cdpr_collision', 'arbiter'))
-#: (package, executable) of the recorder, composed with ``--record``
-RECORDER = ('cdpr_bringup', 'recorder')
+#: node name -> (package, executable) of the nodes this module can compose
+NODES = {'hw_bridge': ('cdpr_hw_bridge', 'hw_bridge'),
+         'controller': ('cdpr_control', 'controller'),
+         'monitor': ('cdpr_collision', 'monitor'),
+         'arbiter': ('cdpr_collision', 'arbiter'),
+         'recorder': ('cdpr_bringup', 'recorder')}
+#: the processes of ``cdpr sim --composed``: process name -> its nodes, in spin order
+GROUPS = {'cell': ('hw_bridge', 'controller', 'recorder'),
+          'collision': ('monitor', 'arbiter')}
 
 
-def make_nodes(record_to: str | None = None) -> list:
-    """Build the four cell nodes (after ``rclpy.init``) in the order of :data:`COMPOSED`, and
-    last the recorder writing the bag directory ``record_to`` (when given)."""
-    from cdpr_collision.arbiter_node import ArbiterNode
-    from cdpr_collision.monitor_node import MonitorNode
-    from cdpr_control.controller_node import ControllerNode
-    from cdpr_hw_bridge.bridge_node import HwBridgeNode
-
-    nodes = [HwBridgeNode(), ControllerNode(), MonitorNode(), ArbiterNode()]
-    if record_to is not None:
-        from cdpr_bringup.recorder_node import RecorderNode
-        nodes.append(RecorderNode(record_to))
-    return nodes
+def make_nodes(nodes: tuple[str, ...], record_to: str | None = None) -> list:
+    """Build the named nodes of :data:`NODES` (after ``rclpy.init``) in the order given; the
+    recorder writes the bag directory ``record_to``."""
+    problem = _problem(nodes, record_to)
+    if problem:
+        raise ValueError(problem)
+    built = []
+    for name in nodes:
+        if name == 'hw_bridge':
+            from cdpr_hw_bridge.bridge_node import HwBridgeNode
+            built.append(HwBridgeNode())
+        elif name == 'controller':
+            from cdpr_control.controller_node import ControllerNode
+            built.append(ControllerNode())
+        elif name == 'monitor':
+            from cdpr_collision.monitor_node import MonitorNode
+            built.append(MonitorNode())
+        elif name == 'arbiter':
+            from cdpr_collision.arbiter_node import ArbiterNode
+            built.append(ArbiterNode())
+        else:
+            from cdpr_bringup.recorder_node import RecorderNode
+            built.append(RecorderNode(record_to))
+    return built
 
 
 def main(args: list[str] | None = None) -> int:
-    """Spin the composed cell until SIGINT / SIGTERM; return the exit code."""
+    """Spin the named nodes until SIGINT / SIGTERM; return the exit code."""
     argv = sys.argv if args is None else ['composed_cell', *args]
     parser = argparse.ArgumentParser(prog='composed_cell', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--nodes', default='hw_bridge,controller,monitor,arbiter',
+                        help='comma-separated nodes to compose (default: %(default)s)')
     parser.add_argument('--record', metavar='BAG_DIR', default=None,
-                        help='compose the recorder too, writing this bag directory (MCAP)')
+                        help="the recorder's bag directory (MCAP), with recorder in --nodes")
     own = parser.parse_args(remove_ros_args(argv)[1:])
-    return run_node(lambda: make_nodes(own.record), argv)
+    nodes = tuple(filter(None, own.nodes.split(',')))
+    problem = _problem(nodes, own.record)
+    if problem:
+        parser.error(problem)
+    return run_node(lambda: make_nodes(nodes, own.record), argv)
+
+
+def _problem(nodes: tuple[str, ...], record_to: str | None) -> str:
+    """What is wrong with a composition ('' when nothing)."""
+    unknown = [name for name in nodes if name not in NODES]
+    if unknown or not nodes:
+        return f'--nodes: unknown {unknown or "none given"}, expected some of {sorted(NODES)}'
+    if 'recorder' in nodes and record_to is None:
+        return '--nodes: the recorder needs --record BAG_DIR'
+    return ''
 
 
 if __name__ == '__main__':
