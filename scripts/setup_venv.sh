@@ -7,14 +7,23 @@ repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$repo/.venv"
 packages=(cdpr_msgs_py cdpr_control cdpr_collision cdpr_hw_bridge cdpr_bringup)
 
+# a Python 3.12 that can make a venv with pip (Debian and Ubuntu ship ensurepip apart, in
+# python3.12-venv)
 find_python() {
-  if command -v python3.12 >/dev/null 2>&1 && python3.12 -c 'import venv' >/dev/null 2>&1; then
-    command -v python3.12; return
+  local on_path=""
+  if command -v python3.12 >/dev/null 2>&1; then
+    on_path="$(command -v python3.12)"
+    if "$on_path" -c 'import venv, ensurepip' >/dev/null 2>&1; then echo "$on_path"; return; fi
   fi
   if command -v pyenv >/dev/null 2>&1; then
     local v
     v="$(pyenv versions --bare 2>/dev/null | grep -E '^3\.12(\.[0-9]+)?$' | sort -V | tail -n 1 || true)"
     if [ -n "$v" ]; then echo "$(pyenv root)/versions/$v/bin/python3.12"; return; fi
+  fi
+  if [ -n "$on_path" ]; then
+    echo "setup: $on_path cannot create a virtual environment (no venv / ensurepip module)." >&2
+    echo "       Ubuntu 24.04: 'sudo apt install python3.12-venv'; or 'pyenv install 3.12'." >&2
+    exit 3
   fi
   echo "setup: Python 3.12 not found. Install it (Ubuntu 24.04: 'sudo apt install python3.12-venv';" >&2
   echo "       or 'pyenv install 3.12') so that 'python3.12' is on PATH, then run this again." >&2
@@ -22,7 +31,8 @@ find_python() {
 }
 
 stamp_of() {
-  cat "$repo/requirements.lock" "${packages[@]/%//setup.py}" "${packages[@]/%//package.xml}" \
+  cat "$repo/requirements.lock" "$repo/scripts/ament_python_setup.py" \
+    "${packages[@]/%//setup.py}" "${packages[@]/%//setup.cfg}" "${packages[@]/%//package.xml}" \
     2>/dev/null | sha256sum | cut -d' ' -f1
 }
 
@@ -33,7 +43,8 @@ if [ "${1:-}" = "--which-python" ]; then
 fi
 if [ "${1:-}" = "--relock" ]; then
   # Resolve requirements.in afresh and pin every distribution pip would install.
-  "$(find_python)" -m venv "$repo/.venv-relock"
+  python="$(find_python)"
+  "$python" -m venv "$repo/.venv-relock"
   "$repo/.venv-relock/bin/python" -m pip install -q --upgrade pip
   "$repo/.venv-relock/bin/python" -m pip install -q --dry-run --ignore-installed \
     --report "$repo/.venv-relock/report.json" -r requirements.in
@@ -56,7 +67,8 @@ if [ -x "$venv/bin/python" ] && [ "$(cat "$venv/.cdpr-stamp" 2>/dev/null)" = "$w
 fi
 if [ ! -x "$venv/bin/python" ]; then
   echo "setup: creating $venv"
-  "$(find_python)" -m venv "$venv"
+  python="$(find_python)"
+  "$python" -m venv "$venv"
 fi
 "$venv/bin/python" - <<'PY' || { echo "setup: .venv is not Python 3.12; remove .venv and run again" >&2; exit 3; }
 import sys; sys.exit(sys.version_info[:2] != (3, 12))
