@@ -7,12 +7,14 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from cdpr_control.controller_node import ControllerNode
+from cdpr_control.kinematics import cable_lengths_and_wrench
 from cdpr_msgs_py import names, qos
-from cdpr_msgs_py.convert import arrays_to_joint_state, stamp_to_ns
+from cdpr_msgs_py.convert import arrays_to_joint_state, ns_to_stamp, stamp_to_ns
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.node_runtime import make_executor
 
@@ -201,3 +203,25 @@ def test_backward_time_jump_restarts_the_trajectory_and_the_pairing(graph):
     assert controller.refused['joint_states'] == 0
     # the desired tensions restart from the trajectory's start, as on the first loop
     np.testing.assert_allclose(received['desired'][300].effort, received['desired'][0].effort)
+
+
+@pytest.mark.parametrize('graph', [[Parameter('use_sim_time', value=True)]], indirect=True)
+def test_runs_on_sim_time_from_the_first_stamp(graph):
+    # a bridge whose clock starts at 1000 s: the trajectory starts at the first stamp, the
+    # node clock (diagnostics) follows /clock, not the wall clock
+    controller, driver, executor, pubs, received, spin_until = graph
+    start = 1000_000 * MS
+    clock = driver.create_publisher(Clock, names.CLOCK, qos.CLOCK)
+    assert spin_until(executor, lambda: clock.get_subscription_count())
+    clock.publish(Clock(clock=ns_to_stamp(start)))
+    assert spin_until(executor, lambda: controller.get_clock().now().nanoseconds == start)
+    stamps = [start, start + 1500 * MS]            # trajectory times 0 and 1.5 s
+    for k, stamp in enumerate(stamps):
+        pubs['joints'].publish(_joints(stamp))
+        assert spin_until(executor, lambda: len(received['desired']) > k)
+    assert [stamp_to_ns(m.header.stamp) for m in received['desired']] == stamps
+    later = controller._core.trajectory.sample(1.5)    # the path is moving there
+    np.testing.assert_allclose(received['desired'][1].position, cable_lengths_and_wrench(
+        controller._core.robot, later.position, later.rotation)[0])
+    assert spin_until(executor, lambda: received['diagnostics'])
+    assert stamp_to_ns(received['diagnostics'][-1].header.stamp) == start
