@@ -38,7 +38,7 @@ SAFE_HOLD_AFTER_MS = 10000.0   # ... and before it asks the bridge for safe hold
 #                               own watchdog is what the tests exercise)
 NOMINAL_CEILING_8_N = 100.0   # robot tau_max of cable 8 [N]
 RECOVERY_S = 2.0               # monitor and arbiter: shorter recovery, shorter test
-LOSS_RATIO = 0.05              # the loss rate the core study supports fully (loss_study.py)
+LOSS_RATIO = 0.05              # the loss rate the core study supports fully (bench_loss.py)
 STREAMS = {names.TORQUE_COMMAND: JointState, names.WINCH_JOINT_STATES: JointState,
            names.CABLES_MEASURED: JointState, names.CABLES_DESIRED: JointState,
            names.MANAGEMENT_COMMAND: JointState, names.DESIRED_POSE: PoseStamped,

@@ -1,8 +1,10 @@
 """``cdpr bench``: run benchmark groups and write one JSON object of named figures.
 
 Each group is a ``run() -> dict[str, float]`` function in the package that owns the code it
-measures; this module only dispatches, prints and writes. Figures are measurements, never
-asserts: see the README for the figures and the command that produced them.
+measures, or in this one when it needs the simulated cell (``bench_collision``: the
+cdpr_collision core figures plus the physics suite; ``bench_loss``); this module only
+dispatches, prints and writes. Figures are measurements, never asserts: see the README for
+the figures and the command that produced them.
 """
 
 import argparse
@@ -18,8 +20,8 @@ from cdpr_msgs_py.events import write_json_atomic
 GROUPS = {
     'controller': 'cdpr_control.benchmarks',
     'sim': 'cdpr_hw_bridge.benchmarks',
-    'collision': 'cdpr_collision.benchmarks',
-    'loss': 'cdpr_collision.loss_study',
+    'collision': 'cdpr_bringup.bench_collision',
+    'loss': 'cdpr_bringup.bench_loss',
     'analysis': 'cdpr_bringup.bench_analysis',
     'graph': 'cdpr_bringup.bench_graph',
     'floor': 'cdpr_bringup.bench_floor',

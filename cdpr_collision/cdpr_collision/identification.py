@@ -8,7 +8,8 @@ literally (Fig. 7: the collided cable has the lowest g); `abs` takes the smalles
 to the ideal g(c) = 0). On 200 seeded contacts on the physics simulator at the detection tick
 the composite rule was right 70 % of the time with `signed` and 26 % with `abs` (max-delta_tau
 heuristic 68 %); `abs` wins only on the static synthetic model, where eq. (13) holds exactly
-(benchmarks.identification_suite / identification_accuracy_synthetic).
+(cdpr_bringup.bench_collision.identification_suite /
+benchmarks.identification_accuracy_synthetic).
 
 Composite rule (0-based indices, cables under management excluded from every set):
 - A = the two largest delta_tau, B = the two smallest g (ranked as above), answer = A & B;

@@ -1,21 +1,25 @@
 """Detection and identification against lost sensor messages (issue 7), on cores + physics.
 
-Each seeded contact of `benchmarks._contact_case` runs once on the physics simulator
+Each seeded contact of `bench_collision._contact_case` runs once on the physics simulator
 (management off) and its ticks (t, tau_m, tau_d, unit_d) are kept. For every loss rate p the
 ticks are fed to a fresh default `CollisionMonitor`, except the lost ones: `cables/measured`
 and `cables/desired` are each lost with probability p (seeded, independently), and a tick
 missing either is never paired, so the monitor skips it — what the node does with a sample
 lost on a best-effort stream. A contact counts as detected when `collision_detected` comes
 after the contact start, as identified when the first `cable_identified` names its cable.
-``cdpr bench --only loss`` (or ``python -m cdpr_collision.loss_study``) prints the table.
+``cdpr bench --only loss`` (or ``python -m cdpr_bringup.bench_loss``) prints the table.
 """
 
 import numpy as np
 
-from cdpr_collision.benchmarks import (
+from cdpr_bringup.bench_collision import (
     CONTACT_FOLLOW_S, ROBOT_FILE, _contact_case, _pool, trajectory_from)
+from cdpr_bringup.cell_core import run_cell_inprocess
 from cdpr_collision.monitor_core import CollisionMonitor
+from cdpr_control.controller_core import ControllerCore
 from cdpr_control.robot import load_robot
+from cdpr_hw_bridge.mock_hardware import load_hardware
+from cdpr_msgs_py.scenario import Scenario
 
 LOSS_RATES = (0.0, 0.01, 0.05, 0.10, 0.20, 0.50)
 
@@ -23,11 +27,6 @@ LOSS_RATES = (0.0, 0.01, 0.05, 0.10, 0.20, 0.50)
 def recorded_contact(index: int, seed: int = 0) -> dict:
     """Ticks of seeded contact ``index`` on the physics: cable, start [s], t (N,), tau_m,
     tau_d (N, 8) [N], unit_d (N, 3, 8)."""
-    from cdpr_bringup.cell_core import run_cell_inprocess
-    from cdpr_control.controller_core import ControllerCore
-    from cdpr_hw_bridge.mock_hardware import load_hardware
-    from cdpr_msgs_py.scenario import Scenario
-
     robot = load_robot(ROBOT_FILE)
     t0, contact, _ = _contact_case(index, seed)
     run_seed = seed * 100_003 + index
