@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from ament_index_python.packages import get_package_prefix
 
 from cdpr_bringup.graph_watch import GraphWatcher
 from cdpr_bringup.processes import ProcessGroup, resolve_executable
@@ -72,8 +73,12 @@ def test_every_executable_resolves_like_ros2_run(colcon_install, monkeypatch):
     env = _ros_env(colcon_install)
     monkeypatch.setenv('AMENT_PREFIX_PATH', env['AMENT_PREFIX_PATH'])
     for pkg, exe, _, _ in EXECUTABLES:
-        path = Path(resolve_executable(pkg, exe))
-        assert path == colcon_install / pkg / 'lib' / pkg / exe
+        # ros2 run: the ament index names the package's prefix, the executable is in lib/<pkg>
+        prefix = Path(get_package_prefix(pkg))
+        assert prefix == colcon_install / pkg
+        assert os.access(prefix / 'lib' / pkg / exe, os.X_OK)
+        # the cell runner resolves the same way
+        assert Path(resolve_executable(pkg, exe)) == prefix / 'lib' / pkg / exe
 
 
 @pytest.mark.parametrize('pkg,exe,args,node', EXECUTABLES, ids=[e[1] for e in EXECUTABLES])
