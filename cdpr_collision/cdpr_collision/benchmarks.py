@@ -7,7 +7,6 @@ nominal alarms) need the simulated cell and live in `cdpr_bringup.bench_collisio
 """
 
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -18,12 +17,10 @@ from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_collision.synthetic import contact_residuals
 from cdpr_control.kinematics import cable_geometry, rotation_rpy
 from cdpr_control.robot import load_robot
+from cdpr_msgs_py.paths import resolve_named
 
-ROBOT_FILE = Path(__file__).resolve().parents[2] / 'cdpr_bringup' / 'config' / 'craft.yaml'
-
-
-def _robot_and_geometry(robot_file=ROBOT_FILE):
-    robot = load_robot(robot_file)
+def _robot_and_geometry(robot_file='craft'):
+    robot = load_robot(resolve_named('robot', robot_file))
     position, rotation = robot.initial_position, rotation_rpy(robot.initial_rpy)
     return robot, position, rotation, cable_geometry(robot, position, rotation)
 

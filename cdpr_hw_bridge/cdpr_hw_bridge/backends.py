@@ -88,7 +88,8 @@ class SimBackend:
 
 
 def build_simulator(robot_file: str, hardware_file: str, scenario_file: str, seed: int):
-    """Load robot, mock hardware and scenario; return (CraftSimulator, Scenario).
+    """Load robot, mock hardware ('' = the package's default) and scenario; return
+    (CraftSimulator, Scenario).
 
     seed < 0 takes the scenario's seed.
     """

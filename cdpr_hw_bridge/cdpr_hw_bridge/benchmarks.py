@@ -1,16 +1,13 @@
 """Benchmarks of the mock-hardware physics: figures returned, never asserted on time."""
 
 import time
-from pathlib import Path
 
 import numpy as np
 
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_hw_bridge.physics import CraftSimulator
-
-ROBOT_FILE = Path(__file__).resolve().parents[2] / 'cdpr_bringup' / 'config' / 'craft.yaml'
-
+from cdpr_msgs_py.paths import resolve_named
 
 class _Scenario:
     """A scenario with one contact active for most of the benchmark (the costlier tick)."""
@@ -25,7 +22,7 @@ class _Scenario:
 
 def run(ticks: int = 3000) -> dict:
     """Wall time of one 1 ms `CraftSimulator.step` (all substeps, sensors, contact) [us]."""
-    robot = load_robot(ROBOT_FILE)
+    robot = load_robot(resolve_named('robot', 'craft'))
     hardware = load_hardware()
     sim = CraftSimulator(robot, hardware, _Scenario())
     first = sim.reset()

@@ -202,10 +202,9 @@ class HwBridgeNode(LifecycleNode):
             self._lockstep = p['time_mode'] == 'lockstep'
             duration = p['duration']
             if p['backend'] == 'sim':
-                hardware = p['hardware_file'] or str(
-                    config_file('cdpr_hw_bridge', 'mock_hardware.yaml'))
                 simulator, scenario = build_simulator(
-                    robot_file, hardware, str(resolve_named('scenario', p['scenario_file'])),
+                    robot_file, p['hardware_file'],
+                    str(resolve_named('scenario', p['scenario_file'])),
                     p['seed'])
                 self._backend = SimBackend(simulator)
                 duration = duration or scenario.duration

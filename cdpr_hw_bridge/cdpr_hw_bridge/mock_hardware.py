@@ -10,11 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cdpr_msgs_py.paths import config_file
 from cdpr_msgs_py.yaml_fields import (
     get_int, get_mapping, get_number, get_vector, load_yaml_mapping, reject_unknown_keys)
-
-DEFAULT_PATH = Path(__file__).resolve().parents[1] / 'config' / 'mock_hardware.yaml'
-
 
 @dataclasses.dataclass(frozen=True)
 class HardwareConfig:
@@ -60,9 +58,10 @@ class HardwareConfig:
 _SECTIONS = ('integration', 'model_error', 'payload', 'drive', 'sensors', 'hand')
 
 
-def load_hardware(path=DEFAULT_PATH) -> HardwareConfig:
-    """Load and validate a mock-hardware YAML; every section and key is required."""
-    doc = load_yaml_mapping(Path(path))
+def load_hardware(path=None) -> HardwareConfig:
+    """Load and validate a mock-hardware YAML (default: the package's
+    config/mock_hardware.yaml); every section and key is required."""
+    doc = load_yaml_mapping(Path(path) if path else config_file('cdpr_hw_bridge', 'mock_hardware.yaml'))
     reject_unknown_keys(doc, _SECTIONS, '')
     integ, err, pay, drive, sens, hand = (get_mapping(doc, name, '') for name in _SECTIONS)
     reject_unknown_keys(integ, ('substeps', 'cable_damping_s'), 'integration')

@@ -10,6 +10,7 @@ from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.mock_hardware import HardwareConfig, load_hardware
 from cdpr_hw_bridge.physics import CraftSimulator
 from cdpr_hw_bridge.winch import WinchBank
+from cdpr_msgs_py.paths import config_file
 from cdpr_msgs_py.yaml_fields import ConfigError
 
 ROBOT_FILE = Path(__file__).resolve().parents[2] / 'cdpr_bringup' / 'config' / 'craft.yaml'
@@ -280,7 +281,7 @@ def test_drive_is_transparent_while_the_motor_carries_the_cable(robot, hardware)
 
 
 def test_hardware_yaml_errors_name_the_field(tmp_path):
-    text = Path(load_hardware.__defaults__[0]).read_text()
+    text = config_file('cdpr_hw_bridge', 'mock_hardware.yaml').read_text()
     bad = tmp_path / 'bad.yaml'
     bad.write_text(text.replace('substeps: 2', 'substeps: 0'))
     with pytest.raises(ConfigError, match='integration.substeps'):
