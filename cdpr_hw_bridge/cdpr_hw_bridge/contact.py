@@ -45,29 +45,59 @@ def active_contact(contacts, t: float):
     return -1, 0.0
 
 
+def _components(vector) -> list:
+    """The three components of a 3-vector (array or sequence) as Python floats.
+
+    The contact geometry is scalar maths on 3-vectors: Python floats give the same IEEE
+    results as NumPy's element-wise operations and its 3-element dot products (summed in
+    order), at a fraction of the per-call cost.
+    """
+    return vector.tolist() if isinstance(vector, np.ndarray) else [float(x) for x in vector]
+
+
+def _norm(x: float, y: float, z: float) -> float:
+    """Euclidean norm of (x, y, z) (NumPy's in-order 3-element sum)."""
+    return math.sqrt(x * x + y * y + z * z)
+
+
+def distance(a, b) -> float:
+    """|b - a| [m] of two points (3,)."""
+    (ax, ay, az), (bx, by, bz) = _components(a), _components(b)
+    return _norm(bx - ax, by - ay, bz - az)
+
+
 def push_normal(anchor, leave, direction) -> np.ndarray:
     """Unit push direction: `direction` (3,) with its component along the cable B-L removed."""
-    axis = leave - anchor
-    axis = axis / max(math.sqrt(axis @ axis), _TINY)
-    normal = direction - (direction @ axis) * axis
-    norm = math.sqrt(normal @ normal)
+    (bx, by, bz), (lx, ly, lz) = _components(anchor), _components(leave)
+    dx, dy, dz = _components(direction)
+    ax, ay, az = lx - bx, ly - by, lz - bz
+    scale = max(_norm(ax, ay, az), _TINY)
+    ax, ay, az = ax / scale, ay / scale, az / scale
+    along = dx * ax + dy * ay + dz * az
+    nx, ny, nz = dx - along * ax, dy - along * ay, dz - along * az
+    norm = _norm(nx, ny, nz)
     if norm < 1e-9:
         raise ValueError('direction: parallel to the cable, no push component is left')
-    return normal / norm
+    return np.array([nx / norm, ny / norm, nz / norm])
 
 
 def contact_geometry(anchor, leave, position: float, normal, depth: float) -> ContactGeometry:
     """Two-segment geometry of the cable B-L pushed at fraction `position` by `depth` [m]."""
-    point = anchor + position * (leave - anchor) + depth * normal
-    to_anchor = anchor - point
-    to_leave = leave - point
-    len_a = math.sqrt(to_anchor @ to_anchor)
-    len_l = math.sqrt(to_leave @ to_leave)
-    straight = leave - anchor
-    extra = len_a + len_l - math.sqrt(straight @ straight)
-    e_pb = to_anchor / max(len_a, _TINY)
-    e_pl = to_leave / max(len_l, _TINY)
-    return ContactGeometry(point, -e_pb, e_pb + e_pl, max(extra, 0.0))
+    (bx, by, bz), (lx, ly, lz) = _components(anchor), _components(leave)
+    nx, ny, nz = _components(normal)
+    px = bx + position * (lx - bx) + depth * nx
+    py = by + position * (ly - by) + depth * ny
+    pz = bz + position * (lz - bz) + depth * nz
+    ax, ay, az = bx - px, by - py, bz - pz             # P -> B
+    qx, qy, qz = lx - px, ly - py, lz - pz             # P -> L
+    len_a, len_l = _norm(ax, ay, az), _norm(qx, qy, qz)
+    extra = len_a + len_l - _norm(lx - bx, ly - by, lz - bz)
+    scale_a, scale_l = max(len_a, _TINY), max(len_l, _TINY)
+    ax, ay, az = ax / scale_a, ay / scale_a, az / scale_a
+    qx, qy, qz = qx / scale_l, qy / scale_l, qz / scale_l
+    point, unit_platform, unit_sum = np.array(
+        [[px, py, pz], [-ax, -ay, -az], [ax + qx, ay + qy, az + qz]])
+    return ContactGeometry(point, unit_platform, unit_sum, max(extra, 0.0))
 
 
 def extra_length_and_slope(free_length: float, position: float, depth: float):

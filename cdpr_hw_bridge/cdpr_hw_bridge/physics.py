@@ -23,7 +23,7 @@ from scipy.optimize import minimize
 
 from cdpr_control.kinematics import cable_geometry, cable_lengths_and_wrench, rotation_rpy
 from cdpr_hw_bridge.contact import (
-    active_contact, contact_geometry, depth_for_force, push_normal)
+    active_contact, contact_geometry, depth_for_force, distance, push_normal)
 from cdpr_hw_bridge.mock_hardware import true_robot
 from cdpr_hw_bridge.sensors import DynamometerFaults, Dynamometers, Encoders
 from cdpr_hw_bridge.winch import WinchBank
@@ -231,9 +231,8 @@ class CraftSimulator:
         contact = self.contacts[index]
         c = contact.cable - 1
         anchor, leave = geometry.anchors_world[c], geometry.leave_points[c]
-        normal = push_normal(anchor, leave, np.asarray(contact.direction, dtype=float))
-        straight = leave - anchor
-        free_length = math.sqrt(straight @ straight)     # np.linalg.norm's sum, no wrapper
+        normal = push_normal(anchor, leave, contact.direction)
+        free_length = distance(anchor, leave)
         max_depth = self.config.max_depth_fraction * free_length
         if contact.depth is not None:
             depth = min(level * contact.depth, max_depth)
