@@ -28,10 +28,16 @@ import numpy as np
 
 
 class WinchBank:
-    """Eight winch drums with saturated torque input; state `angle` and `rate` (8,)."""
+    """Eight winch drums with saturated torque input; state `angle` and `rate` (8,).
+
+    Scalar parameters are also kept as arrays over the drums: on arrays of 8 an array-array
+    ufunc costs about two thirds of a scalar-array one (NumPy's scalar conversion), for the
+    same IEEE results.
+    """
 
     def __init__(self, robot, config):
         """`robot`: the true RobotParams; `config`: a HardwareConfig (drive parameters)."""
+        n = robot.num_cables
         self.drum_radius = np.array(robot.drum_radius)
         self.inertia = np.array(robot.motor_inertia)
         self.coulomb = np.array(robot.coulomb_friction)
@@ -41,15 +47,21 @@ class WinchBank:
         self.overhaul_threshold = config.overhaul_threshold_nm
         self.release_torque = config.release_torque_nm
         self.engagement_ramp = config.engagement_ramp_nm
-        self.angle = np.zeros(robot.num_cables)
-        self.rate = np.zeros(robot.num_cables)
+        self.angle = np.zeros(n)
+        self.rate = np.zeros(n)
         self._lower_limit = -self.torque_limit
+        self._zero, self._one = np.zeros(n), np.ones(n)
+        self._brake_damping = np.full(n, self.brake_damping)            # [N m s/rad]
+        self._overhaul_threshold = np.full(n, self.overhaul_threshold)  # [N m]
+        self._release_torque = np.full(n, self.release_torque)          # [N m]
+        self._ramp = np.full(n, self.engagement_ramp)                   # [N m]
         self._h = None
 
     def _set_substep(self, h: float) -> None:
         """Per-substep constants of the drums for substep `h` [s] (computed once per `h`)."""
         inertia = self.inertia
         self._h = h
+        self._h_array = np.full(inertia.shape, h)
         self._tension_step = h * self.drum_radius / inertia
         self._stick = h * self.coulomb / inertia
         self._winding_factor = 1.0 / (1.0 + h * self.viscous / inertia)
@@ -60,12 +72,17 @@ class WinchBank:
         return np.minimum(np.maximum(torque, self._lower_limit), self.torque_limit)
 
     def brake_engagement(self, applied, tension) -> np.ndarray:
-        """Backdrive brake engagement a in [0, 1] from motor torque [N m] and tension [N]."""
-        ramp = self.engagement_ramp
-        overhauled = (self.drum_radius * tension - applied - self.overhaul_threshold) / ramp
-        released = (self.release_torque - applied) / ramp
-        holding = np.minimum(np.maximum(applied / ramp + 1.0, 0.0), 1.0)
-        return np.minimum(np.maximum(np.maximum(overhauled, released), 0.0), 1.0) * holding
+        """Backdrive brake engagement a in [0, 1] from motor torque [N m] and tension [N].
+
+        a = clip(max(overhaul, release) / ramp, 0, 1) * clip(applied / ramp + 1, 0, 1); the
+        larger excess is divided once (a positive divisor keeps the order: the same bytes).
+        """
+        zero, one, ramp = self._zero, self._one, self._ramp
+        overhauled = self.drum_radius * tension - applied - self._overhaul_threshold
+        released = self._release_torque - applied
+        excess = np.maximum(overhauled, released) / ramp
+        holding = np.minimum(np.maximum(applied / ramp + one, zero), one)
+        return np.minimum(np.maximum(excess, zero), one) * holding
 
     def begin_tick(self, applied, tension, h: float) -> None:
         """Fix the tick's motor torque `applied` [N m] (saturated) and substep `h` [s].
@@ -74,15 +91,20 @@ class WinchBank:
         """
         if h != self._h:
             self._set_substep(h)
-        inertia = self.inertia
-        self._drive_step = h * applied / inertia
-        engaged = self.viscous + self.brake_damping * self.brake_engagement(applied, tension)
-        self._unwinding_factor = 1.0 / (1.0 + h * engaged / inertia)
+        inertia, h_array = self.inertia, self._h_array
+        self._drive_step = h_array * applied / inertia
+        engaged = self.viscous + self._brake_damping * self.brake_engagement(applied, tension)
+        self._unwinding_factor = self._one / (self._one + h_array * engaged / inertia)
 
     def substep(self, tension) -> None:
-        """Advance the drums by one substep under the cable `tension` (8,) [N]."""
+        """Advance the drums by one substep under the cable `tension` (8,) [N].
+
+        Stick-slip: the free rate loses `stick` towards 0 (sign kept, 0 inside the band),
+        then the unwinding (< 0) or winding factor applies; written as the sum of the
+        unwinding and winding parts, one of them 0 (np.where's result, cheaper).
+        """
         free = self.rate + self._drive_step - self._tension_step * tension
-        slipped = np.sign(free) * np.maximum(np.abs(free) - self._stick, 0.0)
-        self.rate = slipped * np.where(slipped < 0.0, self._unwinding_factor,
-                                       self._winding_factor)
-        self.angle += self._h * self.rate
+        zero, stick = self._zero, self._stick
+        self.rate = (np.minimum(free + stick, zero) * self._unwinding_factor
+                     + np.maximum(free - stick, zero) * self._winding_factor)
+        self.angle += self._h_array * self.rate
