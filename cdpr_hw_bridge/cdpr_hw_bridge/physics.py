@@ -146,6 +146,11 @@ class CraftSimulator:
         # the translational block of the inverse mass matrix when the CoM is at the origin
         self._inverse_mass_template = np.zeros((6, 6))
         self._inverse_mass_template[:3, :3] = np.eye(3) / self.robot.mass
+        # substep h [s], cable damping [s] and 0 as arrays: array-array ufuncs on the tick path
+        self._h = self.dt / hardware_config.substeps
+        self._h6, self._h8 = np.full(6, self._h), np.full(self.robot.num_cables, self._h)
+        self._damping = np.full(self.robot.num_cables, hardware_config.cable_damping_s)
+        self._zero8 = np.zeros(self.robot.num_cables)
         self.reset()
 
     # --- state -----------------------------------------------------------------------------
@@ -273,32 +278,30 @@ class CraftSimulator:
 
     def _integrate(self, lengths, wrench) -> None:
         """`substeps` symplectic-Euler substeps of platform, cables and drums over one tick."""
-        substeps = self.config.substeps
-        h = self.dt / substeps
+        h6, h8, zero = self._h6, self._h8, self._zero8
         inverse_mass, bias = self._mass_matrix()
         accel_per_tension = inverse_mass @ wrench                    # (6, 8)
         free_accel = inverse_mass @ (self._static_load() - bias)     # (6,)
-        wrench_t = wrench.T
-        es, zero_length, drum = self._es, self._zero_length, self._drum
-        damping = self.config.cable_damping_s
+        rate_map = -wrench.T        # l_dot = rate_map @ v; negated once, the same bytes
+        es, zero_length, drum, damping = self._es, self._zero_length, self._drum, self._damping
         winches = self.winches
-        winches.begin_tick(self.applied, self.tension, h)
+        winches.begin_tick(self.applied, self.tension, self._h)
         v = self.v
         length = lengths
-        length_rate = -(wrench_t @ v)
+        length_rate = rate_map @ v
         displacement = np.zeros(6)
-        for _ in range(substeps):
+        for _ in range(self.config.substeps):
             unstretched = zero_length - drum * winches.angle
             stretch = length - unstretched
             tension = es * (stretch + damping * (length_rate + drum * winches.rate)) / unstretched
-            tension = np.maximum(tension, 0.0) * (stretch > 0.0)
+            tension = np.maximum(tension, zero) * (stretch > zero)
             winches.substep(tension)
-            v = v + h * (accel_per_tension @ tension + free_accel)
-            length_rate = -(wrench_t @ v)
-            length = length + h * length_rate
-            displacement += h * v
+            v = v + h6 * (accel_per_tension @ tension + free_accel)
+            length_rate = rate_map @ v
+            length = length + h8 * length_rate
+            displacement += h6 * v
         unstretched = zero_length - drum * winches.angle
-        self.tension = np.maximum(es * (length - unstretched) / unstretched, 0.0)
+        self.tension = np.maximum(es * (length - unstretched) / unstretched, zero)
         self.v = v
         self.p = self.p + displacement[:3]
         self.R = _rotation_from_vector(displacement[3:]) @ self.R
