@@ -137,20 +137,20 @@ class Trajectory:
         cy, sy = math.cos(yaw), math.sin(yaw)
         r_dot, p_dot, y_dot = s_dot * d_roll, s_dot * d_pitch, s_dot * d_yaw
         r_dd, p_dd, y_dd = s_ddot * d_roll, s_ddot * d_pitch, s_ddot * d_yaw
-        twist = np.array([
+        # One array for the five fields (views of it): one NumPy construction per sample.
+        values = np.array([
+            x0 + s * dx, y0 + s * dy, z0 + s * dz,
+            cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+            -sp, cp * sr, cp * cr,
+            roll, pitch, yaw,
             s_dot * dx, s_dot * dy, s_dot * dz,
-            cy * cp * r_dot - sy * p_dot, sy * cp * r_dot + cy * p_dot, -sp * r_dot + y_dot])
-        twist_rate = np.array([
+            cy * cp * r_dot - sy * p_dot, sy * cp * r_dot + cy * p_dot, -sp * r_dot + y_dot,
             s_ddot * dx, s_ddot * dy, s_ddot * dz,
             cy * cp * r_dd - sy * p_dd - (sy * cp * y_dot + cy * sp * p_dot) * r_dot
             - cy * y_dot * p_dot,
             sy * cp * r_dd + cy * p_dd + (cy * cp * y_dot - sy * sp * p_dot) * r_dot
             - sy * y_dot * p_dot,
             -sp * r_dd + y_dd - cp * p_dot * r_dot])
-        rotation = np.array([
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr]])
-        position = np.array([x0 + s * dx, y0 + s * dy, z0 + s * dz])
-        return TrajectorySample(position, rotation, np.array([roll, pitch, yaw]), twist,
-                                twist_rate)
+        return TrajectorySample(values[0:3], values[3:12].reshape(3, 3), values[12:15],
+                                values[15:21], values[21:27])
