@@ -25,6 +25,8 @@ class InverseDynamics:
         self._inertia = np.array(robot.inertia)
         self._com = np.array(robot.center_of_mass)
         self._weight = robot.mass * np.array(robot.gravity)
+        self._weight_floats = self._weight.tolist()
+        self._inertia_scalar = float(self._inertia[0, 0])
         self._com_at_origin = not np.any(self._com)
         # Isotropic inertia about a CoM at the origin: R I R^T = I and w x (I w) = 0.
         self._isotropic = (self._com_at_origin
@@ -32,13 +34,15 @@ class InverseDynamics:
 
     def required_wrench(self, rotation, twist, twist_rate, external_wrench=None) -> np.ndarray:
         """Cable wrench w_ext (6,) [N, N m] for R (3, 3), v (6,), v_dot (6,), w_e (6,) or None."""
-        wrench = np.empty(6)
-        if self._isotropic:
-            wrench[:3] = self._mass * twist_rate[:3] - self._weight
-            wrench[3:] = self._inertia[0, 0] * twist_rate[3:]
+        if self._isotropic:    # Python floats: cheaper than NumPy calls on 3-vectors
+            mass, inertia, (wx, wy, wz) = self._mass, self._inertia_scalar, self._weight_floats
+            ax, ay, az, alpha_x, alpha_y, alpha_z = twist_rate.tolist()
+            wrench = np.array([mass * ax - wx, mass * ay - wy, mass * az - wz,
+                               inertia * alpha_x, inertia * alpha_y, inertia * alpha_z])
             if external_wrench is not None:
                 wrench -= external_wrench
             return wrench
+        wrench = np.empty(6)
         omega = twist[3:]
         inertia_o = rotation @ self._inertia @ rotation.T
         if self._com_at_origin:
