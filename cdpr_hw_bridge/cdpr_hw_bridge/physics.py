@@ -52,15 +52,20 @@ def _skew(x) -> np.ndarray:
     return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
 
 
+def _cross_xyz(a, b) -> tuple:
+    """Cross product of two 3-sequences of Python floats, as a tuple of floats."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+
+
 def _cross(a, b) -> np.ndarray:
     """Cross product of two 3-vectors (cheaper than np.cross for one pair).
 
     The components are taken as Python floats: the same IEEE products as NumPy's scalars at a
     fraction of their cost.
     """
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+    return np.array(_cross_xyz(a.tolist(), b.tolist()))
 
 
 def _rotation_from_vector(theta) -> np.ndarray:
@@ -141,6 +146,9 @@ class CraftSimulator:
         self._com_at_origin = not np.any(self.robot.center_of_mass)
         self._inverse_inertia = np.linalg.inv(self.robot.inertia)
         self._weight = self.robot.mass * self.robot.gravity           # (3,) [N], `world`
+        # the 3-vectors of the static load as Python floats (its scalar maths)
+        self._weight_xyz, self._feed_xyz = self._weight.tolist(), self._feed.tolist()
+        self._gravity_xyz = np.asarray(self.robot.gravity, dtype=float).tolist()
         self._payload_per_hanging_m = (hardware_config.payload_linear_density_kg_per_m
                                        * hardware_config.payload_carried_fraction)  # [kg/m]
         # the translational block of the inverse mass matrix when the CoM is at the origin
@@ -188,18 +196,23 @@ class CraftSimulator:
         return self.tick * self.dt
 
     def _static_load(self) -> np.ndarray:
-        """External wrench (6,) on the platform about its origin: gravity + payload, `world`."""
-        robot = self.robot
-        com = self.R @ robot.center_of_mass
-        weight = self._weight
-        attach = self.R @ self._attach
-        offset = self._feed - (self.p + attach)
-        hanging = math.sqrt(offset @ offset)
-        payload = (self._payload_per_hanging_m * hanging) * robot.gravity
-        load = np.empty(6)
-        load[:3] = weight + payload
-        load[3:] = _cross(com, weight) + _cross(attach, payload)
-        return load
+        """External wrench (6,) on the platform about its origin: gravity + payload, `world`.
+
+        The 3-vector maths in Python floats (NumPy's element-wise IEEE results and its in-order
+        3-element dot); the rotations stay NumPy matrix products.
+        """
+        attach = (self.R @ self._attach).tolist()
+        offset = [f - (p + a) for f, p, a in zip(self._feed_xyz, self.p.tolist(), attach)]
+        hanging = math.sqrt(offset[0] * offset[0] + offset[1] * offset[1]
+                            + offset[2] * offset[2])
+        carried = self._payload_per_hanging_m * hanging                # [kg]
+        payload = [carried * g for g in self._gravity_xyz]
+        force = [w + f for w, f in zip(self._weight_xyz, payload)]
+        moment = _cross_xyz(attach, payload)
+        if not self._com_at_origin:     # (R c) x weight, exactly 0 with the CoM at the origin
+            com = (self.R @ self.robot.center_of_mass).tolist()
+            moment = [w + m for w, m in zip(_cross_xyz(com, self._weight_xyz), moment)]
+        return np.array([*force, *moment])
 
     # --- one tick ---------------------------------------------------------------------------
     def step(self, torque) -> SimMeasurement:
@@ -308,15 +321,20 @@ class CraftSimulator:
 
     # --- sensors ----------------------------------------------------------------------------
     def _measure(self) -> SimMeasurement:
+        """The measurement of the current tick.
+
+        State the next tick reads (pose, twist, tensions, encoder state) is copied; the applied
+        torque and the contact arrays are fresh arrays of this tick, handed out as they are.
+        """
         q, q_dot = self.encoders.read(self.winches.angle) if self.tick else (
             self.encoders.last_angle.copy(), np.zeros(self.robot.num_cables))
         cable, force, point = self._contact
         return SimMeasurement(
             t=self.t, stamp_ns=self.tick * round(self.dt * 1e9), q=q, q_dot=q_dot,
-            applied_torque=self.applied.copy(),
+            applied_torque=self.applied,
             cable_lengths=self.nominal.zero_angle_length - self.nominal.drum_radius * q,
             tension_measured=self.dynamometer_faults.apply(
                 self.tick, self.dynamometers.read(self.tension)),
             tension_true=self.tension.copy(), p=self.p.copy(), R=self.R.copy(),
-            twist=self.v.copy(), contact_cable=cable, contact_force=force.copy(),
-            contact_point=point.copy())
+            twist=self.v.copy(), contact_cable=cable, contact_force=force,
+            contact_point=point)

@@ -35,20 +35,29 @@ class Encoders:
         """Start from `angle` (8,) at rest; returns the quantised angle."""
         self.last_angle = self.quantise(angle)
         self.rate = np.zeros_like(self.last_angle)
+        # the scalars of `read` as arrays of the angle's shape (array-array ufuncs: 1 kHz path)
+        shape = self.last_angle.shape
+        self._resolution = np.full(shape, self.resolution)
+        self._dt, self._smoothing = np.full(shape, self.dt), np.full(shape, self.smoothing)
         return self.last_angle.copy()
 
     def quantise(self, angle) -> np.ndarray:
         """Angle rounded to whole encoder counts [rad]."""
-        # rint: np.round's result for 0 decimals (half to even) without its Python wrapper
-        return np.rint(np.asarray(angle) / self.resolution) * self.resolution
+        return _quantised(np.asarray(angle), self.resolution)
 
     def read(self, angle):
-        """(quantised angle, filtered rate) for the true `angle` (8,) at this tick."""
-        measured = self.quantise(angle)
-        raw_rate = (measured - self.last_angle) / self.dt
-        self.rate = self.rate + self.smoothing * (raw_rate - self.rate)
+        """(quantised angle, filtered rate) of the true `angle` (8,) at this tick (after reset)."""
+        measured = _quantised(angle, self._resolution)
+        raw_rate = (measured - self.last_angle) / self._dt
+        self.rate = self.rate + self._smoothing * (raw_rate - self.rate)
         self.last_angle = measured
         return measured.copy(), self.rate.copy()
+
+
+def _quantised(angle: np.ndarray, resolution) -> np.ndarray:
+    """`angle` [rad] rounded to whole multiples of `resolution` [rad] (scalar or array)."""
+    # rint: np.round's result for 0 decimals (half to even) without its Python wrapper
+    return np.rint(angle / resolution) * resolution
 
 
 class Dynamometers:
