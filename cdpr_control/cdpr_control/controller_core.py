@@ -76,7 +76,6 @@ class ControllerCore:
         self._negative_tension_rate_limit = -self._tension_rate_limit
         self._zeros = np.zeros(8)
         self._zero_length = np.array(robot.zero_angle_length)
-        self._tau_min = np.array(robot.tension_min)
         self._tau_max = np.array(robot.tension_max)
         self._nominal_delta = np.zeros(8)
         self._nominal_factor = np.ones(8)
@@ -106,15 +105,15 @@ class ControllerCore:
             raise ControllerInputError(f't: must be finite, got {t}')
         q = _checked(q, 'q')
         q_dot = _checked(q_dot, 'q_dot')
-        if mgmt is None:
-            delta_q, factor, tau_max = self._nominal_delta, self._nominal_factor, self._tau_max
+        if mgmt is None:    # the robot's tension bounds (the distributor's default)
+            delta_q, factor, tau_max = self._nominal_delta, self._nominal_factor, None
         else:
             delta_q, factor = mgmt.delta_q, mgmt.feedback_factor
             tau_max = np.minimum(mgmt.tau_max, self._tau_max)
         sample = self.trajectory.sample(t)
         l_d, wrench = cable_lengths_and_wrench(self.robot, sample.position, sample.rotation)
         w_ext = self._dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
-        tda = self._distributor.distribute(wrench, w_ext, self._tau_min, tau_max)
+        tda = self._distributor.distribute(wrench, w_ext, None, tau_max)
         tau_d = tda.tensions
         shortening = sample.twist @ wrench          # -l_dot_d = W^T v_d
         l_dot_d = -shortening

@@ -40,6 +40,8 @@ _all = np.logical_and.reduce
 _LAMBDA_REGULARISATION = 1e-9
 _REGULARISATION_2X2 = _LAMBDA_REGULARISATION * np.eye(_KERNEL)
 _NEWTON_ITERATIONS = 50
+_ZERO_LAMBDA = np.zeros(_KERNEL)
+_ZERO_LAMBDA.setflags(write=False)
 _SOLVED = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 
 
@@ -89,6 +91,10 @@ class TensionDistributor:
         self._floor_weight = float(floor_weight)
         self._lowered_ceiling_weight = float(lowered_ceiling_weight)
         self._tolerance = float(tolerance)
+        # The robot's bounds (finite: RobotParams) and their tolerance band, built once.
+        for bound in (self._tau_min, self._tau_max):
+            bound.setflags(write=False)
+        self._robot_bands = (self._tau_min - self._tolerance, self._tau_max + self._tolerance)
         self._kernel = None
         self._lam = np.zeros(_KERNEL)
         self._tensions = np.clip(np.zeros(_NUM), self._tau_min, self._tau_max)
@@ -148,19 +154,25 @@ class TensionDistributor:
         tau_min, tau_max (8,) [N] default to the robot's bounds (per call, e.g. the management
         command's tau_max).
         """
-        tau_min = self._tau_min if tau_min is None else tau_min
-        tau_max = self._tau_max if tau_max is None else tau_max
+        tol = self._tolerance
+        if tau_min is None and tau_max is None:
+            tau_min, tau_max = self._tau_min, self._tau_max
+            (floor, ceiling), bounds_finite = self._robot_bands, True
+        else:
+            tau_min = self._tau_min if tau_min is None else tau_min
+            tau_max = self._tau_max if tau_max is None else tau_max
+            floor, ceiling = tau_min - tol, tau_max + tol
+            bounds_finite = math.isfinite(_add_reduce(tau_min) + _add_reduce(tau_max))
         try:
             tau0, kernel = self._particular_and_kernel(wrench_matrix, w_ext)
         except (np.linalg.LinAlgError, ValueError):
             return self._fallback()
-        if not math.isfinite(_add_reduce(tau0) + _add_reduce(kernel, axis=None)
-                             + _add_reduce(tau_min) + _add_reduce(tau_max)):
+        if not (bounds_finite
+                and math.isfinite(_add_reduce(tau0) + _add_reduce(kernel, axis=None))):
             return self._fallback()
         self._kernel = kernel
-        tol = self._tolerance
-        if _all(tau0 >= tau_min - tol) and _all(tau0 <= tau_max + tol):
-            return self._accept(tau0, kernel, np.zeros(_KERNEL), 0.0)
+        if _all(tau0 >= floor) and _all(tau0 <= ceiling):
+            return self._accept(tau0, kernel, _ZERO_LAMBDA, 0.0)
         if not self._was_relaxed and _all(tau_min <= tau_max):
             lam = self._solve_qp(tau0, kernel, tau_min, tau_max)
             if lam is not None:
