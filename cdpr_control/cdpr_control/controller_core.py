@@ -77,8 +77,6 @@ class ControllerCore:
         self._zeros = np.zeros(8)
         self._zero_length = np.array(robot.zero_angle_length)
         self._tau_max = np.array(robot.tension_max)
-        self._nominal_delta = np.zeros(8)
-        self._nominal_factor = np.ones(8)
         self._previous = None   # (t, tau_d, q_dot_d) of the last tick
 
     @property
@@ -105,8 +103,8 @@ class ControllerCore:
             raise ControllerInputError(f't: must be finite, got {t}')
         q = _checked(q, 'q')
         q_dot = _checked(q_dot, 'q_dot')
-        if mgmt is None:    # the robot's tension bounds (the distributor's default)
-            delta_q, factor, tau_max = self._nominal_delta, self._nominal_factor, None
+        if mgmt is None:    # no delta_q, factor 1, the robot's tension bounds (the defaults)
+            delta_q = factor = tau_max = None
         else:
             delta_q, factor = mgmt.delta_q, mgmt.feedback_factor
             tau_max = np.minimum(mgmt.tau_max, self._tau_max)
@@ -133,7 +131,8 @@ class ControllerCore:
             q_dot_d = rigid_rate
             q_ddot_d = self._zeros
         self._previous = (t, tau_d, rigid_rate)
-        q_d = q_d + delta_q
+        if delta_q is not None:
+            q_d = q_d + delta_q
         command = self._joints.step(q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, factor)
         return ControllerOutput(
             command.torque, l_d, l_dot_d, tau_d, q_d, q_dot_d, sample.position, sample.rotation,

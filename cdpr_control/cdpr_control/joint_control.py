@@ -102,18 +102,29 @@ class JointController:
         self._integral[:] = 0.0
 
     def step(self, q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, feedback_factor) -> JointCommand:
-        """Torque for desired angles [rad], rates [rad/s], accelerations [rad/s^2], tau_d [N]."""
+        """Torque for desired angles [rad], rates [rad/s], accelerations [rad/s^2], tau_d [N].
+
+        `feedback_factor` (8,) in [0, 1], or None for all 1 (the nominal command: the same
+        numbers without the products by 1).
+        """
         gains = self.gains
         error = q_d - q
-        increment = error * (self.dt * feedback_factor)
+        if feedback_factor is None:
+            increment = error * self.dt
+        else:
+            increment = error * (self.dt * feedback_factor)
         integral = np.minimum(np.maximum(self._integral + increment,
                                          self._negative_integral_bound), self._integral_bound)
         q_ddot_cmd = (q_ddot_d + gains.kd * (q_dot_d - q_dot) + gains.kp * error
                       + gains.ki * integral)
         friction = self._coulomb * np.sign(q_dot_d) + self._viscous * q_dot_d
         gamma_c = self._inertia * q_ddot_cmd + friction
-        raw = self._drum * tau_d + feedback_factor * gamma_c
-        if gains.kr > 0.0 and _min_reduce(feedback_factor) < 1.0:    # some cable is faded
+        if feedback_factor is None:
+            raw = self._drum * tau_d + gamma_c
+        else:
+            raw = self._drum * tau_d + feedback_factor * gamma_c
+        if (feedback_factor is not None and gains.kr > 0.0
+                and _min_reduce(feedback_factor) < 1.0):    # some cable is faded
             behind_payout = np.minimum(error, 0.0)
             gamma_follow = self._inertia * (gains.kr * (q_dot_d - q_dot)
                                             + 0.25 * gains.kr ** 2 * behind_payout) + friction
