@@ -307,7 +307,7 @@ class CraftSimulator:
             unstretched = zero_length - drum * winches.angle
             stretch = length - unstretched
             tension = es * (stretch + damping * (length_rate + drum * winches.rate)) / unstretched
-            tension = np.maximum(tension, zero) * (stretch > zero)
+            tension = np.maximum(tension, zero) * np.heaviside(stretch, zero)   # 0 when slack
             winches.substep(tension)
             v = v + h6 * (accel_per_tension @ tension + free_accel)
             length_rate = rate_map @ v
