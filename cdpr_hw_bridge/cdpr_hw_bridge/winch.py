@@ -75,14 +75,16 @@ class WinchBank:
         """Backdrive brake engagement a in [0, 1] from motor torque [N m] and tension [N].
 
         a = clip(max(overhaul, release) / ramp, 0, 1) * clip(applied / ramp + 1, 0, 1); the
-        larger excess is divided once (a positive divisor keeps the order: the same bytes).
+        larger excess is divided once (a positive divisor keeps the order: the same bytes). The
+        holding factor is exactly 1 where `applied` >= 0: skipped when it is 1 on every drum.
         """
         zero, one, ramp = self._zero, self._one, self._ramp
         overhauled = self.drum_radius * tension - applied - self._overhaul_threshold
         released = self._release_torque - applied
-        excess = np.maximum(overhauled, released) / ramp
-        holding = np.minimum(np.maximum(applied / ramp + one, zero), one)
-        return np.minimum(np.maximum(excess, zero), one) * holding
+        engagement = np.minimum(np.maximum(np.maximum(overhauled, released) / ramp, zero), one)
+        if np.minimum.reduce(applied) >= 0.0:
+            return engagement
+        return engagement * np.minimum(np.maximum(applied / ramp + one, zero), one)
 
     def begin_tick(self, applied, tension, h: float) -> None:
         """Fix the tick's motor torque `applied` [N m] (saturated) and substep `h` [s].
