@@ -151,9 +151,10 @@ class CraftSimulator:
         self._gravity_xyz = np.asarray(self.robot.gravity, dtype=float).tolist()
         self._payload_per_hanging_m = (hardware_config.payload_linear_density_kg_per_m
                                        * hardware_config.payload_carried_fraction)  # [kg/m]
-        # the translational block of the inverse mass matrix when the CoM is at the origin
-        self._inverse_mass_template = np.zeros((6, 6))
-        self._inverse_mass_template[:3, :3] = np.eye(3) / self.robot.mass
+        # the inverse mass matrix when the CoM is at the origin: the translational block is
+        # constant, the rotational one rewritten each tick (a buffer of `_mass_matrix`)
+        self._inverse_mass = np.zeros((6, 6))
+        self._inverse_mass[:3, :3] = np.eye(3) / self.robot.mass
         # substep h [s], cable damping [s] and 0 as arrays: array-array ufuncs on the tick path
         self._h = self.dt / hardware_config.substeps
         self._h6, self._h8 = np.full(6, self._h), np.full(self.robot.num_cables, self._h)
@@ -271,12 +272,12 @@ class CraftSimulator:
         """Inverse 6x6 mass matrix and bias wrench (6,) about the platform origin, `world`."""
         robot, R = self.robot, self.R
         omega = self.v[3:]
-        bias = np.zeros(6)
-        if self._com_at_origin:
-            inverse = self._inverse_mass_template.copy()
+        if self._com_at_origin:     # (the inverse is this tick's content of a buffer)
+            inverse = self._inverse_mass
             inverse[3:, 3:] = R @ self._inverse_inertia @ R.T
-            bias[3:] = _cross(omega, R @ (robot.inertia @ (R.T @ omega)))
-            return inverse, bias
+            gyroscopic = _cross_xyz(omega.tolist(), (R @ (robot.inertia @ (R.T @ omega))).tolist())
+            return inverse, np.array([0.0, 0.0, 0.0, *gyroscopic])
+        bias = np.zeros(6)
         com = R @ robot.center_of_mass
         com_skew = _skew(com)
         inertia = R @ robot.inertia @ R.T - robot.mass * com_skew @ com_skew
