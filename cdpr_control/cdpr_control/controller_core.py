@@ -113,7 +113,7 @@ class ControllerCore:
         w_ext = self._dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
         tda = self._distributor.distribute(wrench, w_ext, None, tau_max)
         tau_d = tda.tensions
-        shortening = sample.twist @ wrench          # -l_dot_d = W^T v_d
+        shortening = np.dot(sample.twist, wrench)    # -l_dot_d = W^T v_d
         l_dot_d = -shortening
         inv_stretch = 1.0 / (1.0 + tau_d * self._inv_es)
         l_u = l_d * inv_stretch

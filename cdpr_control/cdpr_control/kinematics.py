@@ -221,7 +221,7 @@ def _unit_vectors(constants: _CableConstants, tangency: _Tangency, out: np.ndarr
 def _pose_solution(robot, position, rotation):
     """Constants of `robot`, moment arms R b_i (3, 8) [m] and the tangency at one pose."""
     constants = _constants(robot)
-    moment_arms = rotation @ constants.anchors    # R b_i
+    moment_arms = np.dot(rotation, constants.anchors)    # R b_i
     return constants, _tangency(constants, moment_arms, position[:, None]), moment_arms
 
 
@@ -233,7 +233,7 @@ def _wrap_angles(tangency: _Tangency) -> np.ndarray:
 def _moment_rows(moment_arms, unit, out) -> None:
     """(R b_i) x u_i written into `out` (3, 8): the 8 cross products as one product with the
     Levi-Civita tensor of the outer products (R b_i) u_i^T."""
-    np.matmul(_LEVI_CIVITA, (moment_arms[:, None, :] * unit).reshape(9, 8), out=out)
+    np.dot(_LEVI_CIVITA, (moment_arms[:, None, :] * unit).reshape(9, 8), out=out)
 
 
 def cable_lengths_and_wrench(robot, position, rotation):

@@ -126,12 +126,12 @@ class TensionDistributor:
             rhs = np.empty((6, 1 + _KERNEL))
             rhs[:, 0] = w_ext
             np.matmul(wrench_matrix, previous, out=rhs[:, 1:])
-            _, solved, info = dposv(wrench_matrix @ wrench_matrix.T, rhs)
-            back = wrench_matrix.T @ solved
+            _, solved, info = dposv(np.dot(wrench_matrix, wrench_matrix.T), rhs)
+            back = np.dot(wrench_matrix.T, solved)
             kernel = previous - back[:, 1:]
-            (a, b), (_, d) = (kernel.T @ kernel).tolist()
+            (a, b), (_, d) = np.dot(kernel.T, kernel).tolist()
             det = a * d - b * b
-            residual = _max_reduce(np.abs(wrench_matrix @ back[:, 0] - w_ext))
+            residual = _max_reduce(np.abs(np.dot(wrench_matrix, back[:, 0]) - w_ext))
             exact = residual <= 1e-10 * (1.0 + _max_reduce(np.abs(w_ext)))
             if info == 0 and exact and det > 0.25:   # columns kept over half their length
                 root_det = math.sqrt(det)
@@ -139,7 +139,7 @@ class TensionDistributor:
                 # S = [[a, b], [b, d]]: S^1/2 = (S + sqrt(det) 1) / sqrt(tr + 2 sqrt(det))
                 inv_sqrt = np.array([[(d + root_det) * scale, -b * scale],
                                      [-b * scale, (a + root_det) * scale]])
-                return back[:, 0], kernel @ inv_sqrt
+                return back[:, 0], np.dot(kernel, inv_sqrt)
         u, s, vt = np.linalg.svd(wrench_matrix)
         if not s[-1] > 1e-9 * s[0]:
             raise np.linalg.LinAlgError('wrench matrix is rank deficient')
