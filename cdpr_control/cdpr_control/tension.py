@@ -123,10 +123,12 @@ class TensionDistributor:
         """
         previous = self._kernel
         if previous is not None:
-            rhs = np.empty((6, 1 + _KERNEL))
-            rhs[:, 0] = w_ext
-            np.matmul(wrench_matrix, previous, out=rhs[:, 1:])
-            _, solved, info = dposv(np.dot(wrench_matrix, wrench_matrix.T), rhs)
+            # Right-hand sides [w_ext, W N_prev] (6, 3), built as their contiguous transpose
+            # (the Fortran layout LAPACK takes without a copy).
+            rhs = np.empty((1 + _KERNEL, 6))
+            rhs[0] = w_ext
+            np.dot(previous.T, wrench_matrix.T, out=rhs[1:])
+            _, solved, info = dposv(np.dot(wrench_matrix, wrench_matrix.T), rhs.T)
             back = np.dot(wrench_matrix.T, solved)
             kernel = previous - back[:, 1:]
             (a, b), (_, d) = np.dot(kernel.T, kernel).tolist()
