@@ -86,12 +86,17 @@ class JointController:
         self._drum = np.array(robot.drum_radius)
         self._limit = np.array(robot.torque_limit)
         self._negative_limit = -self._limit
+        # dt and the gains also as (8,) arrays: an array-array product costs less than one
+        # with a Python scalar (same numbers).
+        self._dt = np.full(robot.num_cables, self.dt)
         self._integral = np.zeros(robot.num_cables)
         self.set_gains(gains)
 
     def set_gains(self, gains: JointGains):
         """Use new gains from the next tick (the integral is kept, re-bounded)."""
         self.gains = gains
+        self._kp, self._kd, self._ki = (np.full(self._limit.shape, gain)
+                                        for gain in (gains.kp, gains.kd, gains.ki))
         self._integral_bound = self._limit / np.maximum(self._inertia * gains.ki, 1e-12)
         self._negative_integral_bound = -self._integral_bound
         self._integral = np.minimum(np.maximum(self._integral, self._negative_integral_bound),
@@ -110,13 +115,13 @@ class JointController:
         gains = self.gains
         error = q_d - q
         if feedback_factor is None:
-            increment = error * self.dt
+            increment = error * self._dt
         else:
-            increment = error * (self.dt * feedback_factor)
+            increment = error * (self._dt * feedback_factor)
         integral = np.minimum(np.maximum(self._integral + increment,
                                          self._negative_integral_bound), self._integral_bound)
-        q_ddot_cmd = (q_ddot_d + gains.kd * (q_dot_d - q_dot) + gains.kp * error
-                      + gains.ki * integral)
+        q_ddot_cmd = (q_ddot_d + self._kd * (q_dot_d - q_dot) + self._kp * error
+                      + self._ki * integral)
         friction = self._coulomb * np.sign(q_dot_d) + self._viscous * q_dot_d
         gamma_c = self._inertia * q_ddot_cmd + friction
         if feedback_factor is None:
