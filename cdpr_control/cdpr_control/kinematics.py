@@ -46,7 +46,7 @@ class CableGeometry:
 
     @functools.cached_property
     def wrap_angles(self) -> np.ndarray:
-        return _wrap_angles(self._tangency)
+        return _wrap_angles(self._constants, self._tangency)
 
     @functools.cached_property
     def lengths(self) -> np.ndarray:
@@ -154,6 +154,7 @@ class _CableConstants(NamedTuple):
     radius: np.ndarray         # (8,) [m]
     radius_sq: np.ndarray      # (8,) [m^2]
     tiny: np.ndarray           # (8,) floor of |perp| (an anchor on the pulley axis)
+    half_turn: np.ndarray      # (8,) pi (array-array ufunc calls cost less than with a scalar)
 
 
 @functools.lru_cache(maxsize=16)
@@ -162,7 +163,8 @@ def _constants(robot) -> _CableConstants:
     columns = [np.ascontiguousarray(array.T)
                for array in (robot.anchors, robot.exit_points, robot.pulley_axis)]
     radius = robot.pulley_radius
-    return _CableConstants(*columns, radius, radius * radius, np.full(radius.shape, _TINY))
+    return _CableConstants(*columns, radius, radius * radius, np.full(radius.shape, _TINY),
+                           np.full(radius.shape, np.pi))
 
 
 # Levi-Civita tensor eps_ijk as a (3, 9) matrix, column 3 j + k (xx, xy, xz, yx, ..., zz):
@@ -225,9 +227,9 @@ def _pose_solution(robot, position, rotation):
     return constants, _tangency(constants, moment_arms, position[:, None]), moment_arms
 
 
-def _wrap_angles(tangency: _Tangency) -> np.ndarray:
+def _wrap_angles(constants: _CableConstants, tangency: _Tangency) -> np.ndarray:
     """Wrap angles (8,) [rad] of the cables on their pulleys."""
-    return np.pi - np.arctan2(tangency.sin_phi, tangency.cos_phi)
+    return constants.half_turn - np.arctan2(tangency.sin_phi, tangency.cos_phi)
 
 
 def _moment_rows(moment_arms, unit, out) -> None:
@@ -241,7 +243,7 @@ def cable_lengths_and_wrench(robot, position, rotation):
     `rotation` (3, 3)); unit vectors U = W[:3]. The numbers of :func:`cable_geometry`, without
     the anchors and leave points (the 1 kHz controller's part)."""
     constants, tangency, moment_arms = _pose_solution(robot, position, rotation)
-    lengths = constants.radius * _wrap_angles(tangency) + tangency.free
+    lengths = constants.radius * _wrap_angles(constants, tangency) + tangency.free
     wrench = np.empty((6, 8))
     _moment_rows(moment_arms, _unit_vectors(constants, tangency, wrench[:3]), wrench[3:])
     return lengths, wrench
