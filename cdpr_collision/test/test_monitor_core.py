@@ -12,7 +12,9 @@ DT = 0.001
 # (paper's composite rule, detection tick, no baseline)
 ABS = {'g_ranking': 'abs', **PAPER_IDENTIFICATION}
 # these synthetic residuals step by more than any cable tension can move in one tick, which the
-# sensor-health spike check would take for a faulty sensor: it is off where they do
+# sensor-health spike check would take for a faulty sensor: it is off wherever a contact steps
+# in (a step of exactly the default bound, 10 N, falls on either side of it with the last bit
+# of the solve, which differs between BLAS kernels: CPUs disagreed on a second collision)
 STEPS = SensorHealthParams(sensor_spike_step_n=0.0)
 
 
@@ -40,7 +42,7 @@ def test_quiet_input_stays_idle(geometry):
 
 def test_single_collision_life_cycle(robot, pose, geometry):
     contact = _contact(robot, pose, geometry, 7)
-    monitor = CollisionMonitor(robot, MonitorParams(**ABS))
+    monitor = CollisionMonitor(robot, MonitorParams(**ABS), STEPS)
     events, states = _run(monitor, geometry,
                           lambda t: contact if 1.0 <= t < 3.0 else np.zeros(8), 0.0, 10.0)
     names = [e['event'] for e in events]
@@ -89,7 +91,7 @@ def test_sequence_of_three_collisions(robot, pose, geometry):
 
 
 def test_second_collision_on_another_cable_while_the_first_is_managed(robot, pose, geometry):
-    monitor = CollisionMonitor(robot, MonitorParams(**ABS))
+    monitor = CollisionMonitor(robot, MonitorParams(**ABS), STEPS)
     first = _contact(robot, pose, geometry, 7)
     second = _contact(robot, pose, geometry, 0)
     events, states = _run(monitor, geometry,
@@ -101,7 +103,8 @@ def test_second_collision_on_another_cable_while_the_first_is_managed(robot, pos
 
 def test_identification_window_averages_before_answering(robot, pose, geometry):
     contact = _contact(robot, pose, geometry, 7)
-    monitor = CollisionMonitor(robot, MonitorParams(**{**ABS, 'identification_window_s': 0.05}))
+    monitor = CollisionMonitor(robot, MonitorParams(**{**ABS, 'identification_window_s': 0.05}),
+                               STEPS)
     events, states = _run(monitor, geometry, lambda t: contact if t >= 0.1 else np.zeros(8),
                           0.0, 0.3)
     detected, identified = events[0], events[1]
@@ -124,7 +127,7 @@ def test_bad_parameters_name_the_field():
 def test_default_wrench_rule_identifies_each_cable(robot, pose, geometry):
     for cable in range(8):
         contact = _contact(robot, pose, geometry, cable)
-        events, _ = _run(CollisionMonitor(robot), geometry,
+        events, _ = _run(CollisionMonitor(robot, MonitorParams(), STEPS), geometry,
                          lambda t: contact if t >= 0.5 else np.zeros(8), 0.0, 0.6)
         identified = [e for e in events if e['event'] == 'cable_identified']
         assert [e['cable'] for e in identified] == [cable + 1]
@@ -198,7 +201,7 @@ def test_second_collision_detected_and_deepening_first_is_not(robot, pose, geome
     second = _contact(robot, pose, geometry, 0)
     found = {}
     for name, later in (('second', first + second), ('deeper', 1.8 * first)):
-        events, _ = _run(CollisionMonitor(robot), geometry,
+        events, _ = _run(CollisionMonitor(robot, MonitorParams(), STEPS), geometry,
                          lambda t: first if t < 1.0 else later, 0.0, 1.3)
         found[name] = [e['cable'] for e in events if e['event'] == 'cable_identified']
         detections = [e for e in events if e['event'] == 'collision_detected']
@@ -211,7 +214,7 @@ def test_a_change_the_first_collision_fits_is_not_a_second_one(robot, pose, geom
     eased = first + 9.6 * (np.eye(8)[3] - np.eye(8)[7])    # 8 eases, partner 4 takes it up
     found = {}
     for ratio in (0.0, 1.5):
-        events, _ = _run(CollisionMonitor(robot, MonitorParams(secondary_fit_ratio=ratio)),
+        events, _ = _run(CollisionMonitor(robot, MonitorParams(secondary_fit_ratio=ratio), STEPS),
                          geometry, lambda t: first if t < 1.0 else eased, 0.0, 1.3)
         found[ratio] = [e['cable'] for e in events if e['event'] == 'cable_identified']
     assert found[1.5] == [8] and len(found[0.0]) == 2
@@ -225,7 +228,7 @@ def test_a_tension_lagging_a_falling_desired_one_is_not_a_second_collision(robot
     found = {}
     for share in (0.0, 0.5):
         monitor = CollisionMonitor(robot, MonitorParams(desired_fall_share=share,
-                                                        secondary_fit_ratio=0.0))
+                                                        secondary_fit_ratio=0.0), STEPS)
         events = []
         for k in range(3000):
             t = k * DT
@@ -239,7 +242,7 @@ def test_a_tension_lagging_a_falling_desired_one_is_not_a_second_collision(robot
 
 def _restarted(robot, geometry, contact, managed, t_restart):
     """A fresh monitor restored at ``t_restart`` [s] from ``managed``, run to 10 s."""
-    monitor = CollisionMonitor(robot, MonitorParams())
+    monitor = CollisionMonitor(robot, MonitorParams(), STEPS)
     monitor.restore(t_restart, managed)
     return monitor, *_run(monitor, geometry,
                           lambda t: contact if 1.0 <= t < 3.0 else np.zeros(8), t_restart,
@@ -249,7 +252,7 @@ def _restarted(robot, geometry, contact, managed, t_restart):
 def test_restored_managed_cable_is_not_detected_again_and_its_end_comes(robot, pose,
                                                                          geometry):
     contact = _contact(robot, pose, geometry, 7)
-    fresh = CollisionMonitor(robot, MonitorParams())
+    fresh = CollisionMonitor(robot, MonitorParams(), STEPS)
     events, _ = _run(fresh, geometry, lambda t: contact if t < 3.0 else np.zeros(8), 2.0, 0.1)
     assert [e['event'] for e in events][:1] == ['collision_detected']   # without restore
     managed = [ManagedCable(8, 2, 'managing', 'severe', 1.04)]   # f_eq above 10 N
