@@ -3,7 +3,8 @@
 Subscribes each topic of ``cdpr_msgs_py.names.TOPICS`` (relative names, resolved in the
 node's namespace) with ``raw=True``: the serialised CDR bytes go straight into the bag through
 ``bag_io.BagWriter``, nothing is deserialised on the 1 kHz path. Bag stamps are the receive
-time from the node clock [ns] (``use_sim_time`` honoured). Subscriptions are RELIABLE with a
+time from the node clock [ns] (``use_sim_time`` honoured), read at most once per millisecond
+of wall time (messages taken together share a reading). Subscriptions are RELIABLE with a
 deep KEEP_LAST queue (``queue_depth``) so a short stall loses nothing; the latched collision
 state is subscribed TRANSIENT_LOCAL. On SIGINT / SIGTERM the node drains what is still queued,
 closes the bag cleanly and writes ``recording_summary.json`` (per topic: type, received,
@@ -40,6 +41,8 @@ DRAIN_QUIET_S = 0.2
 #: times a second instead of ~13 000 (it competes with the lockstep chain for the cores), and
 #: composed with the cell its 16 subscriptions stay out of the cell's 1 kHz wait set
 BATCH_S = 0.005
+#: wall time [ns] a reading of the node clock serves as the receive time of later messages
+STAMP_REFRESH_NS = 1_000_000
 DRAIN_LIMIT_S = 3.0
 
 
@@ -81,6 +84,9 @@ class RecorderNode(Node):
         self.received: dict[str, int] = {}
         self.types: dict[str, str] = {}
         self._raw_subscriptions = []
+        self._clock = self.get_clock()
+        self._clock_read_at_ns = -STAMP_REFRESH_NS
+        self._receive_stamp_ns = 0
         for spec in names.TOPICS:
             full = self.resolve_topic_name(spec.name)
             profile = qos_for(spec.name)
@@ -94,12 +100,23 @@ class RecorderNode(Node):
                                f'({storage})')
 
     def _make_callback(self, topic: str):
-        clock, write, received = self.get_clock(), self.writer.write, self.received
+        write, received, receive_time_ns = self.writer.write, self.received, self._receive_time_ns
 
         def on_message(raw: bytes) -> None:
             received[topic] += 1
-            write(topic, clock.now().nanoseconds, raw)
+            write(topic, receive_time_ns(), raw)
         return on_message
+
+    def _receive_time_ns(self) -> int:
+        """The node clock [ns], read at most STAMP_REFRESH_NS of wall time ago: the messages
+        taken in one drain share a reading (rclpy's ``Clock.now`` costs microseconds, and the
+        recorder takes about a dozen messages per 1 ms tick; in sim time the node clock only
+        moves with /clock anyway)."""
+        wall = time.monotonic_ns()
+        if wall - self._clock_read_at_ns >= STAMP_REFRESH_NS:
+            self._clock_read_at_ns = wall
+            self._receive_stamp_ns = self._clock.now().nanoseconds
+        return self._receive_stamp_ns
 
     def total_received(self) -> int:
         """Messages received on all topics so far."""

@@ -164,3 +164,34 @@ def test_a_composed_recorder_writes_what_is_still_queued_when_destroyed(tmp_path
     with AnyReader([tmp_path / 'bag']) as reader:
         assert sum(1 for _ in reader.messages()) == 25
     cell.destroy_node()
+
+
+def test_receive_stamps_share_one_clock_reading_per_millisecond(tmp_path, monkeypatch):
+    """The node clock is read at most once per STAMP_REFRESH_NS of wall time: the messages of
+    one drain share that reading; a later drain reads the clock again."""
+    import rclpy
+    from rclpy.context import Context
+
+    class CountingClock:
+        reads = 0
+
+        def now(self):
+            CountingClock.reads += 1
+            return type('Time', (), {'nanoseconds': 1000 * CountingClock.reads})()
+
+    wall = [10**12]
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        recorder = recorder_node.RecorderNode(str(tmp_path / 'bag'), context=context)
+        recorder._clock = CountingClock()
+        monkeypatch.setattr(recorder_node.time, 'monotonic_ns', lambda: wall[0])
+        drain = [recorder._receive_time_ns() for _ in range(12)]
+        wall[0] += recorder_node.STAMP_REFRESH_NS - 1
+        drain.append(recorder._receive_time_ns())
+        wall[0] += 1
+        later = recorder._receive_time_ns()
+        recorder.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert drain == [1000] * 13 and later == 2000 and CountingClock.reads == 2
