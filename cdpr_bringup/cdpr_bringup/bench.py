@@ -9,7 +9,6 @@ the figures and the command that produced them.
 
 import argparse
 import importlib
-import json
 import platform
 import sys
 import time

@@ -19,6 +19,7 @@ from cdpr_control.kinematics import cable_geometry, rotation_rpy
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py.paths import resolve_named
 
+
 def _robot_and_geometry(robot_file='craft'):
     robot = load_robot(resolve_named('robot', robot_file))
     position, rotation = robot.initial_position, rotation_rpy(robot.initial_rpy)
@@ -89,6 +90,7 @@ def run() -> dict:
         for key, value in identification_accuracy_synthetic(noise_n=noise).items():
             figures[f'{key}_noise_{noise:g}n'] = value
     return figures
+
 
 if __name__ == '__main__':
     for name, value in run().items():

@@ -9,6 +9,7 @@ from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_hw_bridge.physics import CraftSimulator
 from cdpr_msgs_py.paths import resolve_named
 
+
 class _Scenario:
     """A scenario with one contact active for most of the benchmark (the costlier tick)."""
 

@@ -14,6 +14,7 @@ from cdpr_msgs_py.paths import config_file
 from cdpr_msgs_py.yaml_fields import (
     get_int, get_mapping, get_number, get_vector, load_yaml_mapping, reject_unknown_keys)
 
+
 @dataclasses.dataclass(frozen=True)
 class HardwareConfig:
     """Simulated hardware parameters (see mock_hardware.yaml for the reasons of each value)."""
@@ -61,7 +62,9 @@ _SECTIONS = ('integration', 'model_error', 'payload', 'drive', 'sensors', 'hand'
 def load_hardware(path=None) -> HardwareConfig:
     """Load and validate a mock-hardware YAML (default: the package's
     config/mock_hardware.yaml); every section and key is required."""
-    doc = load_yaml_mapping(Path(path) if path else config_file('cdpr_hw_bridge', 'mock_hardware.yaml'))
+    if not path:
+        path = config_file('cdpr_hw_bridge', 'mock_hardware.yaml')
+    doc = load_yaml_mapping(Path(path))
     reject_unknown_keys(doc, _SECTIONS, '')
     integ, err, pay, drive, sens, hand = (get_mapping(doc, name, '') for name in _SECTIONS)
     reject_unknown_keys(integ, ('substeps', 'cable_damping_s'), 'integration')
