@@ -18,8 +18,10 @@ and the floors give only ~1/floor_weight of what the others need. The result is 
 `RELAXED`. Non-finite input or a rank-deficient W returns the previous tensions flagged
 `FALLBACK`; never NaN, never an exception on the hot path.
 
-The kernel basis N (8, 2) is kept continuous between calls (aligned to the previous one by
-orthogonal Procrustes), so lambda and the warm start stay continuous.
+The kernel basis N (8, 2) is kept continuous between calls (aligned to the last one solved
+by orthogonal Procrustes), so lambda and the warm start stay continuous. It is solved only
+when needed: by a call whose `W^+ w_ext` breaks a bound, or on reading `kernel`; the nominal
+tick (lambda = 0) needs one Cholesky solve of `W W^T` and no kernel.
 """
 
 import math
@@ -29,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 import osqp
 import scipy.sparse as sparse
-from scipy.linalg.lapack import dposv
+from scipy.linalg.lapack import dposv, dpotrs
 
 _NUM = 8
 _KERNEL = 2
@@ -54,10 +56,10 @@ class TdaStatus(IntEnum):
 
 
 class TensionResult(NamedTuple):
-    """Tensions [N] (8,), kernel basis (8, 2), lambda [N] (2,), status, max violation [N]."""
+    """Tensions [N] (8,), lambda [N] (2,) in the basis `TensionDistributor.kernel`, status,
+    max violation [N]."""
 
     tensions: np.ndarray
-    kernel: np.ndarray
     lam: np.ndarray
     status: TdaStatus
     max_violation: float
@@ -96,6 +98,7 @@ class TensionDistributor:
             bound.setflags(write=False)
         self._robot_bands = (self._tau_min - self._tolerance, self._tau_max + self._tolerance)
         self._kernel = None
+        self._pending = None     # (W, Cholesky factor of W W^T) whose kernel is not solved yet
         self._lam = np.zeros(_KERNEL)
         self._tensions = np.clip(np.zeros(_NUM), self._tau_min, self._tau_max)
         self._max_violation = 0.0
@@ -110,51 +113,78 @@ class TensionDistributor:
 
     @property
     def kernel(self):
-        """Last kernel basis N (8, 2), or None before the first call."""
+        """Kernel basis N (8, 2) of the last call's W, or None before the first call.
+
+        Solved on first read, or by the call itself when the bounds needed it (the nominal
+        tick, lambda = 0, does not): aligned to the last basis solved, however many calls
+        back, so the basis read tick after tick is continuous.
+        """
+        if self._pending is not None:
+            self._solve_pending_kernel()
         return self._kernel
 
-    def _particular_and_kernel(self, wrench_matrix, w_ext):
-        """Minimum-norm solution W^+ w_ext and the kernel basis aligned to the previous one.
+    def _solve_pending_kernel(self):
+        """The kernel basis of the last call's W, kept as the last one solved; None (the last
+        one kept) when it is not finite."""
+        wrench_matrix, factor = self._pending
+        self._pending = None
+        kernel = self._aligned_kernel(wrench_matrix, factor)
+        if not math.isfinite(_add_reduce(kernel, axis=None)):
+            return None
+        self._kernel = kernel
+        return kernel
+
+    def _particular(self, wrench_matrix, w_ext):
+        """Minimum-norm solution `W^T (W W^T)^-1 w_ext` (8,) [N] and the Cholesky factor of
+        `W W^T`, or (None, None) when W W^T is too ill-conditioned for an exact one."""
+        factor, solved, info = dposv(np.dot(wrench_matrix, wrench_matrix.T), w_ext)
+        if info != 0:
+            return None, None
+        tau0 = np.dot(solved, wrench_matrix)
+        residual = _max_reduce(np.abs(np.dot(wrench_matrix, tau0) - w_ext))
+        if not residual <= 1e-10 * (1.0 + _max_reduce(np.abs(w_ext))):
+            return None, None
+        return tau0, factor
+
+    def _aligned_kernel(self, wrench_matrix, factor):
+        """Kernel basis of W aligned to the last one solved.
 
         The previous basis projected onto the new kernel, `N' = N_prev - W^T (W W^T)^-1 W
-        N_prev`, orthonormalised symmetrically, `N' (N'^T N')^-1/2`, is exactly the orthogonal
-        Procrustes alignment of any new basis to N_prev. SVD on the first call, when W W^T is
-        too ill-conditioned for an exact W^+ w_ext, or when the kernel turned too far.
+        N_prev` (`factor`: the Cholesky factor of W W^T), orthonormalised symmetrically,
+        `N' (N'^T N')^-1/2`, is exactly the orthogonal Procrustes alignment of any new basis
+        to N_prev. SVD on the first call, without a factor, or when the kernel turned too far.
         """
         previous = self._kernel
-        if previous is not None:
-            # Right-hand sides [w_ext, W N_prev] (6, 3), built as their contiguous transpose
-            # (the Fortran layout LAPACK takes without a copy).
-            rhs = np.empty((1 + _KERNEL, 6))
-            rhs[0] = w_ext
-            np.dot(previous.T, wrench_matrix.T, out=rhs[1:])
-            _, solved, info = dposv(np.dot(wrench_matrix, wrench_matrix.T), rhs.T)
-            back = np.dot(wrench_matrix.T, solved)
-            kernel = previous - back[:, 1:]
+        if previous is not None and factor is not None:
+            solved, info = dpotrs(factor, np.dot(wrench_matrix, previous))
+            kernel = previous - np.dot(wrench_matrix.T, solved)
             (a, b), (_, d) = np.dot(kernel.T, kernel).tolist()
             det = a * d - b * b
-            residual = _max_reduce(np.abs(np.dot(wrench_matrix, back[:, 0]) - w_ext))
-            exact = residual <= 1e-10 * (1.0 + _max_reduce(np.abs(w_ext)))
-            if info == 0 and exact and det > 0.25:   # columns kept over half their length
+            if info == 0 and det > 0.25:   # columns kept over half their length
                 root_det = math.sqrt(det)
                 scale = 1.0 / (math.sqrt(a + d + 2.0 * root_det) * root_det)
                 # S = [[a, b], [b, d]]: S^1/2 = (S + sqrt(det) 1) / sqrt(tr + 2 sqrt(det))
                 inv_sqrt = np.array([[(d + root_det) * scale, -b * scale],
                                      [-b * scale, (a + root_det) * scale]])
-                return back[:, 0], np.dot(kernel, inv_sqrt)
-        u, s, vt = np.linalg.svd(wrench_matrix)
-        if not s[-1] > 1e-9 * s[0]:
-            raise np.linalg.LinAlgError('wrench matrix is rank deficient')
+                return np.dot(kernel, inv_sqrt)
+        _, _, vt = np.linalg.svd(wrench_matrix)
         kernel = vt[6:].T
         if previous is not None:
             kernel = kernel @ _closest_orthogonal_2x2(kernel.T @ previous)
-        return vt[:6].T @ ((u.T @ w_ext) / s), kernel
+        return kernel
+
+    def _particular_by_svd(self, wrench_matrix, w_ext):
+        """W^+ w_ext (8,) [N] by SVD (any conditioning); LinAlgError when W is rank deficient."""
+        u, s, vt = np.linalg.svd(wrench_matrix)
+        if not s[-1] > 1e-9 * s[0]:
+            raise np.linalg.LinAlgError('wrench matrix is rank deficient')
+        return vt[:6].T @ ((u.T @ w_ext) / s)
 
     def distribute(self, wrench_matrix, w_ext, tau_min=None, tau_max=None) -> TensionResult:
         """Tensions [N] with `W tau = w_ext` for W (6, 8) and w_ext (6,) [N, N m].
 
         tau_min, tau_max (8,) [N] default to the robot's bounds (per call, e.g. the management
-        command's tau_max).
+        command's tau_max). W is kept (not copied) until the next call, for `kernel`.
         """
         tol = self._tolerance
         if tau_min is None and tau_max is None:
@@ -166,25 +196,29 @@ class TensionDistributor:
             floor, ceiling = tau_min - tol, tau_max + tol
             bounds_finite = math.isfinite(_add_reduce(tau_min) + _add_reduce(tau_max))
         try:
-            tau0, kernel = self._particular_and_kernel(wrench_matrix, w_ext)
+            tau0, factor = self._particular(wrench_matrix, w_ext)
+            if tau0 is None:
+                tau0 = self._particular_by_svd(wrench_matrix, w_ext)
         except (np.linalg.LinAlgError, ValueError):
             return self._fallback()
-        if not (bounds_finite
-                and math.isfinite(_add_reduce(tau0) + _add_reduce(kernel, axis=None))):
+        if not (bounds_finite and math.isfinite(_add_reduce(tau0))):
             return self._fallback()
-        self._kernel = kernel
+        self._pending = (wrench_matrix, factor)
         if _all(tau0 >= floor) and _all(tau0 <= ceiling):
-            return self._accept(tau0, kernel, _ZERO_LAMBDA, 0.0)
+            return self._accept(tau0, _ZERO_LAMBDA, 0.0)
+        kernel = self._solve_pending_kernel()
+        if kernel is None:
+            return self._fallback()
         if not self._was_relaxed and _all(tau_min <= tau_max):
             lam = self._solve_qp(tau0, kernel, tau_min, tau_max)
             if lam is not None:
                 tensions = tau0 + kernel @ lam
                 violation = self._violation(tensions, tau_min, tau_max)
                 if violation <= tol:
-                    return self._accept(tensions, kernel, lam, violation)
+                    return self._accept(tensions, lam, violation)
         lam = self._relax(tau0, kernel, tau_min, tau_max)
         tensions = tau0 + kernel @ lam
-        return self._accept(tensions, kernel, lam, self._violation(tensions, tau_min, tau_max))
+        return self._accept(tensions, lam, self._violation(tensions, tau_min, tau_max))
 
     def _solve_qp(self, tau0, kernel, tau_min, tau_max):
         """Eq. (5) in lambda by OSQP; None when not solved (infeasible or not converged)."""
@@ -257,16 +291,15 @@ class TensionDistributor:
         return max(float(_max_reduce(tau_min - tensions)), float(_max_reduce(tensions - tau_max)),
                    0.0)
 
-    def _accept(self, tensions, kernel, lam, violation):
+    def _accept(self, tensions, lam, violation):
         relaxed = violation > self._tolerance
         self._was_relaxed = relaxed
         self._lam = lam
         self._tensions = tensions
         self._max_violation = violation
         status = TdaStatus.RELAXED if relaxed else TdaStatus.OK
-        return TensionResult(tensions, kernel, lam, status, violation)
+        return TensionResult(tensions, lam, status, violation)
 
     def _fallback(self):
-        kernel = self._kernel if self._kernel is not None else np.zeros((_NUM, _KERNEL))
-        return TensionResult(self._tensions.copy(), kernel, self._lam.copy(),
+        return TensionResult(self._tensions.copy(), self._lam.copy(),
                              TdaStatus.FALLBACK, self._max_violation)

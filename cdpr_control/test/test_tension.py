@@ -21,12 +21,14 @@ def static_case(robot):
 def test_static_hold_is_minimum_norm_and_exact(robot, static_case):
     wrench, w_ext = static_case
     np.testing.assert_allclose(w_ext, [0, 0, 98.1, 0, 0, 0])
-    result = TensionDistributor(robot).distribute(wrench, w_ext)
+    distributor = TensionDistributor(robot)
+    result = distributor.distribute(wrench, w_ext)
     assert result.status == TdaStatus.OK
     np.testing.assert_allclose(wrench @ result.tensions, w_ext, atol=1e-9)
     np.testing.assert_allclose(result.tensions, np.linalg.pinv(wrench) @ w_ext, atol=1e-9)
-    np.testing.assert_allclose(result.kernel.T @ result.kernel, np.eye(2), atol=1e-12)
-    np.testing.assert_allclose(wrench @ result.kernel, 0.0, atol=1e-12)
+    kernel = distributor.kernel
+    np.testing.assert_allclose(kernel.T @ kernel, np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(wrench @ kernel, 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize('cable, ceiling', [(7, 1.0), (7, 12.0), (3, 8.0), (0, 3.0)])
@@ -98,15 +100,17 @@ def test_kernel_basis_continuous_under_sign_flips(robot, static_case):
     """SVD may return the kernel with any sign / rotation; the distributor aligns it."""
     wrench, w_ext = static_case
     distributor = TensionDistributor(robot)
-    first = distributor.distribute(wrench, w_ext).kernel.copy()
+    distributor.distribute(wrench, w_ext)
+    first = distributor.kernel.copy()
     rng = np.random.default_rng(0)
     for _ in range(5):
         # Same W, perturbed slightly: the basis must stay close to the previous one.
         perturbed = wrench + 1e-4 * rng.normal(size=wrench.shape)
         result = distributor.distribute(perturbed, w_ext)
-        assert np.linalg.norm(result.kernel - first) < 1e-2
-        np.testing.assert_allclose(result.kernel.T @ result.kernel, np.eye(2), atol=1e-12)
-        np.testing.assert_allclose(perturbed @ result.kernel, 0.0, atol=1e-12)
+        kernel = distributor.kernel
+        assert np.linalg.norm(kernel - first) < 1e-2
+        np.testing.assert_allclose(kernel.T @ kernel, np.eye(2), atol=1e-12)
+        np.testing.assert_allclose(perturbed @ kernel, 0.0, atol=1e-12)
         np.testing.assert_allclose(perturbed @ result.tensions, w_ext, atol=1e-9)
 
 
@@ -117,7 +121,7 @@ def test_continuity_along_the_trajectory_with_active_ceiling(robot):
     distributor = TensionDistributor(robot)
     tau_max = np.full(8, 100.0)
     tau_max[7] = 5.0
-    previous = None
+    previous = previous_kernel = None
     statuses = set()
     for t in np.arange(0.0, 60.0, 0.02):
         sample = trajectory.sample(t)
@@ -126,9 +130,41 @@ def test_continuity_along_the_trajectory_with_active_ceiling(robot):
         result = distributor.distribute(geometry.wrench, w_ext, tau_max=tau_max)
         statuses.add(result.status)
         np.testing.assert_allclose(geometry.wrench @ result.tensions, w_ext, atol=1e-9)
+        kernel = distributor.kernel.copy()
         if previous is not None:
             assert np.abs(result.tensions - previous.tensions).max() < 1.0
-            assert np.abs(result.kernel - previous.kernel).max() < 0.02
-        previous = result
+            assert np.abs(kernel - previous_kernel).max() < 0.02
+        previous, previous_kernel = result, kernel
     assert statuses <= {TdaStatus.OK, TdaStatus.RELAXED}
 
+
+
+def test_kernel_read_seldom_stays_continuous_and_matches_lambda(robot):
+    """The nominal tick leaves the kernel unsolved; read every 0.1 s (100 ticks) it is still a
+    basis of the current W's kernel, aligned to the last read, and the lambda of a capped call
+    is in that basis."""
+    trajectory = Trajectory.load('craft_8phase', robot)
+    dynamics = InverseDynamics(robot)
+    distributor = TensionDistributor(robot)
+    tau_max = np.full(8, 100.0)
+    tau_max[7] = 5.0
+    previous_kernel = None
+    for tick in range(0, 6000):
+        sample = trajectory.sample(tick * 1e-3)
+        wrench = cable_geometry(robot, sample.position, sample.rotation).wrench
+        w_ext = dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
+        capped = tick % 1000 == 999
+        result = distributor.distribute(wrench, w_ext, tau_max=tau_max if capped else None)
+        if tick % 100 != 99:
+            continue
+        kernel = distributor.kernel.copy()
+        np.testing.assert_allclose(kernel.T @ kernel, np.eye(2), atol=1e-12)
+        np.testing.assert_allclose(wrench @ kernel, 0.0, atol=1e-12)
+        if previous_kernel is not None:
+            assert np.abs(kernel - previous_kernel).max() < 0.1
+        particular = np.linalg.pinv(wrench) @ w_ext
+        np.testing.assert_allclose(result.tensions, particular + kernel @ result.lam, atol=1e-9)
+        if capped:
+            assert result.status == TdaStatus.OK and np.any(result.lam != 0.0)
+            assert result.tensions[7] <= 5.0 + 1e-6
+        previous_kernel = kernel
