@@ -8,7 +8,10 @@ of wall time (messages taken together share a reading). Subscriptions are RELIAB
 deep KEEP_LAST queue (``queue_depth``) so a short stall loses nothing; the latched collision
 state is subscribed TRANSIENT_LOCAL. On SIGINT / SIGTERM the node drains what is still queued,
 closes the bag cleanly and writes ``recording_summary.json`` (per topic: type, received,
-written) into the bag directory; the same counts are logged. Composed with the cell nodes
+written) into the bag directory; the same counts are logged. With ``writer_process`` (the
+default) the storage work runs in a child process (``cdpr_bringup.bag_spool``): this node only
+takes the messages and hands their bytes on in batches. If that process dies, the node logs
+the error once, goes on counting what it receives, and the summary says what was lost. Composed with the cell nodes
 (``cdpr_bringup.composed_cell --record``) the node does the same when it is destroyed: it takes
 what its subscriptions still hold and closes the bag.
 """
@@ -29,6 +32,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from cdpr_bringup import bag_io
+from cdpr_bringup.bag_spool import SpooledBagWriter
 from cdpr_msgs_py import names
 from cdpr_msgs_py.node_runtime import make_executor
 from cdpr_msgs_py.qos import qos_for
@@ -74,13 +78,17 @@ class RecorderNode(Node):
     def __init__(self, output: str, storage: str = 'mcap', **kwargs) -> None:
         super().__init__('recorder', **kwargs)
         self.declare_parameter('queue_depth', QUEUE_DEPTH)
+        self.declare_parameter('writer_process', True)
         depth = int(self.get_parameter('queue_depth').value)
         if depth < 1:
             raise ValueError(f'queue_depth: expected >= 1, got {depth}')
-        self.writer = bag_io.BagWriter(output, storage=storage,
-                                       custom_data={'recorder': 'cdpr_bringup.recorder_node'})
+        writer_class = (SpooledBagWriter if self.get_parameter('writer_process').value
+                        else bag_io.BagWriter)
+        self.writer = writer_class(output, storage=storage,
+                                   custom_data={'recorder': 'cdpr_bringup.recorder_node'})
         self.writer.open()
         self._summary: dict | None = None
+        self._writer_error: str | None = None
         self.received: dict[str, int] = {}
         self.types: dict[str, str] = {}
         self._raw_subscriptions = []
@@ -104,8 +112,17 @@ class RecorderNode(Node):
 
         def on_message(raw: bytes) -> None:
             received[topic] += 1
-            write(topic, receive_time_ns(), raw)
+            if self._writer_error is None:
+                try:
+                    write(topic, receive_time_ns(), raw)
+                except bag_io.BagError as error:
+                    self._writer_failed(error)
         return on_message
+
+    def _writer_failed(self, error: bag_io.BagError) -> None:
+        """Log a writer failure once; later messages are counted, not written."""
+        self._writer_error = str(error)
+        self.get_logger().error(f'bag writer failed, recording stops: {error}')
 
     def _receive_time_ns(self) -> int:
         """The node clock [ns], read at most STAMP_REFRESH_NS of wall time ago: the messages
@@ -146,10 +163,16 @@ class RecorderNode(Node):
         same summary)."""
         if self._summary is not None:
             return self._summary
-        self.writer.close()
+        try:
+            self.writer.close()
+        except bag_io.BagError as error:
+            if self._writer_error is None:
+                self._writer_failed(error)
         summary = {'bag': str(self.writer.path), 'storage': self.writer.storage,
                    'topics': self.counts(),
                    'lost': sum(c['received'] - c['written'] for c in self.counts().values())}
+        if self._writer_error is not None:
+            summary['error'] = self._writer_error
         tmp = self.writer.path / f'.{SUMMARY_FILE}.tmp'
         tmp.write_text(json.dumps(summary, indent=2) + '\n')
         os.replace(tmp, self.writer.path / SUMMARY_FILE)

@@ -195,3 +195,45 @@ def test_receive_stamps_share_one_clock_reading_per_millisecond(tmp_path, monkey
     finally:
         rclpy.try_shutdown(context=context)
     assert drain == [1000] * 13 and later == 2000 and CountingClock.reads == 2
+
+
+def test_a_dead_writer_process_is_reported_in_the_summary(tmp_path):
+    """The recorder's bag writer process killed: the node logs it, raises nothing, keeps
+    counting, and its summary names the error and the messages lost."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from cdpr_msgs_py import names
+    from cdpr_msgs_py.qos import qos_for
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        recorder = recorder_node.RecorderNode(str(tmp_path / 'bag'), namespace='cdpr',
+                                              context=context)
+        recorder.writer._process.kill()
+        recorder.writer._process.wait()
+        cell = Node('fake_cell', namespace='cdpr', context=context)
+        publisher = cell.create_publisher(JointState, names.CABLES_MEASURED,
+                                          qos_for(names.CABLES_MEASURED))
+        wait_for(lambda: publisher.get_subscription_count() > 0, 10, 'the recorder to match')
+        for k in range(200):
+            publisher.publish(JointState(effort=[float(k)] * 8))
+        wait_for(lambda: _queued_taken(recorder) >= 200, 10, 'the recorder to take 200')
+        recorder.destroy_node()
+        cell.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    summary = json.loads((tmp_path / 'bag' / recorder_node.SUMMARY_FILE).read_text())
+    measured = summary['topics']['/cdpr/' + names.CABLES_MEASURED]
+    assert measured == {'type': 'sensor_msgs/msg/JointState', 'received': 200, 'written': 0}
+    assert summary['lost'] == 200
+    assert 'bag writer process exited with code -9' in summary['error']
+
+
+def _queued_taken(recorder) -> int:
+    """Take what the recorder's subscriptions hold; return the messages received so far."""
+    recorder.take_queued()
+    return recorder.total_received()
