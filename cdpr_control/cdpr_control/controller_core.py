@@ -69,10 +69,10 @@ class ControllerCore:
         self._dynamics = InverseDynamics(robot)
         self._distributor = TensionDistributor(robot)
         self._joints = JointController(robot, gains, dt)
-        self._inv_es = 1.0 / np.array(robot.es)
+        self._es = np.array(robot.es)
+        self._inv_es = 1.0 / self._es
         self._inv_drum = 1.0 / np.array(robot.drum_radius)
         # Scalars as (8,) arrays: an array-array operation costs less than one with a scalar.
-        self._ones = np.ones(8)
         self._inv_dt = np.full(8, 1.0 / self.dt)
         self._tension_rate_limit = np.full(8, float(tension_rate_limit))
         self._negative_tension_rate_limit = -self._tension_rate_limit
@@ -117,7 +117,7 @@ class ControllerCore:
         tau_d = tda.tensions
         shortening = np.dot(sample.twist, wrench)    # -l_dot_d = W^T v_d
         l_dot_d = -shortening
-        inv_stretch = self._ones / (self._ones + tau_d * self._inv_es)
+        inv_stretch = self._es / (self._es + tau_d)    # 1 / s = 1 / (1 + tau_d / ES)
         l_u = l_d * inv_stretch
         q_d = (self._zero_length - l_u) * self._inv_drum
         scale = inv_stretch * self._inv_drum

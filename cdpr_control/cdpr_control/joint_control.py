@@ -134,12 +134,12 @@ class JointController:
             gamma_follow = self._inertia * (gains.kr * (q_dot_d - q_dot)
                                             + 0.25 * gains.kr ** 2 * behind_payout) + friction
             raw = raw + (1.0 - feedback_factor) * gamma_follow
-        saturated = np.abs(raw) > self._limit
+        torque = np.minimum(np.maximum(raw, self._negative_limit), self._limit)
+        saturated = torque != raw     # |raw| > limit
         if _any(saturated):
             # Saturated in the error's direction (sign(raw) == sign(error), raw != 0): hold.
             winding_up = saturated & (raw * error > 0.0)
             self._integral = np.where(winding_up, self._integral, integral)
         else:
             self._integral = integral
-        torque = np.minimum(np.maximum(raw, self._negative_limit), self._limit)
         return JointCommand(torque, gamma_c, saturated)

@@ -141,8 +141,9 @@ class TensionDistributor:
         if info != 0:
             return None, None
         tau0 = np.dot(solved, wrench_matrix)
-        residual = _max_reduce(np.abs(np.dot(wrench_matrix, tau0) - w_ext))
-        if not residual <= 1e-10 * (1.0 + _max_reduce(np.abs(w_ext))):
+        residual = np.dot(wrench_matrix, tau0) - w_ext
+        # |W tau0 - w_ext| <= 1e-10 (1 + |w_ext|), squared; false for NaN (finite tau0 kept).
+        if not np.dot(residual, residual) <= 1e-20 * (1.0 + np.dot(w_ext, w_ext)):
             return None, None
         return tau0, factor
 
@@ -201,7 +202,8 @@ class TensionDistributor:
                 tau0 = self._particular_by_svd(wrench_matrix, w_ext)
         except (np.linalg.LinAlgError, ValueError):
             return self._fallback()
-        if not (bounds_finite and math.isfinite(_add_reduce(tau0))):
+        # tau0 of the Cholesky solve is finite (its residual test); the SVD's may not be.
+        if not (bounds_finite and (factor is not None or math.isfinite(_add_reduce(tau0)))):
             return self._fallback()
         self._pending = (wrench_matrix, factor)
         if _all(tau0 >= floor) and _all(tau0 <= ceiling):
