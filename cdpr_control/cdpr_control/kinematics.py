@@ -64,9 +64,10 @@ class CableGeometry:
     @functools.cached_property
     def leave_points(self) -> np.ndarray:
         constants, tangency = self._constants, self._tangency
-        radius = constants.radius
-        leave = (constants.exit_points + (radius * (1.0 + tangency.cos_phi)) * tangency.e
-                 - (radius * tangency.sin_phi) * constants.axis)
+        radius, dist_sq = constants.radius, tangency.dist_sq
+        e = -tangency.away / tangency.perp_floor
+        leave = (constants.exit_points + (radius * (1.0 + tangency.cos_num / dist_sq)) * e
+                 - (radius * tangency.sin_num / dist_sq) * constants.axis)
         return leave.T
 
 
@@ -151,6 +152,7 @@ class _CableConstants(NamedTuple):
     anchors: np.ndarray        # (3, 8) [m] b_i in `platform` (contiguous: the fast matmul)
     exit_points: np.ndarray    # (3, 8) [m] A_i in `world`
     axis: np.ndarray           # (3, 8) unit a_i
+    negative_axis: np.ndarray  # (3, 8) -a_i
     radius: np.ndarray         # (8,) [m]
     radius_sq: np.ndarray      # (8,) [m^2]
     tiny: np.ndarray           # (8,) floor of |perp| (an anchor on the pulley axis)
@@ -163,8 +165,8 @@ def _constants(robot) -> _CableConstants:
     columns = [np.ascontiguousarray(array.T)
                for array in (robot.anchors, robot.exit_points, robot.pulley_axis)]
     radius = robot.pulley_radius
-    return _CableConstants(*columns, radius, radius * radius, np.full(radius.shape, _TINY),
-                           np.full(radius.shape, np.pi))
+    return _CableConstants(*columns, -columns[2], radius, radius * radius,
+                           np.full(radius.shape, _TINY), np.full(radius.shape, np.pi))
 
 
 # Levi-Civita tensor eps_ijk as a (3, 9) matrix, column 3 j + k (xx, xy, xz, yx, ..., zz):
@@ -177,12 +179,17 @@ _LEVI_CIVITA.setflags(write=False)
 
 class _Tangency(NamedTuple):
     """Shared swivel-pulley solution for one pose (3, 8) or N poses (N, 3, 8): vector
-    components on axis -2, cables on the last axis."""
+    components on axis -2, cables on the last axis. With phi the leave-point angle on the
+    pulley (from e, the unit vector from the axis towards B_i, to -axis) and dist the distance
+    from the pulley centre to the anchor: cos(phi) = cos_num / dist_sq, sin(phi) = sin_num /
+    dist_sq, e = -away / perp_floor."""
 
     anchors_world: np.ndarray  # (..., 3, 8) [m] anchors B_i in `world`
-    e: np.ndarray              # (..., 3, 8) unit vector from the pulley axis towards B_i
-    cos_phi: np.ndarray        # (..., 8) leave-point angle on the pulley (from e to -axis)
-    sin_phi: np.ndarray
+    away: np.ndarray           # (..., 3, 8) [m] from B_i to the pulley axis, perpendicular to it
+    perp_floor: np.ndarray     # (..., 8) [m] |away|, floored (an anchor on the pulley axis)
+    cos_num: np.ndarray        # (..., 8) [m^2] dist^2 cos(phi)
+    sin_num: np.ndarray        # (..., 8) [m^2] dist^2 sin(phi)
+    dist_sq: np.ndarray        # (..., 8) [m^2]
     free: np.ndarray           # (..., 8) [m] straight segment leave point -> anchor
 
 
@@ -197,9 +204,8 @@ def _tangency(constants: _CableConstants, moment_arms, position) -> _Tangency:
     anchors_world = moment_arms + position
     d = anchors_world - constants.exit_points     # exit point -> anchor
     along = np.vecdot(d, axis, axis=-2)           # component along the axis (towards winch)
-    perp = d - along[..., None, :] * axis
-    perp_norm = np.sqrt(np.vecdot(perp, perp, axis=-2))
-    e = perp / np.maximum(perp_norm, constants.tiny)[..., None, :]
+    away = along[..., None, :] * axis - d         # -(the part of d perpendicular to the axis)
+    perp_norm = np.sqrt(np.vecdot(away, away, axis=-2))
     # Pulley-plane coordinates of the anchor relative to the pulley centre:
     # h along e, w = -along along -axis (away from the winch side).
     h = perp_norm - radius
@@ -208,15 +214,18 @@ def _tangency(constants: _CableConstants, moment_arms, position) -> _Tangency:
     # Leave point at angle phi on the pulley (from e towards -axis): phi = psi + alpha with
     # psi the anchor's direction from the centre and cos(alpha) = r / dist (tangency):
     # cos(phi) = (h r - w free) / dist^2, sin(phi) = (w r + h free) / dist^2.
-    cos_phi = (h * radius + along * free) / dist_sq
-    sin_phi = (h * free - along * radius) / dist_sq
-    return _Tangency(anchors_world, e, cos_phi, sin_phi, free)
+    cos_num = h * radius + along * free
+    sin_num = h * free - along * radius
+    return _Tangency(anchors_world, away, np.maximum(perp_norm, constants.tiny), cos_num,
+                     sin_num, dist_sq, free)
 
 
 def _unit_vectors(constants: _CableConstants, tangency: _Tangency, out: np.ndarray):
-    """u_i = -sin(phi) e - cos(phi) a (anchor -> leave point), written into `out`."""
-    np.multiply(-tangency.sin_phi[..., None, :], tangency.e, out=out)
-    out -= tangency.cos_phi[..., None, :] * constants.axis
+    """u_i = -sin(phi) e - cos(phi) a (anchor -> leave point), written into `out`:
+    `(sin_num / (dist_sq |away|)) away + (cos_num / dist_sq) (-a)`."""
+    along_away = tangency.sin_num / (tangency.dist_sq * tangency.perp_floor)
+    np.multiply(along_away[..., None, :], tangency.away, out=out)
+    out += (tangency.cos_num / tangency.dist_sq)[..., None, :] * constants.negative_axis
     return out
 
 
@@ -228,8 +237,8 @@ def _pose_solution(robot, position, rotation):
 
 
 def _wrap_angles(constants: _CableConstants, tangency: _Tangency) -> np.ndarray:
-    """Wrap angles (8,) [rad] of the cables on their pulleys."""
-    return constants.half_turn - np.arctan2(tangency.sin_phi, tangency.cos_phi)
+    """Wrap angles (8,) [rad] of the cables on their pulleys: pi - phi."""
+    return constants.half_turn - np.arctan2(tangency.sin_num, tangency.cos_num)
 
 
 def _moment_rows(moment_arms, unit, out) -> None:
