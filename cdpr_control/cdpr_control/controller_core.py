@@ -70,14 +70,15 @@ class ControllerCore:
         self._distributor = TensionDistributor(robot)
         self._joints = JointController(robot, gains, dt)
         self._es = np.array(robot.es)
-        self._inv_es = 1.0 / self._es
         self._inv_drum = 1.0 / np.array(robot.drum_radius)
+        self._zero_angle = np.array(robot.zero_angle_length) * self._inv_drum   # L0 / r_d [rad]
         # Scalars as (8,) arrays: an array-array operation costs less than one with a scalar.
         self._inv_dt = np.full(8, 1.0 / self.dt)
-        self._tension_rate_limit = np.full(8, float(tension_rate_limit))
-        self._negative_tension_rate_limit = -self._tension_rate_limit
+        # tau_dot_d / ES [1/s] = (tau_d - tau_d,prev) / (dt ES), clamped at +-limit / ES
+        self._inv_dt_es = self._inv_dt / self._es
+        self._strain_rate_limit = float(tension_rate_limit) / self._es
+        self._negative_strain_rate_limit = -self._strain_rate_limit
         self._zeros = np.zeros(8)
-        self._zero_length = np.array(robot.zero_angle_length)
         self._tau_max = np.array(robot.tension_max)
         self._previous = None   # (t, tau_d, q_dot_d) of the last tick
 
@@ -118,16 +119,16 @@ class ControllerCore:
         shortening = np.dot(sample.twist, wrench)    # -l_dot_d = W^T v_d
         l_dot_d = -shortening
         inv_stretch = self._es / (self._es + tau_d)    # 1 / s = 1 / (1 + tau_d / ES)
-        l_u = l_d * inv_stretch
-        q_d = (self._zero_length - l_u) * self._inv_drum
-        scale = inv_stretch * self._inv_drum
+        scale = inv_stretch * self._inv_drum           # 1 / (s r_d) [rad/m]
+        unstretched_angle = l_d * scale                # l_u / r_d [rad]
+        q_d = self._zero_angle - unstretched_angle
         rigid_rate = shortening * scale
         previous = self._previous
         if previous is not None and abs(t - previous[0] - self.dt) < 0.5 * self.dt:
-            tau_dot_d = np.minimum(np.maximum((tau_d - previous[1]) * self._inv_dt,
-                                              self._negative_tension_rate_limit),
-                                   self._tension_rate_limit)
-            q_dot_d = rigid_rate + l_u * tau_dot_d * self._inv_es * scale
+            strain_rate = np.minimum(np.maximum((tau_d - previous[1]) * self._inv_dt_es,
+                                                self._negative_strain_rate_limit),
+                                     self._strain_rate_limit)    # tau_dot_d / ES [1/s]
+            q_dot_d = rigid_rate + unstretched_angle * inv_stretch * strain_rate
             q_ddot_d = (rigid_rate - previous[2]) * self._inv_dt
         else:
             q_dot_d = rigid_rate
