@@ -48,13 +48,18 @@ class ControllerOutput(NamedTuple):
     saturated: np.ndarray   # (8,) bool, torque limited by eq. (7)
 
 
-def _checked(values, field):
-    array = np.asarray(values, dtype=float)
-    if array.shape != (8,):
-        raise ControllerInputError(f'{field}: expected 8 values, got shape {array.shape}')
-    if not math.isfinite(_add_reduce(array)):
-        raise ControllerInputError(f'{field}: values must be finite')
-    return array
+def _checked(q, q_dot):
+    """q, q_dot as (8,) float arrays; ControllerInputError naming the first bad one."""
+    q, q_dot = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
+    if q.shape != (8,) or q_dot.shape != (8,) or not math.isfinite(
+            _add_reduce(q) + _add_reduce(q_dot)):
+        for field, array in (('q', q), ('q_dot', q_dot)):
+            if array.shape != (8,):
+                raise ControllerInputError(f'{field}: expected 8 values, got shape '
+                                           f'{array.shape}')
+            if not np.isfinite(array).all():
+                raise ControllerInputError(f'{field}: values must be finite')
+    return q, q_dot
 
 
 class ControllerCore:
@@ -104,19 +109,18 @@ class ControllerCore:
         t = float(t)
         if not math.isfinite(t):
             raise ControllerInputError(f't: must be finite, got {t}')
-        q = _checked(q, 'q')
-        q_dot = _checked(q_dot, 'q_dot')
+        q, q_dot = _checked(q, q_dot)
         if mgmt is None:    # no delta_q, factor 1, the robot's tension bounds (the defaults)
             delta_q = factor = tau_max = None
         else:
             delta_q, factor = mgmt.delta_q, mgmt.feedback_factor
             tau_max = np.minimum(mgmt.tau_max, self._tau_max)
-        sample = self.trajectory.sample(t)
-        l_d, wrench = cable_lengths_and_wrench(self.robot, sample.position, sample.rotation)
-        w_ext = self._dynamics.required_wrench(sample.rotation, sample.twist, sample.twist_rate)
+        position, rotation, _, twist, twist_rate = self.trajectory.sample(t)
+        l_d, wrench = cable_lengths_and_wrench(self.robot, position, rotation)
+        w_ext = self._dynamics.required_wrench(rotation, twist, twist_rate)
         tda = self._distributor.distribute(wrench, w_ext, None, tau_max)
         tau_d = tda.tensions
-        shortening = np.dot(sample.twist, wrench)    # -l_dot_d = W^T v_d
+        shortening = np.dot(twist, wrench)    # -l_dot_d = W^T v_d
         l_dot_d = -shortening
         inv_stretch = self._es / (self._es + tau_d)    # 1 / s = 1 / (1 + tau_d / ES)
         scale = inv_stretch * self._inv_drum           # 1 / (s r_d) [rad/m]
@@ -138,5 +142,5 @@ class ControllerCore:
             q_d = q_d + delta_q
         command = self._joints.step(q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, factor)
         return ControllerOutput(
-            command.torque, l_d, l_dot_d, tau_d, q_d, q_dot_d, sample.position, sample.rotation,
-            sample.twist, wrench[:3], command.gamma_c, tda.status, command.saturated)
+            command.torque, l_d, l_dot_d, tau_d, q_d, q_dot_d, position, rotation, twist,
+            wrench[:3], command.gamma_c, tda.status, command.saturated)

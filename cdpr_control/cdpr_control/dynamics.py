@@ -25,20 +25,18 @@ class InverseDynamics:
         self._inertia = np.array(robot.inertia)
         self._com = np.array(robot.center_of_mass)
         self._weight = robot.mass * np.array(robot.gravity)
-        self._weight_floats = self._weight.tolist()
-        self._inertia_scalar = float(self._inertia[0, 0])
         self._com_at_origin = not np.any(self._com)
+        # Isotropic case: w_ext = diag(m, m, m, I, I, I) v_dot - [m g; 0]
+        self._mass_inertia = np.r_[np.full(3, robot.mass), np.full(3, self._inertia[0, 0])]
+        self._gravity_wrench = np.r_[self._weight, np.zeros(3)]
         # Isotropic inertia about a CoM at the origin: R I R^T = I and w x (I w) = 0.
         self._isotropic = (self._com_at_origin
                            and np.allclose(self._inertia, self._inertia[0, 0] * np.eye(3)))
 
     def required_wrench(self, rotation, twist, twist_rate, external_wrench=None) -> np.ndarray:
         """Cable wrench w_ext (6,) [N, N m] for R (3, 3), v (6,), v_dot (6,), w_e (6,) or None."""
-        if self._isotropic:    # Python floats: cheaper than NumPy calls on 3-vectors
-            mass, inertia, (wx, wy, wz) = self._mass, self._inertia_scalar, self._weight_floats
-            ax, ay, az, alpha_x, alpha_y, alpha_z = twist_rate.tolist()
-            wrench = np.array([mass * ax - wx, mass * ay - wy, mass * az - wz,
-                               inertia * alpha_x, inertia * alpha_y, inertia * alpha_z])
+        if self._isotropic:    # two operations on 6-vectors
+            wrench = self._mass_inertia * twist_rate - self._gravity_wrench
             if external_wrench is not None:
                 wrench -= external_wrench
             return wrench

@@ -90,13 +90,18 @@ class JointController:
         # with a Python scalar (same numbers).
         self._dt = np.full(robot.num_cables, self.dt)
         self._integral = np.zeros(robot.num_cables)
+        # Gamma_c = I_m q_ddot_cmd + f_s sign(q_dot_d) + f_v q_dot_d as one weighted sum over
+        # the rows of _terms: q_ddot_d, q_dot_d, q_dot, e, int(e), sign(q_dot_d) (set_gains)
+        self._terms = np.empty((6, robot.num_cables))
         self.set_gains(gains)
 
     def set_gains(self, gains: JointGains):
         """Use new gains from the next tick (the integral is kept, re-bounded)."""
         self.gains = gains
-        self._kp, self._kd, self._ki = (np.full(self._limit.shape, gain)
-                                        for gain in (gains.kp, gains.kd, gains.ki))
+        inertia = self._inertia
+        self._term_weights = np.vstack((
+            inertia, inertia * gains.kd + self._viscous, -inertia * gains.kd,
+            inertia * gains.kp, inertia * gains.ki, self._coulomb))
         self._integral_bound = self._limit / np.maximum(self._inertia * gains.ki, 1e-12)
         self._negative_integral_bound = -self._integral_bound
         self._integral = np.minimum(np.maximum(self._integral, self._negative_integral_bound),
@@ -120,10 +125,11 @@ class JointController:
             increment = error * (self._dt * feedback_factor)
         integral = np.minimum(np.maximum(self._integral + increment,
                                          self._negative_integral_bound), self._integral_bound)
-        q_ddot_cmd = (q_ddot_d + self._kd * (q_dot_d - q_dot) + self._kp * error
-                      + self._ki * integral)
-        friction = self._coulomb * np.sign(q_dot_d) + self._viscous * q_dot_d
-        gamma_c = self._inertia * q_ddot_cmd + friction
+        terms = self._terms
+        terms[0], terms[1], terms[2], terms[3], terms[4] = (
+            q_ddot_d, q_dot_d, q_dot, error, integral)
+        np.sign(q_dot_d, out=terms[5])
+        gamma_c = np.vecdot(self._term_weights, terms, axis=0)
         if feedback_factor is None:
             raw = self._drum * tau_d + gamma_c
         else:
@@ -131,6 +137,7 @@ class JointController:
         if (feedback_factor is not None and gains.kr > 0.0
                 and _min_reduce(feedback_factor) < 1.0):    # some cable is faded
             behind_payout = np.minimum(error, 0.0)
+            friction = self._coulomb * terms[5] + self._viscous * q_dot_d
             gamma_follow = self._inertia * (gains.kr * (q_dot_d - q_dot)
                                             + 0.25 * gains.kr ** 2 * behind_payout) + friction
             raw = raw + (1.0 - feedback_factor) * gamma_follow
