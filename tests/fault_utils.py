@@ -34,13 +34,15 @@ def node_argv(spec: NodeSpec, params: Path, namespace: str = NAMESPACE) -> list[
 
 
 def cell_specs(scenario: str, out: Path, overrides: dict[str, dict] | None = None,
-               record: bool = False) -> list[NodeSpec]:
+               record: bool = False, groups=None) -> list[NodeSpec]:
     """The cell's nodes for ``scenario`` (a file in tests/scenarios or a shipped name), with
-    per-node parameter ``overrides`` ({node name: {parameter: value}})."""
+    per-node parameter ``overrides`` ({node name: {parameter: value}}), composed into
+    ``groups`` (cell_graph.cell_nodes) or one process per node."""
     local = SCENARIOS / f'{scenario}.yaml'
     scenario_file = local if local.is_file() else resolve_named('scenario', scenario)
     specs = cell_nodes(scenario_file, config_file('cdpr_bringup', 'craft.yaml'),
-                       config_file('cdpr_hw_bridge', 'mock_hardware.yaml'), out, record=record)
+                       config_file('cdpr_hw_bridge', 'mock_hardware.yaml'), out, record=record,
+                       groups=groups)
     overrides = overrides or {}
     return [dataclasses.replace(s, parameters={**s.parameters, **overrides.get(s.name, {})})
             for s in specs]

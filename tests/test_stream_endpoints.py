@@ -49,6 +49,30 @@ def test_every_stream_writer_is_gated_before_the_first_tick(tmp_path):
     assert {'controller', 'monitor', 'arbiter'} <= set(ready)
 
 
+def test_the_composed_recorder_is_gated_without_its_tapped_streams(tmp_path):
+    """Composed (composed_cell.GROUPS), the recorder takes the bridge's and the controller's
+    streams from their publishers: it is not counted as their subscriber, and still as the
+    subscriber of the collision process's streams."""
+    from cdpr_bringup.composed_cell import GROUPS
+
+    specs = {spec.name: spec for spec in cell_specs('fault_hold', tmp_path, record=True,
+                                                    groups=GROUPS)}
+    own = set(STREAM_ENDPOINTS['hw_bridge'][0]) | set(STREAM_ENDPOINTS['controller'][0])
+    recorder = specs['recorder']
+    assert set(recorder.tapped) == own & set(STREAM_ENDPOINTS['recorder'][1])
+    assert names.CABLES_MEASURED in recorder.tapped and names.TORQUE_COMMAND in recorder.tapped
+    assert set(recorder.subscribes) == set(STREAM_ENDPOINTS['recorder'][1]) - own
+    assert names.COLLISION_RESIDUALS in recorder.subscribes
+    bridge = dict(item.split('=') for item in
+                  specs['hw_bridge'].parameters['expected_subscribers'].split())
+    # cables/measured: controller, monitor, arbiter (not the recorder)
+    assert bridge[names.CABLES_MEASURED] == '3'
+    assert names.PLATFORM_POSE not in bridge     # only the recorder reads it
+    arbiter = dict(item.split('=') for item in
+                   specs['arbiter'].parameters['expected_subscribers'].split())
+    assert arbiter[names.MANAGEMENT_COMMAND] == '3'    # controller, monitor, recorder
+
+
 @pytest.mark.graph
 def test_every_node_has_exactly_the_streams_of_the_table(tmp_path, monkeypatch):
     # a domain of its own: the graph is read by node name, and in-process nodes of earlier

@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     nodes = cell_nodes(out / 'scenario.yaml', robot_path, hardware_path, out,
                        time_mode='realtime' if args.realtime or scenario.realtime else 'lockstep',
-                       management=scenario.management)
+                       management=scenario.management, groups=_groups(args.composed))
     params = write_params_file(out / 'params.yaml', nodes)
     print(f'cdpr sim: scenario {scenario_path.name} ({scenario.duration:.1f} s), '
           f'ROS_DOMAIN_ID={domain}, output {out}', file=sys.stderr)
@@ -120,6 +120,14 @@ def _prepare_out_dir(out: Path, scenario) -> None:
             target.unlink()
     atomic_write_text(out / 'scenario.yaml',
                       yaml.safe_dump(scenario.to_mapping(), sort_keys=False))
+
+
+def _groups(composed: bool):
+    """The processes the cell nodes are composed into (None: one per node)."""
+    if not composed:
+        return None
+    from cdpr_bringup.composed_cell import GROUPS
+    return GROUPS
 
 
 def _processes(nodes, params: Path, composed: bool) -> list[tuple[str, list[str]]]:

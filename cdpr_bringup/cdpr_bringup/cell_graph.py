@@ -7,7 +7,8 @@ different nodes or parameters.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import yaml
@@ -44,14 +45,16 @@ BRIDGE_STATS_FILE = 'bridge_stats.json'
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One node of the cell: where it comes from, its arguments (before ``--ros-args``) and its
-    run-specific parameters."""
+    """One node of the cell: where it comes from, its arguments (before ``--ros-args``), its
+    run-specific parameters, and the streams it takes from publishers in its own process
+    instead of subscribing (``tapped``: the composed recorder, :func:`recorder_taps`)."""
 
     package: str
     executable: str
     name: str
     parameters: dict = field(default_factory=dict)
     arguments: tuple[str, ...] = ()
+    tapped: tuple[str, ...] = ()
 
     @property
     def publishes(self) -> tuple[str, ...]:
@@ -60,8 +63,19 @@ class NodeSpec:
 
     @property
     def subscribes(self) -> tuple[str, ...]:
-        """Relative names of the data streams this node subscribes (STREAM_ENDPOINTS)."""
-        return STREAM_ENDPOINTS.get(self.executable, ((), ()))[1]
+        """Relative names of the data streams this node subscribes (STREAM_ENDPOINTS, less
+        the tapped ones)."""
+        return tuple(topic for topic in STREAM_ENDPOINTS.get(self.executable, ((), ()))[1]
+                     if topic not in self.tapped)
+
+
+def recorder_taps(group: Iterable[str]) -> tuple[str, ...]:
+    """The streams a recorder composed in one process with the nodes ``group`` (executables)
+    takes straight from their publishers instead of subscribing (cdpr_bringup.composed_cell):
+    what they publish of what the recorder records."""
+    published = {topic for member in group if member != 'recorder'
+                 for topic in STREAM_ENDPOINTS.get(member, ((), ()))[0]}
+    return tuple(topic for topic in STREAM_ENDPOINTS['recorder'][1] if topic in published)
 
 
 def missing_endpoints(specs: list[NodeSpec], publishers, subscribers,
@@ -86,9 +100,12 @@ def default_params_file() -> Path:
 
 def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_dir: Path | None,
                time_mode: str = 'lockstep', management: str = 'auto',
-               record: bool = True) -> list[NodeSpec]:
+               record: bool = True,
+               groups: Mapping[str, tuple[str, ...]] | None = None) -> list[NodeSpec]:
     """Nodes of one cell run; ``out_dir`` receives events.jsonl, bag/ and the bridge's loop
-    figures (None: nothing saved).
+    figures (None: nothing saved). ``groups`` (process name -> node names, e.g.
+    ``composed_cell.GROUPS``): the processes the nodes are composed into, None for one process
+    per node; the recorder's spec then has its :func:`recorder_taps`.
 
     The monitor is told the mock dynamometers' noise (``sensor_noise_std_n``): with noisy
     readings a bit-identical repeat means a stuck sensor.
@@ -117,6 +134,12 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
     if record and out_dir is not None:
         nodes.append(NodeSpec('cdpr_bringup', 'recorder', 'recorder', sim_time,
                               ('--output', str(out_dir / 'bag'))))
+    present = {spec.name for spec in nodes}
+    for members in (groups or {}).values():
+        if 'recorder' in members and 'recorder' in present:
+            taps = recorder_taps(name for name in members if name in present)
+            nodes = [replace(spec, tapped=taps) if spec.name == 'recorder' else spec
+                     for spec in nodes]
     for spec in nodes:
         spec.parameters.update(start_gate_parameters(spec, nodes))
     return nodes

@@ -10,8 +10,11 @@ on the other core in parallel with the next control ticks (the controller uses t
 command of two ticks before, ``management_delay_ticks``): in paired runs on the 2-core dev
 machine this took less wall time per lockstep tick than all five nodes on one thread
 (cdpr_bringup/README.md). The recorder sits with the bridge and the
-controller, whose streams are most of what it takes: a subscriber in another process costs
-each publish of a 1 kHz stream tens of microseconds. Usage::
+controller, whose streams are most of what it records: a subscriber in another process costs
+each publish of a 1 kHz stream tens of microseconds. It takes those streams straight from
+their publishers (:func:`tap_publisher`, ``cell_graph.recorder_taps``): no DDS delivery to it
+and no take per message in the 1 kHz thread; the start gate and the runner's graph check
+leave these subscriptions out (``cell_graph.cell_nodes(groups=GROUPS)``). Usage::
 
     python -m cdpr_bringup.composed_cell --nodes hw_bridge,controller,recorder \\
         --record BAG_DIR --ros-args -r __ns:=/cdpr --params-file params.yaml
@@ -24,6 +27,7 @@ import sys
 
 from rclpy.utilities import remove_ros_args
 
+from cdpr_bringup.cell_graph import recorder_taps
 from cdpr_msgs_py.node_runtime import run_node
 
 #: node name -> (package, executable) of the nodes this module can compose
@@ -59,8 +63,39 @@ def make_nodes(nodes: tuple[str, ...], record_to: str | None = None) -> list:
             built.append(ArbiterNode())
         else:
             from cdpr_bringup.recorder_node import RecorderNode
-            built.append(RecorderNode(record_to))
+            built.append(RecorderNode(record_to, tapped=recorder_taps(nodes)))
+    if 'recorder' in nodes:
+        _tap_publishers(built[nodes.index('recorder')], built)
     return built
+
+
+def _tap_publishers(recorder, built: list) -> None:
+    """Make each publisher of the other nodes on a topic the recorder taps also hand what it
+    publishes to the recorder (after publishing; a lifecycle publisher only while active)."""
+    taps = {recorder.resolve_topic_name(topic): recorder.tap(topic) for topic in recorder.tapped}
+    found = set()
+    for node in built:
+        if node is recorder:
+            continue
+        for publisher in node.publishers:
+            record = taps.get(publisher.topic_name)
+            if record is not None:
+                tap_publisher(publisher, record)
+                found.add(publisher.topic_name)
+    if found != set(taps):
+        raise ValueError(f'recorder: no publisher in this process for {sorted(set(taps) - found)}')
+
+
+def tap_publisher(publisher, record) -> None:
+    """Wrap ``publisher.publish`` so ``record(msg)`` follows every message it published."""
+    publish = publisher.publish
+    lifecycle = hasattr(publisher, 'is_activated')
+
+    def publish_and_record(msg) -> None:
+        publish(msg)
+        if not lifecycle or publisher.is_activated:
+            record(msg)
+    publisher.publish = publish_and_record
 
 
 def main(args: list[str] | None = None) -> int:

@@ -13,10 +13,14 @@ default) the storage work runs in a child process (``cdpr_bringup.bag_spool``): 
 takes the messages and hands their bytes on in batches. If that process dies, the node logs
 the error once, goes on counting what it receives, and the summary says what was lost. Composed with the cell nodes
 (``cdpr_bringup.composed_cell --record``) the node does the same when it is destroyed: it takes
-what its subscriptions still hold and closes the bag.
+what its subscriptions still hold and closes the bag. There it takes the streams the bridge and
+the controller publish from their publishers (``tapped``, :meth:`RecorderNode.tap`,
+``cell_graph.recorder_taps``) instead of subscribing: the same bytes, without DDS delivering
+and the recorder taking a dozen messages per tick in the cell's 1 kHz thread.
 """
 
 import argparse
+from collections.abc import Callable, Iterable
 import math
 from datetime import datetime, timezone
 import json
@@ -29,6 +33,7 @@ import time
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 
 from cdpr_bringup import bag_io
@@ -75,8 +80,15 @@ class RecorderNode(Node):
     #: a LeanExecutor drains the subscriptions every BATCH_S instead of waiting on them
     executor_poll_period_s = BATCH_S
 
-    def __init__(self, output: str, storage: str = 'mcap', **kwargs) -> None:
+    def __init__(self, output: str, storage: str = 'mcap', tapped: Iterable[str] = (),
+                 **kwargs) -> None:
+        """Record into the new bag directory ``output``; ``tapped``: relative names of topics
+        published in this process that :meth:`tap` feeds instead of a subscription."""
         super().__init__('recorder', **kwargs)
+        self.tapped = tuple(tapped)
+        unknown = set(self.tapped) - {spec.name for spec in names.TOPICS}
+        if unknown:
+            raise ValueError(f'tapped: not cell topics: {sorted(unknown)}')
         self.declare_parameter('queue_depth', QUEUE_DEPTH)
         self.declare_parameter('writer_process', True)
         depth = int(self.get_parameter('queue_depth').value)
@@ -101,11 +113,25 @@ class RecorderNode(Node):
             self.writer.add_topic(full, spec.type, bag_qos(profile))
             self.received[full] = 0
             self.types[full] = spec.type
+            if spec.name in self.tapped:
+                continue
             self._raw_subscriptions.append(self.create_subscription(
                 names.message_class(spec.type), spec.name, self._make_callback(full),
                 subscription_qos(profile, depth), raw=True))
         self.get_logger().info(f'recording {len(self.received)} topics into {output} '
                                f'({storage})')
+
+    def tap(self, topic: str) -> Callable[[object], None]:
+        """The function that records what a publisher in this process publishes on ``topic``
+        (relative, one of ``tapped``): raw CDR bytes as they are, a message serialised. It
+        stamps like a subscription's receive time."""
+        if topic not in self.tapped:
+            raise ValueError(f'{topic}: not a tapped topic of the recorder {self.tapped}')
+        on_message = self._make_callback(self.resolve_topic_name(topic))
+
+        def record(message) -> None:
+            on_message(message if isinstance(message, bytes) else serialize_message(message))
+        return record
 
     def _make_callback(self, topic: str):
         write, received, receive_time_ns = self.writer.write, self.received, self._receive_time_ns

@@ -237,3 +237,59 @@ def _queued_taken(recorder) -> int:
     """Take what the recorder's subscriptions hold; return the messages received so far."""
     recorder.take_queued()
     return recorder.total_received()
+
+
+def test_tapped_topics_are_recorded_from_their_publishers(tmp_path):
+    """A recorder composed with its publishers (composed_cell.tap_publisher) has no
+    subscription on a tapped topic, records bytes and messages as published, and nothing a
+    lifecycle publisher refused while inactive."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.lifecycle import LifecycleNode
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from geometry_msgs.msg import PoseStamped
+
+    from cdpr_bringup.composed_cell import tap_publisher
+    from cdpr_msgs_py import names
+    from cdpr_msgs_py.qos import qos_for
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        recorder = recorder_node.RecorderNode(
+            str(tmp_path / 'bag'), namespace='cdpr', context=context,
+            tapped=(names.CABLES_MEASURED, names.PLATFORM_POSE))
+        cell = LifecycleNode('fake_bridge', namespace='cdpr', context=context)
+        cables = cell.create_publisher(JointState, names.CABLES_MEASURED,
+                                       qos_for(names.CABLES_MEASURED))
+        pose = cell.create_lifecycle_publisher(PoseStamped, names.PLATFORM_POSE,
+                                               qos_for(names.PLATFORM_POSE))
+        for publisher, topic in ((cables, names.CABLES_MEASURED), (pose, names.PLATFORM_POSE)):
+            tap_publisher(publisher, recorder.tap(topic))
+            assert publisher.get_subscription_count() == 0
+        raws = [serialize_message(JointState(effort=[float(k)] * 8)) for k in range(5)]
+        for raw in raws:
+            cables.publish(raw)
+        cables.publish(JointState(effort=[5.0] * 8))
+        pose.publish(PoseStamped())     # inactive: refused, not recorded
+        cell.trigger_configure()
+        cell.trigger_activate()
+        pose.publish(PoseStamped())
+        with pytest.raises(ValueError, match='not a tapped topic'):
+            recorder.tap(names.WINCH_JOINT_STATES)
+        recorder.destroy_node()
+        cell.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    summary = json.loads((tmp_path / 'bag' / recorder_node.SUMMARY_FILE).read_text())
+    counts = summary['topics']
+    assert counts['/cdpr/' + names.CABLES_MEASURED]['written'] == 6
+    assert counts['/cdpr/' + names.PLATFORM_POSE]['written'] == 1
+    assert summary['lost'] == 0
+    bag = [(topic, bytes(raw)) for topic, _, _, raw in
+           bag_io.open_bag(tmp_path / 'bag').raw_messages()]
+    measured = [raw for topic, raw in bag if topic == '/cdpr/' + names.CABLES_MEASURED]
+    assert measured[:5] == raws     # the bytes as published
+    # the message serialised by the tap (CDR padding bytes are not deterministic)
+    assert bag_io.joint_arrays(measured[5:]).effort.tolist() == [[5.0] * 8]
