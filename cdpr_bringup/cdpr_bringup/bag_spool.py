@@ -24,6 +24,7 @@ stdout.
 
 from __future__ import annotations
 
+import fcntl
 import os
 from pathlib import Path
 import pickle
@@ -45,6 +46,10 @@ FLUSH_MESSAGES = 64
 FLUSH_AGE_NS = 20_000_000
 #: wall time [s] the child gets to answer or to finish the bag
 ANSWER_TIMEOUT_S = 60.0
+#: bytes the pipe to the child holds (Linux; the default 64 KiB is 4 batches): a burst the
+#: child is slow to take (it shares a core with the collision process) does not block the 1 kHz
+#: thread
+PIPE_BYTES = 1 << 20
 
 
 class SpooledBagWriter:
@@ -79,6 +84,7 @@ class SpooledBagWriter:
         self._process = subprocess.Popen(
             [sys.executable, '-m', 'cdpr_bringup.bag_spool'], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE)
+        _enlarge_pipe(self._process.stdin)
         self._open = True
         try:
             self._ask(_OPEN, (str(self.path), self.storage, self._custom_data))
@@ -157,8 +163,7 @@ class SpooledBagWriter:
 
     def _send(self, kind: int, payload: bytes) -> None:
         try:
-            self._process.stdin.write(_FRAME.pack(kind, len(payload)))
-            self._process.stdin.write(payload)
+            self._process.stdin.write(_FRAME.pack(kind, len(payload)) + payload)   # one write
             self._process.stdin.flush()
         except (BrokenPipeError, OSError, ValueError):
             raise bag_io.BagError(f'{self.path}: {self._death()}') from None
@@ -193,6 +198,17 @@ class SpooledBagWriter:
         except subprocess.TimeoutExpired:
             self._process.kill()
             self._process.wait()
+
+
+def _enlarge_pipe(stream) -> None:
+    """Ask for a PIPE_BYTES pipe buffer (capped by /proc/sys/fs/pipe-max-size); keep the
+    default where the system has no such call or refuses."""
+    set_size = getattr(fcntl, 'F_SETPIPE_SZ', None)
+    if set_size is not None:
+        try:
+            fcntl.fcntl(stream.fileno(), set_size, PIPE_BYTES)
+        except OSError:
+            pass
 
 
 def _read_exact(stream, size: int) -> bytes | None:
