@@ -86,6 +86,7 @@ class ControllerCore:
         self._zeros = np.zeros(8)
         self._tau_max = np.array(robot.tension_max)
         self._previous = None   # (t, tau_d, q_dot_d) of the last tick
+        self._seen_mgmt = None  # (delta_q, feedback_factor, tau_max, is nominal) last seen
 
     @property
     def gains(self) -> JointGains:
@@ -101,6 +102,16 @@ class ControllerCore:
         self._previous = None
         self._joints.reset()
 
+    def _is_nominal(self, mgmt) -> bool:
+        """Whether `mgmt` is the nominal command; kept while its arrays are the same objects
+        (ManagementCommandCdr gives a repeated command's arrays again)."""
+        seen = self._seen_mgmt
+        if (seen is None or seen[0] is not mgmt.delta_q or seen[1] is not mgmt.feedback_factor
+                or seen[2] is not mgmt.tau_max):
+            seen = self._seen_mgmt = (mgmt.delta_q, mgmt.feedback_factor, mgmt.tau_max,
+                                      mgmt.is_nominal(self._tau_max))
+        return seen[3]
+
     def step(self, t, q, q_dot, mgmt=None) -> ControllerOutput:
         """Compute tick at trajectory time t [s] from winch angles q [rad], rates q_dot [rad/s].
 
@@ -110,7 +121,8 @@ class ControllerCore:
         if not math.isfinite(t):
             raise ControllerInputError(f't: must be finite, got {t}')
         q, q_dot = _checked(q, q_dot)
-        if mgmt is None:    # no delta_q, factor 1, the robot's tension bounds (the defaults)
+        if mgmt is None or self._is_nominal(mgmt):
+            # no delta_q, factor 1, the robot's tension bounds: the defaults, same numbers
             delta_q = factor = tau_max = None
         else:
             delta_q, factor = mgmt.delta_q, mgmt.feedback_factor

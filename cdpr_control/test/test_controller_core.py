@@ -121,3 +121,26 @@ def test_tension_step_does_not_kick_the_pid(robot, trajectory):
     proportional = robot.motor_inertia * core.gains.kp * (after.q_d - before.q_d)
     np.testing.assert_allclose(pid_change, proportional, atol=0.3)
     assert not after.saturated.any()
+
+
+def test_a_nominal_command_gives_the_numbers_of_none(robot, trajectory):
+    """The nominal management command (as the arbiter sends it, one decode shared by every
+    tick) takes the default path: every output equals that of mgmt=None; a lowered ceiling
+    then changes them."""
+    from cdpr_msgs_py.management import ManagementCommandCdr
+
+    cdr = ManagementCommandCdr()
+    cores = [ControllerCore(robot, trajectory) for _ in range(2)]
+    states = [(np.zeros(8), np.zeros(8)) for _ in cores]
+    for tick in range(300):
+        command = cdr.decode(cdr.encode(ManagementCommand.nominal(tick, robot.tension_max)))
+        outputs = [core.step(tick * 1e-3, *state, mgmt)
+                   for core, state, mgmt in zip(cores, states, (None, command))]
+        for a, b in zip(*outputs):
+            np.testing.assert_array_equal(a, b)
+        states = [(out.q_d, out.q_dot_d) for out in outputs]
+    lowered = np.array(robot.tension_max)
+    lowered[7] = 5.0
+    capped = cores[1].step(0.3, *states[1], ManagementCommand(0, np.zeros(8), np.ones(8),
+                                                              lowered))
+    assert capped.tau_d[7] <= 5.0 + 1e-6 < cores[0].step(0.3, *states[0]).tau_d[7]

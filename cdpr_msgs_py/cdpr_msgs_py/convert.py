@@ -229,6 +229,9 @@ def arrays_to_joint_state(stamp_ns: int, names, position=None, velocity=None, ef
 
 _STAMP = struct.Struct('<iI')
 _STAMP_OFFSET = 4           # after the 4-byte CDR encapsulation header
+#: first byte after the header stamp of a serialised stamped message
+STAMP_END = _STAMP_OFFSET + _STAMP.size
+
 _MARKERS = {field: 1e300 * (index + 1) for index, field in enumerate(JOINT_STATE_FIELDS)}
 
 

@@ -12,8 +12,8 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from cdpr_msgs_py.convert import (
-    JointStateCdr, OutOfRangeError, checked_vector, arrays_to_joint_state, joint_state_to_arrays,
-    stamp_to_ns)
+    STAMP_END, JointStateCdr, OutOfRangeError, checked_vector, arrays_to_joint_state,
+    joint_state_to_arrays, raw_stamp_ns, stamp_to_ns)
 from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
 
 
@@ -116,6 +116,12 @@ class ManagementCommand:
         fields['tau_max'] = tau_max
         return command
 
+    def with_stamp(self, stamp_ns: int) -> 'ManagementCommand':
+        """This command for another tick ``stamp_ns`` [ns] (the same read-only arrays)."""
+        command = object.__new__(ManagementCommand)
+        command.__dict__.update(self.__dict__, stamp_ns=int(stamp_ns))
+        return command
+
     def __eq__(self, other):
         if not isinstance(other, ManagementCommand):
             return NotImplemented
@@ -129,10 +135,17 @@ class ManagementCommand:
 
 class ManagementCommandCdr:
     """Serialised management JointState <-> :class:`ManagementCommand` (the nodes' raw
-    subscriptions and publisher), validated as :meth:`ManagementCommand.from_msg`."""
+    subscriptions and publisher), validated as :meth:`ManagementCommand.from_msg`.
+
+    The arbiter sends the same command tick after tick, restamped: a message whose bytes after
+    the stamp equal the last decoded one's gives that command's (read-only) arrays again, with
+    its own stamp, without decoding or checking them again.
+    """
 
     def __init__(self):
         self._cdr = JointStateCdr(CABLE_NAMES)
+        self._last_body: tuple[bytes, bytes] | None = None
+        self._last: ManagementCommand | None = None
 
     def encode(self, command: ManagementCommand) -> bytes:
         """The serialised JointState of ``command``."""
@@ -142,4 +155,10 @@ class ManagementCommandCdr:
     def decode(self, raw: bytes) -> ManagementCommand:
         """The command of a serialised JointState; raises a MessageError subclass naming the
         field of a malformed one."""
-        return ManagementCommand._from_arrays(*self._cdr.decode(raw))
+        # the encapsulation header (byte order) and everything after the stamp
+        body = (raw[:STAMP_END - 8], raw[STAMP_END:])
+        if body == self._last_body:
+            return self._last.with_stamp(raw_stamp_ns(raw))
+        command = ManagementCommand._from_arrays(*self._cdr.decode(raw))
+        self._last_body, self._last = body, command
+        return command

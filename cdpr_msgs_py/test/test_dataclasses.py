@@ -308,3 +308,24 @@ def test_management_range_checks_at_the_exact_bounds():
     for ceiling in (0.0, -0.0, -1.0):
         with pytest.raises(cv.OutOfRangeError, match=r'^tau_max\[3\] \(cable_4\)'):
             ManagementCommand(0, np.zeros(8), np.ones(8), [1, 1, 1, ceiling, 1, 1, 1, 1])
+
+
+def test_a_repeated_command_is_decoded_once_and_restamped():
+    """The same command on later ticks: the arrays of the first decode again (read-only),
+    each with its own stamp; a changed command or a bad stamp is decoded / refused anew."""
+    cdr = ManagementCommandCdr()
+    tau_max = np.full(8, 100.0)
+    first = cdr.decode(cdr.encode(ManagementCommand.nominal(1_000_000, tau_max)))
+    again = cdr.decode(cdr.encode(ManagementCommand.nominal(2_000_000, tau_max)))
+    assert again.stamp_ns == 2_000_000 and first.stamp_ns == 1_000_000
+    assert again.tau_max is first.tau_max and again.delta_q is first.delta_q
+    assert not again.tau_max.flags.writeable
+    lowered = tau_max.copy()
+    lowered[7] = 5.0
+    changed = cdr.decode(cdr.encode(ManagementCommand(3_000_000, np.zeros(8), np.ones(8),
+                                                      lowered)))
+    assert changed.tau_max[7] == 5.0 and changed.tau_max is not first.tau_max
+    raw = bytearray(cdr.encode(ManagementCommand(4_000_000, np.zeros(8), np.ones(8), lowered)))
+    raw[8:12] = (2_000_000_000).to_bytes(4, 'little')   # nanosec out of range
+    with pytest.raises(cv.MessageError, match='nanosec'):
+        cdr.decode(bytes(raw))
