@@ -74,7 +74,21 @@ def typestore():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-class BagWriter:
+class WriterContext:
+    """A bag writer as a context manager: ``open()`` on entry; ``close()`` on a clean exit,
+    ``abort()`` on an exception."""
+
+    def __enter__(self):
+        return self.open()
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class BagWriter(WriterContext):
     """Write raw CDR messages into a new rosbag2 directory.
 
     ``add_topic`` once per topic, then ``write(topic, stamp_ns, raw)``; ``close`` writes the
@@ -146,15 +160,6 @@ class BagWriter:
         if self._open:
             self._open = False
             self._writer.abort()
-
-    def __enter__(self) -> 'BagWriter':
-        return self.open()
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 def _finish_metadata(path: Path) -> None:

@@ -52,7 +52,7 @@ ANSWER_TIMEOUT_S = 60.0
 PIPE_BYTES = 1 << 20
 
 
-class SpooledBagWriter:
+class SpooledBagWriter(bag_io.WriterContext):
     """BagWriter's interface with the storage in a child process (module docstring).
 
     ``counts`` are the messages queued per topic until ``close``, then the messages the child
@@ -151,15 +151,6 @@ class SpooledBagWriter:
             except bag_io.BagError:
                 pass
             self._reap()
-
-    def __enter__(self) -> 'SpooledBagWriter':
-        return self.open()
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
     def _send(self, kind: int, payload: bytes) -> None:
         try:

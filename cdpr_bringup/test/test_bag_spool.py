@@ -1,6 +1,5 @@
 """Tests of the bag writer in a child process (cdpr_bringup.bag_spool)."""
 
-import os
 import signal
 import subprocess
 import sys

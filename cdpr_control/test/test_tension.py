@@ -138,7 +138,6 @@ def test_continuity_along_the_trajectory_with_active_ceiling(robot):
     assert statuses <= {TdaStatus.OK, TdaStatus.RELAXED}
 
 
-
 def test_kernel_read_seldom_stays_continuous_and_matches_lambda(robot):
     """The nominal tick leaves the kernel unsolved; read every 0.1 s (100 ticks) it is still a
     basis of the current W's kernel, aligned to the last read, and the lambda of a capped call
