@@ -13,10 +13,11 @@ default) the storage work runs in a child process (``cdpr_bringup.bag_spool``): 
 takes the messages and hands their bytes on in batches. If that process dies, the node logs
 the error once, goes on counting what it receives, and the summary says what was lost.
 Composed with the cell nodes (``cdpr_bringup.composed_cell --record``) the node does the same
-when it is destroyed: it takes what its subscriptions still hold and closes the bag. There it takes the streams the bridge and
-the controller publish from their publishers (``tapped``, :meth:`RecorderNode.tap`,
-``cell_graph.recorder_taps``) instead of subscribing: the same bytes, without DDS delivering
-and the recorder taking a dozen messages per tick in the cell's 1 kHz thread.
+when it is destroyed: it takes what its subscriptions still hold and closes the bag. There it
+takes the streams the bridge and the controller publish from their publishers (``tapped``,
+:meth:`RecorderNode.tap`, ``cell_graph.recorder_taps``) instead of subscribing: the same
+bytes, without DDS delivering and the recorder taking a dozen messages per tick in the cell's
+1 kHz thread.
 """
 
 import argparse
