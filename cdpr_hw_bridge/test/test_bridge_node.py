@@ -362,7 +362,10 @@ def test_realtime_writes_its_loop_figures_to_the_stats_file(graph, tmp_path):
     stats = json.loads(stats_file.read_text())
     assert stats['time_mode'] == 'realtime' and stats['t'] == pytest.approx(0.3)
     assert stats['ticks'] == 300 and 0 < stats['commands_timed'] <= 301
-    assert 0.0 <= stats['fresh_command_ratio'] <= 1.0 and stats['fresh_ticks'] > 0
+    # how many ticks held a fresh command depends on the machine's load (none, once, with both
+    # cores busy in CI): the figure is checked for what it is, the share of fresh ticks
+    assert 0 <= stats['fresh_ticks'] <= stats['ticks']
+    assert stats['fresh_command_ratio'] == pytest.approx(stats['fresh_ticks'] / stats['ticks'])
     assert 0.0 < stats['loop_latency_ms_p50'] <= stats['loop_latency_ms_p99']
     assert 0.0 <= stats['tick_lateness_ms_p50'] <= stats['tick_lateness_ms_max']
 
