@@ -86,8 +86,8 @@ class JointController:
         self._drum = np.array(robot.drum_radius)
         self._limit = np.array(robot.torque_limit)
         self._negative_limit = -self._limit
-        # dt and the gains also as (8,) arrays: an array-array product costs less than one
-        # with a Python scalar (same numbers).
+        # dt also as an (8,) array: an array-array product costs less than one with a Python
+        # scalar (same numbers); the gains are in _term_weights (set_gains).
         self._dt = np.full(robot.num_cables, self.dt)
         self._integral = np.zeros(robot.num_cables)
         # Gamma_c = I_m q_ddot_cmd + f_s sign(q_dot_d) + f_v q_dot_d as one weighted sum over

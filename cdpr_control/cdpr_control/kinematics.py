@@ -223,8 +223,8 @@ def _tangency(constants: _CableConstants, moment_arms, position) -> _Tangency:
 def _unit_vectors(constants: _CableConstants, tangency: _Tangency, out: np.ndarray):
     """u_i = -sin(phi) e - cos(phi) a (anchor -> leave point), written into `out`:
     `(sin_num / (dist_sq |away|)) away + (cos_num / dist_sq) (-a)`."""
-    along_away = tangency.sin_num / (tangency.dist_sq * tangency.perp_floor)
-    np.multiply(along_away[..., None, :], tangency.away, out=out)
+    away_weight = tangency.sin_num / (tangency.dist_sq * tangency.perp_floor)
+    np.multiply(away_weight[..., None, :], tangency.away, out=out)
     out += (tangency.cos_num / tangency.dist_sq)[..., None, :] * constants.negative_axis
     return out
 
