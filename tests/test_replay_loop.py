@@ -9,6 +9,8 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
 
 from fault_utils import NAMESPACE, node_argv
 from cdpr_bringup import bench_analysis
@@ -17,7 +19,9 @@ from cdpr_bringup.graph_watch import GraphWatcher
 from cdpr_bringup.processes import ProcessGroup
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.collision_state import CollisionState
+from cdpr_msgs_py.convert import NS_PER_S
 from cdpr_msgs_py.paths import config_file
+from cdpr_msgs_py.residuals import Residuals
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(90)]
 BAG_S = 3.0
@@ -52,8 +56,20 @@ def _replay_into_collision_nodes(tmp_path, push, bag_s=BAG_S, rate=RATE):
         watcher.collect('/diagnostics', DiagnosticArray, qos.DIAGNOSTICS, on_diagnostics)
         states = watcher.collect(f'/{NAMESPACE}/{names.COLLISION_STATE}', DiagnosticArray,
                                  qos.STATE)
+
+        def last_t():
+            return CollisionState.from_msg(states[-1]).t if states else None
+
         watcher.wait_for_nodes([f'/{NAMESPACE}/{n}' for n in NODES], 60, group.check_alive)
         residuals = f'/{NAMESPACE}/{names.COLLISION_RESIDUALS}'
+        loop_ends = [0.0, 0.0]      # the newest residual stamp [s] in each loop
+
+        def on_residuals(msg):
+            t = Residuals.from_msg(msg).stamp_ns / NS_PER_S
+            loop = 1 if loop_ends[1] or t < loop_ends[0] - 0.2 else 0
+            loop_ends[loop] = max(loop_ends[loop], t)
+
+        watcher.collect(residuals, Float64MultiArray, qos.STREAM, on_residuals)
         watcher.wait_until(lambda: watcher.node.count_subscribers(residuals) >= 1
                            and watcher.node.count_publishers(residuals) >= 1, 30,
                            'the arbiter subscribed to the monitor residuals', group.check_alive)
@@ -70,15 +86,26 @@ def _replay_into_collision_nodes(tmp_path, push, bag_s=BAG_S, rate=RATE):
         output = replay.communicate(timeout=10)[0]
         assert replay.returncode == 0, output
         assert 'clock reset' in output
+        # A loaded node lags the replay: its sim-time timers (state 10 Hz, diagnostics 1 Hz)
+        # follow the newest /clock, not the samples still queued. So wait for the residuals of
+        # the second loop's end, then move /clock past the bag's end (as a replay carrying on
+        # would) until both nodes have reported on the whole run.
+        watcher.wait_until(lambda: loop_ends[1] > bag_s - 0.2, 30,
+                           lambda: f'the monitor residuals at the end of the second loop '
+                           f'(loop ends so far {loop_ends})', group.check_alive)
+        reported = {name: len(diagnostics[name]) for name in NODES}
+        clock = watcher.node.create_publisher(Clock, names.CLOCK, qos.CLOCK)
+        after_end = Clock()
+        after_end.clock.sec, after_end.clock.nanosec = divmod(int((bag_s + 1.1) * 1e9), 10**9)
 
-        def last_t():
-            return CollisionState.from_msg(states[-1]).t if states else None
+        def reported_after_end():
+            clock.publish(after_end)
+            return all(len(diagnostics[name]) > reported[name] for name in NODES) \
+                and (last_t() or 0.0) > bag_s - 0.2
 
-        # the monitor has processed the end of the second loop (its state is published on
-        # change and at 10 Hz of replayed time)
-        watcher.wait_until(lambda: (last_t() or 0.0) > bag_s - 0.2 and diagnostics['monitor']
-                           and diagnostics['monitor'][-1].get('time_jumps') == '1', 20,
-                           'the monitor at the end of the second loop', group.check_alive)
+        watcher.wait_until(reported_after_end, 20, lambda: (
+            f'the nodes to report after the end (last state t {last_t()}, last diagnostics '
+            f'{ {name: diagnostics[name][-1:] for name in NODES} })'), group.check_alive)
         group.check_alive(list(NODES))
     events = [json.loads(line) for line in events_file.read_text().splitlines()] \
         if events_file.exists() else []

@@ -194,7 +194,7 @@ class ArbiterNode(Node):
         self._add('pose', stamp_ns, pose)
 
     def _add(self, stream: str, stamp_ns: int, sample) -> None:
-        verdict = self._time_guard.check(stamp_ns)
+        verdict = self._time_guard.check(stamp_ns, stream)
         if verdict is StampVerdict.STALE:
             return
         if verdict is StampVerdict.JUMP:

@@ -246,7 +246,7 @@ class MonitorNode(Node):
                 stamp_ns = None
             if stamp_ns is not None:
                 kept = self._command, self._strategy
-                if self._in_time(stamp_ns):     # kept also through a time-jump reset
+                if self._in_time(stamp_ns, 'management'):     # kept also through a time-jump reset
                     self._command, self._strategy = kept
                 return
         try:
@@ -254,7 +254,7 @@ class MonitorNode(Node):
         except MessageError as error:
             self._refuse('management', error)
             return
-        if not self._in_time(command.stamp_ns):
+        if not self._in_time(command.stamp_ns, 'management'):
             return
         self._command = command
         self._command_head, self._command_tail = raw[:_ENCAPSULATION], raw[_STAMP_END:]
@@ -292,9 +292,10 @@ class MonitorNode(Node):
         self._managed_heard = None
         return True
 
-    def _in_time(self, stamp_ns: int) -> bool:
-        """Guard an input stamp [ns]: reset on a backward jump; False for a straggler."""
-        verdict = self._time_guard.check(stamp_ns)
+    def _in_time(self, stamp_ns: int, stream: str) -> bool:
+        """Guard an input stamp [ns] of ``stream``: reset on a backward jump; False for a
+        straggler."""
+        verdict = self._time_guard.check(stamp_ns, stream)
         if verdict is StampVerdict.JUMP:
             self.get_logger().warning(self._time_guard.describe(stamp_ns))
             self._core.reset()
@@ -307,7 +308,7 @@ class MonitorNode(Node):
         return verdict is not StampVerdict.STALE
 
     def _add(self, stream: str, stamp_ns: int, sample) -> None:
-        if not self._in_time(stamp_ns):
+        if not self._in_time(stamp_ns, stream):
             return
         for stamp, samples in self._pairer.add(stream, stamp_ns, sample):
             self._process(stamp, samples)

@@ -145,7 +145,7 @@ def test_a_repeated_management_command_is_read_as_a_decoded_one(graph, robot):
     for k in range(1, 4):
         monitor._on_management(command(k))
         assert monitor._strategy == {4: 1, 8: 2}
-    assert monitor._time_guard.check(3 * MS).name == 'OK'      # the stamps were guarded
+    assert monitor._time_guard.check(3 * MS, 'management').name == 'OK'      # the stamps were guarded
     bad = bytearray(command(4))
     struct.pack_into('<I', bad, 8, 2_000_000_000)               # header.stamp.nanosec
     monitor._on_management(bytes(bad))

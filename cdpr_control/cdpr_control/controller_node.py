@@ -190,7 +190,7 @@ class ControllerNode(Node):
         except MessageError as error:
             self._refuse('joint_states', error)
             return
-        if not self._in_time(stamp_ns):
+        if not self._in_time(stamp_ns, 'joint_states'):
             return
         last = self._parked[0] if self._parked is not None else self._last_stamp_ns
         if last is not None and stamp_ns <= last:
@@ -214,9 +214,10 @@ class ControllerNode(Node):
             return
         self._compute(stamp_ns, arrays['position'], arrays['velocity'], command)
 
-    def _in_time(self, stamp_ns: int) -> bool:
-        """Guard an input stamp [ns]: restart on a backward jump; False for a straggler."""
-        verdict = self._time_guard.check(stamp_ns)
+    def _in_time(self, stamp_ns: int, stream: str) -> bool:
+        """Guard an input stamp [ns] of ``stream``: restart on a backward jump; False for a
+        straggler."""
+        verdict = self._time_guard.check(stamp_ns, stream)
         if verdict is StampVerdict.JUMP:
             self.get_logger().warning(self._time_guard.describe(stamp_ns))
             self._core.reset()
@@ -241,7 +242,7 @@ class ControllerNode(Node):
         except MessageError as error:
             self._refuse('management', error)
             return
-        if not self._in_time(command.stamp_ns):
+        if not self._in_time(command.stamp_ns, 'management'):
             return
         self._pairing.add(command)
         if self._parked is not None:
