@@ -49,10 +49,10 @@ def test_every_stream_writer_is_gated_before_the_first_tick(tmp_path):
     assert {'controller', 'monitor', 'arbiter'} <= set(ready)
 
 
-def test_the_composed_recorder_is_gated_without_its_tapped_streams(tmp_path):
-    """Composed (composed_cell.GROUPS), the recorder takes the bridge's and the controller's
-    streams from their publishers: it is not counted as their subscriber, and still as the
-    subscriber of the collision process's streams."""
+def test_composed_nodes_are_gated_without_the_streams_of_their_process_mates(tmp_path):
+    """Composed (composed_cell.GROUPS), each node takes the streams a process-mate publishes
+    straight from its publisher: it is not counted as their subscriber, and still as the
+    subscriber of the other process's streams. Latched topics stay on DDS."""
     from cdpr_bringup.composed_cell import GROUPS
 
     specs = {spec.name: spec for spec in cell_specs('fault_hold', tmp_path, record=True,
@@ -63,14 +63,26 @@ def test_the_composed_recorder_is_gated_without_its_tapped_streams(tmp_path):
     assert names.CABLES_MEASURED in recorder.tapped and names.TORQUE_COMMAND in recorder.tapped
     assert set(recorder.subscribes) == set(STREAM_ENDPOINTS['recorder'][1]) - own
     assert names.COLLISION_RESIDUALS in recorder.subscribes
-    bridge = dict(item.split('=') for item in
-                  specs['hw_bridge'].parameters['expected_subscribers'].split())
-    # cables/measured: controller, monitor, arbiter (not the recorder)
-    assert bridge[names.CABLES_MEASURED] == '3'
-    assert names.PLATFORM_POSE not in bridge     # only the recorder reads it
-    arbiter = dict(item.split('=') for item in
-                   specs['arbiter'].parameters['expected_subscribers'].split())
-    assert arbiter[names.MANAGEMENT_COMMAND] == '3'    # controller, monitor, recorder
+    assert specs['hw_bridge'].tapped == (names.TORQUE_COMMAND,)
+    assert specs['controller'].tapped == (names.WINCH_JOINT_STATES, names.CABLES_MEASURED)
+    assert specs['controller'].subscribes == (names.MANAGEMENT_COMMAND,)
+    assert specs['arbiter'].tapped == (names.COLLISION_RESIDUALS,)
+    # the arbiter's latched management/managed stays a DDS subscription of the monitor
+    assert specs['monitor'].tapped == (names.MANAGEMENT_COMMAND,)
+    assert names.MANAGED_CABLES in specs['monitor'].subscribes
+
+    def expected(node):
+        return dict(item.split('=') for item in
+                    specs[node].parameters['expected_subscribers'].split())
+    bridge = expected('hw_bridge')
+    assert bridge[names.CABLES_MEASURED] == '2'   # monitor, arbiter (not controller, recorder)
+    assert names.WINCH_JOINT_STATES not in bridge and names.PLATFORM_POSE not in bridge
+    assert expected('controller')[names.DESIRED_POSE] == '2'     # monitor, arbiter
+    assert names.TORQUE_COMMAND not in expected('controller')
+    arbiter = expected('arbiter')
+    assert arbiter[names.MANAGEMENT_COMMAND] == '2'    # controller, recorder (not the monitor)
+    assert arbiter[names.MANAGED_CABLES] == '2'        # monitor, recorder
+    assert expected('monitor')[names.COLLISION_RESIDUALS] == '1'   # the recorder
 
 
 @pytest.mark.graph

@@ -47,7 +47,7 @@ BRIDGE_STATS_FILE = 'bridge_stats.json'
 class NodeSpec:
     """One node of the cell: where it comes from, its arguments (before ``--ros-args``), its
     run-specific parameters, and the streams it takes from publishers in its own process
-    instead of subscribing (``tapped``: the composed recorder, :func:`recorder_taps`)."""
+    instead of subscribing over DDS (``tapped``, composed nodes: :func:`local_taps`)."""
 
     package: str
     executable: str
@@ -69,13 +69,19 @@ class NodeSpec:
                      if topic not in self.tapped)
 
 
-def recorder_taps(group: Iterable[str]) -> tuple[str, ...]:
-    """The streams a recorder composed in one process with the nodes ``group`` (executables)
-    takes straight from their publishers instead of subscribing (cdpr_bringup.composed_cell):
-    what they publish of what the recorder records."""
-    published = {topic for member in group if member != 'recorder'
-                 for topic in STREAM_ENDPOINTS.get(member, ((), ()))[0]}
-    return tuple(topic for topic in STREAM_ENDPOINTS['recorder'][1] if topic in published)
+def local_taps(member: str, group: Iterable[str]) -> tuple[str, ...]:
+    """The streams the node ``member`` composed in one process with the nodes ``group``
+    (executables) takes straight from a process-mate's publisher instead of subscribing over
+    DDS (cdpr_bringup.composed_cell): what it subscribes of what another member publishes.
+    Latched topics stay on DDS (a late subscriber gets them from the writer's history), except
+    for the recorder, which records what it is handed."""
+    published = {topic for other in group if other != member
+                 for topic in STREAM_ENDPOINTS.get(other, ((), ()))[0]}
+    return tuple(topic for topic in STREAM_ENDPOINTS.get(member, ((), ()))[1]
+                 if topic in published and (member == 'recorder' or topic not in _LATCHED))
+
+
+_LATCHED = {spec.name for spec in names.TOPICS if spec.qos == names.QOS_STATE}
 
 
 def missing_endpoints(specs: list[NodeSpec], publishers, subscribers,
@@ -105,7 +111,7 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
     """Nodes of one cell run; ``out_dir`` receives events.jsonl, bag/ and the bridge's loop
     figures (None: nothing saved). ``groups`` (process name -> node names, e.g.
     ``composed_cell.GROUPS``): the processes the nodes are composed into, None for one process
-    per node; the recorder's spec then has its :func:`recorder_taps`.
+    per node; each spec then has its :func:`local_taps`.
 
     The monitor is told the mock dynamometers' noise (``sensor_noise_std_n``): with noisy
     readings a bit-identical repeat means a stuck sensor.
@@ -136,10 +142,9 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
                               ('--output', str(out_dir / 'bag'))))
     present = {spec.name for spec in nodes}
     for members in (groups or {}).values():
-        if 'recorder' in members and 'recorder' in present:
-            taps = recorder_taps(name for name in members if name in present)
-            nodes = [replace(spec, tapped=taps) if spec.name == 'recorder' else spec
-                     for spec in nodes]
+        mates = [name for name in members if name in present]
+        nodes = [replace(spec, tapped=local_taps(spec.name, mates)) if spec.name in mates
+                 else spec for spec in nodes]
     for spec in nodes:
         spec.parameters.update(start_gate_parameters(spec, nodes))
     return nodes

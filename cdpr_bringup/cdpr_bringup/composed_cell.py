@@ -11,10 +11,12 @@ command of two ticks before, ``management_delay_ticks``): in paired runs on the 
 machine this took less wall time per lockstep tick than all five nodes on one thread
 (cdpr_bringup/README.md). The recorder sits with the bridge and the
 controller, whose streams are most of what it records: a subscriber in another process costs
-each publish of a 1 kHz stream tens of microseconds. It takes those streams straight from
-their publishers (:func:`tap_publisher`, ``cell_graph.recorder_taps``): no DDS delivery to it
-and no take per message in the 1 kHz thread; the start gate and the runner's graph check
-leave these subscriptions out (``cell_graph.cell_nodes(groups=GROUPS)``). Usage::
+each publish of a 1 kHz stream tens of microseconds. Every node takes the streams its
+process-mates publish straight from their publishers (:func:`tap_publisher`,
+``cell_graph.local_taps``): the recorder records them, the others get them through a local
+queue (:func:`_local_subscription`); no DDS delivery and no take per message. The start gate
+and the runner's graph check leave these subscriptions out
+(``cell_graph.cell_nodes(groups=GROUPS)``). Usage::
 
     python -m cdpr_bringup.composed_cell --nodes hw_bridge,controller,recorder \\
         --record BAG_DIR --ros-args -r __ns:=/cdpr --params-file params.yaml
@@ -24,10 +26,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections import deque
+from typing import Callable
 
+from rclpy.qos import HistoryPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.utilities import remove_ros_args
 
-from cdpr_bringup.cell_graph import recorder_taps
+from cdpr_bringup.cell_graph import local_taps
 from cdpr_msgs_py.node_runtime import run_node
 
 #: node name -> (package, executable) of the nodes this module can compose
@@ -42,8 +48,9 @@ GROUPS = {'cell': ('hw_bridge', 'controller', 'recorder'),
 
 
 def make_nodes(nodes: tuple[str, ...], record_to: str | None = None) -> list:
-    """Build the named nodes of :data:`NODES` (after ``rclpy.init``) in the order given; the
-    recorder writes the bag directory ``record_to``."""
+    """Build the named nodes of :data:`NODES` (after ``rclpy.init``) in the order given, each
+    taking its :func:`~cdpr_bringup.cell_graph.local_taps` straight from the publishers of its
+    process-mates; the recorder writes the bag directory ``record_to``."""
     problem = _problem(nodes, record_to)
     if problem:
         raise ValueError(problem)
@@ -63,39 +70,68 @@ def make_nodes(nodes: tuple[str, ...], record_to: str | None = None) -> list:
             built.append(ArbiterNode())
         else:
             from cdpr_bringup.recorder_node import RecorderNode
-            built.append(RecorderNode(record_to, tapped=recorder_taps(nodes)))
-    if 'recorder' in nodes:
-        _tap_publishers(built[nodes.index('recorder')], built)
+            built.append(RecorderNode(record_to, tapped=local_taps(name, nodes)))
+    publishers = {}     # absolute topic -> [(node, publisher)]
+    for node in built:
+        for publisher in node.publishers:
+            publishers.setdefault(publisher.topic_name, []).append((node, publisher))
+    for name, node in zip(nodes, built):
+        for topic in local_taps(name, nodes):
+            absolute = node.resolve_topic_name(topic)
+            mates = [p for owner, p in publishers.get(absolute, ()) if owner is not node]
+            if not mates:
+                raise ValueError(f'{name}: no publisher in this process for {topic}')
+            deliver = node.tap(topic) if name == 'recorder' else \
+                _local_subscription(node, absolute)
+            for publisher in mates:
+                tap_publisher(publisher, deliver)
     return built
 
 
-def _tap_publishers(recorder, built: list) -> None:
-    """Make each publisher of the other nodes on a topic the recorder taps also hand what it
-    publishes to the recorder (after publishing; a lifecycle publisher only while active)."""
-    taps = {recorder.resolve_topic_name(topic): recorder.tap(topic) for topic in recorder.tapped}
-    found = set()
-    for node in built:
-        if node is recorder:
-            continue
-        for publisher in node.publishers:
-            record = taps.get(publisher.topic_name)
-            if record is not None:
-                tap_publisher(publisher, record)
-                found.add(publisher.topic_name)
-    if found != set(taps):
-        raise ValueError(f'recorder: no publisher in this process for {sorted(set(taps) - found)}')
+def _local_subscription(node, topic: str) -> Callable[[object], None]:
+    """Replace ``node``'s DDS subscription of ``topic`` (absolute) by a local queue, and return
+    the function a publisher in this process hands its messages to.
+
+    The queue keeps what the subscription's history would (KEEP_LAST depth: the newest ones);
+    a guard condition wakes the executor, whose callback hands every queued message to the
+    subscription's callback in order, serialised or deserialised as it expects. Message and
+    callback run in the executor's thread, after the publishing callback has returned, as
+    with DDS; but no DDS reader, delivery and take per message (tens of microseconds each).
+    """
+    subscription = next(s for s in node.subscriptions if s.topic_name == topic)
+    callback, raw, msg_type = subscription.callback, subscription.raw, subscription.msg_type
+    profile = subscription.qos_profile
+    depth = profile.depth if profile.history == HistoryPolicy.KEEP_LAST else None
+    queue = deque(maxlen=depth)
+    node.destroy_subscription(subscription)
+
+    def drain() -> None:
+        while queue:
+            message = queue.popleft()
+            if raw and not isinstance(message, bytes):
+                message = serialize_message(message)
+            elif not raw and isinstance(message, bytes):
+                message = deserialize_message(message, msg_type)
+            callback(message)
+    guard = node.create_guard_condition(drain)
+
+    def deliver(message) -> None:
+        queue.append(message)
+        guard.trigger()
+    return deliver
 
 
-def tap_publisher(publisher, record) -> None:
-    """Wrap ``publisher.publish`` so ``record(msg)`` follows every message it published."""
+def tap_publisher(publisher, deliver: Callable[[object], None]) -> None:
+    """Wrap ``publisher.publish`` so ``deliver(msg)`` follows every message it published
+    (a lifecycle publisher: only while it is active, as it publishes)."""
     publish = publisher.publish
     lifecycle = hasattr(publisher, 'is_activated')
 
-    def publish_and_record(msg) -> None:
+    def publish_and_deliver(msg) -> None:
         publish(msg)
         if not lifecycle or publisher.is_activated:
-            record(msg)
-    publisher.publish = publish_and_record
+            deliver(msg)
+    publisher.publish = publish_and_deliver
 
 
 def main(args: list[str] | None = None) -> int:

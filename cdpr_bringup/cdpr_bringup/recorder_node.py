@@ -15,7 +15,7 @@ the error once, goes on counting what it receives, and the summary says what was
 Composed with the cell nodes (``cdpr_bringup.composed_cell --record``) the node does the same
 when it is destroyed: it takes what its subscriptions still hold and closes the bag. There it
 takes the streams the bridge and the controller publish from their publishers (``tapped``,
-:meth:`RecorderNode.tap`, ``cell_graph.recorder_taps``) instead of subscribing: the same
+:meth:`RecorderNode.tap`, ``cell_graph.local_taps``) instead of subscribing: the same
 bytes, without DDS delivering and the recorder taking a dozen messages per tick in the cell's
 1 kHz thread.
 """
