@@ -228,12 +228,16 @@ def test_restarted_monitor_rebuilds_the_managed_cable_and_the_end_still_comes(tm
         cell.close()
     events = _events(events_file)
     kinds = [e['event'] for e in events]
-    print(f'monitor killed at {killed_at * 1e-9:.3f} s; events {kinds}')
+    # what a failure needs to be understood (the outcome depends on where the restart falls)
+    story = '\n'.join([f'monitor killed at {killed_at * 1e-9:.3f} s; events:',
+                       *(f"  {e['t']:.3f} {e['event']} cable={e.get('cable')}" for e in events),
+                       'monitor log (end):', *log.splitlines()[-25:]])
+    print(story)
     for kind in ('collision_detected', 'management_started', 'collision_ended', 'recovered'):
-        assert kinds.count(kind) == 1, (kind, kinds)
+        assert kinds.count(kind) == 1, f'{kind} not once\n{story}'
     ended = next(e for e in events if e['event'] == 'collision_ended')
-    assert ended['cable'] == 8 and ended['t'] > killed_at * 1e-9
-    assert 'restored the records of the managed cables 8 (managing' in log
+    assert ended['cable'] == 8 and ended['t'] > killed_at * 1e-9, story
+    assert 'restored the records of the managed cables 8 (managing' in log, story
     managed = [(stamp_ns(m), m.effort[7]) for m in mgmt]
     first_low = next(i for i, (_, c) in enumerate(managed) if c < nominal - 1.0)
     until_end = [c for stamp, c in managed[first_low:] if stamp < ended['t'] * 1e9]
