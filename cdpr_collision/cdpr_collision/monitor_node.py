@@ -38,7 +38,7 @@ from cdpr_control.kinematics import cable_unit_vectors_batch
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
-from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr, raw_stamp_ns
+from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
     EXPECTED_SUBSCRIBERS, LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec,
@@ -52,7 +52,6 @@ _PHASE_CODES = {member.label: int(member) for member in Phase}       # MonitorSt
 _SEVERITY_CODES = {member.label: int(member) for member in Severity}
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S (true division: 5430000000 -> 5.43 exactly)
 RUN_START_S = 0.1  # [s] a first tick before this is the start of a run, not a restart
-_ENCAPSULATION, _STAMP_END = 4, 12   # CDR: encapsulation header, then header.stamp (raw_stamp_ns)
 PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
@@ -151,7 +150,6 @@ class MonitorNode(Node):
         self._published_state = None
         self._strategy = {}
         self._command: ManagementCommand | None = None   # the last one heard
-        self._command_head = self._command_tail = b''    # its CDR around the stamp
         self._nominal_tau_max = self._robot.tension_max.tolist()
         self._residuals_cdr = ResidualsCdr()
         self._residuals_pub = self.create_publisher(
@@ -235,29 +233,22 @@ class MonitorNode(Node):
 
     def _on_management(self, raw: bytes) -> None:
         """A serialised management JointState (layout: cdpr_msgs_py.management)."""
-        if self._command is not None and raw[_STAMP_END:] == self._command_tail \
-                and raw[:_ENCAPSULATION] == self._command_head:
-            # The arbiter repeats its arrays tick after tick (nominal while idle): the bytes
-            # after the stamp are those of the command kept, so only the stamp is new (~10 us
-            # of decoding and checking less per tick). A bad stamp is refused by the decode.
-            try:
-                stamp_ns = raw_stamp_ns(raw)
-            except MessageError:
-                stamp_ns = None
-            if stamp_ns is not None:
-                kept = self._command, self._strategy
-                if self._in_time(stamp_ns, 'management'):     # kept also through a time-jump reset
-                    self._command, self._strategy = kept
-                return
         try:
             command = self._management_cdr.decode(raw)
         except MessageError as error:
             self._refuse('management', error)
             return
+        # The arbiter repeats its arrays tick after tick (nominal while idle); the decoder then
+        # hands the same arrays back restamped, so the strategy stands as it is (also through
+        # a time-jump reset)
+        kept = self._strategy if self._command is not None \
+            and command.tau_max is self._command.tau_max else None
         if not self._in_time(command.stamp_ns, 'management'):
             return
         self._command = command
-        self._command_head, self._command_tail = raw[:_ENCAPSULATION], raw[_STAMP_END:]
+        if kept is not None:
+            self._strategy = kept
+            return
         delta_q, tau_max = command.delta_q.tolist(), command.tau_max.tolist()
         factor, nominal = command.feedback_factor.tolist(), self._nominal_tau_max
         self._strategy = {c + 1: 2 if delta_q[c] != 0.0 else 1 for c in range(8)
