@@ -1,9 +1,7 @@
 """Local links of the composed cell (composed_cell.make_nodes): a node takes the streams of its
 process-mates from their publishers, through a queue its executor drains, not over DDS."""
 
-import pytest
 import rclpy
-from rclpy.context import Context
 from rclpy.lifecycle import LifecycleNode
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
@@ -13,14 +11,6 @@ from cdpr_bringup import composed_cell
 from cdpr_msgs_py.node_runtime import make_executor
 
 TOPIC = '/cdpr/winch/torque_command'
-
-
-@pytest.fixture
-def context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def _linked(context, depth=1000, raw=True):
@@ -41,33 +31,25 @@ def _linked(context, depth=1000, raw=True):
     return source, publisher, sink, got, executor
 
 
-def _spin_until(executor, condition, spins=200):
-    for _ in range(spins):
-        if condition():
-            return True
-        executor.spin_once(timeout_sec=0.05)
-    return condition()
-
-
-def test_messages_arrive_in_order_in_the_executor_not_in_publish(context):
-    source, publisher, sink, got, executor = _linked(context)
+def test_messages_arrive_in_order_in_the_executor_not_in_publish(ros_context, spin):
+    source, publisher, sink, got, executor = _linked(ros_context)
     raws = [serialize_message(JointState(effort=[float(k)] * 8)) for k in range(5)]
     for raw in raws:
         publisher.publish(raw)
     assert got == []                  # not called from inside publish
     assert sink.count_subscribers(TOPIC) == 0 and publisher.get_subscription_count() == 0
-    assert _spin_until(executor, lambda: len(got) == 5)
+    assert spin(executor, lambda: len(got) == 5)
     assert got == raws                # raw bytes as published, in order
     publisher.publish(JointState(effort=[9.0] * 8))     # a message: serialised for a raw sink
-    assert _spin_until(executor, lambda: len(got) == 6)
+    assert spin(executor, lambda: len(got) == 6)
     assert isinstance(got[-1], bytes)
 
 
 def test_a_message_sink_gets_messages_and_a_lifecycle_publisher_delivers_only_when_active(
-        context):
-    source, publisher, sink, got, executor = _linked(context, raw=False)
+        ros_context, spin):
+    source, publisher, sink, got, executor = _linked(ros_context, raw=False)
     publisher.publish(serialize_message(JointState(effort=[1.0] * 8)))
-    assert _spin_until(executor, lambda: len(got) == 1)
+    assert spin(executor, lambda: len(got) == 1)
     assert list(got[0].effort) == [1.0] * 8
     source.trigger_deactivate()
     publisher.publish(JointState(effort=[2.0] * 8))       # refused while inactive
@@ -75,11 +57,11 @@ def test_a_message_sink_gets_messages_and_a_lifecycle_publisher_delivers_only_wh
     assert len(got) == 1
 
 
-def test_the_queue_keeps_what_a_keep_last_history_would(context):
-    source, publisher, sink, got, executor = _linked(context, depth=2)
+def test_the_queue_keeps_what_a_keep_last_history_would(ros_context, spin):
+    source, publisher, sink, got, executor = _linked(ros_context, depth=2)
     raws = [serialize_message(JointState(effort=[float(k)] * 8)) for k in range(5)]
     for raw in raws:
         publisher.publish(raw)
-    assert _spin_until(executor, lambda: len(got) == 2)
+    assert spin(executor, lambda: len(got) == 2)
     executor.spin_once(timeout_sec=0.05)
     assert got == raws[-2:]           # the newest two, as KEEP_LAST 2 would keep
