@@ -341,10 +341,23 @@ _BEHAVIOURS = {'hw_bridge': _Ticker, 'controller': _Controller, 'monitor': _moni
                'arbiter': _arbiter}
 
 
+def ready_file(recorded: str | Path) -> Path:
+    """The file the counting recorder writing ``recorded`` creates once its readers of every
+    per-tick topic and ``/clock`` have matched their writer."""
+    return Path(recorded).with_suffix('.ready')
+
+
 def _counting_recorder(recorded: str):
     """A node with the real recorder's subscriptions, QoS and polling (``BATCH_S``), counting
     instead of writing; destroyed, it takes what is still queued and writes the counts per
-    topic to the JSON file ``recorded``."""
+    topic to the JSON file ``recorded``.
+
+    The start gate counts matched subscriptions at the writers, but a VOLATILE reader drops
+    what a writer sent before the reader itself matched that writer: on a loaded machine the
+    counting recorder lost the first 204 of 300 desired poses so. It therefore says when its
+    own readers have matched (:func:`ready_file`), and the runner starts the ticker only then.
+    """
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
@@ -361,6 +374,16 @@ def _counting_recorder(recorded: str):
                 names.message_class(spec.type), spec.name, self._callback(spec.name),
                 subscription_qos(qos_for(spec.name), QUEUE_DEPTH), raw=True)
                 for spec in names.TOPICS]
+            ticked = set(payloads()) | {names.CLOCK}
+            self._ticked = [subscription for subscription, spec in zip(self._counted, names.TOPICS)
+                            if spec.name in ticked]
+            self._ready_timer = self.create_timer(
+                0.01, self._say_when_matched, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+        def _say_when_matched(self) -> None:
+            if all(s.get_publisher_count() > 0 for s in self._ticked):
+                ready_file(recorded).touch()
+                self.destroy_timer(self._ready_timer)
 
         def _callback(self, topic: str):
             received = self.received
@@ -527,6 +550,7 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
             processes.append(('recorder', [resolve_executable('cdpr_bringup', 'recorder'),
                                            '--output', str(out / 'bag'), '--ros-args', '-r',
                                            f'__ns:=/{NAMESPACE}', '-p', 'use_sim_time:=true']))
+    ready_file(out / 'recorded.json').unlink(missing_ok=True)
     group = ProcessGroup(out / 'logs', env)
     try:
         for name, argv in processes:
@@ -537,6 +561,10 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
             watcher.wait_for_streams(specs, START_TIMEOUT_S, group.check_alive)
             watcher.collect(names.CLOCK, Clock, qos_profile_sensor_data)
             finished = watcher.collect(f'/{NAMESPACE}/hw_bridge/finished', Bool, FINISHED_QOS)
+            if recorder == 'count':
+                matched = ready_file(out / 'recorded.json')
+                watcher.wait_until(matched.exists, START_TIMEOUT_S,
+                                   "the counting recorder's readers matched", group.check_alive)
             watcher.call(Trigger, f'/{NAMESPACE}/hw_bridge/start', Trigger.Request(),
                          START_TIMEOUT_S, group.check_alive)
             watcher.wait_until(lambda: any(m.data for m in finished),
