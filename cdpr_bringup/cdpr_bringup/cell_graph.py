@@ -69,6 +69,10 @@ class NodeSpec:
                      if topic not in self.tapped)
 
 
+#: topics a late subscriber gets from the writer's history: they stay on DDS when composed
+_LATCHED = {spec.name for spec in names.TOPICS if spec.qos == names.QOS_STATE}
+
+
 def local_taps(member: str, group: Iterable[str]) -> tuple[str, ...]:
     """The streams the node ``member`` composed in one process with the nodes ``group``
     (executables) takes straight from a process-mate's publisher instead of subscribing over
@@ -79,9 +83,6 @@ def local_taps(member: str, group: Iterable[str]) -> tuple[str, ...]:
                  for topic in STREAM_ENDPOINTS.get(other, ((), ()))[0]}
     return tuple(topic for topic in STREAM_ENDPOINTS.get(member, ((), ()))[1]
                  if topic in published and (member == 'recorder' or topic not in _LATCHED))
-
-
-_LATCHED = {spec.name for spec in names.TOPICS if spec.qos == names.QOS_STATE}
 
 
 def missing_endpoints(specs: list[NodeSpec], publishers, subscribers,
