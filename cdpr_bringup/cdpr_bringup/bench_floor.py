@@ -82,6 +82,11 @@ EXTRA_SUBSCRIPTIONS = {'monitor': (names.DIAGNOSTICS,), 'arbiter': (names.COLLIS
 START_TIMEOUT_S = 60.0
 #: wall s allowed per tick before a run counts as hung (start-up aside)
 TICK_TIMEOUT_S = 0.05
+#: the per-tick topics of the last ticks' answers (they need the management command, so the
+#: residuals, of two ticks before): their last two may come while the cell stops
+ANSWERED_AFTER_THE_END = frozenset({names.MANAGEMENT_COMMAND, names.COLLISION_RESIDUALS})
+#: wall s the counting recorder waits, after the stop, for what reliable writers resend
+REPAIR_WAIT_S = 6.0
 _STAMP = struct.Struct('<iI')
 _ROS_KEYS = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
 _RESIDUAL_STAMP = struct.Struct('<2d')
@@ -353,9 +358,12 @@ def _counting_recorder(recorded: str):
     topic to the JSON file ``recorded``.
 
     The start gate counts matched subscriptions at the writers, but a VOLATILE reader drops
-    what a writer sent before the reader itself matched that writer: on a loaded machine the
-    counting recorder lost the first 204 of 300 desired poses so. It therefore says when its
-    own readers have matched (:func:`ready_file`), and the runner starts the ticker only then.
+    what a writer sent before the reader itself matched that writer, so the recorder says when
+    its own readers have matched (:func:`ready_file`) and the runner starts the ticker only
+    then. Under CI load it still came up short (96 of 300 desired poses, 181 of 300 desired
+    twists) when it stopped 0.2 s after the last message: what the transport dropped for a
+    reader that polls every 5 ms comes again only with the writer's next heartbeat, so
+    :func:`_run_counting_recorder` waits for those repairs.
     """
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
@@ -404,8 +412,10 @@ def _counting_recorder(recorded: str):
     return CountingRecorder()
 
 
-def _run_counting_recorder(recorded: str) -> int:
-    """Spin like ``recorder_node.record`` until SIGINT / SIGTERM; write the counts."""
+def _run_counting_recorder(recorded: str, ticks: int) -> int:
+    """Spin like ``recorder_node.record`` until SIGINT / SIGTERM; then, while the writers
+    live, up to :data:`REPAIR_WAIT_S` more for every tick of each per-tick topic (the
+    reliable writers resend what the reader missed); write the counts."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -423,6 +433,11 @@ def _run_counting_recorder(recorded: str) -> int:
         while not stop:
             executor.spin_once(timeout_sec=0.1)
         drain(executor, recorder)
+        every_tick = set(payloads()) - ANSWERED_AFTER_THE_END
+        deadline = time.monotonic() + REPAIR_WAIT_S
+        while time.monotonic() < deadline and any(
+                recorder.received[topic] < ticks for topic in every_tick):
+            executor.spin_once(timeout_sec=0.05)
     finally:
         recorder.destroy_node()
         rclpy.try_shutdown()
@@ -472,7 +487,7 @@ def main(argv: list[str] | None = None) -> int:
     settings.sim_time = set(filter(None, settings.sim_time.split(',')))
     settings.expected_ready = parse_expected_ready(settings.expected_ready)
     if roles == ['recorder']:
-        return _run_counting_recorder(settings.recorded)
+        return _run_counting_recorder(settings.recorded, settings.ticks)
     from cdpr_msgs_py.node_runtime import run_node
 
     payload = payloads()
@@ -545,7 +560,8 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
     else:
         processes = [(role, [*command, role, *settings]) for role in LOOP_ROLES]
         if recorder == 'count':
-            processes.append(('recorder', [*command, 'recorder', *recording]))
+            processes.append(('recorder', [*command, 'recorder', '--ticks', str(ticks),
+                                           *recording]))
         elif recorder == 'bag':
             processes.append(('recorder', [resolve_executable('cdpr_bringup', 'recorder'),
                                            '--output', str(out / 'bag'), '--ros-args', '-r',

@@ -37,9 +37,8 @@ def test_every_tick_is_answered_in_order_and_recorded(tmp_path):
     result = bench_floor.run_floor(TICKS, composed=False, recorder='count', out=tmp_path)
     assert (result['answered'], result['out_of_order']) == (TICKS, [])
     recorded = result['recorded']
-    # the run ends at the answer to the last tick, which needed the management command (so the
-    # residuals) of two ticks before: the last two of those may come while the cell stops
-    after_the_answer = {names.MANAGEMENT_COMMAND, names.COLLISION_RESIDUALS}
+    # the run ends at the answer to the last tick: the last two of these may come as it stops
+    after_the_answer = bench_floor.ANSWERED_AFTER_THE_END
     for topic in set(bench_floor.payloads()) - after_the_answer:
         assert recorded[topic] == TICKS, topic
     for topic in after_the_answer:
