@@ -16,7 +16,9 @@ import ctypes
 import inspect
 import math
 import sys
+import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -40,6 +42,10 @@ _KINDS = ('guard_condition', 'subscription', 'timer', 'service', 'client')
 _KINDS_BUT_SERVICES = tuple(kind for kind in _KINDS if kind != 'service')
 #: take limit that drains a subscription's queue (any depth the cell uses)
 _DRAIN = 1_000_000
+#: callbacks scheduled with LeanExecutor.call_soon run per spin at most; the rest wait for the
+#: next spin, so timers, services and a signal are looked at between (a lockstep chain of
+#: local deliveries could otherwise run on without end)
+SOON_PER_SPIN = 64
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -66,6 +72,8 @@ class LeanExecutor(SingleThreadedExecutor):
     subscriptions are drained every that many seconds of wall time (and a blocking wait lasts
     at most until then), which takes them out of every 1 kHz wait set and batches their
     wake-ups. Callback groups are not consulted: one thread runs one callback at a time.
+    :meth:`call_soon` runs a function right after the running callback has returned, before
+    the next wait (the composed cell's local deliveries: no guard condition and spin per hop).
     """
 
     def __init__(self, *, context=None, waitable_period_s: float = 0.05,
@@ -79,6 +87,9 @@ class LeanExecutor(SingleThreadedExecutor):
         self._next_waitables_ns = 0
         self._next_services_ns = 0
         self._next_poll_ns = 0
+        self._soon = deque()        # functions call_soon scheduled, in order
+        self._soon_budget = SOON_PER_SPIN
+        self._calling_thread = None     # thread id while a callback of _call runs
 
     def wake(self) -> None:
         """An entity or node was added or removed: rebuild the wait set before the next wait."""
@@ -145,6 +156,9 @@ class LeanExecutor(SingleThreadedExecutor):
             until_poll_s = (self._next_poll_ns - now_ns) * 1e-9
             if timeout_sec is None or timeout_sec < 0 or timeout_sec > until_poll_s:
                 timeout_sec = until_poll_s
+        self._soon_budget = SOON_PER_SPIN
+        if self._soon:
+            timeout_sec = 0.0       # what call_soon scheduled is due: look, do not block
         with_waitables = now_ns >= self._next_waitables_ns
         if with_waitables:
             self._next_waitables_ns = now_ns + self._waitable_period_ns
@@ -175,6 +189,8 @@ class LeanExecutor(SingleThreadedExecutor):
                 entity = by_pointer.get(pointer)
                 if entity is not None and not self._stale:
                     self._execute(kind, entity)
+        if self._soon:
+            self._call(None)
 
     def _poll(self) -> None:
         """Drain the subscriptions of the polled nodes (see the class docstring)."""
@@ -252,7 +268,35 @@ class LeanExecutor(SingleThreadedExecutor):
             else:
                 self._call(subscription.callback, *taken)
 
+    def call_soon(self, function: Callable[[], None]) -> bool:
+        """Run ``function()`` in this executor's thread once the callback running now has
+        returned, before the executor waits again (after the functions scheduled before it;
+        at most :data:`SOON_PER_SPIN` per spin, the rest in the next spins). Return False, and
+        schedule nothing, when no callback of this executor runs in the calling thread (a
+        publish from a service, a task or another thread): the caller then wakes the executor
+        its own way, e.g. with a guard condition."""
+        if self._calling_thread != threading.get_ident():
+            return False
+        self._soon.append(function)
+        return True
+
     def _call(self, callback, *args) -> None:
+        """Run one callback (None: none), then the functions :meth:`call_soon` scheduled,
+        while the spin's budget lasts."""
+        if self._calling_thread is not None:       # within a callback: call_soon's functions
+            self._run(callback, args)              # run when the outermost one has returned
+            return
+        self._calling_thread = threading.get_ident()
+        try:
+            self._run(callback, args)
+            soon = self._soon
+            while soon and self._soon_budget > 0:
+                self._soon_budget -= 1
+                soon.popleft()()
+        finally:
+            self._calling_thread = None
+
+    def _run(self, callback, args) -> None:
         if callback is None:
             return
         coroutine = self._coroutine.get(callback)

@@ -473,3 +473,66 @@ def test_tighten_timer_slack_sets_the_threads_slack():
         assert libc.prctl(pr_get_timerslack, 0, 0, 0, 0) == TIMER_SLACK_NS
     finally:
         libc.prctl(29, previous, 0, 0, 0)
+
+
+def test_call_soon_runs_right_after_the_callback_in_order_before_the_next_wait(context):
+    """A function scheduled in a callback runs once that callback has returned, in the same
+    spin (no wait in between), after the ones scheduled before it, also when it was itself
+    scheduled by one of them; outside a callback nothing is scheduled."""
+    import threading
+
+    from cdpr_msgs_py.node_runtime import make_executor
+
+    node = Node('soon_order', context=context)
+    executor = make_executor(context=context)
+    executor.add_node(node)
+    order = []
+
+    def then(tag, more=None):
+        def function():
+            order.append(tag)
+            if more is not None:
+                assert executor.call_soon(more)
+        return function
+
+    def on_guard():
+        assert executor.call_soon(then('first', more=then('nested')))
+        assert executor.call_soon(then('second'))
+        order.append('callback')
+
+    guard = node.create_guard_condition(on_guard)
+    assert executor.call_soon(then('outside')) is False
+    other = []
+    thread = threading.Thread(target=lambda: other.append(executor.call_soon(then('thread'))))
+    thread.start()
+    thread.join()
+    assert other == [False]
+    guard.trigger()
+    executor.spin_once(timeout_sec=5.0)
+    assert order == ['callback', 'first', 'second', 'nested']
+    executor.shutdown()
+
+
+def test_call_soon_without_end_leaves_timers_and_guards_their_turn(context, spin_until):
+    """A chain that schedules itself for ever (a lockstep loop of local deliveries) runs at
+    most SOON_PER_SPIN functions per spin; a timer and a guard condition still run."""
+    from cdpr_msgs_py.node_runtime import SOON_PER_SPIN, make_executor
+
+    node = Node('soon_budget', context=context)
+    executor = make_executor(context=context)
+    executor.add_node(node)
+    runs, ticks, guarded = [], [], []
+
+    def again():
+        runs.append(1)
+        executor.call_soon(again)
+
+    node.create_guard_condition(lambda: executor.call_soon(again)).trigger()
+    executor.spin_once(timeout_sec=5.0)
+    assert len(runs) == SOON_PER_SPIN
+    node.create_timer(0.002, lambda: ticks.append(1))
+    other = node.create_guard_condition(lambda: guarded.append(1))
+    other.trigger()
+    spin_until(executor, lambda: len(ticks) >= 3 and guarded, 'the timer and the guard')
+    assert len(runs) > 3 * SOON_PER_SPIN      # the chain went on meanwhile
+    executor.shutdown()
