@@ -19,9 +19,8 @@ def test_the_composed_cell_writes_the_events_of_the_multi_process_cell(tmp_path)
                         '--no-figures', timeout=120)
     separate = run_cell(SCENARIO, tmp_path / 'separate', '--no-rrd', '--no-figures',
                         timeout=120)
-    # two processes (composed_cell.GROUPS): bridge, controller and recorder; monitor, arbiter
-    assert sorted(p.name for p in (tmp_path / 'composed' / 'logs').iterdir()) == [
-        'cell.log', 'collision.log']
+    # one process (composed_cell.GROUPS): bridge, controller, monitor, arbiter and recorder
+    assert sorted(p.name for p in (tmp_path / 'composed' / 'logs').iterdir()) == ['cell.log']
     early = [[e for e in run.events if e['t'] < COMPARED_UNTIL_S] for run in (composed, separate)]
     kinds = [event['event'] for event in early[0]]
     assert 'collision_detected' in kinds and 'management_started' in kinds

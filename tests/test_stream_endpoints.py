@@ -49,14 +49,40 @@ def test_every_stream_writer_is_gated_before_the_first_tick(tmp_path):
     assert {'controller', 'monitor', 'arbiter'} <= set(ready)
 
 
-def test_composed_nodes_are_gated_without_the_streams_of_their_process_mates(tmp_path):
-    """Composed (composed_cell.GROUPS), each node takes the streams a process-mate publishes
-    straight from its publisher: it is not counted as their subscriber, and still as the
-    subscriber of the other process's streams. Latched topics stay on DDS."""
+def _expected_subscribers(spec) -> dict[str, str]:
+    return dict(item.split('=') for item in spec.parameters['expected_subscribers'].split())
+
+
+def test_the_composed_cell_keeps_only_the_latched_managed_cables_on_dds(tmp_path):
+    """``cdpr sim --composed`` (composed_cell.GROUPS: one process): every node takes the
+    streams of the others straight from their publishers; only the monitor still subscribes
+    the arbiter's latched management/managed over DDS (a late subscriber gets the latch), so it
+    is the one stream the start gate waits for."""
     from cdpr_bringup.composed_cell import GROUPS
 
+    assert list(GROUPS.values()) == [('hw_bridge', 'controller', 'monitor', 'arbiter',
+                                      'recorder')]
     specs = {spec.name: spec for spec in cell_specs('fault_hold', tmp_path, record=True,
                                                     groups=GROUPS)}
+    for name, spec in specs.items():
+        table_subscribes = STREAM_ENDPOINTS[spec.executable][1]
+        kept = (names.MANAGED_CABLES,) if name == 'monitor' else ()
+        assert spec.subscribes == kept, name
+        assert spec.tapped == tuple(t for t in table_subscribes if t not in kept), name
+        if name != 'arbiter':
+            assert spec.parameters.get('expected_subscribers', '') == '', name
+    assert _expected_subscribers(specs['arbiter']) == {names.MANAGED_CABLES: '1'}
+    assert specs['hw_bridge'].parameters['expected_ready'] == 'arbiter'
+
+
+def test_composed_nodes_are_gated_without_the_streams_of_their_process_mates(tmp_path):
+    """Composed in two processes, each node takes the streams a process-mate publishes
+    straight from its publisher: it is not counted as their subscriber, and still as the
+    subscriber of the other process's streams. Latched topics stay on DDS."""
+    groups = {'cell': ('hw_bridge', 'controller', 'recorder'),
+              'collision': ('monitor', 'arbiter')}
+    specs = {spec.name: spec for spec in cell_specs('fault_hold', tmp_path, record=True,
+                                                    groups=groups)}
     own = set(STREAM_ENDPOINTS['hw_bridge'][0]) | set(STREAM_ENDPOINTS['controller'][0])
     recorder = specs['recorder']
     assert set(recorder.tapped) == own & set(STREAM_ENDPOINTS['recorder'][1])
@@ -71,18 +97,16 @@ def test_composed_nodes_are_gated_without_the_streams_of_their_process_mates(tmp
     assert specs['monitor'].tapped == (names.MANAGEMENT_COMMAND,)
     assert names.MANAGED_CABLES in specs['monitor'].subscribes
 
-    def expected(node):
-        return dict(item.split('=') for item in
-                    specs[node].parameters['expected_subscribers'].split())
-    bridge = expected('hw_bridge')
+    bridge = _expected_subscribers(specs['hw_bridge'])
     assert bridge[names.CABLES_MEASURED] == '2'   # monitor, arbiter (not controller, recorder)
     assert names.WINCH_JOINT_STATES not in bridge and names.PLATFORM_POSE not in bridge
-    assert expected('controller')[names.DESIRED_POSE] == '2'     # monitor, arbiter
-    assert names.TORQUE_COMMAND not in expected('controller')
-    arbiter = expected('arbiter')
+    controller = _expected_subscribers(specs['controller'])
+    assert controller[names.DESIRED_POSE] == '2'     # monitor, arbiter
+    assert names.TORQUE_COMMAND not in controller
+    arbiter = _expected_subscribers(specs['arbiter'])
     assert arbiter[names.MANAGEMENT_COMMAND] == '2'    # controller, recorder (not the monitor)
     assert arbiter[names.MANAGED_CABLES] == '2'        # monitor, recorder
-    assert expected('monitor')[names.COLLISION_RESIDUALS] == '1'   # the recorder
+    assert _expected_subscribers(specs['monitor'])[names.COLLISION_RESIDUALS] == '1'
 
 
 @pytest.mark.graph

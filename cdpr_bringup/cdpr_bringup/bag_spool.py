@@ -47,8 +47,8 @@ FLUSH_AGE_NS = 20_000_000
 #: wall time [s] the child gets to answer or to finish the bag
 ANSWER_TIMEOUT_S = 60.0
 #: bytes the pipe to the child holds (Linux; the default 64 KiB is 4 batches): a burst the
-#: child is slow to take (it shares a core with the collision process) does not block the 1 kHz
-#: thread
+#: child is slow to take (it shares a core with the DDS threads and whatever else runs) does
+#: not block the 1 kHz thread
 PIPE_BYTES = 1 << 20
 
 

@@ -29,8 +29,9 @@ the run lasts and waits for the ticker's latched ``~/finished`` (after the answe
 tick).
 
 Variants: one process per node, and the nodes grouped as ``cdpr sim --composed`` groups them
-(``composed_cell.GROUPS``: bridge, controller and recorder on one ``LeanExecutor``, monitor
-and arbiter on another). The figures are measured by the ticker from the answer to tick 0
+(``composed_cell.GROUPS``: all of them in one process on one ``LeanExecutor``; the floor's
+nodes still talk over DDS, in-process, where the composed cell's nodes hand their 1 kHz
+streams over locally). The figures are measured by the ticker from the answer to tick 0
 to the answer to the last tick (start-up, discovery and shutdown excluded), per tick:
 ``floor_wall_ms_per_tick``, ``floor_lockstep_realtime_factor`` (1 ms of sim time per tick /
 wall ms per tick) and ``floor_composed_*``, with the counting recorder; ``floor_*no_recorder_*``

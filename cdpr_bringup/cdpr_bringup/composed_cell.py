@@ -1,24 +1,25 @@
-"""The composed cell: the cell's nodes in two processes, each spun by one executor.
+"""The composed cell: the cell's nodes in one process, spun by one executor.
 
-``cdpr sim --composed`` starts this module twice instead of one process per node (see
-:data:`GROUPS`): ``cell`` runs hw_bridge, controller and the recorder, ``collision`` runs the
-monitor and the arbiter. The nodes are the same classes with the same parameters
-(``--params-file``) and names, in the namespace given by the ROS arguments, each group spun by
-one :class:`~cdpr_msgs_py.node_runtime.LeanExecutor` on one thread. The 1 kHz control chain
-(measurement -> torque -> next tick) then never leaves its process; the collision chain runs
-on the other core in parallel with the next control ticks (the controller uses the management
-command of two ticks before, ``management_delay_ticks``): in paired runs on the 2-core dev
-machine this took less wall time per lockstep tick than all five nodes on one thread
-(cdpr_bringup/README.md). The recorder sits with the bridge and the
-controller, whose streams are most of what it records: a subscriber in another process costs
-each publish of a 1 kHz stream tens of microseconds. Every node takes the streams its
-process-mates publish straight from their publishers (:func:`tap_publisher`,
-``cell_graph.local_taps``): the recorder records them, the others get them through a local
-queue (:func:`_local_subscription`); no DDS delivery and no take per message. The start gate
-and the runner's graph check leave these subscriptions out
-(``cell_graph.cell_nodes(groups=GROUPS)``). Usage::
+``cdpr sim --composed`` starts this module once instead of one process per node (see
+:data:`GROUPS`): hw_bridge, controller, monitor, arbiter and the recorder. The nodes are the
+same classes with the same parameters (``--params-file``) and names, in the namespace given by
+the ROS arguments, spun by one :class:`~cdpr_msgs_py.node_runtime.LeanExecutor` on one thread.
+Every node takes the streams its process-mates publish straight from their publishers
+(:func:`tap_publisher`, ``cell_graph.local_taps``): the recorder records them, the others get
+them through a local queue (:func:`_local_subscription`), drained as soon as the publishing
+callback has returned (``LeanExecutor.call_soon``); no DDS delivery, no take and no wait per
+message. Only the latched ``management/managed`` still reaches the monitor over DDS. The
+publishers still publish on DDS for any other subscriber (``ros2 topic echo``, a rerun
+bridge). The recorder writes the bag from a child process (``bag_spool``), on the other core.
+One process beat two (bridge, controller and recorder; monitor and arbiter, the collision
+chain in parallel on the second core) once the local hops needed no spin: every 1 kHz stream
+that crosses between two processes costs its publisher tens of microseconds on a loaded
+2-core machine, five of them per tick, about what the collision chain's own work costs
+(cdpr_bringup/README.md). The start gate and the runner's graph check leave the local
+subscriptions out (``cell_graph.cell_nodes(groups=GROUPS)``); ``--nodes`` composes any subset.
+Usage::
 
-    python -m cdpr_bringup.composed_cell --nodes hw_bridge,controller,recorder \\
+    python -m cdpr_bringup.composed_cell --nodes hw_bridge,controller,monitor,arbiter,recorder \\
         --record BAG_DIR --ros-args -r __ns:=/cdpr --params-file params.yaml
 """
 
@@ -43,8 +44,7 @@ NODES = {'hw_bridge': ('cdpr_hw_bridge', 'hw_bridge'),
          'arbiter': ('cdpr_collision', 'arbiter'),
          'recorder': ('cdpr_bringup', 'recorder')}
 #: the processes of ``cdpr sim --composed``: process name -> its nodes, in spin order
-GROUPS = {'cell': ('hw_bridge', 'controller', 'recorder'),
-          'collision': ('monitor', 'arbiter')}
+GROUPS = {'cell': ('hw_bridge', 'controller', 'monitor', 'arbiter', 'recorder')}
 
 
 def make_nodes(nodes: tuple[str, ...], record_to: str | None = None) -> list:
@@ -92,11 +92,13 @@ def _local_subscription(node, topic: str) -> Callable[[object], None]:
     """Replace ``node``'s DDS subscription of ``topic`` (absolute) by a local queue, and return
     the function a publisher in this process hands its messages to.
 
-    The queue keeps what the subscription's history would (KEEP_LAST depth: the newest ones);
-    a guard condition wakes the executor, whose callback hands every queued message to the
-    subscription's callback in order, serialised or deserialised as it expects. Message and
-    callback run in the executor's thread, after the publishing callback has returned, as
-    with DDS; but no DDS reader, delivery and take per message (tens of microseconds each).
+    The queue keeps what the subscription's history would (KEEP_LAST depth: the newest ones).
+    Its drain hands every queued message to the subscription's callback in order, serialised
+    or deserialised as it expects, in the executor's thread, after the publishing callback has
+    returned, as with DDS; but no DDS reader, delivery and take per message (tens of
+    microseconds each). A message published in a callback of the executor is drained as soon
+    as that callback has returned (``LeanExecutor.call_soon``: no spin per hop), any other
+    through a guard condition that wakes the executor.
     """
     subscription = next(s for s in node.subscriptions if s.topic_name == topic)
     callback, raw, msg_type = subscription.callback, subscription.raw, subscription.msg_type
@@ -105,7 +107,11 @@ def _local_subscription(node, topic: str) -> Callable[[object], None]:
     queue = deque(maxlen=depth)
     node.destroy_subscription(subscription)
 
+    scheduled = False       # the drain is due with call_soon
+
     def drain() -> None:
+        nonlocal scheduled
+        scheduled = False
         while queue:
             message = queue.popleft()
             if raw and not isinstance(message, bytes):
@@ -116,8 +122,14 @@ def _local_subscription(node, topic: str) -> Callable[[object], None]:
     guard = node.create_guard_condition(drain)
 
     def deliver(message) -> None:
+        nonlocal scheduled
         queue.append(message)
-        guard.trigger()
+        if scheduled:
+            return
+        call_soon = getattr(node.executor, 'call_soon', None)
+        scheduled = call_soon is not None and call_soon(drain)
+        if not scheduled:
+            guard.trigger()
     return deliver
 
 

@@ -65,3 +65,20 @@ def test_the_queue_keeps_what_a_keep_last_history_would(ros_context, spin):
     assert spin(executor, lambda: len(got) == 2)
     executor.spin_once(timeout_sec=0.05)
     assert got == raws[-2:]           # the newest two, as KEEP_LAST 2 would keep
+
+
+def test_a_message_published_in_a_callback_arrives_in_the_same_spin(ros_context):
+    """Published inside a callback of the executor, the message is handed over as soon as that
+    callback has returned (LeanExecutor.call_soon), without another wait: one spin carries a
+    whole chain of local hops."""
+    source, publisher, sink, got, executor = _linked(ros_context)
+    raw = serialize_message(JointState(effort=[3.0] * 8))
+    published = []
+
+    def publish_in_a_callback():
+        publisher.publish(raw)
+        published.append(got == [])       # not yet: after this callback returns
+    source.create_guard_condition(publish_in_a_callback).trigger()
+    executor.spin_once(timeout_sec=5.0)
+    assert published == [True]
+    assert got == [raw]
