@@ -21,6 +21,8 @@ def test_the_composed_cell_writes_the_events_of_the_multi_process_cell(tmp_path)
                         timeout=120)
     # one process (composed_cell.GROUPS): bridge, controller, monitor, arbiter and recorder
     assert sorted(p.name for p in (tmp_path / 'composed' / 'logs').iterdir()) == ['cell.log']
+    log = (tmp_path / 'composed' / 'logs' / 'cell.log').read_text()
+    assert 'written' in log and 'rosout' not in log     # the recorder's summary, logged cleanly
     early = [[e for e in run.events if e['t'] < COMPARED_UNTIL_S] for run in (composed, separate)]
     kinds = [event['event'] for event in early[0]]
     assert 'collision_detected' in kinds and 'management_started' in kinds

@@ -176,14 +176,18 @@ class RecorderNode(Node):
         take_queued(self._raw_subscriptions)
 
     def destroy_node(self) -> None:
-        """Take what is still queued and close the bag (if :meth:`finish` has not), then
-        destroy the node."""
-        if self._summary is None:
-            try:
-                self.take_queued()
-            finally:
-                self.finish()
-        super().destroy_node()
+        """Take what is still queued, destroy the node, then close the bag (if :meth:`finish`
+        has not). The summary is logged once the node's /rosout publisher is gone: composed,
+        a signal has shut the context down by now, and rcl would complain of every line it
+        could not publish there."""
+        if self._summary is not None:
+            super().destroy_node()
+            return
+        try:
+            self.take_queued()
+        finally:
+            super().destroy_node()
+            self.finish()
 
     def finish(self) -> dict:
         """Close the bag, write and log the summary; returns it (once: later calls return the
