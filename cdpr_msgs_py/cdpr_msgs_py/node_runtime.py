@@ -136,11 +136,15 @@ class LeanExecutor(SingleThreadedExecutor):
                                    ('guard_condition', self._node_guards))}
 
     def _spin_once_impl(self, timeout_sec=None, wait_condition=lambda: False) -> None:
+        self._soon_budget = SOON_PER_SPIN
+        if self._soon:
+            timeout_sec = 0.0       # what call_soon scheduled is due: look, do not block
         if self._tasks:
             super()._spin_once_impl(timeout_sec, wait_condition)
             self._cb_iter = None     # the next spin waits afresh (with the fast path if it can)
             with self._tasks_lock:
                 self._tasks = [task for task in self._tasks if not task[0].done()]
+            self._call(None)        # what call_soon scheduled, also while a task is pending
             return
         if self._stale:
             if not self._context.ok():
@@ -156,9 +160,6 @@ class LeanExecutor(SingleThreadedExecutor):
             until_poll_s = (self._next_poll_ns - now_ns) * 1e-9
             if timeout_sec is None or timeout_sec < 0 or timeout_sec > until_poll_s:
                 timeout_sec = until_poll_s
-        self._soon_budget = SOON_PER_SPIN
-        if self._soon:
-            timeout_sec = 0.0       # what call_soon scheduled is due: look, do not block
         with_waitables = now_ns >= self._next_waitables_ns
         if with_waitables:
             self._next_waitables_ns = now_ns + self._waitable_period_ns

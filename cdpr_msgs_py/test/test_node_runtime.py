@@ -536,3 +536,37 @@ def test_call_soon_without_end_leaves_timers_and_guards_their_turn(context, spin
     spin_until(executor, lambda: len(ticks) >= 3 and guarded, 'the timer and the guard')
     assert len(runs) > 3 * SOON_PER_SPIN      # the chain went on meanwhile
     executor.shutdown()
+
+
+def test_call_soon_functions_run_while_a_task_is_pending(context):
+    """With a task pending (rclpy's generic path spins then), what call_soon scheduled still
+    runs, and the spin does not block on it."""
+    import time
+
+    from rclpy.task import Future
+
+    from cdpr_msgs_py.node_runtime import SOON_PER_SPIN, make_executor
+
+    node = Node('soon_task', context=context)
+    executor = make_executor(context=context)
+    executor.add_node(node)
+    runs = []
+
+    def again():
+        runs.append(1)
+        executor.call_soon(again)
+
+    node.create_guard_condition(lambda: executor.call_soon(again)).trigger()
+    executor.spin_once(timeout_sec=5.0)
+    assert len(runs) == SOON_PER_SPIN
+    never = Future()
+
+    async def waiting():
+        await never
+    executor.create_task(waiting)
+    start = time.monotonic()
+    executor.spin_once(timeout_sec=30.0)
+    assert time.monotonic() - start < 15.0       # did not wait out the timeout
+    assert len(runs) == 2 * SOON_PER_SPIN
+    never.cancel()
+    executor.shutdown()
