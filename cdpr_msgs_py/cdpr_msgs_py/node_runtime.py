@@ -42,8 +42,8 @@ _KINDS = ('guard_condition', 'subscription', 'timer', 'service', 'client')
 _KINDS_BUT_SERVICES = tuple(kind for kind in _KINDS if kind != 'service')
 #: take limit that drains a subscription's queue (any depth the cell uses)
 _DRAIN = 1_000_000
-#: callbacks scheduled with LeanExecutor.call_soon run per spin at most; the rest wait for the
-#: next spin, so timers, services and a signal are looked at between (a lockstep chain of
+#: functions scheduled with LeanExecutor.call_soon that run per spin at most; the rest wait for
+#: the next spin, so timers, services and a signal are looked at between (a lockstep chain of
 #: local deliveries could otherwise run on without end)
 SOON_PER_SPIN = 64
 
