@@ -513,15 +513,16 @@ def test_call_soon_runs_right_after_the_callback_in_order_before_the_next_wait(c
     executor.shutdown()
 
 
-def test_call_soon_without_end_leaves_timers_and_guards_their_turn(context, spin_until):
-    """A chain that schedules itself for ever (a lockstep loop of local deliveries) runs at
-    most SOON_PER_SPIN functions per spin; a timer and a guard condition still run."""
+def _endless_chain(context, name):
+    """A node on a LeanExecutor whose guard starts a call_soon chain that schedules itself for
+    ever (a lockstep loop of local deliveries); returns (node, executor, runs) after the first
+    spin, which ran exactly SOON_PER_SPIN of it."""
     from cdpr_msgs_py.node_runtime import SOON_PER_SPIN, make_executor
 
-    node = Node('soon_budget', context=context)
+    node = Node(name, context=context)
     executor = make_executor(context=context)
     executor.add_node(node)
-    runs, ticks, guarded = [], [], []
+    runs = []
 
     def again():
         runs.append(1)
@@ -530,6 +531,16 @@ def test_call_soon_without_end_leaves_timers_and_guards_their_turn(context, spin
     node.create_guard_condition(lambda: executor.call_soon(again)).trigger()
     executor.spin_once(timeout_sec=5.0)
     assert len(runs) == SOON_PER_SPIN
+    return node, executor, runs
+
+
+def test_call_soon_without_end_leaves_timers_and_guards_their_turn(context, spin_until):
+    """An endless chain runs at most SOON_PER_SPIN functions per spin; a timer and a guard
+    condition still run."""
+    from cdpr_msgs_py.node_runtime import SOON_PER_SPIN
+
+    node, executor, runs = _endless_chain(context, 'soon_budget')
+    ticks, guarded = [], []
     node.create_timer(0.002, lambda: ticks.append(1))
     other = node.create_guard_condition(lambda: guarded.append(1))
     other.trigger()
@@ -545,20 +556,9 @@ def test_call_soon_functions_run_while_a_task_is_pending(context):
 
     from rclpy.task import Future
 
-    from cdpr_msgs_py.node_runtime import SOON_PER_SPIN, make_executor
+    from cdpr_msgs_py.node_runtime import SOON_PER_SPIN
 
-    node = Node('soon_task', context=context)
-    executor = make_executor(context=context)
-    executor.add_node(node)
-    runs = []
-
-    def again():
-        runs.append(1)
-        executor.call_soon(again)
-
-    node.create_guard_condition(lambda: executor.call_soon(again)).trigger()
-    executor.spin_once(timeout_sec=5.0)
-    assert len(runs) == SOON_PER_SPIN
+    node, executor, runs = _endless_chain(context, 'soon_task')
     never = Future()
 
     async def waiting():
