@@ -3,7 +3,8 @@
 A hand pushes cable c at the point a fraction `position` along its straight part, measured from
 the platform anchor B towards the point L where the cable leaves its swivel pulley. The point is
 pushed aside by a depth d [m] along the scenario `direction` with its along-cable component
-removed. The straight part becomes two straight segments B-P and P-L through the contact point
+removed: d is the contact's depth (a rigid obstacle), or where the cable's resistance balances
+a constant push (`depth_for_force`) or a compliant arm (`CompliantHand`). The straight part becomes two straight segments B-P and P-L through the contact point
 P (world frame). The cable then pulls the platform along P - B (the real u_cr, not the
 controller's u_cd, paper eq. (11)); the force of the hand on the cable is
 `-tau (e_PB + e_PL)` with e_PB, e_PL the unit vectors from P towards B and L.
@@ -26,23 +27,36 @@ class ContactGeometry(NamedTuple):
     extra_length: float        # [m] |B-P| + |P-L| - |B-L| (>= 0)
 
 
-def level(contact, t: float) -> float:
-    """Trapezoid level in [0, 1] of `contact` at time `t` [s]: `rise` ramps in and out."""
+def level_and_rate(contact, t: float) -> tuple[float, float]:
+    """Trapezoid level in [0, 1] of `contact` at time `t` [s] and its rate [1/s].
+
+    The level ramps in over `rise` and out over `release` (the contact's `release`, default
+    its `rise`) inside [start, start + duration].
+    """
     start, duration, rise = contact.start, contact.duration, contact.rise
+    release = getattr(contact, 'release', None)
+    release = rise if release is None else release
     elapsed = t - start
     if elapsed <= 0.0 or elapsed >= duration:
-        return 0.0
-    if rise <= 0.0:
-        return 1.0
-    return min(1.0, elapsed / rise, (duration - elapsed) / rise)
+        return 0.0, 0.0
+    value, rate = 1.0, 0.0
+    if rise > 0.0 and elapsed / rise < value:
+        value, rate = elapsed / rise, 1.0 / rise
+    if release > 0.0 and (duration - elapsed) / release < value:
+        value, rate = (duration - elapsed) / release, -1.0 / release
+    return value, rate
 
 
-def active_contact(contacts, t: float):
-    """(index, level) of the contact acting at time `t` [s], or (-1, 0.0) when none acts."""
-    for index, contact in enumerate(contacts):
-        if contact.start < t < contact.start + contact.duration:
-            return index, level(contact, t)
-    return -1, 0.0
+def level(contact, t: float) -> float:
+    """Trapezoid level in [0, 1] of `contact` at time `t` [s] (`level_and_rate`)."""
+    return level_and_rate(contact, t)[0]
+
+
+def active_contacts(contacts, t: float) -> list[int]:
+    """Indices of the contacts whose window holds time `t` [s] (several cables may be pushed
+    at once; one cable never twice)."""
+    return [index for index, contact in enumerate(contacts)
+            if contact.start < t < contact.start + contact.duration]
 
 
 def _components(vector) -> list:
@@ -134,29 +148,66 @@ def hand_force_magnitude(free_length: float, position: float, depth: float, tens
 
 def depth_for_force(force: float, free_length: float, position: float, base_stretch: float,
                     stiffness: float, depth_guess: float, iterations: int,
-                    max_depth: float) -> float:
-    """Depth [m] at which the hand force equals `force` [N] (Newton from `depth_guess`).
+                    max_depth: float, give: float = 0.0) -> float:
+    """Depth [m] at which the hand force equals `force - give * depth` [N] (Newton from
+    `depth_guess`).
 
-    Tension model: `max(0, stiffness * (base_stretch + extra_length(depth)))` with
-    `base_stretch` [m] the cable stretch without the push and `stiffness` = ES / l_u [N/m].
-    The force grows monotonically with depth, so Newton steps kept inside [0, max_depth]
-    (falling back to bisection when a step leaves the bracket) converge in a few iterations.
+    `give` [N/m] = 0: a constant push (`force` hand); > 0: a hand that yields as it goes deeper
+    (the compliant hand's series springs, `CompliantHand`). Tension model:
+    `max(0, stiffness * (base_stretch + extra_length(depth)))` with `base_stretch` [m] the
+    cable stretch without the push and `stiffness` = ES / l_u [N/m]. The cable's force grows
+    monotonically with depth and the hand's falls, so Newton steps kept inside the bracket
+    [0, min(max_depth, force / give)] (falling back to bisection when a step leaves it) converge
+    in a few iterations.
     """
     if force <= 0.0:
         return 0.0
-    low, high = 0.0, max_depth
-    depth = min(max(depth_guess, 1e-4), max_depth)
+    low, high = 0.0, max_depth if give <= 0.0 else min(max_depth, force / give)
+    depth = min(max(depth_guess, 1e-4), high)
     for _ in range(iterations):
         extra, slope = extra_length_and_slope(free_length, position, depth)
         tension = max(stiffness * (base_stretch + extra), 0.0)
         spread, d_spread = _direction_sum(free_length, position, depth)
-        residual = tension * spread - force
+        residual = tension * spread - force + give * depth
         if residual > 0.0:
             high = depth
         else:
             low = depth
         d_tension = stiffness * slope if tension > 0.0 else 0.0
-        derivative = d_tension * spread + tension * d_spread
+        derivative = d_tension * spread + tension * d_spread + give
         step = depth - residual / derivative if derivative > 0.0 else 0.5 * (low + high)
         depth = step if low < step < high else 0.5 * (low + high)
     return depth
+
+
+class CompliantHand:
+    """A person's arm pushing a cable: posture spring `stiffness` [N/m] and damper `damping`
+    [N s/m] in parallel, in series with the body region's `body_stiffness` [N/m] (ISO/TS 15066).
+
+    The posture (where the hand would be without the cable) moves to `posture` [m] along the
+    push normal; the hand point `y` [m] between the posture spring and the body is massless:
+    `k_p (x - y) + c_p (x_dot - y_dot) = F = k_b (y - d)` (>= 0, pushing only) with `d` the
+    cable's push-aside. One implicit Euler step per tick of `dt` [s] gives `y = (B - F) / A`
+    (A = k_p + c_p / dt, B = k_p x + c_p x_dot + c_p y_prev / dt), so the hand's force at a
+    cable depth d is `F = (B / A - d) / (1 / A + 1 / k_b)`: a push that gives way as the cable
+    does (`depth_for_force` with `give` = 1 / (1 / A + 1 / k_b)).
+    """
+
+    def __init__(self, stiffness: float, damping: float, body_stiffness: float, dt: float):
+        self.stiffness, self.damping, self.body_stiffness = stiffness, damping, body_stiffness
+        self.dt = dt
+        self.hand = 0.0     # [m] hand point y
+
+    def load(self, posture: float, posture_rate: float) -> tuple[float, float]:
+        """(force at depth 0 [N], give [N/m]) of this tick's push for the posture x [m] and
+        its rate [m/s]."""
+        a = self.stiffness + self.damping / self.dt
+        b = self.stiffness * posture + self.damping * (posture_rate + self.hand / self.dt)
+        give = 1.0 / (1.0 / a + 1.0 / self.body_stiffness)
+        return b / a * give, give
+
+    def settle(self, posture: float, posture_rate: float, force: float) -> None:
+        """End the tick: the hand point under the cable's resulting `force` [N] (>= 0)."""
+        a = self.stiffness + self.damping / self.dt
+        b = self.stiffness * posture + self.damping * (posture_rate + self.hand / self.dt)
+        self.hand = (b - force) / a

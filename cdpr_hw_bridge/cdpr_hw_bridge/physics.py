@@ -23,7 +23,8 @@ from scipy.optimize import minimize
 
 from cdpr_control.kinematics import cable_geometry, cable_lengths_and_wrench, rotation_rpy
 from cdpr_hw_bridge.contact import (
-    active_contact, contact_geometry, depth_for_force, distance, push_normal)
+    CompliantHand, active_contacts, contact_geometry, depth_for_force, distance, level_and_rate,
+    push_normal)
 from cdpr_hw_bridge.mock_hardware import true_robot
 from cdpr_hw_bridge.sensors import DynamometerFaults, Dynamometers, Encoders
 from cdpr_hw_bridge.winch import WinchBank
@@ -43,9 +44,10 @@ class SimMeasurement(NamedTuple):
     p: np.ndarray               # (3,) [m] true platform position, `world`
     R: np.ndarray               # (3, 3) true platform orientation
     twist: np.ndarray           # (6,) true [p_dot, omega], `world`
-    contact_cable: int          # 1..8, or 0 when no hand touches a cable
-    contact_force: np.ndarray   # (3,) [N] force of the hand on the cable, `world`
-    contact_point: np.ndarray   # (3,) [m] contact point (zeros when no contact)
+    contact_cable: int          # 1..8 (the first pushed cable), or 0 when no hand pushes
+    contact_force: np.ndarray   # (3,) [N] force of the hands on the cables (sum), `world`
+    contact_point: np.ndarray   # (3,) [m] contact point on contact_cable (zeros: no contact)
+    hand_force: np.ndarray      # (8,) [N] magnitude of the hand's force on each cable
 
 
 def _skew(x) -> np.ndarray:
@@ -186,9 +188,13 @@ class CraftSimulator:
                                                     self.robot.num_cables)
         self.tension = tension
         self.applied = np.zeros(self.robot.num_cables)
-        self._depth = 0.0
-        self._contact_index = -1
-        self._contact = (0, np.zeros(3), np.zeros(3))
+        self._depths = [0.0] * len(self.contacts)     # [m] last push-aside of each contact
+        self._hands = [CompliantHand(contact.stiffness, contact.damping,
+                                     contact.body_stiffness, self.dt)
+                       if getattr(contact, 'hand', None) == 'compliant' else None
+                       for contact in self.contacts]
+        self._engaged = ()
+        self._contact = (0, np.zeros(3), np.zeros(3), np.zeros(self.robot.num_cables))
         return self._measure()
 
     @property
@@ -227,46 +233,67 @@ class CraftSimulator:
                 raise ValueError(f'torque: non-finite value at cable '
                                  f'{int(np.argmin(finite)) + 1}')
         self.applied = self.winches.saturate(torque)
-        lengths, wrench, contact = self._tick_geometry()
+        lengths, wrench, pushes = self._tick_geometry()
         self._integrate(lengths, wrench)
         self.tick += 1
-        if contact is not None:
-            cable, geom = contact
-            force = -self.tension[cable] * geom.unit_sum
-            self._contact = (cable + 1, force, geom.point)
+        hand_force = np.zeros(self.robot.num_cables)
+        if pushes:
+            total = np.zeros(3)
+            for c, geom, hand, posture in pushes:
+                force = -self.tension[c] * geom.unit_sum
+                hand_force[c] = math.sqrt(force @ force)
+                if hand is not None:
+                    hand.settle(*posture, hand_force[c])
+                total += force
+            self._contact = (pushes[0][0] + 1, total, pushes[0][1].point, hand_force)
         else:
-            self._contact = (0, np.zeros(3), np.zeros(3))
+            self._contact = (0, np.zeros(3), np.zeros(3), hand_force)
         return self._measure()
 
     def _tick_geometry(self):
-        """Exact lengths (8,) and wrench (6, 8) at the tick start, with the hand's push."""
-        index, level = active_contact(self.contacts, self.t)
-        if index != self._contact_index:
-            self._contact_index, self._depth = index, 0.0
-        if index < 0 or level <= 0.0:       # no push: the IGM without anchors / leave points
-            return (*cable_lengths_and_wrench(self.robot, self.p, self.R), None)
+        """Exact lengths (8,) and wrench (6, 8) at the tick start with the hands' pushes, and
+        the pushes: (cable 0-based, ContactGeometry, CompliantHand or None, (posture [m],
+        posture rate [m/s]))."""
+        active = active_contacts(self.contacts, self.t)
+        for index in self._engaged:
+            if index not in active:     # a contact over: its state starts afresh
+                self._depths[index] = 0.0
+                if self._hands[index] is not None:
+                    self._hands[index].hand = 0.0
+        self._engaged = active
+        if not active:                  # no push: the IGM without anchors / leave points
+            return (*cable_lengths_and_wrench(self.robot, self.p, self.R), ())
         geometry = cable_geometry(self.robot, self.p, self.R)
         lengths, wrench = geometry.lengths, geometry.wrench     # fresh arrays of this call
-        contact = self.contacts[index]
-        c = contact.cable - 1
-        anchor, leave = geometry.anchors_world[c], geometry.leave_points[c]
-        normal = push_normal(anchor, leave, contact.direction)
-        free_length = distance(anchor, leave)
-        max_depth = self.config.max_depth_fraction * free_length
-        if contact.depth is not None:
-            depth = min(level * contact.depth, max_depth)
-        else:
-            unstretched = self._zero_length[c] - self._drum[c] * self.winches.angle[c]
-            depth = depth_for_force(
-                level * contact.force, free_length, contact.position,
-                float(lengths[c] - unstretched), float(self._es[c] / unstretched),
-                self._depth, self.config.force_mode_iterations, max_depth)
-        self._depth = depth
-        geom = contact_geometry(anchor, leave, contact.position, normal, depth)
-        lengths[c] += geom.extra_length
-        wrench[:3, c] = geom.unit_platform
-        wrench[3:, c] = _cross(anchor - self.p, geom.unit_platform)
-        return lengths, wrench, (c, geom)
+        pushes = []
+        for index in active:
+            contact = self.contacts[index]
+            scale, rate = level_and_rate(contact, self.t)
+            c = contact.cable - 1
+            anchor, leave = geometry.anchors_world[c], geometry.leave_points[c]
+            free_length = distance(anchor, leave)
+            max_depth = self.config.max_depth_fraction * free_length
+            hand = self._hands[index]
+            posture = (scale * contact.depth, rate * contact.depth) if hand is not None \
+                else None
+            if contact.force is None and hand is None:      # a rigid obstacle
+                depth = min(scale * contact.depth, max_depth)
+            else:
+                force, give = (scale * contact.force, 0.0) if hand is None \
+                    else hand.load(*posture)
+                unstretched = self._zero_length[c] - self._drum[c] * self.winches.angle[c]
+                depth = depth_for_force(
+                    force, free_length, contact.position, float(lengths[c] - unstretched),
+                    float(self._es[c] / unstretched), self._depths[index],
+                    self.config.force_mode_iterations, max_depth, give)
+            self._depths[index] = depth
+            normal = push_normal(anchor, leave, contact.direction)
+            geom = contact_geometry(anchor, leave, contact.position, normal, depth)
+            lengths[c] += geom.extra_length
+            wrench[:3, c] = geom.unit_platform
+            wrench[3:, c] = _cross(anchor - self.p, geom.unit_platform)
+            pushes.append((c, geom, hand, posture))
+        return lengths, wrench, pushes
 
     def _mass_matrix(self):
         """Inverse 6x6 mass matrix and bias wrench (6,) about the platform origin, `world`."""
@@ -329,7 +356,7 @@ class CraftSimulator:
         """
         q, q_dot = self.encoders.read(self.winches.angle) if self.tick else (
             self.encoders.last_angle.copy(), np.zeros(self.robot.num_cables))
-        cable, force, point = self._contact
+        cable, force, point, hand_force = self._contact
         return SimMeasurement(
             t=self.t, stamp_ns=self.tick * round(self.dt * 1e9), q=q, q_dot=q_dot,
             applied_torque=self.applied,
@@ -338,4 +365,4 @@ class CraftSimulator:
                 self.tick, self.dynamometers.read(self.tension)),
             tension_true=self.tension.copy(), p=self.p.copy(), R=self.R.copy(),
             twist=self.v.copy(), contact_cable=cable, contact_force=force,
-            contact_point=point)
+            contact_point=point, hand_force=hand_force)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cdpr_hw_bridge.contact import (
-    active_contact, contact_geometry, depth_for_force, extra_length_and_slope,
+    active_contacts, contact_geometry, depth_for_force, extra_length_and_slope,
     hand_force_magnitude, level, push_normal)
 
 ANCHOR = np.array([0.0, 0.0, 0.0])
@@ -24,10 +24,12 @@ def test_trapezoid_level(t, expected):
     assert level(_contact(), t) == pytest.approx(expected)
 
 
-def test_active_contact_picks_the_one_in_its_window():
-    contacts = (_contact(1.0, 1.0, 0.0), _contact(5.0, 1.0, 0.0))
-    assert active_contact(contacts, 0.5) == (-1, 0.0)
-    assert active_contact(contacts, 5.5) == (1, 1.0)
+def test_active_contacts_are_those_in_their_window_overlaps_included():
+    contacts = (_contact(1.0, 1.0, 0.0), _contact(5.0, 1.0, 0.0), _contact(5.2, 2.0, 0.0))
+    assert active_contacts(contacts, 0.5) == []
+    assert active_contacts(contacts, 5.1) == [1]
+    assert active_contacts(contacts, 5.5) == [1, 2]
+    assert active_contacts(contacts, 6.5) == [2]
 
 
 def test_push_normal_removes_the_along_cable_component():

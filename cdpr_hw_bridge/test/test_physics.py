@@ -26,10 +26,13 @@ class _Scenario:
 
 class _Contact:
     def __init__(self, cable=8, start=0.0, duration=10.0, depth=None, force=None,
-                 position=0.5, direction=(1.0, 1.0, 0.0), rise=0.0):
+                 position=0.5, direction=(1.0, 1.0, 0.0), rise=0.0, hand=None, stiffness=None,
+                 damping=20.0, body_stiffness=75e3, release=None):
         self.cable, self.start, self.duration = cable, start, duration
         self.depth, self.force, self.position = depth, force, position
-        self.direction, self.rise = direction, rise
+        self.direction, self.rise, self.release = direction, rise, release
+        self.hand, self.stiffness = hand, stiffness
+        self.damping, self.body_stiffness = damping, body_stiffness
 
 
 @pytest.fixture(scope='module')
@@ -140,6 +143,53 @@ def test_force_mode_reaches_the_requested_hand_force(robot, hardware):
     assert abs(np.linalg.norm(last.contact_force) - 20.0) < 1.5
 
 
+def test_overlapping_contacts_push_both_cables_each_on_its_own_ramp(robot, hardware):
+    first = _Contact(cable=8, start=0.0, duration=0.3, depth=0.06, rise=0.05)
+    second = _Contact(cable=3, start=0.15, duration=0.4, depth=0.06, rise=0.1,
+                      direction=(-1.0, 0.0, 0.0))
+    sim = CraftSimulator(robot, hardware.ideal(), _Scenario([first, second]))
+    sim.reset()
+    hold, forces, tensions = _holding_torque(sim), [], []
+    for _ in range(600):
+        last = sim.step(hold)
+        forces.append(last.hand_force.copy())
+        tensions.append(last.tension_true[2])
+    forces, tensions = np.array(forces), np.array(tensions)
+    assert forces[200, 7] > 0.5 and forces[200, 2] > 0.5      # both pushed at 0.2 s
+    assert forces[400, 7] == 0.0 and forces[400, 2] > 0.5     # the first let go
+    # cable 3's push follows its own ramp: no step when the first contact ends at 0.3 s
+    assert np.abs(np.diff(tensions[280:320])).max() < 2.0
+    assert forces[590].max() == 0.0
+
+
+def _compliant_hold(robot, hardware, stiffness, payout_rad=0.0):
+    """Hand force [N] and cable push-aside of a compliant hand (posture 0.1 m) on cable 8 after
+    0.6 s with the drums held; `payout_rad` unwinds drum 8 by that much half-way."""
+    contact = _Contact(cable=8, depth=0.1, rise=0.1, hand='compliant', stiffness=stiffness)
+    sim = CraftSimulator(robot, hardware.ideal(), _Scenario([contact]))
+    first = sim.reset()
+    target = first.q.copy()
+    feedforward, last = _holding_torque(sim), first
+    for k in range(600):
+        if k == 300:
+            target[7] -= payout_rad
+        last = sim.step(feedforward + 90.0 * (target - last.q) - 2.0 * last.q_dot)
+    return last.hand_force[7], sim._depths[0]
+
+
+def test_compliant_hand_gives_way_and_follows_a_paid_out_cable(robot, hardware):
+    stiff_force, stiff_depth = _compliant_hold(robot, hardware, 2000.0)
+    soft_force, soft_depth = _compliant_hold(robot, hardware, 200.0)
+    # the posture reaches 0.1 m; the cable is pushed aside less, the less so the softer the arm
+    assert soft_depth < stiff_depth < 0.1
+    # the arm's force is its posture spring's: k_p (posture - hand), the body barely compresses
+    assert soft_force == pytest.approx(200.0 * (0.1 - soft_depth), rel=0.05)
+    assert stiff_force == pytest.approx(2000.0 * (0.1 - stiff_depth), rel=0.05)
+    # paying out 2 mm of cable: the arm follows it deeper and pushes less
+    followed_force, followed_depth = _compliant_hold(robot, hardware, 200.0, 0.04)
+    assert followed_depth > soft_depth and followed_force < soft_force
+
+
 def test_no_contact_outside_its_window(robot, hardware):
     contact = _Contact(cable=2, start=0.1, duration=0.1, depth=0.05, rise=0.02)
     sim = CraftSimulator(robot, hardware, _Scenario([contact]))
@@ -218,9 +268,9 @@ def test_tick_geometry_without_contact_is_the_full_igm(robot, hardware):
     sim.reset()
     for _ in range(20):
         sim.step(_holding_torque(sim) + 0.3)
-    lengths, wrench, contact = sim._tick_geometry()
+    lengths, wrench, pushes = sim._tick_geometry()
     geometry = cable_geometry(sim.robot, sim.p, sim.R)
-    assert contact is None
+    assert pushes == ()
     np.testing.assert_array_equal(lengths, geometry.lengths)
     np.testing.assert_array_equal(wrench, geometry.wrench)
 

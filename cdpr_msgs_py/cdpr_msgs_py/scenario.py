@@ -6,11 +6,21 @@ Keys: ``duration`` [s] (> 0), ``seed`` (int >= 0), ``trajectory`` (a name such a
 strategy1 | strategy2; an unquoted YAML ``off`` reads as false and is accepted as 'off'), and
 optional ``name`` (default: the file stem), ``description``, ``realtime`` (default false).
 Each contact: ``cable`` 1..8, ``start`` [s] >= 0 (before the end of the scenario),
-``duration`` [s] > 0, exactly one of ``depth`` [m] > 0 (peak push-aside of the contact point)
-or ``force`` [N] > 0, ``position`` in (0, 1) (fraction along the cable from the platform
-anchor), ``direction`` (3,) push direction, not zero (its component along the cable is removed
-at run time), ``rise`` [s] >= 0 ramp in / out with 2 * rise <= duration. Contacts on one cable
-must not overlap in time. Optional ``sensor_faults`` (list, may be empty or absent): scripted
+``duration`` [s] > 0 (from the first touch to the moment the hand has let go, ramps included),
+``position`` in (0, 1) (fraction along the cable from the platform anchor), ``direction`` (3,)
+push direction, not zero (its component along the cable is removed at run time), ``rise`` [s]
+>= 0 ramp in, optional ``release`` [s] >= 0 ramp out (default ``rise``), with rise + release <=
+duration, and the hand model ``hand`` (default: ``depth`` when a depth is given, ``force`` when
+a force is):
+- ``depth``: a rigid obstacle; ``depth`` [m] > 0, the peak push-aside of the contact point;
+- ``force``: a constant push of ``force`` [N] > 0 (peak) that follows the cable wherever it goes;
+- ``compliant``: a person's arm: the posture moves by ``depth`` [m] > 0 (peak) through a posture
+  spring ``stiffness`` [N/m] > 0 and damper ``damping`` [N s/m] >= 0 (default 20) in series with
+  the body region's effective stiffness ``body_stiffness`` [N/m] > 0 (default 75000, ISO/TS
+  15066 hand and fingers); the hand gives way as the cable does.
+Contacts on one cable must not overlap in time; contacts on different cables may, each with its
+own ramps. ``stiffness``, ``damping`` and ``body_stiffness`` are for the compliant hand only.
+Optional ``sensor_faults`` (list, may be empty or absent): scripted
 faults of one cable's dynamometer reading, each ``cable`` 1..8, ``kind`` (dropout | stuck | spike
 | nan, defined in :class:`SensorFault`), ``start`` [s] >= 0 (before the end of the scenario),
 ``duration`` [s] > 0 and, for ``spike`` only, ``magnitude`` [N] > 0 and optional ``interval``
@@ -33,7 +43,12 @@ from cdpr_msgs_py.yaml_fields import (
 MANAGEMENT_MODES = ('auto', 'off', 'strategy1', 'strategy2')
 SCENARIO_KEYS = ('name', 'description', 'duration', 'seed', 'trajectory', 'collisions',
                  'management', 'realtime', 'sensor_faults')
-CONTACT_KEYS = ('cable', 'start', 'duration', 'depth', 'force', 'position', 'direction', 'rise')
+CONTACT_KEYS = ('cable', 'start', 'duration', 'depth', 'force', 'position', 'direction', 'rise',
+                'release', 'hand', 'stiffness', 'damping', 'body_stiffness')
+HAND_MODELS = ('depth', 'force', 'compliant')
+#: ISO/TS 15066 effective spring constant of the hand and fingers [N/m]
+DEFAULT_BODY_STIFFNESS_N_PER_M = 75_000.0
+DEFAULT_HAND_DAMPING_N_S_PER_M = 20.0
 SENSOR_FAULT_KINDS = ('dropout', 'stuck', 'spike', 'nan')
 SENSOR_FAULT_KEYS = ('cable', 'kind', 'start', 'duration', 'magnitude', 'interval')
 DEFAULT_SPIKE_INTERVAL_S = 0.05
@@ -52,6 +67,11 @@ class Contact:
     position: float
     direction: np.ndarray
     rise: float
+    release: float | None = None
+    hand: str | None = None
+    stiffness: float | None = None
+    damping: float | None = None
+    body_stiffness: float | None = None
 
     def __post_init__(self):
         fields = {key: getattr(self, key) for key in CONTACT_KEYS}
@@ -67,7 +87,7 @@ class Contact:
         return self.start + self.duration
 
     def to_mapping(self) -> dict:
-        """Return the contact as a YAML-ready mapping."""
+        """Return the contact as a YAML-ready mapping (every field resolved)."""
         mapping = {key: getattr(self, key) for key in CONTACT_KEYS
                    if getattr(self, key) is not None}
         mapping['direction'] = self.direction.tolist()
@@ -110,17 +130,46 @@ def _contact_fields(node, path: str) -> dict:
         'position': get_number(node, 'position', path, min_exclusive=0.0, max_exclusive=1.0),
         'direction': get_vector(node, 'direction', path, 3),
         'rise': get_number(node, 'rise', path, min=0.0),
+        'release': get_number(node, 'release', path, min=0.0, default=None),
+        'hand': get_str(node, 'hand', path, choices=HAND_MODELS, default=None),
+        'stiffness': get_number(node, 'stiffness', path, min_exclusive=0.0, default=None),
+        'damping': get_number(node, 'damping', path, min=0.0, default=None),
+        'body_stiffness': get_number(node, 'body_stiffness', path, min_exclusive=0.0,
+                                     default=None),
     }
-    if fields['depth'] is None and fields['force'] is None:
-        raise ConfigError(path, 'expected depth [m] or force [N]')
     if fields['depth'] is not None and fields['force'] is not None:
         raise ConfigError(join_path(path, 'force'), 'give depth or force, not both')
+    if fields['hand'] is None:
+        if fields['depth'] is None and fields['force'] is None:
+            raise ConfigError(path, 'expected depth [m] or force [N]')
+        fields['hand'] = 'depth' if fields['depth'] is not None else 'force'
+    needed = 'force' if fields['hand'] == 'force' else 'depth'
+    if fields[needed] is None:
+        raise ConfigError(join_path(path, needed),
+                          f"required for hand {fields['hand']} ({'N' if needed == 'force' else 'm'})")
+    if fields['hand'] != 'force' and fields['force'] is not None:
+        raise ConfigError(join_path(path, 'force'), f"not for hand {fields['hand']}")
+    if fields['hand'] == 'compliant':
+        if fields['stiffness'] is None:
+            raise ConfigError(join_path(path, 'stiffness'),
+                              'required for hand compliant (posture spring [N/m])')
+        if fields['damping'] is None:
+            fields['damping'] = DEFAULT_HAND_DAMPING_N_S_PER_M
+        if fields['body_stiffness'] is None:
+            fields['body_stiffness'] = DEFAULT_BODY_STIFFNESS_N_PER_M
+    else:
+        for key in ('stiffness', 'damping', 'body_stiffness'):
+            if fields[key] is not None:
+                raise ConfigError(join_path(path, key),
+                                  f"only for hand compliant, not {fields['hand']}")
+    if fields['release'] is None:
+        fields['release'] = fields['rise']
     if np.linalg.norm(fields['direction']) < _MIN_DIRECTION_NORM:
         raise ConfigError(join_path(path, 'direction'), 'must not be zero')
-    if 2.0 * fields['rise'] > duration:
+    if fields['rise'] + fields['release'] > duration:
         raise ConfigError(join_path(path, 'rise'),
-                          f'2 * rise ({2.0 * fields["rise"]:g} s) exceeds the contact duration '
-                          f'({duration:g} s)')
+                          f'rise + release ({fields["rise"] + fields["release"]:g} s) exceeds '
+                          f'the contact duration ({duration:g} s)')
     fields['direction'].setflags(write=False)
     return fields
 

@@ -69,7 +69,20 @@ def _drop_contact(key, index=0):
     (_set_contact('direction', [0, 0, 0]), r'^collisions\.1\.direction: must not be zero'),
     (_set_contact('direction', [0, 1]), r'^collisions\.1\.direction: expected 3 numbers, got 2'),
     (_set_contact('rise', -0.1), r'^collisions\.1\.rise: must be >= 0'),
-    (_set_contact('rise', 1.6), r'^collisions\.1\.rise: 2 \* rise \(3\.2 s\) exceeds'),
+    (_set_contact('rise', 1.6), r'^collisions\.1\.rise: rise \+ release \(3\.2 s\) exceeds'),
+    (_set_contact('release', 3.5), r'^collisions\.1\.rise: rise \+ release \(3\.5 s\) exceeds'),
+    (_set_contact('release', -1), r'^collisions\.1\.release: must be >= 0'),
+    (_set_contact('hand', 'glove'), r"^collisions\.1\.hand: expected one of"),
+    (_set_contact('hand', 'depth'), r'^collisions\.1\.depth: required for hand depth'),
+    (_set_contact('hand', 'compliant'), r'^collisions\.1\.depth: required for hand compliant'),
+    (_set_contact('stiffness', 500.0), r'^collisions\.1\.stiffness: only for hand compliant'),
+    (lambda d: d['collisions'][0].update(hand='compliant'),
+     r'^collisions\.0\.stiffness: required for hand compliant'),
+    (lambda d: d['collisions'][0].update(hand='compliant', stiffness=0),
+     r'^collisions\.0\.stiffness: must be > 0'),
+    (lambda d: d['collisions'][0].update(hand='compliant', stiffness=500, damping=-1),
+     r'^collisions\.0\.damping: must be >= 0'),
+    (lambda d: d['collisions'][0].update(hand='force'), r'^collisions\.0\.force: required'),
     (_set_contact('duration', 0), r'^collisions\.1\.duration: must be > 0'),
     (_set_contact('start', -1), r'^collisions\.1\.start: must be >= 0'),
     (_set_contact('start', 20.0), r'^collisions\.1\.start: 20 s is not before the end'),
@@ -89,6 +102,23 @@ def _drop_contact(key, index=0):
 def test_bad_scenarios_name_the_field(change, match):
     with pytest.raises(ConfigError, match=match):
         scenario_from_mapping(_with(change))
+
+
+def test_hand_models_and_release_resolve_their_defaults():
+    def change(data):
+        data['collisions'][0].update(hand='compliant', stiffness=800.0, release=0.1)
+    first, second = scenario_from_mapping(_with(change)).collisions
+    assert (first.hand, first.stiffness, first.damping, first.body_stiffness) == (
+        'compliant', 800.0, 20.0, 75_000.0)
+    assert (first.rise, first.release) == (0.2, 0.1)
+    assert (second.hand, second.release, second.stiffness) == ('force', 0.0, None)
+
+
+def test_contacts_on_different_cables_may_overlap():
+    def change(data):
+        data['collisions'][1].update(start=5.5)
+    first, second = scenario_from_mapping(_with(change)).collisions
+    assert second.start < first.end
 
 
 def test_touching_contacts_on_one_cable_are_fine_and_yaml_off_is_off():
