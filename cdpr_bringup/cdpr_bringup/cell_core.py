@@ -93,19 +93,18 @@ class ScriptedStrategy:
         return min(target - base, 0.0)
 
 
-def _pose_error(p, R, p_d, R_d):
-    """Position error norm [m] and rotation error angle [rad] between true and desired pose."""
-    cos_angle = 0.5 * (np.trace(R_d.T @ R) - 1.0)
-    return float(np.linalg.norm(p - p_d)), math.acos(min(1.0, max(-1.0, cos_angle)))
+def _pose_errors(p, R, p_d, R_d):
+    """Position error norms [m] and rotation error angles [rad] (n,) between true and desired
+    poses: positions (n, 3), rotations (n, 3, 3)."""
+    cos_angle = 0.5 * (np.einsum('nij,nij->n', R_d, R) - 1.0)     # trace(R_d^T R)
+    return np.linalg.norm(p - p_d, axis=1), np.arccos(np.clip(cos_angle, -1.0, 1.0))
 
 
-def _arbiter_command(arbiter, t, measurement, output, monitor_output):
-    """Adapter to the arbiter core: its management command answering this tick."""
+def _arbiter_command(arbiter, t, measurement, tau_m, output, monitor_output):
+    """Adapter to the arbiter core: (its management command answering this tick, events)."""
     verdict = monitor_output.state if monitor_output is not None else None
-    command, _events = arbiter.step(t, verdict, measurement.tension_measured,
-                                    measurement.cable_lengths, output.p_d, output.R_d,
-                                    stamp_ns=measurement.stamp_ns)
-    return command
+    return arbiter.step(t, verdict, tau_m, measurement.cable_lengths, output.p_d, output.R_d,
+                        stamp_ns=measurement.stamp_ns, tau_d=output.tau_d)
 
 
 def run_cell_inprocess(scenario, robot, hardware, management=None, monitor=None, arbiter=None,
@@ -120,15 +119,21 @@ def run_cell_inprocess(scenario, robot, hardware, management=None, monitor=None,
     command)` is called every tick. `controller`: a ready `ControllerCore` (default: built
     from the scenario's trajectory with default gains).
 
-    Returns a dict of per-tick arrays: t (n,) [s], tau_m, tau_d, tension_true (n, 8) [N],
+    The chain sees the tension readings as the bridge publishes them: a non-finite reading is
+    held (`cdpr_hw_bridge.tension_guard.TensionGuard`) and the monitor told so.
+
+    Returns a dict of per-tick arrays: t (n,) [s], tau_m (as published), tau_d, tension_true
+    (n, 8) [N],
     torque (n, 8) [N m], position_error [m], rotation_error [rad] (n,), contact_cable (n,)
-    int, contact_force (n, 3) [N], delta_q (n, 8) [rad], feedback_factor (n, 8), tau_max
-    (n, 8) [N] (the command applied at that tick), q, q_d (n, 8) [rad], plus `monitor`
-    (list of MonitorOutput) when a monitor runs.
+    int, contact_force (n, 3) [N], hand_force (n, 8) [N] (the hand's force on each cable),
+    delta_q (n, 8) [rad], feedback_factor (n, 8), tau_max (n, 8) [N] (the command applied at
+    that tick), q, q_d (n, 8) [rad], plus `monitor` (list of MonitorOutput) when a monitor
+    runs and `events` (the monitor's and the arbiter's, in tick order).
     """
     from cdpr_control.controller_core import ControllerCore
     from cdpr_control.trajectory import Trajectory
     from cdpr_hw_bridge.physics import CraftSimulator
+    from cdpr_hw_bridge.tension_guard import TensionGuard
 
     if arbiter is not None and monitor is None:
         raise ValueError('arbiter: needs a monitor (its verdict is the arbiter input)')
@@ -143,36 +148,43 @@ def run_cell_inprocess(scenario, robot, hardware, management=None, monitor=None,
     dt = sim.dt
     n = int(round((scenario.duration if duration is None else duration) / dt))
     names8 = ('tau_m', 'tau_d', 'tension_true', 'torque', 'delta_q', 'feedback_factor',
-              'tau_max', 'q', 'q_d')
+              'tau_max', 'q', 'q_d', 'hand_force')
     out = {name: np.empty((n, robot.num_cables)) for name in names8}
     out['t'] = np.arange(n) * dt
-    out['position_error'] = np.empty(n)
-    out['rotation_error'] = np.empty(n)
+    poses = {name: np.empty((n, 3)) for name in ('p', 'p_d')}
+    poses.update({name: np.empty((n, 3, 3)) for name in ('R', 'R_d')})
     out['contact_cable'] = np.zeros(n, dtype=int)
     out['contact_force'] = np.empty((n, 3))
     monitor_outputs = []
+    events = []
     pending = []
+    nominal = ManagementCommand.nominal(0, robot.tension_max)   # restamped, one set of arrays
+    guard = TensionGuard(robot.num_cables)      # as the bridge: non-finite readings held
     measurement = sim.reset()
     for k in range(n):
         t = k * dt
-        applied = (pending[k - MANAGEMENT_DELAY_TICKS] if k >= MANAGEMENT_DELAY_TICKS
-                   else ManagementCommand.nominal(0, robot.tension_max))
+        applied = pending[k - MANAGEMENT_DELAY_TICKS] if k >= MANAGEMENT_DELAY_TICKS else nominal
         output = controller.step(t, measurement.q, measurement.q_dot, applied)
         monitor_output = None
+        tau_m, _ = guard.clean(measurement.tension_measured)
         if monitor is not None:
-            monitor_output = monitor.step(t, measurement.tension_measured, output.tau_d,
-                                          output.unit_d)
+            monitor_output = monitor.step(t, tau_m, output.tau_d, output.unit_d,
+                                          guard.held if guard.held.any() else None,
+                                          measurement.cable_lengths)
             monitor_outputs.append(monitor_output)
+            events.extend(monitor_output.events)
         if arbiter is not None:
-            command = _arbiter_command(arbiter, t, measurement, output, monitor_output)
+            command, arbiter_events = _arbiter_command(arbiter, t, measurement, tau_m, output,
+                                                       monitor_output)
+            events.extend(arbiter_events)
         elif management is not None:
             command = management(t, measurement, output)
         else:
-            command = ManagementCommand.nominal(measurement.stamp_ns, robot.tension_max)
+            command = nominal.with_stamp(measurement.stamp_ns)
         pending.append(command)
         if record is not None:
             record(k, measurement, output, command)
-        out['tau_m'][k] = measurement.tension_measured
+        out['tau_m'][k] = tau_m
         out['tau_d'][k] = output.tau_d
         out['tension_true'][k] = measurement.tension_true
         out['torque'][k] = output.torque
@@ -181,11 +193,15 @@ def run_cell_inprocess(scenario, robot, hardware, management=None, monitor=None,
         out['tau_max'][k] = applied.tau_max
         out['q'][k] = measurement.q
         out['q_d'][k] = output.q_d
-        out['position_error'][k], out['rotation_error'][k] = _pose_error(
-            measurement.p, measurement.R, output.p_d, output.R_d)
+        poses['p'][k], poses['R'][k] = measurement.p, measurement.R
+        poses['p_d'][k], poses['R_d'][k] = output.p_d, output.R_d
         out['contact_cable'][k] = measurement.contact_cable
         out['contact_force'][k] = measurement.contact_force
+        out['hand_force'][k] = measurement.hand_force
         measurement = sim.step(output.torque)
+    out['position_error'], out['rotation_error'] = _pose_errors(
+        poses['p'], poses['R'], poses['p_d'], poses['R_d'])
     if monitor is not None:
         out['monitor'] = monitor_outputs
+        out['events'] = events
     return out

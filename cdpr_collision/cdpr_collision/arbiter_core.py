@@ -3,26 +3,34 @@
 Per managed cable three values move along ramps s(t) (`ramps.smoothstep_quintic`):
 the tension ceiling tau_max,c [N], the joint-feedback factor on Gamma_c [0..1] and the
 desired-angle shift delta_q_c [rad].
-- Strategy 1 (paper V-A): ceiling nominal -> tau_min (or floor + margin, see below) and factor
-  1 -> 0 over `management_time_s`.
-- Strategy 2 (paper V-B, eq. 19): as Strategy 1 for the ceiling, plus a pay-out of cable
-  through delta_q_c = -l_c / r_d; the factor goes to `strategy2_feedback_factor` (default 1:
-  the position loop must stay active, otherwise the q_d shift has no effect on the motor).
-  `strategy2_payout`:
+- Strategy 1 (paper V-A): from the identification tick the ceiling starts at the cable's
+  desired tension at the collision time (v_col) and falls to the floor (tau_min, or the least
+  feasible tension + margin, see below) over `management_time_s`; the factor goes to
+  `strategy1_feedback_factor`. With the position loop kept on (factor 1, the default) the
+  lowered desired tension pays out the cable's stretch through the IGEM at once; with the
+  paper's factor 0 the drive is left to slip, which a push that follows the cable drags out.
+- Strategy 2 (paper V-B, eq. 19): Strategy 1 plus a pay-out of cable through delta_q_c =
+  -l_c / r_d; the factor goes to `strategy2_feedback_factor` (default 1: the position loop
+  must stay active for the q_d shift to act on the motor). `strategy2_payout`:
   - `fixed` (the paper): l_c = alpha tau_m,c l_u,c / ES with tau_m,c and l_u,c taken when
-    Strategy 2 starts, ramped on s(t) over `management_time_s`. A hand that keeps pushing
-    deeper is not relieved (the tension stays high).
-  - `tracking` (default): eq. (19) re-evaluated every tick on the filtered measured tension
-    above tau_min: l_c grows at the rate alpha (tau_f,c - tau_min,c)+ l_u,c / (ES T) with T =
-    `strategy2_tracking_time_s`, the rate faded in on s(t) over T (so l_c is smooth). It pays
-    out until the excess tension is gone, never winds cable back in while managing, and stops
-    at `strategy2_max_payout_m`.
+    Strategy 2 starts, ramped on s(t) over `management_time_s`.
+  - `tracking` (default): the pay-out relieves and then stops. l_c grows at the rate
+    alpha (tau_f,c - tau_goal)+ l_u,c / (ES T), T = `strategy2_tracking_time_s` (faded in over
+    T), on the filtered measured tension tau_f,c above the goal tau_goal = tau_d,c +
+    `relief_excess_n` (tau_d,c: the cable's managed desired tension), until the cable is back
+    there. It stops as soon as paying out no longer lowers the tension (the hand follows the
+    cable): over each `payout_check_m` of cable the drum let out (encoder) the excess must
+    fall by `payout_stop_ratio` of what a held cable would give (its stiffness in series with
+    the platform, from the pose); it resumes only when the excess grows again by
+    `relief_excess_n`. It never winds
+    cable back in while managing and stops at `strategy2_max_payout_m`.
 - Recovery (paper VI): once the monitor reports the end, every value ramps back to nominal
   over `recovery_time_s`, then the cable is idle (`recovered`).
-Beyond the paper: release feasibility (LP) limits the ceiling to the least feasible tension +
-margin and is re-checked along the trajectory; escalation to Strategy 2 when Strategy 1 did not
-bring the measured tension down; a severe (re)classification under `auto` switches to
-Strategy 2.
+Beyond the paper: release feasibility (LP, the other cables kept `uncollided_margin_n` above
+tau_min) limits the ceiling to the least feasible tension + margin and is re-checked along the
+trajectory; in `auto`, escalation to Strategy 2 when Strategy 1 leaves the measured tension
+more than `escalation_excess_n` above the cable's desired tension for `escalation_hold_s`
+after its ramp; a severe (re)classification switches to Strategy 2.
 Modes: auto (minor -> 1, severe -> 2) | off | strategy1 | strategy2.
 """
 
@@ -31,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdpr_collision.feasibility import least_feasible_tension
+from cdpr_collision.feasibility import held_stiffness, least_feasible_tension
 from cdpr_collision.ramps import Ramp, smoothstep_quintic
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import cable_geometry
@@ -49,19 +57,25 @@ END_PHASES = ('ended', 'recovering', 'idle')
 
 @dataclass(frozen=True)
 class ArbiterParams:
-    """Arbiter parameters; durations [s], tensions [N]."""
+    """Arbiter parameters; durations [s], tensions [N], lengths [m]."""
 
     mode: str = 'auto'
-    management_time_s: float = 5.0
-    recovery_time_s: float = 5.0
+    management_time_s: float = 0.3
+    recovery_time_s: float = 2.0
     alpha: float = 1.5
+    strategy1_feedback_factor: float = 1.0
     strategy2_feedback_factor: float = 1.0
     release_margin_n: float = 1.0
+    uncollided_margin_n: float = 2.0
     feasibility_period_s: float = 0.1
-    escalation_min_drop_n: float = 2.0
+    escalation_excess_n: float = 8.0
+    escalation_hold_s: float = 0.1
     strategy2_payout: str = 'tracking'
     strategy2_tracking_time_s: float = 0.1
-    strategy2_max_payout_m: float = 0.3
+    strategy2_max_payout_m: float = 0.03
+    relief_excess_n: float = 5.0
+    payout_check_m: float = 1.5e-3
+    payout_stop_ratio: float = 0.3
     tension_filter_s: float = 0.02
 
     def __post_init__(self):
@@ -70,16 +84,17 @@ class ArbiterParams:
         if self.strategy2_payout not in PAYOUTS:
             raise ValueError(f'strategy2_payout: expected one of {PAYOUTS}, '
                              f'got {self.strategy2_payout!r}')
-        for name in ('strategy2_tracking_time_s', 'tension_filter_s'):
+        for name in ('strategy2_tracking_time_s', 'tension_filter_s', 'payout_check_m'):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f'{name}: expected > 0, got {getattr(self, name)}')
         for name in ('management_time_s', 'recovery_time_s', 'alpha', 'release_margin_n',
-                     'feasibility_period_s', 'strategy2_max_payout_m'):
+                     'uncollided_margin_n', 'feasibility_period_s', 'strategy2_max_payout_m',
+                     'escalation_hold_s', 'relief_excess_n', 'payout_stop_ratio'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
-        if not 0.0 <= self.strategy2_feedback_factor <= 1.0:
-            raise ValueError('strategy2_feedback_factor: expected in [0, 1], '
-                             f'got {self.strategy2_feedback_factor}')
+        for name in ('strategy1_feedback_factor', 'strategy2_feedback_factor'):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f'{name}: expected in [0, 1], got {getattr(self, name)}')
 
 
 @dataclass
@@ -96,14 +111,19 @@ class _Managed:
     feedback: Ramp
     delta_q: Ramp
     floor: float            # [N] the ceiling is never commanded below this
+    v_col: float = 0.0      # [N] desired tension of the cable at the collision time
     limited: bool = False
     t_checked: float = -np.inf
-    escalation_checked: bool = False
+    stiffness: float = 0.0  # [N/m] the cable held in series with the platform, at the pose
+    excess_since: float | None = None   # [s] since when S1 leaves the excess above threshold
     tracking: bool = False      # Strategy 2 pay-out tracks the measured tension
     t_tracking: float = 0.0     # [s] start of the tracking pay-out
     payout_m: float = 0.0       # [m] tracked pay-out so far
     tension_f: float = 0.0      # [N] filtered measured tension of the cable
-    t_last: float = 0.0         # [s] last tick seen
+    t_last: float | None = None     # [s] last tick seen
+    check_length_m: float | None = None     # [m] l_u at the start of the effectiveness check
+    check_excess_n: float = 0.0     # [N] filtered excess then
+    stopped_excess_n: float | None = None   # [N] excess when the pay-out stopped (None: on)
     severity: str = 'none'      # the monitor's verdict for the cable (none until classified)
     t_ended: float | None = None    # [s] the end heard (recovering)
 
@@ -152,8 +172,7 @@ class Arbiter:
         the cable; ``tau_m`` [N], ``l_u`` [m] its measured tension and unstretched length now.
         Managing: the values continue from the command towards the Strategy's targets over a
         fresh `management_time_s` (the ceiling only goes down from where it was); a tracking
-        pay-out continues from ``delta_q`` (a fixed one is held); the escalation check is not
-        repeated (the tension before the collision is not known). Ended / recovering: ramps
+        pay-out continues from ``delta_q`` (a fixed one is held). Ended / recovering: ramps
         from the command back to nominal over `recovery_time_s`. Idle: nothing to resume.
         ``severity`` and ``t_ended`` [s] (default ``t`` when ended) are kept for
         `managed_cables`.
@@ -167,14 +186,15 @@ class Arbiter:
         duration = self.params.management_time_s if managing else self.params.recovery_time_s
         ceiling_target = self.tau_min[c] if managing else self.tau_max[c]
         feedback_target = 1.0 if not managing else (
-            self.params.strategy2_feedback_factor if strategy == 2 else 0.0)
+            self.params.strategy2_feedback_factor if strategy == 2
+            else self.params.strategy1_feedback_factor)
         managed = _Managed(
             cable=c, strategy=strategy, phase='managing' if managing else 'recovering',
             t_start=t, tau_m_start=float(tau_m), l_u_start=float(l_u),
             ceiling=Ramp(tau_max, ceiling_target, t, duration),
             feedback=Ramp(feedback_factor, feedback_target, t, duration),
             delta_q=Ramp(delta_q, delta_q if managing else 0.0, t, 0.0 if managing else duration),
-            floor=self.tau_min[c], escalation_checked=True,
+            floor=self.tau_min[c], v_col=float(tau_max),
             severity=Severity.parse(severity).label,
             t_ended=None if managing else (t if t_ended is None else float(t_ended)))
         if managing and strategy == 2 and self.params.strategy2_payout == 'tracking':
@@ -201,13 +221,15 @@ class Arbiter:
                      for c, m in sorted(self._managed.items()))
 
     def step(self, t: float, verdict, tau_m: np.ndarray, l_u: np.ndarray,
-             position_d: np.ndarray, rotation_d: np.ndarray, stamp_ns: int | None = None) -> tuple:
+             position_d: np.ndarray, rotation_d: np.ndarray, stamp_ns: int | None = None,
+             tau_d: np.ndarray | None = None) -> tuple:
         """One tick -> (ManagementCommand, events).
 
         t [s]; verdict: anything with `phase`, `cable` (1..8, 0 = none) and `severity`, as
         labels or `Phase` / `Severity` members (a `MonitorState` or a decoded `Residuals`);
         tau_m (8,) [N]; l_u (8,) [m] unstretched lengths; desired pose p_d (3,) [m], R_d (3, 3);
-        stamp_ns: the tick answered (default round(t * 1e9)).
+        stamp_ns: the tick answered (default round(t * 1e9)); tau_d (8,) [N]: the desired
+        tensions of the tick (v_col and the pay-out goal; None: tau_m stands in).
         """
         events: list = []
         stamp_ns = round(t * 1e9) if stamp_ns is None else stamp_ns
@@ -218,40 +240,48 @@ class Arbiter:
         for name, values in (('tau_m', tau_m), ('l_u', l_u)):
             if np.shape(values) != (8,) or not math.isfinite(np.sum(values)):
                 raise ValueError(f'{name}: expected 8 finite numbers, got {values!r}')
+        if tau_d is None:
+            tau_d = tau_m
+        elif np.shape(tau_d) != (8,) or not math.isfinite(np.sum(tau_d)):
+            raise ValueError(f'tau_d: expected 8 finite numbers, got {tau_d!r}')
         phase = Phase.parse(verdict.phase).label
         if phase in ACTIVE_PHASES and verdict.cable > 0:
             self._on_collision(t, verdict.cable - 1, Severity.parse(verdict.severity).label,
-                               tau_m, l_u, position_d, rotation_d, events)
+                               tau_m, tau_d, l_u, position_d, rotation_d, events)
         elif phase in END_PHASES:
             self._on_end(t, events)
         for managed in list(self._managed.values()):
-            self._advance(t, managed, tau_m, l_u, position_d, rotation_d, events)
+            self._advance(t, managed, tau_m, tau_d, l_u, position_d, rotation_d, events)
         return self._command(t, stamp_ns), events
 
-    def _on_collision(self, t, cable, severity, tau_m, l_u, position_d, rotation_d, events):
+    def _on_collision(self, t, cable, severity, tau_m, tau_d, l_u, position_d, rotation_d,
+                      events):
         managed = self._managed.get(cable)
         wants_s2 = (self.params.mode == 'strategy2'
                     or (self.params.mode == 'auto' and severity == 'severe'))
         if managed is None or managed.phase == 'recovering':
-            self._start(t, cable, 2 if wants_s2 else 1, tau_m, l_u, position_d, rotation_d,
-                        events)
+            self._start(t, cable, 2 if wants_s2 else 1, tau_m, tau_d, l_u, position_d,
+                        rotation_d, events)
         elif wants_s2 and managed.strategy == 1:
             self._to_strategy2(t, managed, events, reason='severe')
         if severity != 'none':
             self._managed[cable].severity = severity
 
-    def _start(self, t, cable, strategy, tau_m, l_u, position_d, rotation_d, events):
+    def _start(self, t, cable, strategy, tau_m, tau_d, l_u, position_d, rotation_d, events):
+        """Manage `cable`: the ceiling from v_col (or lower, where a recovery has it) down."""
+        params = self.params
         current = self._managed.get(cable)
-        ceiling = current.ceiling.value(t) if current else self.tau_max[cable]
+        v_col = float(tau_d[cable])
+        ceiling = min(current.ceiling.value(t), v_col) if current else v_col
         feedback = current.feedback.value(t) if current else 1.0
         delta_q = current.delta_q.value(t) if current else 0.0
-        duration = self.params.management_time_s
+        duration = params.management_time_s
         managed = _Managed(
             cable=cable, strategy=1, phase='managing', t_start=t,
             tau_m_start=float(tau_m[cable]), l_u_start=float(l_u[cable]),
             ceiling=Ramp(ceiling, self.tau_min[cable], t, duration),
-            feedback=Ramp(feedback, 0.0, t, duration), delta_q=Ramp(delta_q, delta_q, t, 0.0),
-            floor=self.tau_min[cable])
+            feedback=Ramp(feedback, params.strategy1_feedback_factor, t, duration),
+            delta_q=Ramp(delta_q, delta_q, t, 0.0), floor=self.tau_min[cable], v_col=v_col)
         self._managed[cable] = managed
         self._check_feasibility(t, managed, position_d, rotation_d, events)
         events.append(make_event('management_started', t, cable=cable + 1, strategy=strategy,
@@ -260,7 +290,7 @@ class Arbiter:
             self._to_strategy2(t, managed, events, reason=None)
 
     def _to_strategy2(self, t, managed, events, reason, **fields):
-        """Add the eq. (19) pay-out ramp and move the factor to strategy2_feedback_factor.
+        """Add the eq. (19) pay-out and move the factor to strategy2_feedback_factor.
 
         `reason` None: Strategy 2 from the start (no event); else an `escalated` event.
         """
@@ -270,7 +300,7 @@ class Arbiter:
         if self.params.strategy2_payout == 'tracking':
             managed.tracking, managed.t_tracking = True, t
             managed.payout_m = -managed.delta_q.value(t) * self.robot.drum_radius[c]
-            managed.tension_f, managed.t_last = managed.tau_m_start, t
+            managed.check_length_m, managed.stopped_excess_n = None, None
             target = -self.params.strategy2_max_payout_m / self.robot.drum_radius[c]
         else:
             pay_out = (self.params.alpha * managed.tau_m_start * managed.l_u_start
@@ -298,40 +328,76 @@ class Arbiter:
             managed.delta_q = Ramp(managed.delta_q.value(t), 0.0, t, duration)
             managed.floor = self.tau_min[managed.cable]
 
-    def _advance(self, t, managed, tau_m, l_u, position_d, rotation_d, events):
+    def _advance(self, t, managed, tau_m, tau_d, l_u, position_d, rotation_d, events):
         c = managed.cable
         if managed.phase == 'recovering':
             if managed.ceiling.done(t) and managed.feedback.done(t) and managed.delta_q.done(t):
                 del self._managed[c]
                 events.append(make_event('recovered', t, cable=c + 1))
             return
-        if managed.tracking:
-            self._track_payout(t, managed, float(tau_m[c]), float(l_u[c]))
-        if t - managed.t_checked >= self.params.feasibility_period_s:
-            self._check_feasibility(t, managed, position_d, rotation_d, events)
-        if (managed.strategy == 1 and self.params.mode == 'auto'
-                and not managed.escalation_checked and managed.ceiling.done(t)):
-            managed.escalation_checked = True
-            drop = managed.tau_m_start - float(tau_m[c])
-            if drop < self.params.escalation_min_drop_n:
-                self._to_strategy2(t, managed, events, reason='no_tension_drop',
-                                   tension_drop_n=round(drop, 4))
-
-    def _track_payout(self, t, managed, tau_m, l_u):
-        """Grow the Strategy 2 pay-out [m] by eq. (19) on the filtered excess tension."""
-        params, c = self.params, managed.cable
-        dt = max(t - managed.t_last, 0.0)
+        params = self.params
+        if managed.t_last is None:
+            dt, managed.tension_f = 0.0, float(tau_m[c])
+        else:
+            dt = max(t - managed.t_last, 0.0)
+            managed.tension_f += min(dt / params.tension_filter_s, 1.0) * (
+                float(tau_m[c]) - managed.tension_f)
         managed.t_last = t
-        managed.tension_f += min(dt / params.tension_filter_s, 1.0) * (tau_m - managed.tension_f)
-        excess = max(managed.tension_f - self.tau_min[c], 0.0)
+        excess = managed.tension_f - float(tau_d[c])     # above the managed desired tension
+        if managed.tracking:
+            self._track_payout(t, dt, managed, excess, float(l_u[c]), events)
+        if t - managed.t_checked >= params.feasibility_period_s:
+            self._check_feasibility(t, managed, position_d, rotation_d, events)
+        if managed.strategy == 1 and params.mode == 'auto' and managed.ceiling.done(t):
+            if excess <= params.escalation_excess_n:
+                managed.excess_since = None
+            elif managed.excess_since is None:
+                managed.excess_since = t
+            elif t - managed.excess_since >= params.escalation_hold_s - 1e-9:
+                self._to_strategy2(t, managed, events, reason='no_tension_drop',
+                                   tension_drop_n=round(managed.tau_m_start
+                                                        - managed.tension_f, 4))
+
+    def _track_payout(self, t, dt, managed, excess, l_u, events):
+        """Grow the Strategy 2 pay-out [m] while the filtered `excess` [N] over the cable's
+        desired tension stays above relief_excess_n; stop when paying out no longer lowers it.
+
+        The effect is judged on the cable the drum really let out (the encoder length `l_u`
+        [m]), over each payout_check_m of it once the ceiling ramp is over (while it runs the
+        lowered desired tension pays out the stretch, which leaves the excess as it is).
+        """
+        params, c = self.params, managed.cable
+        if managed.stopped_excess_n is not None:
+            if excess < managed.stopped_excess_n + params.relief_excess_n:
+                return
+            managed.stopped_excess_n = None        # pushed deeper: relieve again
+            managed.check_length_m = None
         fade = smoothstep_quintic((t - managed.t_tracking) / params.strategy2_tracking_time_s)
-        rate = fade * params.alpha * excess * l_u / (self.robot.es[c]
-                                                     * params.strategy2_tracking_time_s)
+        rate = fade * params.alpha * max(excess - params.relief_excess_n, 0.0) * l_u / (
+            self.robot.es[c] * params.strategy2_tracking_time_s)
         managed.payout_m = min(managed.payout_m + rate * dt, params.strategy2_max_payout_m)
         managed.delta_q = Ramp.hold(-managed.payout_m / self.robot.drum_radius[c])
+        if not managed.ceiling.done(t) or rate <= 0.0:
+            managed.check_length_m = None
+            return
+        if managed.check_length_m is None:
+            managed.check_length_m, managed.check_excess_n = l_u, excess
+            return
+        paid = l_u - managed.check_length_m
+        if paid < params.payout_check_m:
+            return
+        dropped = managed.check_excess_n - excess
+        if dropped < params.payout_stop_ratio * managed.stiffness * paid:
+            managed.stopped_excess_n = excess
+            events.append(make_event('payout_stopped', t, cable=c + 1,
+                                     payout_m=round(managed.payout_m, 6),
+                                     excess_n=round(excess, 4)))
+        managed.check_length_m, managed.check_excess_n = l_u, excess
 
     def _check_feasibility(self, t, managed, position_d, rotation_d, events):
-        """LP at the desired pose; other managed cables bounded by their current ceilings.
+        """LP at the desired pose; other managed cables bounded by their current ceilings, the
+        others kept uncollided_margin_n above tau_min; and the cable's stiffness held in series
+        with the platform (the pay-out's expected effect).
 
         Quasi-static: w_ext is eq. (4) at the desired pose with v_d = v_dot_d = 0 (the arbiter
         does not see the desired twist); the LP is re-run every feasibility_period_s.
@@ -339,12 +405,15 @@ class Arbiter:
         c = managed.cable
         managed.t_checked = t
         upper = self.tau_max.copy()
+        lower = self.tau_min + self.params.uncollided_margin_n
         for other in self._managed.values():
-            if other.cable != c:
-                upper[other.cable] = max(other.ceiling.value(t), other.floor)
-        wrench = cable_geometry(self.robot, position_d, rotation_d).wrench
+            upper[other.cable] = max(other.ceiling.value(t), other.floor)
+            lower[other.cable] = self.tau_min[other.cable]
+        lower[c] = self.tau_min[c]
+        geometry = cable_geometry(self.robot, position_d, rotation_d)
+        wrench = geometry.wrench
         w_ext = self._dynamics.required_wrench(rotation_d, self._zero_twist, self._zero_twist)
-        least = least_feasible_tension(wrench, w_ext, c, self.tau_min, upper)
+        least = least_feasible_tension(wrench, w_ext, c, lower, upper)
         limited = least is None or least > self.tau_min[c] + 1e-6
         if least is None:
             floor = max(managed.ceiling.value(t), managed.floor)
@@ -358,6 +427,7 @@ class Arbiter:
                                      least_feasible_n=None if least is None else round(least, 4)))
         managed.floor = floor
         managed.limited = limited
+        managed.stiffness = held_stiffness(self.robot.es, geometry.lengths, wrench, c)
 
     def _command(self, t, stamp_ns) -> ManagementCommand:
         tau_max = self.tau_max.copy()
@@ -370,3 +440,4 @@ class Arbiter:
         for array in (delta_q, feedback, tau_max):
             array.setflags(write=False)
         return _unchecked_command(stamp_ns, delta_q, feedback, tau_max)
+

@@ -205,9 +205,10 @@ class ArbiterNode(Node):
             measured = samples['measured']
             if self._first_tick:
                 self._resume(stamp / NS_PER_S, measured)
-            command, events = self._core.step(stamp / NS_PER_S, samples['residuals'],
-                                              measured['effort'], measured['position'],
-                                              *samples['pose'], stamp_ns=stamp)
+            residuals = samples['residuals']
+            command, events = self._core.step(
+                stamp / NS_PER_S, residuals, measured['effort'], measured['position'],
+                *samples['pose'], stamp_ns=stamp, tau_d=measured['effort'] - residuals.dtau)
             self._command_pub.publish(self._encode(command))
             self.commands_sent += 1
             self._events.write(events)

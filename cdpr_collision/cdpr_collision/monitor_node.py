@@ -193,14 +193,15 @@ class MonitorNode(Node):
         self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
 
     def _on_tensions(self, stream: str, raw: bytes) -> None:
-        """A serialised JointState; effort = tension [N] per cable_1..8."""
+        """A serialised JointState; effort = tension [N] per cable_1..8 (measured: with the
+        encoder lengths l_u [m] in position)."""
+        fields = ('position', 'effort') if stream == 'measured' else ('effort',)
         try:
-            stamp_ns, arrays = self._tensions_cdr.decode(raw, ('effort',))
-            effort = arrays['effort']
+            stamp_ns, arrays = self._tensions_cdr.decode(raw, fields)
         except MessageError as error:
             self._refuse(stream, error)
             return
-        self._add(stream, stamp_ns, effort)
+        self._add(stream, stamp_ns, arrays if stream == 'measured' else arrays['effort'])
 
     def _on_pose(self, raw: bytes) -> None:
         """A serialised PoseStamped: p_d [m], R_d in world."""
@@ -313,8 +314,9 @@ class MonitorNode(Node):
         while self._held_changes and self._held_changes[0][0] <= stamp_ns:
             self._held = self._held_changes.pop(0)[1]
         try:
-            out = self._core.step(stamp_ns / NS_PER_S, samples['measured'],
-                                  samples['desired'], unit, self._held)
+            measured = samples['measured']
+            out = self._core.step(stamp_ns / NS_PER_S, measured['effort'], samples['desired'],
+                                  unit, self._held, measured['position'])
         except ValueError as error:
             self._refuse('core', error)
             return

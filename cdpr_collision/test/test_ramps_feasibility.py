@@ -80,3 +80,23 @@ def test_model_path_point_anchors_gives_the_same_least_tensions(robot, pose):
     least = [least_feasible_tension(wrench, w_ext, c, point.tension_min, point.tension_max)
              for c in range(8)]
     np.testing.assert_allclose(least, [2.5, 1, 4.3, 6.0, 1, 1.6, 1, 1], atol=0.15)
+
+
+def test_vertex_solution_equals_a_general_lp_solver():
+    from cdpr_collision.feasibility import _least_by_highs
+    rng = np.random.default_rng(3)
+    wrench = _point_anchor_wrench()
+    checked = 0
+    for _ in range(200):
+        w_ext = np.array([0, 0, 98.1, 0, 0, 0]) + rng.normal(scale=5.0, size=6)
+        lower = rng.uniform(0.5, 5.0, size=8)
+        upper = rng.uniform(20.0, 100.0, size=8)
+        upper[rng.integers(8)] = rng.uniform(1.0, 20.0)
+        for cable in range(8):
+            expected = _least_by_highs(wrench, w_ext, cable, lower, upper)
+            found = least_feasible_tension(wrench, w_ext, cable, lower, upper)
+            assert (found is None) == (expected is None)
+            if expected is not None:
+                assert found == pytest.approx(expected, abs=1e-6)
+                checked += 1
+    assert checked > 100

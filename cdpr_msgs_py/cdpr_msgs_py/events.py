@@ -79,6 +79,7 @@ EVENT_FIELDS = {
     'management_started': {'cable': _cable, 'strategy': _strategy},
     'release_limited': {'cable': _cable, 'tau_floor': _non_negative},
     'escalated': {'cable': _cable, 'from_strategy': _strategy, 'to_strategy': _strategy},
+    'payout_stopped': {'cable': _cable, 'payout_m': _non_negative, 'excess_n': _number},
     'collision_ended': {'cable': _cable},
     'recovered': {'cable': _cable},
     'sensor_fault': {'cable': _cable, 'kind': _text},
