@@ -24,6 +24,7 @@ GROUPS = {
     'analysis': 'cdpr_bringup.bench_analysis',
     'graph': 'cdpr_bringup.bench_graph',
     'floor': 'cdpr_bringup.bench_floor',
+    'safety': 'cdpr_bringup.bench_safety',
 }
 
 

@@ -256,9 +256,9 @@ def _relief_time(excess: np.ndarray, t: np.ndarray, t_from: float, t_until: floa
     start = int(np.searchsorted(t, t_from))
     stop = int(np.searchsorted(t, t_until))
     run = 0
-    for k in range(start, min(stop + hold, len(t))):
+    for k in range(start, min(stop + hold - 1, len(t))):
         run = run + 1 if inside[k] else 0
-        if run >= hold:
+        if run >= hold:     # a hold that began while the hand was on
             return float(t[k - hold + 1])
     return None
 
@@ -389,8 +389,9 @@ def _nominal_chain(seed: int) -> int:
 
 
 def _percentile(values, q) -> float:
+    """The q-th percentile, the sample at or above it (a None counts as never: inf)."""
     values = [math.inf if v is None else v for v in values]
-    return float(np.percentile(values, q)) if values else float('nan')
+    return float(np.percentile(values, q, method='higher')) if values else float('nan')
 
 
 def summarise(scores: list[dict], nominal_alarms: int) -> dict:

@@ -169,8 +169,7 @@ def run_cell_inprocess(scenario, robot, hardware, management=None, monitor=None,
         tau_m, _ = guard.clean(measurement.tension_measured)
         if monitor is not None:
             monitor_output = monitor.step(t, tau_m, output.tau_d, output.unit_d,
-                                          guard.held if guard.held.any() else None,
-                                          measurement.cable_lengths)
+                                          guard.held if guard.held.any() else None)
             monitor_outputs.append(monitor_output)
             events.extend(monitor_output.events)
         if arbiter is not None:

@@ -16,14 +16,20 @@ desired-angle shift delta_q_c [rad].
     Strategy 2 starts, ramped on s(t) over `management_time_s`.
   - `tracking` (default): the pay-out relieves and then stops. l_c grows at the rate
     alpha (tau_f,c - tau_goal)+ l_u,c / (ES T), T = `strategy2_tracking_time_s` (faded in over
-    T), on the filtered measured tension tau_f,c above the goal tau_goal = tau_d,c +
-    `relief_excess_n` (tau_d,c: the cable's managed desired tension), until the cable is back
-    there. It stops as soon as paying out no longer lowers the tension (the hand follows the
-    cable): over each `payout_check_m` of cable the drum let out (encoder) the excess must
-    fall by `payout_stop_ratio` of what a held cable would give (its stiffness in series with
-    the platform, from the pose); it resumes only when the excess grows again by
-    `relief_excess_n`. It never winds
-    cable back in while managing and stops at `strategy2_max_payout_m`.
+    T), on the filtered measured tension tau_f,c above the goal tau_goal = tau_d,c + min(
+    `relief_excess_n`, v_col - tau_d,c) (tau_d,c: the cable's managed desired tension; the
+    goal never above the tension at the collision time). The standing excess keeps a hand
+    that is still there in the cable's dtau. The pay-out stops as soon as paying out no
+    longer lowers the tension (the hand follows the cable): over each `payout_check_m` of
+    cable the drum let out (encoder) the excess must fall by `payout_stop_ratio` of what a
+    held cable would give (its stiffness in series with the platform, from the pose); it
+    resumes once the excess grows again by `probe_drop_n`; it stops at
+    `strategy2_max_payout_m`. When the excess of a relieved cable falls by `probe_drop_n`
+    below its recent peak (the hand let go?), the pay-out is wound back in, at
+    `probe_slack_rate_m_s` while the cable is slack and `probe_rate_m_s` once it is taut,
+    and the wind-in stops as soon as the excess rises `probe_guard_n` above the goal's (the
+    hand is still there: it is relieved again). At no pay-out the monitor tells from the
+    cable's dtau whether the hand has gone.
 - Recovery (paper VI): once the monitor reports the end, every value ramps back to nominal
   over `recovery_time_s`, then the cable is idle (`recovered`).
 Beyond the paper: release feasibility (LP, the other cables kept `uncollided_margin_n` above
@@ -53,6 +59,8 @@ PAYOUTS = ('tracking', 'fixed')
 ACTIVE_PHASES = ('detected', 'managing')
 # `idle` while cables are managed means the monitor lost its records (restart, reset): recover
 END_PHASES = ('ended', 'recovering', 'idle')
+PEAK_DECAY_N_S = 10.0   # [N/s] the recent peak of a relieved cable's excess forgets this fast
+SLACK_N = 2.0           # [N] a cable below this is slack: its pay-out is wound in fast
 
 
 @dataclass(frozen=True)
@@ -73,9 +81,13 @@ class ArbiterParams:
     strategy2_payout: str = 'tracking'
     strategy2_tracking_time_s: float = 0.1
     strategy2_max_payout_m: float = 0.03
-    relief_excess_n: float = 5.0
+    relief_excess_n: float = 6.0
     payout_check_m: float = 1.5e-3
     payout_stop_ratio: float = 0.3
+    probe_drop_n: float = 4.0
+    probe_guard_n: float = 2.0
+    probe_rate_m_s: float = 0.01
+    probe_slack_rate_m_s: float = 0.05
     tension_filter_s: float = 0.02
 
     def __post_init__(self):
@@ -84,12 +96,14 @@ class ArbiterParams:
         if self.strategy2_payout not in PAYOUTS:
             raise ValueError(f'strategy2_payout: expected one of {PAYOUTS}, '
                              f'got {self.strategy2_payout!r}')
-        for name in ('strategy2_tracking_time_s', 'tension_filter_s', 'payout_check_m'):
+        for name in ('strategy2_tracking_time_s', 'tension_filter_s', 'payout_check_m',
+                     'probe_rate_m_s', 'probe_slack_rate_m_s'):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f'{name}: expected > 0, got {getattr(self, name)}')
         for name in ('management_time_s', 'recovery_time_s', 'alpha', 'release_margin_n',
                      'uncollided_margin_n', 'feasibility_period_s', 'strategy2_max_payout_m',
-                     'escalation_hold_s', 'relief_excess_n', 'payout_stop_ratio'):
+                     'escalation_hold_s', 'relief_excess_n', 'payout_stop_ratio',
+                     'probe_drop_n', 'probe_guard_n'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
         for name in ('strategy1_feedback_factor', 'strategy2_feedback_factor'):
@@ -124,6 +138,8 @@ class _Managed:
     check_length_m: float | None = None     # [m] l_u at the start of the effectiveness check
     check_excess_n: float = 0.0     # [N] filtered excess then
     stopped_excess_n: float | None = None   # [N] excess when the pay-out stopped (None: on)
+    excess_peak: float = 0.0    # [N] recent peak of the excess (decays at PEAK_DECAY_N_S)
+    probing: bool = False       # winding the pay-out back in to see whether the hand is gone
     severity: str = 'none'      # the monitor's verdict for the cable (none until classified)
     t_ended: float | None = None    # [s] the end heard (recovering)
 
@@ -345,7 +361,10 @@ class Arbiter:
         managed.t_last = t
         excess = managed.tension_f - float(tau_d[c])     # above the managed desired tension
         if managed.tracking:
-            self._track_payout(t, dt, managed, excess, float(l_u[c]), events)
+            # relieved: at most relief_excess_n above the desired tension, and not above the
+            # tension the cable had at the collision time
+            allowance = min(params.relief_excess_n, max(managed.v_col - float(tau_d[c]), 0.0))
+            self._track_payout(t, dt, managed, excess, allowance, float(l_u[c]), events)
         if t - managed.t_checked >= params.feasibility_period_s:
             self._check_feasibility(t, managed, position_d, rotation_d, events)
         if managed.strategy == 1 and params.mode == 'auto' and managed.ceiling.done(t):
@@ -358,23 +377,45 @@ class Arbiter:
                                    tension_drop_n=round(managed.tau_m_start
                                                         - managed.tension_f, 4))
 
-    def _track_payout(self, t, dt, managed, excess, l_u, events):
+    def _track_payout(self, t, dt, managed, excess, allowance, l_u, events):
         """Grow the Strategy 2 pay-out [m] while the filtered `excess` [N] over the cable's
-        desired tension stays above relief_excess_n; stop when paying out no longer lowers it.
+        desired tension stays above `allowance` [N]; stop when paying out no longer lowers it;
+        wind it back in when the excess falls by probe_drop_n (the hand let go?).
 
-        The effect is judged on the cable the drum really let out (the encoder length `l_u`
-        [m]), over each payout_check_m of it once the ceiling ramp is over (while it runs the
-        lowered desired tension pays out the stretch, which leaves the excess as it is).
+        The effect of the pay-out is judged on the cable the drum really let out (the encoder
+        length `l_u` [m]), over each payout_check_m of it once the ceiling ramp is over (while
+        it runs the lowered desired tension pays out the stretch, which leaves the excess as
+        it is). The wind-in stops as soon as the excess rises probe_guard_n above the
+        allowance (the hand is still there: relieved again); at 0 the cable is back at
+        its length and the monitor sees whether its tension is the desired one.
         """
         params, c = self.params, managed.cable
-        if managed.stopped_excess_n is not None:
-            if excess < managed.stopped_excess_n + params.relief_excess_n:
+        managed.excess_peak = max(excess, managed.excess_peak - PEAK_DECAY_N_S * dt)
+        if managed.probing:
+            if excess > allowance + params.probe_guard_n:
+                managed.probing, managed.stopped_excess_n = False, None
+                managed.excess_peak, managed.check_length_m = excess, None
+            else:
+                rate = (params.probe_slack_rate_m_s if managed.tension_f < SLACK_N
+                        else params.probe_rate_m_s)
+                managed.payout_m = max(managed.payout_m - rate * dt, 0.0)
+                managed.probing = managed.payout_m > 0.0
+                managed.delta_q = Ramp.hold(-managed.payout_m / self.robot.drum_radius[c])
                 return
-            managed.stopped_excess_n = None        # pushed deeper: relieve again
-            managed.check_length_m = None
+        if managed.stopped_excess_n is not None:
+            if excess >= managed.stopped_excess_n + params.probe_drop_n:
+                managed.stopped_excess_n = None        # pushed deeper: relieve again
+                managed.check_length_m = None
         fade = smoothstep_quintic((t - managed.t_tracking) / params.strategy2_tracking_time_s)
-        rate = fade * params.alpha * max(excess - params.relief_excess_n, 0.0) * l_u / (
-            self.robot.es[c] * params.strategy2_tracking_time_s)
+        over = excess - allowance
+        rate = 0.0 if managed.stopped_excess_n is not None else fade * params.alpha * max(
+            over, 0.0) * l_u / (self.robot.es[c] * params.strategy2_tracking_time_s)
+        if rate > 0.0:
+            managed.excess_peak = excess
+        elif (managed.payout_m > 0.0
+              and managed.excess_peak - excess > params.probe_drop_n):
+            managed.probing, managed.check_length_m = True, None
+            return
         managed.payout_m = min(managed.payout_m + rate * dt, params.strategy2_max_payout_m)
         managed.delta_q = Ramp.hold(-managed.payout_m / self.robot.drum_radius[c])
         if not managed.ceiling.done(t) or rate <= 0.0:

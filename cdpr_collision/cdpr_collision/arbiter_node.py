@@ -53,26 +53,43 @@ PARAMS = (
     ParameterSpec('pairing_depth', 1000, 'stamps buffered while pairing the three inputs',
                   'stamps', 1, 10000, read_only=True),
     ParameterSpec('mode', 'auto', 'management mode', choices=MODES),
-    ParameterSpec('management_time_s', 5.0, 'duration of the s(t) ramps of management', 's',
-                  0.0, 60.0),
-    ParameterSpec('recovery_time_s', 5.0, 'duration of the ramps back to nominal', 's',
+    ParameterSpec('management_time_s', 0.3, 'ramp of the ceiling from v_col to its floor (and '
+                  'of the feedback factor)', 's', 0.0, 60.0),
+    ParameterSpec('recovery_time_s', 2.0, 'duration of the ramps back to nominal', 's',
                   0.0, 60.0),
     ParameterSpec('alpha', 1.5, 'safety factor of the eq. (19) pay-out', '', 0.0, 10.0),
+    ParameterSpec('strategy1_feedback_factor', 1.0, 'joint-feedback factor under Strategy 1 '
+                  '(0: the paper)', '', 0.0, 1.0),
     ParameterSpec('strategy2_feedback_factor', 1.0, 'joint-feedback factor under Strategy 2',
                   '', 0.0, 1.0),
     ParameterSpec('release_margin_n', 1.0, 'margin above the least feasible tension', 'N',
                   0.0, 100.0),
+    ParameterSpec('uncollided_margin_n', 2.0, 'the release LP keeps the other cables this far '
+                  'above tau_min', 'N', 0.0, 100.0),
     ParameterSpec('feasibility_period_s', 0.1, 'period of the release-feasibility LP', 's',
                   0.0, 10.0),
-    ParameterSpec('escalation_min_drop_n', 2.0, 'Strategy 1 must lower tau_m,c by this', 'N',
-                  -1000.0, 1000.0),
-    ParameterSpec('strategy2_payout', 'tracking', 'Strategy 2 pay-out: eq. (19) re-evaluated '
-                  'on the measured tension (tracking) or fixed at its start (paper)',
-                  choices=PAYOUTS),
+    ParameterSpec('escalation_excess_n', 8.0, 'Strategy 1 escalates when the measured tension '
+                  'stays this far above the desired one after its ramp', 'N', 0.0, 1000.0),
+    ParameterSpec('escalation_hold_s', 0.1, 'for this long', 's', 0.0, 60.0),
+    ParameterSpec('strategy2_payout', 'tracking', 'Strategy 2 pay-out: relieve on the measured '
+                  'tension (tracking) or eq. (19) fixed at its start (paper)', choices=PAYOUTS),
     ParameterSpec('strategy2_tracking_time_s', 0.1, 'time constant of the tracking pay-out',
                   's', 0.001, 10.0),
-    ParameterSpec('strategy2_max_payout_m', 0.3, 'bound of the Strategy 2 pay-out', 'm',
+    ParameterSpec('strategy2_max_payout_m', 0.03, 'bound of the Strategy 2 pay-out', 'm',
                   0.0, 2.0),
+    ParameterSpec('relief_excess_n', 6.0, 'tracking: relieved at this excess over the desired '
+                  'tension (a hand still there shows in it)', 'N', 0.0, 100.0),
+    ParameterSpec('payout_check_m', 1.5e-3, 'tracking: the pay-out effect is judged over this '
+                  'much cable let out', 'm', 1e-5, 0.1),
+    ParameterSpec('payout_stop_ratio', 0.3, 'tracking: stop when the excess falls by less than '
+                  'this share of what a held cable would give', '', 0.0, 1.0),
+    ParameterSpec('probe_drop_n', 4.0, 'tracking: a relieved excess falling this much below its '
+                  'peak winds the pay-out back in', 'N', 0.0, 100.0),
+    ParameterSpec('probe_guard_n', 2.0, 'the wind-in stops when the excess rises this much '
+                  'above the relieved one', 'N', 0.0, 100.0),
+    ParameterSpec('probe_rate_m_s', 0.01, 'wind-in rate of a taut cable', 'm/s', 1e-4, 1.0),
+    ParameterSpec('probe_slack_rate_m_s', 0.05, 'wind-in rate of a slack cable', 'm/s',
+                  1e-4, 1.0),
     ParameterSpec('tension_filter_s', 0.02, 'low-pass time constant of the measured tension',
                   's', 0.001, 1.0),
     ParameterSpec('managed_republish_s', 0.5, 'steady-time period of management/managed',

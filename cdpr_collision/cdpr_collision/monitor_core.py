@@ -40,7 +40,6 @@ import numpy as np
 
 from cdpr_collision.classification import equivalent_force
 from cdpr_collision.detection import Detector
-from cdpr_collision.cable_path import MIN_TAUT_CABLES, estimate_pose, hand_residual
 from cdpr_collision.identification import (
     RANKINGS, g_values, g_values_and_sum, identify, identify_wrench, pose_from_unit_vectors,
     wrench_residuals)
@@ -50,10 +49,7 @@ from cdpr_msgs_py.events import make_event
 NUM_CABLES = 8
 TIME_EPS_S = 1e-9    # ticks are float seconds: windows end at the tick within this
 NOMINAL_TICK_S = 1e-3   # sizes the residual history (faster ticks shorten the baseline)
-HAND_CHECK_TICKS = 5    # the hand residual of a collided cable is updated every this many ticks
-HAND_FILTER_S = 0.02    # [s] its low-pass time constant
-HAND_BASELINE_SAMPLES = 5   # pre-contact samples whose median is its model offset
-TAUT_N = 3.0            # [N] a cable this taut is straight enough to locate the platform
+END_FILTER_S = 0.02     # [s] low-pass time constant of the collided cable's dtau for its end
 IDENTIFICATION_METHODS = ('wrench', 'composite')
 # The paper's rule as printed: composite criterion on the detection tick, no baseline.
 PAPER_IDENTIFICATION = {'identification_method': 'composite', 'identification_window_s': 0.0,
@@ -72,8 +68,8 @@ class MonitorParams:
     classification_window_s: float = 0.2
     end_threshold_n: float = 5.0
     end_hold_s: float = 0.5
-    end_cable_threshold_n: float = 4.0
-    recovery_time_s: float = 5.0
+    end_cable_threshold_n: float = 3.0
+    recovery_time_s: float = 2.0
     secondary_holdoff_s: float = 0.3
     g_ranking: str = 'signed'
     severe_hold_s: float = 0.05
@@ -153,9 +149,7 @@ class _Collision:
     baseline: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CABLES))
     dtau_max: float = 0.0           # [N] dtau of cable_max_dtau at detection
     quiet_since: float | None = None    # [s] since when the end conditions hold
-    pose: tuple | None = None       # (p, R) platform pose estimate from the other cables
-    hand_offset: float = 0.0        # [N] the hand residual's model offset before the contact
-    hand: float | None = None       # [N] filtered hand residual (None: not known yet)
+    dtau_f: float | None = None     # [N] low-passed dtau of the cable (end detection)
 
     def state(self) -> MonitorState:
         return MonitorState(self.phase, self.cable + 1, self.cable_max_dtau + 1, self.severity,
@@ -184,8 +178,6 @@ class CollisionMonitor:
                           / NOMINAL_TICK_S) + 1
         self._history_dtau = np.zeros((ticks, NUM_CABLES))
         self._history_tau_d = np.zeros((ticks, NUM_CABLES))
-        self._history_tau_m = np.zeros((ticks, NUM_CABLES))
-        self._history_l_u = np.full((ticks, NUM_CABLES), np.nan)
         self._history_t = np.full(ticks, -np.inf)
         self._history_next = 0
 
@@ -238,12 +230,9 @@ class CollisionMonitor:
         return mask
 
     def step(self, t: float, tau_m: np.ndarray, tau_d: np.ndarray,
-             unit_d: np.ndarray, held: np.ndarray | None = None,
-             l_u: np.ndarray | None = None) -> MonitorOutput:
+             unit_d: np.ndarray, held: np.ndarray | None = None) -> MonitorOutput:
         """One tick: t [s], tau_m, tau_d (8,) [N], unit_d (3, 8) desired unit vectors (world),
-        held (8,) bool: readings the source marks as held in place of a non-finite one,
-        l_u (8,) [m]: the unstretched cable lengths from the encoders (None: unknown; the end
-        of a collision then rests on the cable's dtau, as without a pay-out)."""
+        held (8,) bool: readings the source marks as held in place of a non-finite one."""
         if np.shape(tau_m) != (NUM_CABLES,) or np.shape(tau_d) != (NUM_CABLES,):
             raise ValueError(f'tau_m/tau_d: expected 8 numbers each, got shapes '
                              f'{np.shape(tau_m)} and {np.shape(tau_d)}')
@@ -264,8 +253,6 @@ class CollisionMonitor:
         slot = self._history_next
         self._history_dtau[slot] = dtau
         self._history_tau_d[slot] = tau_d
-        self._history_tau_m[slot] = tau_m
-        self._history_l_u[slot] = np.nan if l_u is None else l_u
         self._history_t[slot] = t
         self._history_next = (slot + 1) % len(self._history_t)
         if (not self._records and self._pending is None
@@ -279,7 +266,7 @@ class CollisionMonitor:
         f_eq = equivalent_force(unit_d, dtau, self._mask(('detected', 'managing')))
         f_eq_norm = math.sqrt(f_eq @ f_eq)
         self._classify(t, f_eq_norm, events)
-        self._detect_end(t, tau_m, tau_d, total, unit_d, l_u, events)
+        self._detect_end(t, dtau, total, events)
         if self._records:
             self._state = max(self._records, key=lambda r: r.t_changed).state()
         elif self._pending is not None:
@@ -468,19 +455,25 @@ class CollisionMonitor:
                                          severity='severe', f_eq=round(f_eq_norm, 4),
                                          reclassified=True))
 
-    def _detect_end(self, t, tau_m, tau_d, total, unit_d, l_u, events) -> None:
+    def _detect_end(self, t, dtau, total, events) -> None:
         """End of each active collision: for end_hold_s, abs(U_d dtau) (eq. (17) over every
-        cable: the platform sees straight cables) below end_threshold_n and the collided
-        cable's hand residual (`_hand`) below end_cable_threshold_n."""
+        cable: the platform sees straight cables, whatever the collided one carries) below
+        end_threshold_n and the collided cable's low-passed dtau within
+        end_cable_threshold_n of 0 (no hand adds to it, no pay-out is left that loosens it).
+        A faulty sensor's cable is judged on U_d dtau alone."""
         params = self.params
         wrench_quiet = math.sqrt(total @ total) < params.end_threshold_n
+        gain = min(NOMINAL_TICK_S / END_FILTER_S, 1.0)
         for record in self._records:
             if record.phase not in ('detected', 'managing'):
                 continue
             c = record.cable
-            hand = self._hand(record, t, tau_m, tau_d, unit_d, l_u)
+            if record.dtau_f is None:
+                record.dtau_f = float(dtau[c])
+            record.dtau_f += gain * (float(dtau[c]) - record.dtau_f)
             healthy = self._faulty is None or not self._faulty[c]
-            quiet = wrench_quiet and (not healthy or hand < params.end_cable_threshold_n)
+            quiet = wrench_quiet and (not healthy
+                                      or abs(record.dtau_f) < params.end_cable_threshold_n)
             if not quiet or t < record.t_identified + TIME_EPS_S:
                 record.quiet_since = None
                 continue
@@ -493,61 +486,3 @@ class CollisionMonitor:
             record.phase = 'ended'
             record.t_ended = record.t_changed = t
             events.append(make_event('collision_ended', t, cable=c + 1))
-
-    def _taut_others(self, record, tau_m) -> np.ndarray | None:
-        """Cables (8,) bool that locate the platform for `record`'s cable: taut, healthy, not
-        under management; None when fewer than six."""
-        use = tau_m >= TAUT_N
-        use &= ~self._mask(('detected', 'managing', 'ended', 'recovering'))
-        if self._faulty is not None:
-            use &= ~self._faulty
-        use[record.cable] = False
-        return use if use.sum() >= MIN_TAUT_CABLES else None
-
-    def _hand(self, record, t, tau_m, tau_d, unit_d, l_u) -> float:
-        """What a hand adds to the collided cable's tension [N] (`cable_path.hand_residual`,
-        minus its value before the contact, low-passed, every HAND_CHECK_TICKS ticks); the
-        cable's dtau when the encoder lengths or six other taut cables are missing."""
-        c = record.cable
-        if l_u is None or self.robot is None:
-            return tau_m[c] - tau_d[c]
-        if record.pose is None:
-            position, rotation, _ = pose_from_unit_vectors(self.robot, unit_d)
-            record.pose = (position, rotation)
-            record.hand_offset = self._hand_offset(record)
-        if record.hand is not None and round(t / NOMINAL_TICK_S) % HAND_CHECK_TICKS:
-            return record.hand
-        use = self._taut_others(record, tau_m)
-        if use is None:
-            return tau_m[c] - tau_d[c] if record.hand is None else record.hand
-        record.pose = estimate_pose(self.robot, l_u, tau_m, *record.pose, use)
-        raw = hand_residual(self.robot, c, l_u[c], tau_m[c], *record.pose) - record.hand_offset
-        if record.hand is None:
-            record.hand = raw
-        else:
-            record.hand += min(HAND_CHECK_TICKS * NOMINAL_TICK_S / HAND_FILTER_S, 1.0) * (
-                raw - record.hand)
-        return record.hand
-
-    def _hand_offset(self, record) -> float:
-        """Median hand residual [N] of `record`'s cable over the baseline window before its
-        detection (the model's error at about this pose, with no hand); 0 when unknown."""
-        params = self.params
-        end = record.t_detected - params.baseline_gap_s
-        inside = np.flatnonzero((self._history_t > end - params.baseline_window_s - TIME_EPS_S)
-                                & (self._history_t <= end + TIME_EPS_S)
-                                & np.isfinite(self._history_l_u).all(axis=1))
-        if not len(inside):
-            return 0.0
-        inside = inside[np.argsort(self._history_t[inside])]
-        samples = []
-        pose = record.pose
-        for k in inside[np.linspace(0, len(inside) - 1, HAND_BASELINE_SAMPLES).astype(int)]:
-            tau_m, l_u = self._history_tau_m[k], self._history_l_u[k]
-            use = self._taut_others(record, tau_m)
-            if use is None:
-                continue
-            pose = estimate_pose(self.robot, l_u, tau_m, *pose, use, iterations=4)
-            samples.append(hand_residual(self.robot, record.cable, l_u[record.cable],
-                                         tau_m[record.cable], *pose))
-        return float(np.median(samples)) if samples else 0.0

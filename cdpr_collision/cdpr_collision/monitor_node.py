@@ -84,11 +84,13 @@ PARAMS = (
                   0.1, 1000.0),
     ParameterSpec('classification_window_s', 0.2, 'max |f_eq| window after identification',
                   's', 0.0, 5.0),
-    ParameterSpec('end_threshold_n', 5.0, '|f_eq| below which the contact may have ended', 'N',
-                  0.1, 1000.0),
-    ParameterSpec('end_hold_s', 1.0, 'time |f_eq| must stay below end_threshold_n', 's',
+    ParameterSpec('end_threshold_n', 5.0, '|U_d dtau| below which the contact may have ended',
+                  'N', 0.1, 1000.0),
+    ParameterSpec('end_cable_threshold_n', 3.0, "|dtau| of the collided cable (low-passed) "
+                  'below which the contact may have ended', 'N', 0.0, 1000.0),
+    ParameterSpec('end_hold_s', 0.5, 'time both must stay below their thresholds', 's',
                   0.0, 60.0),
-    ParameterSpec('recovery_time_s', 5.0, 'a cable stays excluded after its end (= arbiter)',
+    ParameterSpec('recovery_time_s', 2.0, 'a cable stays excluded after its end (= arbiter)',
                   's', 0.0, 60.0),
     ParameterSpec('g_ranking', 'signed', 'identification ranks cables by signed g or by abs(g)',
                   choices=RANKINGS),
@@ -193,15 +195,14 @@ class MonitorNode(Node):
         self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
 
     def _on_tensions(self, stream: str, raw: bytes) -> None:
-        """A serialised JointState; effort = tension [N] per cable_1..8 (measured: with the
-        encoder lengths l_u [m] in position)."""
-        fields = ('position', 'effort') if stream == 'measured' else ('effort',)
+        """A serialised JointState; effort = tension [N] per cable_1..8."""
         try:
-            stamp_ns, arrays = self._tensions_cdr.decode(raw, fields)
+            stamp_ns, arrays = self._tensions_cdr.decode(raw, ('effort',))
+            effort = arrays['effort']
         except MessageError as error:
             self._refuse(stream, error)
             return
-        self._add(stream, stamp_ns, arrays if stream == 'measured' else arrays['effort'])
+        self._add(stream, stamp_ns, effort)
 
     def _on_pose(self, raw: bytes) -> None:
         """A serialised PoseStamped: p_d [m], R_d in world."""
@@ -314,9 +315,8 @@ class MonitorNode(Node):
         while self._held_changes and self._held_changes[0][0] <= stamp_ns:
             self._held = self._held_changes.pop(0)[1]
         try:
-            measured = samples['measured']
-            out = self._core.step(stamp_ns / NS_PER_S, measured['effort'], samples['desired'],
-                                  unit, self._held, measured['position'])
+            out = self._core.step(stamp_ns / NS_PER_S, samples['measured'],
+                                  samples['desired'], unit, self._held)
         except ValueError as error:
             self._refuse('core', error)
             return

@@ -8,10 +8,12 @@ Checks per tick and cable on tau_m (measured) and tau_d (desired) [N]:
   `sensor_dropout_step_n` in one tick (a tension falls < 1 N per tick: a cable going slack
   gets there gradually and is no fault) while tau_d is above `sensor_dropout_expected_n` and
   the cable is not under management, and stays there for `sensor_dropout_hold_s` (at once
-  when the step was a spike);
+  when the step was a spike), reading flat when the sensor is known to be noisy (a slack
+  cable's reading still carries the sensor's noise);
 - ``spike``: abs(tau_m(k) - tau_m(k-1)) above `sensor_spike_step_n`, a step no cable tension
-  makes in one tick (on the mock hardware the true tension moves < 1 N per 1 ms tick, severe
-  contacts and Strategy 2 included; the tick-to-tick noise has a std of 0.85 N);
+  makes in one tick (on the mock hardware the true tension moves < 1 N per 1 ms tick; the
+  tick-to-tick noise has a std of 0.85 N), on a cable not under management (a managed
+  cable's tension follows its command, which can snap a paid-out cable slack and taut);
 - ``stuck``: bit-identical readings for `sensor_stuck_hold_s`, checked only when the readings
   are known to be noisy (`sensor_noise_std_n` > 0: then a repeat is no coincidence).
 A cable flagged by any check becomes faulty (event ``sensor_fault`` {cable, kind, tau_d and
@@ -171,8 +173,11 @@ class SensorHealth:
             else np.zeros(self.count, dtype=bool)
         low = finite & (tau_m < p.sensor_dropout_threshold_n) \
             & (tau_d > p.sensor_dropout_expected_n)
-        if managed is not None:
+        if self._stuck_check():     # a noisy sensor that lost its signal reads flat
+            low &= (step == 0.0) | (self._low_since == np.inf)
+        if managed is not None:     # the management moves these tensions fast: no fault
             low &= ~managed
+            spike &= ~managed
         if p.sensor_dropout_threshold_n <= 0.0:
             low[:] = False
         entering = low & (self._low_since == np.inf)

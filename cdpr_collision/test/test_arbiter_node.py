@@ -27,7 +27,7 @@ def graph(tmp_path, ros_context, spin):
     arbiter = ArbiterNode(context=ros_context, parameter_overrides=[
         Parameter('events_file', value=str(events_file)),
         Parameter('management_time_s', value=0.02), Parameter('recovery_time_s', value=0.02),
-        Parameter('escalation_min_drop_n', value=-1000.0)])
+        Parameter('escalation_excess_n', value=1000.0)])
     driver = rclpy.create_node('driver', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(arbiter)
@@ -49,10 +49,14 @@ def graph(tmp_path, ros_context, spin):
 
 
 def _tick(pubs, robot, k, phase=Phase.IDLE, cable=0, severity=Severity.NONE):
+    """One tick; a managed cable reads 15 N above its desired tension (a hand on it)."""
     stamp = k * MS
+    dtau = np.zeros(8)
+    if phase == Phase.MANAGING:
+        dtau[cable - 1] = 15.0
     pubs['pose'].publish(arrays_to_pose(stamp, robot.initial_position,
                                         rotation_rpy(robot.initial_rpy)))
-    pubs['residuals'].publish(Residuals(stamp, np.zeros(8), np.zeros(8), np.zeros(3),
+    pubs['residuals'].publish(Residuals(stamp, dtau, np.zeros(8), np.zeros(3),
                                         int(phase), cable, int(severity)).to_msg())
     pubs['measured'].publish(arrays_to_joint_state(stamp, names.CABLE_NAMES,
                                                    position=np.full(8, 3.2),
@@ -98,11 +102,11 @@ def test_disable_and_reset_services(graph, robot, spin):
     assert spin(executor, lambda: len(commands) >= 11)
     assert commands[-1].is_nominal(robot.tension_max)
     assert _call(executor, spin, enable, SetBool.Request(data=True)).success
-    for k in range(12, 16):     # the ramp restarts from nominal (s(0) = 0)
+    for k in range(12, 16):     # managed afresh: the ceiling from v_col (20 - 15 N) down
         _tick(pubs, robot, k, Phase.MANAGING, 8, Severity.MINOR)
         assert spin(executor, lambda: len(commands) >= k)
-    assert commands[11].is_nominal(robot.tension_max)
-    assert not commands[-1].is_nominal(robot.tension_max)
+    assert commands[11].tau_max[7] == pytest.approx(5.0)
+    assert commands[-1].tau_max[7] < 5.0
     assert _call(executor, spin, reset, Trigger.Request()).success
     assert arbiter._core.managed == {}
 

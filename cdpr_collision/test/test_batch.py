@@ -121,13 +121,15 @@ def test_a_run_carries_on_with_the_same_monitor(robot, ticks, split_s, phase):
 
 
 def test_a_run_that_does_not_carry_on_skips_the_quiet_last_span(robot, ticks):
+    """The last record still recovers when the run ends: nothing left to step for."""
     t, tau_m, tau_d, unit_d = ticks
-    outputs, expected = _every_tick(CollisionMonitor(robot), t, tau_m, tau_d, unit_d)
-    run = run_offline(CollisionMonitor(robot), t, tau_m, tau_d, unit_d, carry_on=False)
+    params = MonitorParams(recovery_time_s=5.0)
+    outputs, expected = _every_tick(CollisionMonitor(robot, params), t, tau_m, tau_d, unit_d)
+    run = run_offline(CollisionMonitor(robot, params), t, tau_m, tau_d, unit_d, carry_on=False)
     assert run.events == expected
     assert states_per_tick(run, len(t)) == [out.state for out in outputs]
     assert outputs[-1].state.phase == 'recovering'
-    full = run_offline(CollisionMonitor(robot), t, tau_m, tau_d, unit_d)
+    full = run_offline(CollisionMonitor(robot, params), t, tau_m, tau_d, unit_d)
     last_span = int(np.searchsorted(t, t[-1] - MonitorParams().history_span_s))
     assert full.stepped[-2] == len(t) - 2 and run.stepped[-1] == len(t) - 1
     assert not np.isin(np.arange(last_span, len(t) - 1), run.stepped).any()

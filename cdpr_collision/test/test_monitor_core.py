@@ -49,13 +49,21 @@ def test_single_collision_life_cycle(robot, pose, geometry):
     assert names == ['collision_detected', 'cable_identified', 'classified', 'collision_ended']
     detected, identified, classified, ended = events
     assert detected['t'] == pytest.approx(1.0) and identified['cable'] == 8
-    assert classified['t'] == pytest.approx(1.2)
-    assert classified['severity'] == ('severe' if classified['f_eq'] > 10 else 'minor')
-    assert ended['t'] == pytest.approx(4.0, abs=2e-3)
+    severe = classified['f_eq'] > 10
+    assert classified['severity'] == ('severe' if severe else 'minor')
+    # minor at the end of the window; severe as soon as f_eq held above the threshold
+    params = MonitorParams()
+    assert classified['t'] == pytest.approx(identified['t'] + (
+        params.severe_hold_s if severe else params.classification_window_s), abs=2e-3)
+    # the contact's dtau vanishes at 3.0 s; the cable's low-passed dtau is quiet ~0.05 s later
+    end = 3.0 + params.end_hold_s
+    assert end <= ended['t'] <= end + 0.06
+    k_end = round(ended['t'] / DT)
     phases = [s.phase for s in states]
     assert phases[999] == 'idle' and phases[1000] == 'detected' and phases[1300] == 'managing'
-    assert phases[4000] == 'ended' and phases[4001] == 'recovering' and phases[-1] == 'idle'
-    assert states[1300].cable == 8 and states[4001].t_ended == pytest.approx(4.0, abs=2e-3)
+    assert phases[k_end] == 'ended' and phases[k_end + 1] == 'recovering'
+    assert phases[-1] == 'idle'
+    assert states[1300].cable == 8 and states[k_end + 1].t_ended == pytest.approx(ended['t'])
 
 
 def test_minor_collision_is_reclassified_severe_later(robot, pose, geometry):
@@ -258,7 +266,8 @@ def test_restored_managed_cable_is_not_detected_again_and_its_end_comes(robot, p
     managed = [ManagedCable(8, 2, 'managing', 'severe', 1.04)]   # f_eq above 10 N
     _, events, states = _restarted(robot, geometry, contact, managed, 2.0)
     assert [e['event'] for e in events] == ['collision_ended']
-    assert events[0]['cable'] == 8 and events[0]['t'] == pytest.approx(4.0, abs=2e-3)
+    end = 3.0 + MonitorParams().end_hold_s    # the contact's dtau vanishes at 3.0 s
+    assert events[0]['cable'] == 8 and events[0]['t'] == pytest.approx(end, abs=0.03)
     assert states[0].phase == 'managing' and states[0].cable == 8
     assert states[0].t_detected == pytest.approx(1.04)
     assert states[-1].phase == 'idle'
@@ -272,8 +281,9 @@ def test_restored_recovering_cable_stays_excluded_until_its_recovery_is_over(rob
     assert events == []
     assert states[0].phase == 'recovering' and states[0].severity == 'severe'
     phases = [s.phase for s in states]
-    assert phases[int(round((7.5 - 2.6) / DT)) - 2] == 'recovering'
-    assert phases[int(round((7.5 - 2.6) / DT)) + 2] == 'idle'
+    retired = 2.5 + MonitorParams().recovery_time_s      # t_ended + recovery_time_s
+    assert phases[int(round((retired - 2.6) / DT)) - 2] == 'recovering'
+    assert phases[int(round((retired - 2.6) / DT)) + 2] == 'idle'
 
 
 def test_restore_of_an_unclassified_cable_classifies_it_after_the_window(robot, pose,
@@ -283,4 +293,6 @@ def test_restore_of_an_unclassified_cable_classifies_it_after_the_window(robot, 
     _, events, states = _restarted(robot, geometry, contact, managed, 1.1)
     assert states[0].phase == 'detected'
     assert [e['event'] for e in events] == ['classified', 'collision_ended']
-    assert events[0]['t'] == pytest.approx(1.3)
+    # this contact's f_eq is above 10 N: severe once held for severe_hold_s
+    assert events[0]['severity'] == 'severe'
+    assert events[0]['t'] == pytest.approx(1.1 + MonitorParams().severe_hold_s)

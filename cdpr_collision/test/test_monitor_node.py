@@ -107,7 +107,7 @@ def test_thresholds_change_at_run_time_and_bad_values_are_refused(graph):
     result = monitor.set_parameters([Parameter('detection_threshold_n', value=8.0)])[0]
     assert result.successful and monitor._core.params.detection_threshold_n == 8.0
     result = monitor.set_parameters([Parameter('end_hold_s', value=-1.0)])[0]
-    assert not result.successful and monitor._core.params.end_hold_s == 1.0
+    assert not result.successful and monitor._core.params.end_hold_s == 0.5
 
 
 def test_strategy_shown_from_the_management_command(graph, robot, spin):

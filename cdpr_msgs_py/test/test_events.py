@@ -19,6 +19,7 @@ VALID = {
     'management_started': dict(cable=8, strategy=1),
     'release_limited': dict(cable=3, tau_floor=4.3),
     'escalated': dict(cable=3, from_strategy=1, to_strategy=2),
+    'payout_stopped': dict(cable=3, payout_m=0.004, excess_n=21.5),
     'collision_ended': dict(cable=8),
     'recovered': dict(cable=8),
     'sensor_fault': dict(cable=2, kind='stuck'),
