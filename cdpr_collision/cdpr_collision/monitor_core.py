@@ -150,6 +150,7 @@ class _Collision:
     dtau_max: float = 0.0           # [N] dtau of cable_max_dtau at detection
     quiet_since: float | None = None    # [s] since when the end conditions hold
     dtau_f: float | None = None     # [N] low-passed dtau of the cable (end detection)
+    total_f: np.ndarray | None = None   # [N] low-passed U_d dtau (end detection)
 
     def state(self) -> MonitorState:
         return MonitorState(self.phase, self.cable + 1, self.cable_max_dtau + 1, self.severity,
@@ -458,22 +459,23 @@ class CollisionMonitor:
     def _detect_end(self, t, dtau, total, events) -> None:
         """End of each active collision: for end_hold_s, abs(U_d dtau) (eq. (17) over every
         cable: the platform sees straight cables, whatever the collided one carries) below
-        end_threshold_n and the collided cable's low-passed dtau within
-        end_cable_threshold_n of 0 (no hand adds to it, no pay-out is left that loosens it).
-        A faulty sensor's cable is judged on U_d dtau alone."""
+        end_threshold_n and the collided cable's dtau within end_cable_threshold_n of 0 (no
+        hand adds to it, no pay-out is left that loosens it), both low-passed over
+        END_FILTER_S (the sensor noise of eight cables alone lifts abs(U_d dtau) above 5 N on
+        single ticks). A faulty sensor's cable is judged on U_d dtau alone."""
         params = self.params
-        wrench_quiet = math.sqrt(total @ total) < params.end_threshold_n
         gain = min(NOMINAL_TICK_S / END_FILTER_S, 1.0)
         for record in self._records:
             if record.phase not in ('detected', 'managing'):
                 continue
             c = record.cable
             if record.dtau_f is None:
-                record.dtau_f = float(dtau[c])
+                record.dtau_f, record.total_f = float(dtau[c]), np.array(total, dtype=float)
             record.dtau_f += gain * (float(dtau[c]) - record.dtau_f)
+            record.total_f += gain * (total - record.total_f)
             healthy = self._faulty is None or not self._faulty[c]
-            quiet = wrench_quiet and (not healthy
-                                      or abs(record.dtau_f) < params.end_cable_threshold_n)
+            quiet = (math.sqrt(record.total_f @ record.total_f) < params.end_threshold_n
+                     and (not healthy or abs(record.dtau_f) < params.end_cable_threshold_n))
             if not quiet or t < record.t_identified + TIME_EPS_S:
                 record.quiet_since = None
                 continue

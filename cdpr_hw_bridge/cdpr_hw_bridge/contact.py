@@ -27,6 +27,10 @@ class ContactGeometry(NamedTuple):
     extra_length: float        # [m] |B-P| + |P-L| - |B-L| (>= 0)
 
 
+FORCE_TOLERANCE = 0.01         # force balance of a force-driven push: within this share
+FORCE_EXTRA_ITERATIONS = 60     # ... reached in at most this many more steps per tick
+
+
 def level_and_rate(contact, t: float) -> tuple[float, float]:
     """Trapezoid level in [0, 1] of `contact` at time `t` [s] and its rate [1/s].
 
@@ -155,20 +159,26 @@ def depth_for_force(force: float, free_length: float, position: float, base_stre
     `give` [N/m] = 0: a constant push (`force` hand); > 0: a hand that yields as it goes deeper
     (the compliant hand's series springs, `CompliantHand`). Tension model:
     `max(0, stiffness * (base_stretch + extra_length(depth)))` with `base_stretch` [m] the
-    cable stretch without the push and `stiffness` = ES / l_u [N/m]. The cable's force grows
-    monotonically with depth and the hand's falls, so Newton steps kept inside the bracket
-    [0, min(max_depth, force / give)] (falling back to bisection when a step leaves it) converge
-    in a few iterations.
+    cable stretch without the push (negative when the cable would hang slack without it) and
+    `stiffness` = ES / l_u [N/m]. The cable's force grows monotonically with depth and the
+    hand's falls, so Newton steps kept inside the bracket [0, min(max_depth, force / give)]
+    (falling back to bisection when a step leaves it or the cable is slack) converge:
+    `iterations` steps, warm-started, then up to FORCE_EXTRA_ITERATIONS more until the
+    force balance holds within FORCE_TOLERANCE of the push (a step into the slack range of
+    a cable that hangs loose without the push would otherwise end the tick far off).
     """
     if force <= 0.0:
         return 0.0
     low, high = 0.0, max_depth if give <= 0.0 else min(max_depth, force / give)
     depth = min(max(depth_guess, 1e-4), high)
-    for _ in range(iterations):
+    tolerance = FORCE_TOLERANCE * force
+    for k in range(iterations + FORCE_EXTRA_ITERATIONS + 1):
         extra, slope = extra_length_and_slope(free_length, position, depth)
         tension = max(stiffness * (base_stretch + extra), 0.0)
         spread, d_spread = _direction_sum(free_length, position, depth)
         residual = tension * spread - force + give * depth
+        if k >= iterations and (abs(residual) <= tolerance or high - low <= 1e-9):
+            break
         if residual > 0.0:
             high = depth
         else:
