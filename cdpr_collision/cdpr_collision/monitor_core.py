@@ -349,6 +349,7 @@ class CollisionMonitor:
         mean_g = g_values(unit_d, mean_dtau)
         if managed:
             if (self._management_lag(pending, mean_dtau, dtau)
+                    or self._released(mean_dtau, managed)
                     or self._explained_by_active(mean_dtau, unit_d, managed, dtau)):
                 self._pending = None
                 self._holdoff_until = t + self.params.secondary_holdoff_s
@@ -398,6 +399,20 @@ class CollisionMonitor:
             pending, self._history_tau_d, self._baseline(pending.t_detected,
                                                          self._history_tau_d))[cable]
         return mean_dtau[cable] > 0.0 and fall >= share * mean_dtau[cable]
+
+    def _released(self, mean_dtau, managed) -> bool:
+        """Is the change since the baseline a managed contact letting go (checked only while
+        cables are managed)?
+
+        While a hand holds a managed cable aside, the tension distribution's desired internal
+        forces and the ones the hand imposes disagree, and the other cables' residuals carry
+        that; when the hand lets go they all move at once and one of them may cross T_h. A
+        hand letting go makes its own cable's residual fall; a second push elsewhere does
+        not: True when a managed cable's mean dtau (8,) [N] change since the baseline is
+        below -T_h.
+        """
+        threshold = self.params.detection_threshold_n
+        return any(mean_dtau[record.cable] < -threshold for record in managed)
 
     def _explained_by_active(self, mean_dtau, unit_d, active, dtau) -> bool:
         """Wrench rule only: is the change since the baseline a managed cable evolving (its
