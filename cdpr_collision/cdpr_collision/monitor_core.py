@@ -408,8 +408,10 @@ class CollisionMonitor:
         forces and the ones the hand imposes disagree, and the other cables' residuals carry
         that; when the hand lets go they all move at once and one of them may cross T_h. A
         hand letting go makes its own cable's residual fall; a second push elsewhere does
-        not: True when a managed cable's mean dtau (8,) [N] change since the baseline is
-        below -T_h.
+        not (or not by as much): True when a managed cable's mean dtau (8,) [N] over the
+        identification span is more than T_h below the pending detection's baseline. The
+        price: a second push whose own pattern lowers a managed cable that much (on CRAFT a
+        push on 2 or 6 lowers 4 and 8) is not detected while the first is managed.
         """
         threshold = self.params.detection_threshold_n
         return any(mean_dtau[record.cable] < -threshold for record in managed)

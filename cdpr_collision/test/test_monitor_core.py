@@ -228,6 +228,22 @@ def test_a_change_the_first_collision_fits_is_not_a_second_one(robot, pose, geom
     assert found[1.5] == [8] and len(found[0.0]) == 2
 
 
+def test_a_managed_hand_letting_go_is_not_a_second_collision(robot, pose, geometry):
+    """While cable 8 is managed its hand lets go over 0.3 s: the residuals fall back, cable
+    8's by 8 N, but cable 2 overshoots past T_h (the distribution's disagreement with the
+    hand's geometry goes). That is no second collision; a push on cable 1 as fast is."""
+    first = _contact(robot, pose, geometry, 7)
+    released = 0.2 * first + 8.0 * np.eye(8)[1]
+    pushed = first + _contact(robot, pose, geometry, 0)
+    found = {}
+    for name, later in (('release', released), ('push', pushed)):
+        monitor = CollisionMonitor(robot, MonitorParams(secondary_fit_ratio=0.0), STEPS)
+        events, _ = _run(monitor, geometry, lambda t: first + min(max(t - 1.0, 0.0) / 0.3, 1.0)
+                         * (later - first), 0.0, 1.8)
+        found[name] = [e['cable'] for e in events if e['event'] == 'cable_identified']
+    assert found == {'release': [8], 'push': [8, 1]}
+
+
 def test_a_tension_lagging_a_falling_desired_one_is_not_a_second_collision(robot, pose,
                                                                            geometry):
     """While cable 8 is managed, tau_d of cable 2 falls by 20 N over 1 s (the distribution
