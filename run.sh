@@ -12,7 +12,7 @@ source "$repo/scripts/ros_env.sh"
 # beside every other test but ALONE_TESTS (they time the wall clock, kill nodes or compare two
 # runs tick by tick). Part 2: ALONE_TESTS, alone. The background output is printed when it has
 # ended; the exit status is 1 when a test of either part failed, 130 on Ctrl-C / SIGTERM.
-BACKGROUND_TESTS=(tests/test_paper_experiments.py tests/test_sensor_faults.py)
+BACKGROUND_TESTS=(tests/test_paper_experiments.py tests/test_sensor_faults.py tests/test_safety_chain.py)
 ALONE_TESTS=(tests/test_faults.py tests/test_replay_loop.py tests/test_composed_cell.py)
 run_test_suite() {
   local pytest=("$repo/.venv/bin/python" -m pytest)

@@ -1,0 +1,100 @@
+"""The whole safety chain on the whole graph (``cdpr sim``: every node its own process over
+DDS, lockstep, management auto): detect, identify, manage, end, recover.
+
+Each scenario runs once; the tests read its events and bag. A contact's hand has let go at
+its `end` (its release ramp is over then).
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cdpr_msgs_py.scenario import load_scenario
+
+from cell_runs import run_cell
+
+pytestmark = pytest.mark.graph
+SCENARIOS = Path(__file__).parent / 'scenarios'
+RELIEF_BAND_N = 1.0     # [N] relieved: at most this above the tension before the contact ...
+RELIEF_HOLD_S = 0.2     # [s] ... for this long
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            path = SCENARIOS / f'{name}.yaml'
+            cache[name] = (run_cell(str(path), tmp_path_factory.mktemp(name), '--no-rrd',
+                                    '--no-figures'), load_scenario(path).collisions)
+        return cache[name]
+    return get
+
+
+def _relieved_at(run, cable, t_from, t_until):
+    """First time [s] after t_from at which the cable's tension stays within RELIEF_BAND_N of
+    its mean over the 0.5 s before t_from for RELIEF_HOLD_S, the hold starting before
+    t_until; None when never."""
+    before = run.tau_m[run.window(t_from - 0.5, t_from), cable - 1].mean()
+    inside = run.tau_m[:, cable - 1] <= before + RELIEF_BAND_N
+    hold = int(round(RELIEF_HOLD_S / np.median(np.diff(run.t))))
+    for k in np.flatnonzero(run.window(t_from, t_until)):
+        if inside[k:k + hold].all():
+            return float(run.t[k])
+    return None
+
+
+def _chain(run, contact):
+    """(detection, identification, management, end) events of one contact: its cable's,
+    from its start on."""
+    def first(kind):
+        matches = [e for e in run.of(kind) if e['t'] >= contact.start
+                   and e.get('cable', contact.cable) == contact.cable]
+        return matches[0] if matches else None
+    detected = [e for e in run.of('collision_detected') if e['t'] >= contact.start]
+    return detected[0] if detected else None, first('cable_identified'), \
+        first('management_started'), first('collision_ended')
+
+
+def _assert_ended_and_recovered(run, contact, ended, within_s):
+    assert ended is not None, run.events
+    assert contact.end <= ended['t'] <= contact.end + within_s, (ended['t'], contact.end)
+    assert any(e['event'] == 'recovered' and e['cable'] == contact.cable
+               and e['t'] > ended['t'] for e in run.events), run.events
+
+
+def test_a_severe_rigid_push_is_relieved_within_1_s_ended_after_release_and_recovered(runs):
+    run, (contact,) = runs('safety_severe_depth')
+    detected, identified, started, ended = _chain(run, contact)
+    assert detected and identified['cable'] == contact.cable and started, run.events
+    assert [e['cable'] for e in run.of('management_started')] == [contact.cable]
+    relieved = _relieved_at(run, contact.cable, detected['t'], contact.end)
+    print(f'safety_severe_depth: relieved {relieved - detected["t"]:.3f} s after detection, '
+          f'ended {ended["t"] - contact.end:+.3f} s after the hand let go')
+    assert relieved - detected['t'] <= 1.0
+    _assert_ended_and_recovered(run, contact, ended, 1.2)
+
+
+def test_a_second_contact_while_the_first_is_managed_is_detected_and_managed(runs):
+    run, contacts = runs('safety_second_contact')
+    assert [e['cable'] for e in run.of('cable_identified')] == [c.cable for c in contacts]
+    assert [e['cable'] for e in run.of('management_started')] == [c.cable for c in contacts]
+    second = contacts[1]
+    assert contacts[0].start < run.of('collision_detected')[1]['t'] < second.end
+    for contact in contacts:
+        _, _, _, ended = _chain(run, contact)
+        # the end waits for the whole wrench to be quiet: the later of the two hands
+        _assert_ended_and_recovered(run, contact, ended, 1.5 + max(
+            0.0, max(c.end for c in contacts) - contact.end))
+
+
+def test_a_contact_beside_a_faulty_sensor_is_managed_and_the_fault_reported(runs):
+    run, (contact,) = runs('safety_beside_fault')
+    faults = run.of('sensor_fault')
+    assert [(e['cable'], e['kind']) for e in faults] == [(5, 'stuck')]
+    _, identified, started, ended = _chain(run, contact)
+    assert [e['cable'] for e in run.of('cable_identified')] == [contact.cable]
+    assert started and started['cable'] == contact.cable
+    _assert_ended_and_recovered(run, contact, ended, 1.2)
