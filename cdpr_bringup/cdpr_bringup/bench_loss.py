@@ -1,4 +1,4 @@
-"""Detection and identification against lost sensor messages (issue 7), on cores + physics.
+"""Detection and identification against lost sensor messages, on cores + physics.
 
 Each seeded contact of `bench_collision._contact_case` runs once on the physics simulator
 (management off) and its ticks (t, tau_m, tau_d, unit_d) are kept. For every loss rate p the

@@ -2,8 +2,7 @@
 # Units: SI (m, kg, N, rad, s). Frames: `world` (CDPR base), `platform` (moving platform).
 # Loaded and validated by cdpr_control.robot.load_robot.
 #
-# Facts (from /work/shared/reference/craft_geometry.yaml, the public simulator of the paper's
-# first author): exit points A_i, platform anchors B_i, initial pose, 10 kg platform with
+# Facts (from the CRAFT geometry of the public simulator of the paper's first author): exit points A_i, platform anchors B_i, initial pose, 10 kg platform with
 # inertia diag(0.01) kg m^2, tensions in [1, 100] N (the paper's eq. (5) bounds).
 #
 # ASSUMPTIONS (not public CRAFT data; plausible values chosen by us):

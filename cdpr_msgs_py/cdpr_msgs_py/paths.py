@@ -1,6 +1,6 @@
 """Where a package's data lives (config/, scenarios/, launch/) and named-file lookup.
 
-``share_dir`` is the source folder ``/work/main/<package>`` when the package is imported from
+``share_dir`` is the package's source folder (``<repo>/<package>``) when the package is imported from
 its source tree (editable install, colcon ``--symlink-install``), else the ament index share
 directory of a colcon install.
 """
