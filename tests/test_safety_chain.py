@@ -10,14 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cdpr_bringup.bench_safety import RELIEF_BAND_N, RELIEF_HOLD_S
 from cdpr_msgs_py.scenario import load_scenario
 
 from cell_runs import run_cell
 
 pytestmark = pytest.mark.graph
 SCENARIOS = Path(__file__).parent / 'scenarios'
-RELIEF_BAND_N = 1.0     # [N] relieved: at most this above the tension before the contact ...
-RELIEF_HOLD_S = 0.2     # [s] ... for this long
 
 
 @pytest.fixture(scope='module')
@@ -35,8 +34,8 @@ def runs(tmp_path_factory):
 
 def _relieved_at(run, cable, t_from, t_until):
     """First time [s] after t_from at which the cable's tension stays within RELIEF_BAND_N of
-    its mean over the 0.5 s before t_from for RELIEF_HOLD_S, the hold starting before
-    t_until; None when never."""
+    its mean over the 0.5 s before t_from (the whole-chain benchmark's relief, with that mean
+    for tau_ref) for RELIEF_HOLD_S, the hold starting before t_until; None when never."""
     before = run.tau_m[run.window(t_from - 0.5, t_from), cable - 1].mean()
     inside = run.tau_m[:, cable - 1] <= before + RELIEF_BAND_N
     hold = int(round(RELIEF_HOLD_S / np.median(np.diff(run.t))))
