@@ -171,9 +171,13 @@ def test_restarted_arbiter_keeps_the_collided_cable_relieved(tmp_path):
     try:
         watcher = cell.start_and_activate(_only(names.MANAGEMENT_COMMAND, names.TORQUE_COMMAND))
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
-        # managing: the ceiling of cable 8 is on its way down (10 N below nominal)
-        watcher.wait_until(lambda: mgmt and mgmt[-1].effort[7] < nominal - 10.0, 90,
-                           'the ceiling of cable 8 lowered', cell.group.check_alive)
+        # managing: the ceiling of cable 8 lowered (10 N below nominal) 300 ticks ago, so the
+        # monitor's 10 Hz state (sim time) carries the arbiter's command
+        def managed_for(ticks):
+            low = next((i for i, m in enumerate(mgmt) if m.effort[7] < nominal - 10.0), None)
+            return low is not None and len(mgmt) > low + ticks
+        watcher.wait_until(lambda: managed_for(300), 90, 'the ceiling of cable 8 lowered',
+                           cell.group.check_alive)
         cell.kill('arbiter')
         before = len(mgmt)
         last_before = mgmt[-1].effort[7]

@@ -226,9 +226,9 @@ class ArbiterNode(Node):
             command, events = self._core.step(
                 stamp / NS_PER_S, residuals, measured['effort'], measured['position'],
                 *samples['pose'], stamp_ns=stamp, tau_d=measured['effort'] - residuals.dtau)
+            self._events.write(events)      # before the command: a command seen is on record
             self._command_pub.publish(self._encode(command))
             self.commands_sent += 1
-            self._events.write(events)
             self._publish_managed(stamp)
 
     def _encode(self, command) -> bytes:

@@ -322,12 +322,12 @@ class MonitorNode(Node):
             return
         state = out.state
         strategy = self._strategy.get(state.cable, 0)
+        self._events.write(out.events)      # before the verdict: a verdict seen is on record
         self._residuals_pub.publish(self._residuals_cdr.encode(
             stamp_ns, out.dtau, out.g, out.f_eq, _PHASE_CODES[state.phase], state.cable,
             _SEVERITY_CODES[state.severity], strategy))
         self._last_stamp_ns = stamp_ns
         self._last_f_eq_norm = math.sqrt(out.f_eq.dot(out.f_eq))   # np.linalg.norm's sum
-        self._events.write(out.events)
         if (state, strategy) != self._published_state:
             self._publish_state()
 
