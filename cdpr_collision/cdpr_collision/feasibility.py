@@ -25,11 +25,11 @@ def least_feasible_tension(wrench: np.ndarray, w_ext: np.ndarray, cable: int,
     cable 0-based; lower, upper (8,) [N]. None when no tension distribution exists at all.
     """
     wrench = np.asarray(wrench, dtype=float)
-    _, singular, vt = np.linalg.svd(wrench)
+    u, singular, vt = np.linalg.svd(wrench)
     rank = int((singular > 1e-9 * singular[0]).sum())
     if wrench.shape[1] - rank != 2:
         return _least_by_highs(wrench, w_ext, cable, lower, upper)
-    particular = np.linalg.pinv(wrench) @ w_ext
+    particular = vt[:rank].T @ ((u[:, :rank].T @ w_ext) / singular[:rank])     # W^+ w_ext
     if np.abs(wrench @ particular - w_ext).max() > 1e-6 * max(1.0, np.abs(w_ext).max()):
         return None     # w_ext outside the range of W
     kernel = vt[rank:].T                                        # (n, 2)
