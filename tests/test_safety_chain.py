@@ -7,10 +7,9 @@ its `end` (its release ramp is over then).
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from cdpr_bringup.bench_safety import RELIEF_BAND_N, RELIEF_HOLD_S
+from cdpr_bringup.bench_safety import relief_time
 from cdpr_msgs_py.scenario import load_scenario
 
 from cell_runs import run_cell
@@ -33,16 +32,11 @@ def runs(tmp_path_factory):
 
 
 def _relieved_at(run, cable, t_from, t_until):
-    """First time [s] after t_from at which the cable's tension stays within RELIEF_BAND_N of
-    its mean over the 0.5 s before t_from (the whole-chain benchmark's relief, with that mean
-    for tau_ref) for RELIEF_HOLD_S, the hold starting before t_until; None when never."""
+    """The whole-chain benchmark's relief time [s] (`bench_safety.relief_time`) of the cable's
+    measured tension, with its mean over the 0.5 s before t_from for tau_ref; None when
+    never."""
     before = run.tau_m[run.window(t_from - 0.5, t_from), cable - 1].mean()
-    inside = run.tau_m[:, cable - 1] <= before + RELIEF_BAND_N
-    hold = int(round(RELIEF_HOLD_S / np.median(np.diff(run.t))))
-    for k in np.flatnonzero(run.window(t_from, t_until)):
-        if inside[k:k + hold].all():
-            return float(run.t[k])
-    return None
+    return relief_time(run.tau_m[:, cable - 1] - before, run.t, t_from, t_until)
 
 
 def _chain(run, contact):

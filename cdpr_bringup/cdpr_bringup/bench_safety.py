@@ -41,6 +41,7 @@ import numpy as np
 from cdpr_bringup.bench_collision import ROBOT_FILE, _pool, trajectory_from
 from cdpr_bringup.cell_core import run_cell_inprocess
 from cdpr_collision.arbiter_core import Arbiter, ArbiterParams
+from cdpr_collision.feasibility import held_stiffness
 from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_control.controller_core import ControllerCore
@@ -108,14 +109,10 @@ def push_for_excess(robot, position, rotation, cable: int, fraction: float, dire
                     excess_n: float) -> float:
     """Depth [m] at which a rigid push on `cable` (1..8) at `fraction` of its length raises
     its tension by `excess_n` [N], static model: the cable's axial stiffness ES / l in series
-    with the platform held by every cable (k_eff = k_c (1 - k_c w_c^T (W K W^T)^-1 w_c))."""
+    with the platform held by every cable (`feasibility.held_stiffness`)."""
     geometry = cable_geometry(robot, position, rotation)
     c = cable - 1
-    stiffness = np.asarray(robot.es) / geometry.lengths
-    wrench = geometry.wrench
-    platform = wrench @ np.diag(stiffness) @ wrench.T
-    effective = stiffness[c] * (1.0 - stiffness[c] * wrench[:, c]
-                                @ np.linalg.solve(platform, wrench[:, c]))
+    effective = held_stiffness(robot.es, geometry.lengths, geometry.wrench, c)
     anchor, leave = geometry.anchors_world[c], geometry.leave_points[c]
     normal = push_normal(anchor, leave, direction)
     low, high = 0.0, DEPTH_LIMIT_FRACTION * distance(anchor, leave)
@@ -248,7 +245,7 @@ def _letgo(hand_force: np.ndarray, t: np.ndarray) -> tuple:
     return float(t[on[0]]), float(t[on[-1]] + DT)
 
 
-def _relief_time(excess: np.ndarray, t: np.ndarray, t_from: float, t_until: float):
+def relief_time(excess: np.ndarray, t: np.ndarray, t_from: float, t_until: float):
     """First time [s] from `t_from` at which `excess` (n,) [N] stays within RELIEF_BAND_N for
     RELIEF_HOLD_S, before `t_until`; None when never."""
     hold = int(round(RELIEF_HOLD_S / DT))
@@ -361,7 +358,7 @@ def score_case(case: SafetyCase, managed: dict, off: dict, free: dict) -> list[d
         excess = managed['tension_true'][:, c] - reference[:, c]
         score['relief_s'] = None
         if score['relief_scored'] and score['t_detected'] is not None:
-            relieved = _relief_time(excess, t, score['t_detected'], score['letgo'])
+            relieved = relief_time(excess, t, score['t_detected'], score['letgo'])
             score['relief_s'] = None if relieved is None else relieved - score['t_detected']
         window = (t >= contact.start) & (t < contact.end)
         impulse_off = float(np.maximum(off['tension_true'][window[:n_off], c]
