@@ -1,10 +1,14 @@
-"""Session-wide test isolation (every test run gets its own ROS domain, discovery on localhost)
-and the node-test fixtures every package uses."""
+"""Session-wide test isolation (every test run gets its own ROS domain, discovery on localhost),
+the node-test fixtures every package uses, and the bags the bag-reading tests open."""
 
 import os
+from pathlib import Path
 import time
 
 import pytest
+
+ROSBAG2_FIXTURES = Path(__file__).resolve().parents[1] / 'shared' / 'fixtures' / 'rosbag2'
+CHATTER = ('/chatter', 'std_msgs/msg/String')
 
 
 def pytest_configure(config):
@@ -39,3 +43,49 @@ def ros_context():
 def spin():
     """The `spin_until(executor, condition, timeout_s)` helper."""
     return spin_until
+
+
+@pytest.fixture(scope='session')
+def rosbag2_fixtures():
+    """The rosbag2 fixtures folder beside the repo, if present (bags rosbag2 itself recorded)."""
+    if not ROSBAG2_FIXTURES.is_dir():
+        pytest.skip(f'rosbag2 fixtures folder beside the repo absent ({ROSBAG2_FIXTURES})')
+    return ROSBAG2_FIXTURES
+
+
+@pytest.fixture(scope='session')
+def chatter_bag(tmp_path_factory):
+    """A sqlite3 bag of ten std_msgs/String on /chatter and no CDPR topic."""
+    from cdpr_bringup import bag_io
+    path = tmp_path_factory.mktemp('bags') / 'chatter'
+    store = bag_io.typestore()
+    with bag_io.BagWriter(path, storage='sqlite3') as bag:
+        bag.add_topic(*CHATTER)
+        for k in range(10):
+            message = store.types[CHATTER[1]](data=f'hello {k}')
+            bag.write(CHATTER[0], k * 1_000_000, bag_io.serialize(message, CHATTER[1], store))
+    return path
+
+
+@pytest.fixture(scope='session')
+def empty_bag(tmp_path_factory):
+    """A sqlite3 bag with one topic and no message."""
+    from cdpr_bringup import bag_io
+    path = tmp_path_factory.mktemp('bags') / 'empty'
+    with bag_io.BagWriter(path, storage='sqlite3') as bag:
+        bag.add_topic(*CHATTER)
+    return path
+
+
+@pytest.fixture(scope='session')
+def wrong_format_bag(tmp_path_factory):
+    """A sqlite3 bag whose one message is serialised as 'wrong_format', not CDR."""
+    from rosbags.rosbag2 import Writer
+
+    from cdpr_bringup import bag_io
+    path = tmp_path_factory.mktemp('bags') / 'wrong_format'
+    with Writer(path, version=bag_io.METADATA_VERSION) as writer:
+        connection = writer.add_connection(*CHATTER, typestore=bag_io.typestore(),
+                                           serialization_format='wrong_format')
+        writer.write(connection, 0, b'not cdr')
+    return path

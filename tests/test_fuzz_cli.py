@@ -10,14 +10,13 @@ from pathlib import Path
 import pytest
 
 BIN = Path(sys.executable).parent
-FIXTURES = Path(__file__).resolve().parents[1] / '..' / 'shared' / 'fixtures' / 'rosbag2'
-WRONG_FORMAT = FIXTURES / 'sqlite3_wrong_serialization_format'
-EMPTY_BAG = FIXTURES / 'sqlite3_empty_bag'
 ROBOT = str(Path(__file__).resolve().parents[1] / 'cdpr_bringup' / 'config' / 'craft.yaml')
 OUT = '{out}'          # replaced by the case's own output directory
 BAD_YAML = '{bad_yaml}'
 NO_METADATA = '{no_metadata}'
 BROKEN_METADATA = '{broken_metadata}'
+WRONG_FORMAT = '{wrong_format}'
+EMPTY_BAG = '{empty_bag}'
 
 #: id -> argv (program first); {out} and the bad-input placeholders are filled per case
 CASES = {
@@ -28,23 +27,21 @@ CASES = {
     'sim_no_out': ['cdpr', 'sim', '--scenario', 'nominal'],
     'cell_unknown_scenario': ['cell', '--scenario', 'no_such_scenario', '--out', OUT],
     'analyze_missing_bag': ['cdpr', 'analyze', 'no_such_bag', '--robot', ROBOT, '--out', OUT],
-    'analyze_wrong_format': ['cdpr', 'analyze', str(WRONG_FORMAT), '--robot', ROBOT,
-                             '--out', OUT],
-    'analyze_empty_bag': ['cdpr', 'analyze', str(EMPTY_BAG), '--robot', ROBOT, '--out', OUT],
+    'analyze_wrong_format': ['cdpr', 'analyze', WRONG_FORMAT, '--robot', ROBOT, '--out', OUT],
+    'analyze_empty_bag': ['cdpr', 'analyze', EMPTY_BAG, '--robot', ROBOT, '--out', OUT],
     'analyze_no_metadata': ['cdpr', 'analyze', NO_METADATA, '--robot', ROBOT, '--out', OUT],
     'analyze_broken_metadata': ['cdpr', 'analyze', BROKEN_METADATA, '--robot', ROBOT,
                                 '--out', OUT],
-    'analyze_garbage_robot': ['cdpr', 'analyze', str(EMPTY_BAG), '--robot', BAD_YAML,
-                              '--out', OUT],
+    'analyze_garbage_robot': ['cdpr', 'analyze', EMPTY_BAG, '--robot', BAD_YAML, '--out', OUT],
     'replay_missing_bag': ['cdpr', 'replay', 'no_such_bag'],
-    'replay_wrong_format': ['cdpr', 'replay', str(WRONG_FORMAT)],
-    'replay_rate_not_a_number': ['cdpr', 'replay', str(WRONG_FORMAT), '--rate', 'fast'],
+    'replay_wrong_format': ['cdpr', 'replay', WRONG_FORMAT],
+    'replay_rate_not_a_number': ['cdpr', 'replay', WRONG_FORMAT, '--rate', 'fast'],
     'record_duration_not_a_number': ['cdpr', 'record', '--duration', 'long', '-o', OUT],
     'record_duration_negative': ['cdpr', 'record', '--duration', '-1', '-o', OUT],
     'record_bad_storage': ['cdpr', 'record', '--storage', 'tape', '-o', OUT],
-    'view_wrong_format': ['cdpr', 'view', str(WRONG_FORMAT), '--save', OUT + '/run.rrd'],
+    'view_wrong_format': ['cdpr', 'view', WRONG_FORMAT, '--save', OUT + '/run.rrd'],
     'view_missing_bag': ['cdpr', 'view', 'no_such_bag', '--save', OUT + '/run.rrd'],
-    'figures_wrong_format': ['cdpr', 'figures', str(WRONG_FORMAT), '--out', OUT],
+    'figures_wrong_format': ['cdpr', 'figures', WRONG_FORMAT, '--out', OUT],
     'figures_missing_source': ['cdpr', 'figures', 'no_such_run', '--out', OUT],
     'bench_unknown_group': ['cdpr', 'bench', '--only', 'bogus'],
     'unknown_subcommand': ['cdpr', 'simulate'],
@@ -54,7 +51,7 @@ CASES = {
 }
 
 
-def _inputs(root: Path) -> dict[str, str]:
+def _inputs(root: Path, empty_bag: Path, wrong_format_bag: Path) -> dict[str, str]:
     bad_yaml = root / 'bad.yaml'
     bad_yaml.write_text('duration: [1, 2\nseed: x\n')
     no_metadata = root / 'no_metadata_bag'
@@ -64,7 +61,8 @@ def _inputs(root: Path) -> dict[str, str]:
     broken.mkdir()
     (broken / 'metadata.yaml').write_text('rosbag2_bagfile_information: {version: [\n')
     return {'bad_yaml': str(bad_yaml), 'no_metadata': str(no_metadata),
-            'broken_metadata': str(broken)}
+            'broken_metadata': str(broken), 'empty_bag': str(empty_bag),
+            'wrong_format': str(wrong_format_bag)}
 
 
 def _run(case: str, root: Path, inputs: dict[str, str]):
@@ -79,9 +77,9 @@ def _run(case: str, root: Path, inputs: dict[str, str]):
 
 
 @pytest.fixture(scope='module')
-def results(tmp_path_factory):
+def results(tmp_path_factory, empty_bag, wrong_format_bag):
     root = tmp_path_factory.mktemp('cli')
-    inputs = _inputs(root)
+    inputs = _inputs(root, empty_bag, wrong_format_bag)
     with ThreadPoolExecutor(max_workers=4) as pool:
         futures = {case: pool.submit(_run, case, root, inputs) for case in CASES}
         return {case: future.result() for case, future in futures.items()}

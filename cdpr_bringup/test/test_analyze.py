@@ -2,15 +2,12 @@
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cdpr_bringup import analyze, bench_analysis
 from cdpr_control.robot import load_robot
-
-FIXTURES = Path(__file__).resolve().parents[2] / '..' / 'shared' / 'fixtures' / 'rosbag2'
 
 
 @pytest.fixture(scope='module')
@@ -85,16 +82,16 @@ def test_truncated_bag_exit_3_with_partial_analysis(push_bag, tmp_path):
     assert not list(out.glob('.*tmp*'))
 
 
-def test_bag_without_cdpr_topics_is_refused(tmp_path, capsys):
-    assert analyze.run(args(FIXTURES / 'sqlite3_talker_v4', tmp_path)) == analyze.EXIT_ERROR
+def test_bag_without_cdpr_topics_is_refused(chatter_bag, tmp_path, capsys):
+    assert analyze.run(args(chatter_bag, tmp_path)) == analyze.EXIT_ERROR
     err = capsys.readouterr().err
     assert 'no message on /cdpr/cables/measured' in err and err.count('\n') == 1
 
 
-@pytest.mark.parametrize('name, word', [('sqlite3_empty_bag', 'empty'),
-                                        ('sqlite3_wrong_serialization_format', 'wrong_format')])
-def test_fixture_errors_are_one_line(tmp_path, capsys, name, word):
-    assert analyze.run(args(FIXTURES / name, tmp_path)) == analyze.EXIT_ERROR
+@pytest.mark.parametrize('bag, word', [('empty_bag', 'empty'),
+                                       ('wrong_format_bag', 'wrong_format')])
+def test_bag_errors_are_one_line(tmp_path, capsys, request, bag, word):
+    assert analyze.run(args(request.getfixturevalue(bag), tmp_path)) == analyze.EXIT_ERROR
     err = capsys.readouterr().err
     assert word in err and err.count('\n') == 1
 

@@ -1,14 +1,10 @@
 """bag_io: our writer's metadata, round trips, the real rosbag2 fixtures, damage handling."""
 
-from pathlib import Path
-import shutil
-
 import numpy as np
 import pytest
 
 from cdpr_bringup import bag_io
 
-FIXTURES = Path(__file__).resolve().parents[2] / '..' / 'shared' / 'fixtures' / 'rosbag2'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 POSE = 'geometry_msgs/msg/PoseStamped'
 NAMES = [f'cable_{i}' for i in range(1, 9)]
@@ -184,9 +180,9 @@ def test_writer_refuses_existing_path_and_unknown_type(tmp_path):
     ('mcap_split_wbag', {t * 3: n for t, n in zip(
         'ABCDEFGH', (804, 742, 742, 753, 804, 772, 731, 726))}),
 ])
-def test_fixture_bags_decode(name, expected):
+def test_fixture_bags_decode(rosbag2_fixtures, name, expected):
     warnings = []
-    reader = bag_io.open_bag(FIXTURES / name, warn=warnings.append)
+    reader = bag_io.open_bag(rosbag2_fixtures / name, warn=warnings.append)
     counts = {}
     for topic, _, _, _ in reader.messages():
         counts[topic] = counts.get(topic, 0) + 1
@@ -198,21 +194,22 @@ def test_fixture_bags_decode(name, expected):
         assert warnings == []
 
 
-def test_fixture_embedded_definitions_are_decoded():
-    reader = bag_io.open_bag(FIXTURES / 'mcap_cdr_test')
+def test_fixture_embedded_definitions_are_decoded(rosbag2_fixtures):
+    reader = bag_io.open_bag(rosbag2_fixtures / 'mcap_cdr_test')
     msgs = {t: m for t, _, _, m in reader.messages()}
     assert hasattr(msgs['/test_topic'], 'float64_value')
 
 
-def test_fixture_empty_bag_says_empty():
+def test_fixture_empty_bag_says_empty(rosbag2_fixtures):
+    empty = rosbag2_fixtures / 'sqlite3_empty_bag'
     with pytest.raises(bag_io.EmptyBagError, match='empty'):
-        bag_io.open_bag(FIXTURES / 'sqlite3_empty_bag')
-    assert bag_io.open_bag(FIXTURES / 'sqlite3_empty_bag', require_messages=False).is_empty
+        bag_io.open_bag(empty)
+    assert bag_io.open_bag(empty, require_messages=False).is_empty
 
 
-def test_fixture_wrong_serialization_format_refused():
+def test_fixture_wrong_serialization_format_refused(rosbag2_fixtures):
     with pytest.raises(bag_io.BagFormatError, match='wrong_format'):
-        bag_io.open_bag(FIXTURES / 'sqlite3_wrong_serialization_format')
+        bag_io.open_bag(rosbag2_fixtures / 'sqlite3_wrong_serialization_format')
 
 
 def test_not_a_bag(tmp_path):
@@ -224,9 +221,9 @@ def test_not_a_bag(tmp_path):
 
 
 def test_corrupt_sqlite_reports_clearly(tmp_path):
-    bag = tmp_path / 'bag'
-    shutil.copytree(FIXTURES / 'sqlite3_talker_v4', bag)
-    (bag / 'talker.db3').write_bytes(b'garbage' * 100)
-    with pytest.raises(bag_io.BagCorruptError, match='talker'):
+    bag = write_bag(tmp_path / 'bag', 20, 'sqlite3')
+    storage = next(bag.glob('*.db3'))
+    storage.write_bytes(b'garbage' * 100)
+    with pytest.raises(bag_io.BagCorruptError, match=storage.name):
         reader = bag_io.open_bag(bag)
         list(reader.messages())

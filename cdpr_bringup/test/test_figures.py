@@ -2,14 +2,12 @@
 
 import argparse
 import json
-from pathlib import Path
 import shutil
 
 import pytest
 
 from cdpr_bringup import bench_analysis, figures
 
-FIXTURES = Path(__file__).resolve().parents[2] / '..' / 'shared' / 'fixtures' / 'rosbag2'
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 
 
@@ -50,8 +48,8 @@ def test_run_directory_events_are_used(bag, tmp_path):
     assert len(figures.make_figures(data, tmp_path / 'out')) == 5
 
 
-def test_not_a_run(tmp_path, capsys):
+def test_not_a_run(tmp_path, empty_bag, capsys):
     assert figures.run(args(tmp_path, tmp_path / 'out')) == 1
     assert 'neither a bag' in capsys.readouterr().err
-    assert figures.run(args(FIXTURES / 'sqlite3_empty_bag', tmp_path / 'out')) == 1
+    assert figures.run(args(empty_bag, tmp_path / 'out')) == 1
     assert 'empty' in capsys.readouterr().err

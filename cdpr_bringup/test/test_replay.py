@@ -1,8 +1,8 @@
-"""Replay: the pacing plan, the real fixtures, and a synthetic bag heard by a live subscriber."""
+"""Replay: the pacing plan, the real rosbag2 fixtures, bags it must refuse, and a synthetic bag
+heard by a live subscriber."""
 
 import argparse
 import os
-from pathlib import Path
 import subprocess
 import sys
 import time
@@ -10,8 +10,6 @@ import time
 import pytest
 
 from cdpr_bringup import bench_analysis, replay_node
-
-FIXTURES = Path(__file__).resolve().parents[2] / '..' / 'shared' / 'fixtures' / 'rosbag2'
 
 
 def test_plan_keeps_timing_rate_offset_and_loops():
@@ -55,14 +53,19 @@ def isolated(monkeypatch):
     ('mcap_split_wbag', 0, []),
     ('mcap_cdr_test', 1, ['test_msgs/msg/BasicTypes cannot be imported', 'nothing to replay']),
     ('jazzy_mcap_topics_and_services', 1, ['BasicTypes_Event cannot be imported']),
-    ('sqlite3_empty_bag', 1, ['empty']),
-    ('sqlite3_wrong_serialization_format', 1, ['wrong_format']),
 ])
-def test_fixtures_replay_or_report_cleanly(isolated, capsys, name, code, words):
-    assert replay_node.run(args(FIXTURES / name)) == code
+def test_fixtures_replay_or_report_cleanly(isolated, capsys, rosbag2_fixtures, name, code, words):
+    assert replay_node.run(args(rosbag2_fixtures / name)) == code
     err = capsys.readouterr().err
     for word in words:
         assert word in err
+
+
+@pytest.mark.parametrize('bag, word', [('empty_bag', 'empty'),
+                                       ('wrong_format_bag', 'wrong_format')])
+def test_empty_and_non_cdr_bags_are_refused(isolated, capsys, request, bag, word):
+    assert replay_node.run(args(request.getfixturevalue(bag))) == 1
+    assert word in capsys.readouterr().err
 
 
 @pytest.mark.timeout(60)

@@ -3,6 +3,7 @@
 import argparse
 from pathlib import Path
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -13,8 +14,7 @@ from cdpr_bringup import bench_analysis, rerun_bridge_node, rerun_view
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
 
-RERUN = Path(__file__).resolve().parents[2] / '.venv' / 'bin' / 'rerun'
-FIXTURES = Path(__file__).resolve().parents[2] / '..' / 'shared' / 'fixtures' / 'rosbag2'
+RERUN = Path(sys.executable).parent / 'rerun'
 
 
 def verify(rrd: Path) -> None:
@@ -44,9 +44,9 @@ def test_bag_converts_headless_and_verifies(tmp_path):
     verify(rrd)
 
 
-def test_view_refuses_bad_save_name_and_empty_bag(tmp_path, capsys):
+def test_view_refuses_bad_save_name_and_empty_bag(tmp_path, empty_bag, capsys):
     assert rerun_view.run(view_args(tmp_path, tmp_path / 'x.txt')) == 2
-    assert rerun_view.run(view_args(FIXTURES / 'sqlite3_empty_bag', tmp_path / 'x.rrd')) == 1
+    assert rerun_view.run(view_args(empty_bag, tmp_path / 'x.rrd')) == 1
     assert 'empty' in capsys.readouterr().err
 
 

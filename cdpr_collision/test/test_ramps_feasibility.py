@@ -7,8 +7,7 @@ import yaml
 from cdpr_collision.feasibility import least_feasible_tension
 from cdpr_collision.ramps import Ramp, smoothstep_quintic
 
-GEOMETRY_FILE = (Path(__file__).resolve().parents[2] / '..' / 'shared' / 'reference'
-                 / 'craft_geometry.yaml')
+ROBOT_FILE = Path(__file__).resolve().parents[2] / 'cdpr_bringup' / 'config' / 'craft.yaml'
 
 
 def test_quintic_ends_and_midpoint():
@@ -30,11 +29,12 @@ def test_ramp_values():
 
 
 def _point_anchor_wrench():
-    """CRAFT at the initial pose with point anchors, built here independently of the model."""
-    data = yaml.safe_load(open(GEOMETRY_FILE))
+    """CRAFT at the initial pose with point anchors, from the numbers in craft.yaml, built here
+    independently of the model."""
+    data = yaml.safe_load(ROBOT_FILE.read_text())
     exits = np.array([data['cables'][i]['exit'] for i in range(1, 9)])
     anchors = np.array([data['cables'][i]['anchor'] for i in range(1, 9)])
-    roll, pitch, yaw = data['initial_pose']['orientation_rad']
+    roll, pitch, yaw = data['initial_pose']['rpy_rad']
     cr, sr, cp, sp, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
                               np.cos(yaw), np.sin(yaw))
     rotation = (np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
