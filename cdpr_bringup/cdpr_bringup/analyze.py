@@ -1,4 +1,5 @@
-"""Offline analysis of a bag (DESIGN §8): rerun the collision monitor on recorded ticks.
+"""Offline analysis of a bag (docs/INTERFACES.md §9.3): rerun the collision monitor on
+recorded ticks.
 
 ``cdpr analyze BAG --robot FILE --out DIR`` reads ``cables/measured`` (tau_m [N]),
 ``cables/desired`` (tau_d [N]) and ``platform/desired_pose`` (p_d [m], R_d, world), pairs them

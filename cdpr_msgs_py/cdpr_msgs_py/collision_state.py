@@ -1,7 +1,8 @@
 """Collision phase / severity codes and the latched collision state (a DiagnosticArray).
 
-On the wire (ARCHITECTURE §1): one DiagnosticStatus named ``cdpr/collision``, level OK when
-idle and WARN otherwise, ``message`` = phase, key/values ``phase``, ``cable`` (1..8, 0 = none),
+On the wire (docs/INTERFACES.md §3.4): one DiagnosticStatus named ``cdpr/collision``, level
+OK when idle and WARN otherwise, ``message`` = phase, key/values ``phase``, ``cable`` (1..8,
+0 = none),
 ``cable_max_dtau`` (1..8, 0 = none), ``severity``, ``strategy`` (0 = none, 1, 2),
 ``f_eq_norm`` [N], ``t_detected``, ``t_ended``, ``t`` (seconds of trajectory time, '' when not
 set), and (optional keys, for a restarted arbiter to resume from) the management command the

@@ -1,4 +1,5 @@
-"""Event output (DESIGN §7): one JSON object per line in ``events.jsonl``, plus atomic writes.
+"""Event output (docs/INTERFACES.md §7): one JSON object per line in ``events.jsonl``, plus
+atomic writes.
 
 Each event has ``t`` (seconds of trajectory time, >= 0), ``event`` (its kind), the fields its
 kind requires (:data:`EVENT_FIELDS`) and any extra JSON fields. Cable numbers are 1..8. Fields

@@ -2,13 +2,13 @@
 
 DDS keeps a transient-local sample only in its writer, so a restarted monitor cannot read its
 own last state back; it rebuilds its records from this one, latched by the live arbiter (on
-change). On the wire: one DiagnosticStatus per managed cable, named ``cdpr/managed/cable_<n>``,
-level WARN, ``message`` = phase, key/values ``cable`` (1..8), ``strategy`` (1, 2), ``phase``
-(``managing`` | ``recovering``), ``severity`` (``none`` until classified, ``minor``,
-``severe``), ``t_started`` (seconds
-of trajectory time the management started, i.e. the identification tick) and ``t_ended`` (the
-end the arbiter heard, '' while managing). No status: nothing managed. Floats are written with
-``repr`` so they round-trip exactly.
+change). On the wire (docs/INTERFACES.md §3.5): one DiagnosticStatus per managed cable, named
+``cdpr/managed/cable_<n>``, level WARN, ``message`` = phase, key/values ``cable`` (1..8),
+``strategy`` (1, 2), ``phase`` (``managing`` | ``recovering``), ``severity`` (``none`` until
+classified, ``minor``, ``severe``), ``t_started`` (seconds of trajectory time the management
+started, i.e. the identification tick) and ``t_ended`` (the end the arbiter heard, '' while
+managing). No status: nothing managed. Floats are written with ``repr`` so they round-trip
+exactly.
 """
 
 import math

@@ -1,9 +1,9 @@
 """The management command (arbiter -> controller), one per tick, as a sensor_msgs/JointState.
 
-Layout (ARCHITECTURE §1): names ``cable_1..cable_8``; ``position`` = delta_q_d [rad] added to
-the desired winch angle (negative pays cable out); ``velocity`` = joint-feedback factor [0..1]
-applied to the PID output Gamma_c; ``effort`` = tension ceiling tau_max [N] (> 0);
-``header.stamp`` = stamp of the tick it answers.
+Layout (docs/INTERFACES.md §3.2): names ``cable_1..cable_8``; ``position`` = delta_q_d
+[rad] added to the desired winch angle (negative pays cable out); ``velocity`` =
+joint-feedback factor [0..1] applied to the PID output Gamma_c; ``effort`` = tension ceiling
+tau_max [N] (> 0); ``header.stamp`` = stamp of the tick it answers.
 """
 
 from dataclasses import dataclass

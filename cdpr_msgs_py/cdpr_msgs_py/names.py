@@ -1,4 +1,6 @@
-"""Topic names, joint names and cable numbering of the CDPR collision cell (DESIGN §4).
+"""Topic names, joint names and cable numbering of the CDPR collision cell.
+
+The contract: docs/INTERFACES.md §1.2 (numbering), §2 (topics).
 
 Topic names are relative: nodes run in the namespace ``cdpr`` by default, so
 ``winch/joint_states`` is seen as ``/cdpr/winch/joint_states``. Cables are numbered 1..8 where a

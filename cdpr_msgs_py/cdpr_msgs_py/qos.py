@@ -1,4 +1,4 @@
-"""One QoS profile per stream of the cell (DESIGN §4, ARCHITECTURE §3).
+"""One QoS profile per stream of the cell (docs/INTERFACES.md §4, ARCHITECTURE §3).
 
 Every 1 kHz stream is RELIABLE, KEEP_LAST 1000 (1 s of history), VOLATILE: nothing is lost in
 lockstep, and a consumer that falls behind (the recorder or the monitor on a loaded machine, a

@@ -1,7 +1,7 @@
 """The monitor's per-tick residuals and verdict as a labelled std_msgs/Float64MultiArray.
 
-Layout (ARCHITECTURE §1): the data is the concatenation of labelled segments, in this order,
-each a ``MultiArrayDimension(label, size, stride=size)``, ``data_offset = 0``:
+Layout (docs/INTERFACES.md §3.3): the data is the concatenation of labelled segments, in
+this order, each a ``MultiArrayDimension(label, size, stride=size)``, ``data_offset = 0``:
 ``dtau`` (8) [N] = tau_m - tau_d, ``g`` (8) [N] eq. (16), ``f_eq`` (3) [N] eq. (17) in world,
 ``stamp`` (2: sec, nanosec of the tick; exact in float64), ``verdict`` (4: phase code, cable
 1..8 or 0, severity code, strategy 0/1/2). The layout is checked on decode.

@@ -1,4 +1,4 @@
-"""Scenario file of the simulated cell (DESIGN §6) -> :class:`Scenario`.
+"""Scenario file of the simulated cell (docs/INTERFACES.md §8) -> :class:`Scenario`.
 
 Keys: ``duration`` [s] (> 0), ``seed`` (int >= 0), ``trajectory`` (a name such as
 ``craft_8phase`` or a path; a relative path is taken from the scenario file's folder),
