@@ -526,4 +526,4 @@ SENSOR_QOS = ParameterSpec(
 LATEST_ONLY = ParameterSpec(
     'latest_only', False, 'real time: 1 kHz subscriptions keep only the newest sample '
     '(KEEP_LAST 1), so a node that fell behind skips stale ticks; false (lockstep) = KEEP_LAST '
-    '50, nothing skipped', read_only=True)
+    '1000, nothing skipped', read_only=True)
