@@ -174,7 +174,7 @@ def residuals(stamp_ns, mutation, index):
 
 def refused_total(harness) -> int:
     node = harness.node
-    counts = node._supervisor.refused if isinstance(node, HwBridgeNode) else node.refused
+    counts = node._core.supervisor.refused if isinstance(node, HwBridgeNode) else node.refused
     return sum(counts.values())
 
 
@@ -212,7 +212,7 @@ def arbiter():
 def bridge():
     harness = Harness(HwBridgeNode, [Parameter('scenario_file', value='nominal'),
                                      Parameter('watchdog_ms', value=60000.0)])
-    assert harness.node._current is not None, 'bridge did not publish tick 0 on activate'
+    assert harness.node._core.current is not None, 'bridge did not publish tick 0 on activate'
     yield harness
     harness.close()
 
@@ -358,7 +358,7 @@ def test_monitor_tension_status_callback(monitor, mutation):
 @given(mutation=st.sampled_from(JOINT_MUTATIONS), index=st.integers(0, 7))
 def test_bridge_command_callback(bridge, mutation, index):
     node = bridge.node
-    stamp = node._current.stamp_ns
+    stamp = node._core.current.stamp_ns
     msg = joint_state(stamp, names.WINCH_NAMES, mutation, index, ('effort',))
     msg.effort = [0.01 * v if math.isfinite(v) else v for v in msg.effort]
     feed(bridge, names.TORQUE_COMMAND, msg, mutation not in VALID)
@@ -366,12 +366,12 @@ def test_bridge_command_callback(bridge, mutation, index):
 
 def test_bridge_refuses_stamp_going_back(bridge):
     node = bridge.node
-    stamp = node._current.stamp_ns
+    stamp = node._core.current.stamp_ns
     msg = joint_state(stamp, names.WINCH_NAMES, 'valid', 0, ('effort',))
     msg.effort = [0.0] * 8
     published = bridge.published_count
     bridge.deliver(names.TORQUE_COMMAND, msg)
-    assert node._current.stamp_ns > stamp, 'a valid command did not advance the lockstep'
+    assert node._core.current.stamp_ns > stamp, 'a valid command did not advance the lockstep'
     assert bridge.published_count > published, 'the next tick was not published'
     feed(bridge, names.TORQUE_COMMAND, msg, malformed=True)
 

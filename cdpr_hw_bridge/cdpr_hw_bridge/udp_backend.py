@@ -24,6 +24,7 @@ class UdpBackend:
     """Measurements from and torques to a target at (target_host, target_port)."""
 
     simulated = False
+    name = 'udp'
 
     def __init__(self, target_host: str, target_port: int, local_host: str = '127.0.0.1',
                  local_port: int = 0):
@@ -68,6 +69,10 @@ class UdpBackend:
         """Return the oldest queued measurement, or None."""
         with self._lock:
             return self._queue.popleft() if self._queue else None
+
+    def cables_lost(self, stamp_ns: int) -> bool:
+        """Never: what the target sent is delivered (it injects its own transport faults)."""
+        return False
 
     def counters(self) -> dict[str, int]:
         """Datagrams sent, received, delivered and refused by reason."""
