@@ -26,7 +26,8 @@ desired-angle shift delta_q_c [rad].
     resumes once the excess grows again by `probe_drop_n`; it stops at
     `strategy2_max_payout_m`. When the excess of a relieved cable falls by `probe_drop_n`
     below its recent peak (the hand let go?), the pay-out is wound back in, at
-    `probe_slack_rate_m_s` while the cable is slack and `probe_rate_m_s` once it is taut,
+    `probe_slack_rate_m_s` while the cable is loose (below 2 N, or more than `probe_guard_n`
+    below its desired tension) and `probe_rate_m_s` once it is taut,
     and the wind-in stops as soon as the excess rises `probe_guard_n` above the goal's (the
     hand is still there: it is relieved again). At no pay-out the monitor tells from the
     cable's dtau whether the hand has gone.
@@ -396,8 +397,8 @@ class Arbiter:
                 managed.probing, managed.stopped_excess_n = False, None
                 managed.excess_peak, managed.check_length_m = excess, None
             else:
-                rate = (params.probe_slack_rate_m_s if managed.tension_f < SLACK_N
-                        else params.probe_rate_m_s)
+                loose = managed.tension_f < SLACK_N or excess < -params.probe_guard_n
+                rate = params.probe_slack_rate_m_s if loose else params.probe_rate_m_s
                 managed.payout_m = max(managed.payout_m - rate * dt, 0.0)
                 managed.probing = managed.payout_m > 0.0
                 managed.delta_q = Ramp.hold(-managed.payout_m / self.robot.drum_radius[c])

@@ -88,8 +88,8 @@ PARAMS = (
     ParameterSpec('probe_guard_n', 2.0, 'the wind-in stops when the excess rises this much '
                   'above the relieved one', 'N', 0.0, 100.0),
     ParameterSpec('probe_rate_m_s', 0.01, 'wind-in rate of a taut cable', 'm/s', 1e-4, 1.0),
-    ParameterSpec('probe_slack_rate_m_s', 0.05, 'wind-in rate of a slack cable', 'm/s',
-                  1e-4, 1.0),
+    ParameterSpec('probe_slack_rate_m_s', 0.05, 'wind-in rate of a loose cable (below 2 N, or '
+                  'probe_guard_n below its desired tension)', 'm/s', 1e-4, 1.0),
     ParameterSpec('tension_filter_s', 0.02, 'low-pass time constant of the measured tension',
                   's', 0.001, 1.0),
     ParameterSpec('managed_republish_s', 0.5, 'steady-time period of management/managed',

@@ -24,7 +24,9 @@ maximum of max(delta_tau, 0) over the first `secondary_holdoff_s` after its iden
 new detection in that time). While collisions are active the rule runs on delta_tau minus the
 largest active pattern, each scaled by max(1, delta_tau_c / pattern_c) of its own cable c (a
 deepening push scales its pattern). A second collision is detected once a cable's residual
-exceeds that by T_h.
+exceeds that by T_h. No second detection starts, while a collision is active, when an
+unmanaged cable hangs slack
+(`slack_guard_n`): the platform has then left the pose the patterns belong to.
 
 Sensor faults (beyond the paper, `sensor_health.SensorHealth`, run first in every step): a
 cable whose dynamometer is flagged faulty carries no information, so its delta_tau is set to 0
@@ -50,6 +52,7 @@ NUM_CABLES = 8
 TIME_EPS_S = 1e-9    # ticks are float seconds: windows end at the tick within this
 NOMINAL_TICK_S = 1e-3   # sizes the residual history (faster ticks shorten the baseline)
 END_FILTER_S = 0.02     # [s] low-pass time constant of the collided cable's dtau for its end
+SLACK_GUARD_HOLD_S = 0.2    # [s] no second detection this long after a cable was seen slack
 IDENTIFICATION_METHODS = ('wrench', 'composite')
 # The paper's rule as printed: composite criterion on the detection tick, no baseline.
 PAPER_IDENTIFICATION = {'identification_method': 'composite', 'identification_window_s': 0.0,
@@ -78,13 +81,14 @@ class MonitorParams:
     baseline_gap_s: float = 0.2
     secondary_fit_ratio: float = 1.5
     desired_fall_share: float = 0.5
+    slack_guard_n: float = 2.0
 
     def __post_init__(self):
         for name in ('identification_window_s', 'identification_lead_s',
                      'classification_window_s', 'end_hold_s', 'end_cable_threshold_n',
                      'recovery_time_s', 'secondary_holdoff_s', 'severe_hold_s',
                      'baseline_window_s', 'baseline_gap_s', 'secondary_fit_ratio',
-                     'desired_fall_share'):
+                     'desired_fall_share', 'slack_guard_n'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
         if self.identification_method not in IDENTIFICATION_METHODS:
@@ -190,6 +194,7 @@ class CollisionMonitor:
         self._detector.reset()
         self._state = IDLE
         self._holdoff_until = -np.inf
+        self._slack_until = -np.inf
         self.sensor_health.reset()
         self._faulty = None
 
@@ -263,7 +268,7 @@ class CollisionMonitor:
             return MonitorOutput(dtau, g, total, IDLE, list(sensor_events))   # f_eq = U_d dtau
         events: list = list(sensor_events)
         self._retire(t)
-        self._detect_and_identify(t, dtau, unit_d, events)
+        self._detect_and_identify(t, tau_m, dtau, unit_d, events)
         f_eq = equivalent_force(unit_d, dtau, self._mask(('detected', 'managing')))
         f_eq_norm = math.sqrt(f_eq @ f_eq)
         self._classify(t, f_eq_norm, events)
@@ -321,7 +326,7 @@ class CollisionMonitor:
                                    excluded, self._healthy_rows())
         return identify(dtau, g_values(unit_d, dtau), excluded, self.params.g_ranking)
 
-    def _detect_and_identify(self, t, dtau, unit_d, events) -> None:
+    def _detect_and_identify(self, t, tau_m, dtau, unit_d, events) -> None:
         excluded = self._mask(('detected', 'managing', 'ended', 'recovering'))
         active = [r for r in self._records if r.phase in ('detected', 'managing')]
         # Every record on file is a cable under management (recovery included); its own
@@ -329,6 +334,9 @@ class CollisionMonitor:
         managed = list(self._records)
         if active and t < self._holdoff_until - TIME_EPS_S:
             np.maximum(active[-1].pattern, dtau, out=active[-1].pattern)
+            return
+        if active and self._slack_elsewhere(t, tau_m, dtau, excluded):
+            self._detector.reset()
             return
         if self._pending is None:
             residual = dtau
@@ -368,6 +376,29 @@ class CollisionMonitor:
                                  cable_max_dtau=result.cable_max_dtau + 1,
                                  confidence=result.confidence, g=np.round(mean_g, 4).tolist(),
                                  dtau=np.round(mean_dtau, 4).tolist()))
+
+    def _slack_elsewhere(self, t, tau_m, dtau, excluded) -> bool:
+        """Has a cable under no management gone slack (within the last SLACK_GUARD_HOLD_S)
+        while a collision is active (detected or managing)?
+
+        A strong push that a managed cable's hand keeps up pulls the platform off its pose
+        until cables of the other internal-force mode go slack (a hand pushing one cable of
+        1-5 with 20 N slackens 3 and 7 on CRAFT); the platform then rocks on the cables left
+        and their residuals follow no contact pattern, which the detector would take for a
+        second push. While a healthy, unmanaged cable reads below `slack_guard_n` [N] with
+        a desired tension above it (dtau below -slack_guard_n), no new detection starts.
+        The price: a second push that begins while a cable hangs slack stands in every
+        baseline after it, so it is detected only once the active records have ended.
+        """
+        guard = self.params.slack_guard_n
+        if guard <= 0.0:
+            return False
+        slack = (tau_m < guard) & (dtau < -guard) & ~excluded
+        if self._faulty is not None:
+            slack &= ~self._faulty
+        if slack.any():
+            self._slack_until = t + SLACK_GUARD_HOLD_S
+        return t < self._slack_until - TIME_EPS_S
 
     @staticmethod
     def _detected_event(pending) -> dict:

@@ -78,6 +78,8 @@ PARAMS = (
     ParameterSpec('desired_fall_share', 0.5, 'while cables are managed, a detection whose tau_d '
                   'fell by this share of its residual rise is a tension lag (0 = off)', '',
                   0.0, 100.0),
+    ParameterSpec('slack_guard_n', 2.0, 'while a collision is active, no second detection '
+                  'while an unmanaged cable reads below this (slack; 0 = off)', 'N', 0.0, 100.0),
     ParameterSpec('severe_hold_s', 0.05, 'severe needs |f_eq| above severe_threshold_n this '
                   'long', 's', 0.0, 5.0),
     ParameterSpec('severe_threshold_n', 10.0, '|f_eq| above which a collision is severe', 'N',
@@ -98,6 +100,8 @@ PARAMS = (
                   0.0, 10.0),
     ParameterSpec('sensor_spike_step_n', 10.0, 'a tension step above this in one tick is a '
                   'sensor spike (0 = off)', 'N', 0.0, 1000.0),
+    ParameterSpec('sensor_spike_company_s', 0.05, 'a spike is no fault when another cable '
+                  'stepped by half the spike bound within this', 's', 0.0, 1.0),
     ParameterSpec('sensor_dropout_threshold_n', 0.5, 'a reading below this is a dropout while '
                   'tau_d is above sensor_dropout_expected_n (0 = off)', 'N', 0.0, 100.0),
     ParameterSpec('sensor_dropout_expected_n', 3.0, 'tau_d above which a near-zero reading is '

@@ -13,7 +13,11 @@ Checks per tick and cable on tau_m (measured) and tau_d (desired) [N]:
 - ``spike``: abs(tau_m(k) - tau_m(k-1)) above `sensor_spike_step_n`, a step no cable tension
   makes in one tick (on the mock hardware the true tension moves < 1 N per 1 ms tick; the
   tick-to-tick noise has a std of 0.85 N), on a cable not under management (a managed
-  cable's tension follows its command, which can snap a paid-out cable slack and taut);
+  cable's tension follows its command, which can snap a paid-out cable slack and taut), and
+  alone: when another cable's reading stepped by more than half that bound within the last
+  `sensor_spike_company_s`, the step is the mechanism (the platform snapping back as a hand
+  lets go, a slack cable coming taut), which moves several cables at once, while a sensor's
+  outlier moves its own reading only;
 - ``stuck``: bit-identical readings for `sensor_stuck_hold_s`, checked only when the readings
   are known to be noisy (`sensor_noise_std_n` > 0: then a repeat is no coincidence).
 A cable flagged by any check becomes faulty (event ``sensor_fault`` {cable, kind, tau_d and
@@ -37,6 +41,7 @@ class SensorHealthParams:
     """Thresholds [N] and holds [s] of the sensor-health checks; 0 turns a check off."""
 
     sensor_spike_step_n: float = 10.0
+    sensor_spike_company_s: float = 0.05
     sensor_dropout_threshold_n: float = 0.5
     sensor_dropout_expected_n: float = 3.0
     sensor_dropout_hold_s: float = 0.02
@@ -84,6 +89,7 @@ class SensorHealth:
         self._kind = [''] * n
         self._t_fault = np.zeros(n)
         self._clear_since = np.full(n, np.inf)
+        self._moved_at = np.full(n, -np.inf)    # [s] last step above half the spike bound
 
     @property
     def faults(self) -> dict[int, str]:
@@ -111,7 +117,7 @@ class SensorHealth:
         p = self.params
         if p.sensor_spike_step_n > 0.0:     # a NaN or inf step fails the bound
             np.abs(step, out=step)
-            if not step.max() <= p.sensor_spike_step_n:
+            if not step.max() <= 0.5 * p.sensor_spike_step_n:
                 return False
         elif not math.isfinite(tau_m.sum()):
             return False
@@ -140,7 +146,7 @@ class SensorHealth:
             step[0] = tau_m[0] - self._previous
         quiet = np.full(len(tau_m), True)
         if p.sensor_spike_step_n > 0.0:
-            quiet &= np.abs(step).max(axis=1) <= p.sensor_spike_step_n
+            quiet &= np.abs(step).max(axis=1) <= 0.5 * p.sensor_spike_step_n
         else:
             quiet &= np.isfinite(tau_m.sum(axis=1))
         if p.sensor_dropout_threshold_n > 0.0:
@@ -169,7 +175,8 @@ class SensorHealth:
             np.copyto(self._previous, np.where(finite, tau_m, tau_d))
             self._started = True
         step = np.where(finite, tau_m - self._previous, 0.0)
-        spike = (np.abs(step) > p.sensor_spike_step_n) if p.sensor_spike_step_n > 0.0 \
+        size = np.abs(step)
+        spike = (size > p.sensor_spike_step_n) if p.sensor_spike_step_n > 0.0 \
             else np.zeros(self.count, dtype=bool)
         low = finite & (tau_m < p.sensor_dropout_threshold_n) \
             & (tau_d > p.sensor_dropout_expected_n)
@@ -192,6 +199,8 @@ class SensorHealth:
             stuck = same & (t - self._same_since >= p.sensor_stuck_hold_s - TIME_EPS_S)
         else:
             same = stuck = np.zeros(self.count, dtype=bool)
+        if p.sensor_spike_step_n > 0.0:
+            spike &= ~self._in_company(t, size, nan | dropout)
         self._tracking = bool(low.any() or same.any())
         np.copyto(self._previous, tau_m, where=finite)
         flagged = nan | dropout | spike | stuck
@@ -214,6 +223,17 @@ class SensorHealth:
                 self._kind[c] = ''
         self._any_faulty = bool(self._faulty.any())
         return (self._faulty.copy() if self._any_faulty else None), events
+
+    def _in_company(self, t, size, lying) -> np.ndarray:
+        """(8,) bool: cables another cable kept company with a step above half the spike
+        bound [N] (`size`: abs steps (8,)) within the last sensor_spike_company_s [s], this
+        tick included. A cable flagged now (`lying`) or faulty keeps no company: its step is
+        its sensor's."""
+        p = self.params
+        moved = (size > 0.5 * p.sensor_spike_step_n) & ~lying & ~self._faulty
+        self._moved_at[moved] = t
+        recent = t - self._moved_at <= p.sensor_spike_company_s + TIME_EPS_S
+        return recent.sum() - recent > 0
 
     def _fault(self, t, c, kind, reading, desired, events) -> None:
         self._faulty[c] = True

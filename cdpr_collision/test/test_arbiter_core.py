@@ -170,6 +170,34 @@ def test_a_falling_excess_winds_the_payout_in_and_a_hand_still_there_stops_it(ro
     assert _payout_m(robot, commands[-1][1]) == 0.0
 
 
+def test_a_cable_left_below_its_desired_tension_is_wound_in_fast(robot, pose):
+    """After the hand let go the platform rocks: the paid-out cable reads a few N, above the
+    slack level but well below its desired tension; it is loose, so it is wound in at the
+    slack rate, and at the taut rate once its tension is back near the desired one."""
+    params = ArbiterParams()
+    verdict = lambda t: managing(8, 'severe') if t >= 1.0 else IDLE     # noqa: E731
+
+    def wound_in(after_letgo_n):
+        arbiter = Arbiter(robot, params)
+        _run(arbiter, pose, verdict, 0, 1.5, tau_m_at=_pushed(40.0), l_u_at=lambda t, l: L_U)
+        tau_d = TAU_D.copy()
+        tau_d[7] = 12.0
+        tau_m = tau_d.copy()
+        tau_m[7] = 40.0
+        paid = []
+        for t in np.arange(1.5, 1.7, DT):
+            if t >= 1.55:
+                tau_m[7] = after_letgo_n
+            command, _ = arbiter.step(t, verdict(t), tau_m, L_U, *pose, tau_d=tau_d)
+            paid.append(_payout_m(robot, command))
+        return paid[int(0.1 / DT)] - paid[-1]     # over the last 0.1 s
+
+    loose = wound_in(12.0 - params.probe_guard_n - 3.0)
+    taut = wound_in(12.0 - 0.5 * params.probe_guard_n)
+    assert loose == pytest.approx(0.1 * params.probe_slack_rate_m_s, rel=0.1)
+    assert taut == pytest.approx(0.1 * params.probe_rate_m_s, rel=0.1)
+
+
 def test_tracking_pay_out_ramps_back_to_zero_on_recovery(robot, pose):
     arbiter = Arbiter(robot)
     commands, events = _run(

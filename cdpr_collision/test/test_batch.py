@@ -92,8 +92,6 @@ def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
     faults = [(e['cable'], e['kind']) for e in expected if e['event'] == 'sensor_fault']
     if data == 'sensor_fault_ticks':
         assert faults == [(3, 'spike'), (6, 'dropout')]
-    elif data == 'noisy_ticks':     # a 2 N noise steps past the 10 N spike bound now and then
-        assert len(faults) > 10
     run = run_offline(CollisionMonitor(robot, PARAMS[params]), t, tau_m, tau_d, unit_d)
     assert run.events == expected
     assert states_per_tick(run, len(t)) == [out.state for out in outputs]
@@ -109,10 +107,12 @@ def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
 @pytest.mark.parametrize('split_s, phase', [(0.95, 'idle'), (6.7, 'detected')])
 def test_a_run_carries_on_with_the_same_monitor(robot, ticks, split_s, phase):
     """Split just before the first contact (its baseline spans both parts) or in the middle
-    of two collisions."""
+    of two collisions (the static contact model drives cables far below 0 N: no slack guard,
+    so the second one is detected)."""
     t, tau_m, tau_d, unit_d = ticks
-    _, expected = _every_tick(CollisionMonitor(robot), t, tau_m, tau_d, unit_d)
-    monitor = CollisionMonitor(robot)
+    params = MonitorParams(slack_guard_n=0.0)
+    _, expected = _every_tick(CollisionMonitor(robot, params), t, tau_m, tau_d, unit_d)
+    monitor = CollisionMonitor(robot, params)
     middle = int(np.searchsorted(t, split_s))
     first = run_offline(monitor, t[:middle], tau_m[:middle], tau_d[:middle], unit_d[:middle])
     assert monitor.state.phase == phase

@@ -244,6 +244,29 @@ def test_a_managed_hand_letting_go_is_not_a_second_collision(robot, pose, geomet
     assert found == {'release': [8], 'push': [8, 1]}
 
 
+def test_no_second_detection_while_an_unmanaged_cable_hangs_slack(robot, pose, geometry):
+    """While cable 8 is managed, cable 3 goes slack (to 0 N against 15 N desired, over 0.1 s
+    from 0.9 s) until 1.5 s and a push on cable 1 begins at 1.2 s: with the guard off it is
+    detected at once; with it, not while cable 8's record lives (the push is then part of
+    every baseline: the guard's price)."""
+    first = _contact(robot, pose, geometry, 7)
+    second = _contact(robot, pose, geometry, 0)
+
+    def slack(t):
+        share = min(max((t - 0.9) / 0.1, 0.0), 1.0) if t < 1.5 else 0.0
+        return -share * TAU_D[2] * np.eye(8)[2]
+    found = {}
+    for guard in (0.0, MonitorParams().slack_guard_n):
+        monitor = CollisionMonitor(robot, MonitorParams(slack_guard_n=guard), STEPS)
+        events, _ = _run(monitor, geometry, lambda t: first + (second if t >= 1.2 else 0.0)
+                         + slack(t), 0.0, 2.2)
+        assert not [e for e in events if e['event'] == 'sensor_fault']
+        found[guard] = [(e['cable'], round(e['t'], 3)) for e in events
+                        if e['event'] == 'cable_identified']
+    assert [c for c, _ in found[0.0]] == [8, 1] and found[0.0][1][1] < 1.3
+    assert found[2.0] == found[0.0][:1]
+
+
 def test_a_tension_lagging_a_falling_desired_one_is_not_a_second_collision(robot, pose,
                                                                            geometry):
     """While cable 8 is managed, tau_d of cable 2 falls by 20 N over 1 s (the distribution

@@ -47,6 +47,21 @@ def test_spike_is_flagged_at_once_and_readmitted_after_the_hold():
     assert not np.delete(masks, 2, 1).any()
 
 
+def test_a_jolt_that_moves_several_cables_is_no_spike():
+    """A platform snapping back steps several tensions within a few ticks: mechanics, not a
+    sensor. A spike-sized step within sensor_spike_company_s after another cable stepped by
+    half the bound is no fault; the same step alone is one."""
+    readings = _noisy(400)
+    readings[100:, 2] -= 7.0                    # cable 3 jolted by 7 N ...
+    readings[130:, 5] += 25.0                   # ... and cable 6 by 25 N 30 ms later
+    readings[200:, 6] += 30.0                   # cable 7 70 ms after that: alone
+    events, _ = _run(SensorHealth(NOISY), readings)
+    assert _kinds(events) == [(7, 'spike')]
+    alone = _run(SensorHealth(SensorHealthParams(sensor_noise_std_n=NOISE_N,
+                                                 sensor_spike_company_s=0.0)), readings)[0]
+    assert _kinds(alone) == [(6, 'spike'), (7, 'spike')]
+
+
 def test_a_step_within_the_rate_bound_is_no_spike():
     readings = _noisy(300)
     readings[100:, 4] += 8.0            # below sensor_spike_step_n = 10 N
