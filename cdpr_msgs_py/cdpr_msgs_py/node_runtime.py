@@ -7,8 +7,8 @@ no wait-set rebuild per spin: the 1 kHz cost of rclpy's generic loop). ``declare
 declares each
 parameter with its type (from the default), a description with its unit and a range (or a list
 of choices) in the ParameterDescriptor, rejects bad values in an on-set callback (wrong type and
-range are refused by rclpy from the descriptor; non-finite numbers and bad choices by us) and
-hands accepted changes to the node through a post-set callback.
+range are refused by rclpy from the descriptor; non-finite numbers, bad choices and what the
+node's core refuses by us) and hands accepted changes to the node through a post-set callback.
 """
 
 import array
@@ -472,12 +472,15 @@ def _parameter_type(value, name: str) -> int:
 
 
 def declare_parameters(node: Node, specs: Iterable[ParameterSpec],
-                       on_change: Callable[[str, Any], None] | None = None) -> dict:
+                       on_change: Callable[[str, Any], None] | None = None,
+                       check: Callable[[dict], str | None] | None = None) -> dict:
     """Declare ``specs`` on ``node`` with validation; return {name: value at start-up}.
 
     Start-up overrides are validated too (a bad one raises rclpy's
     InvalidParameterValueException naming the reason). Later changes are refused with a
-    reason when invalid; accepted ones are passed to ``on_change(name, value)``.
+    reason when invalid; accepted ones are passed to ``on_change(name, value)``. ``check``
+    gets the would-be {name: value} of every spec and returns why they are refused (the
+    checks across parameters a core makes), or None.
     """
     by_name = {spec.name: spec for spec in specs}
 
@@ -487,6 +490,13 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec],
             if spec is None:
                 continue
             reason = spec.check(parameter.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+        if check is not None:
+            values = {name: node.get_parameter(name).value for name in by_name
+                      if node.has_parameter(name)}
+            values.update((p.name, p.value) for p in parameters if p.name in by_name)
+            reason = check(values) if len(values) == len(by_name) else None
             if reason is not None:
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)

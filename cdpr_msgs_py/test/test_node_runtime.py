@@ -104,6 +104,30 @@ def test_start_up_overrides_are_validated(context):
     bad_type.destroy_node()
 
 
+def _threshold_within_window(values):
+    if values['threshold'] > values['window']:
+        return f"threshold: {values['threshold']} above window {values['window']}"
+    return None
+
+
+def test_the_check_across_parameters_refuses_what_it_names(context):
+    node = _node(context)
+    applied = []
+    declare_parameters(node, SPECS, lambda name, value: applied.append(name),
+                       check=_threshold_within_window)
+    result, = node.set_parameters([Parameter('threshold', value=12.0)])
+    assert not result.successful and result.reason == 'threshold: 12.0 above window 10'
+    assert node.get_parameter('threshold').value == 5.0 and applied == []
+    results = node.set_parameters_atomically([Parameter('window', value=20),
+                                              Parameter('threshold', value=12.0)])
+    assert results.successful and node.get_parameter('threshold').value == 12.0
+    node.destroy_node()
+    bad = _node(context, [Parameter('threshold', value=12.0)])
+    with pytest.raises(InvalidParameterValueException, match='above window'):
+        declare_parameters(bad, SPECS, check=_threshold_within_window)
+    bad.destroy_node()
+
+
 @pytest.mark.parametrize('kwargs, match', [
     (dict(name='x', default=5.0, description='', min=1.0, max=0.0), 'min 1.0 > max 0.0'),
     (dict(name='x', default='a', description='', min=0.0), 'a range needs a number'),
