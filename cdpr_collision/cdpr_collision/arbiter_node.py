@@ -27,7 +27,8 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from cdpr_collision.arbiter_core import MODES, PAYOUTS, Arbiter, ArbiterParams
-from cdpr_collision.node_common import EventSink, core_params, publish_status
+from cdpr_collision.node_common import (
+    EventSink, core_check, core_params, core_spec, publish_status)
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import managed_cables, names, qos
@@ -45,6 +46,7 @@ from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S
 NS_PER_S_INT = 1_000_000_000
 _STAMP, _STAMP_OFFSET = struct.Struct('<iI'), 4     # header.stamp (sec, nanosec) in the CDR
+_ARBITER = ArbiterParams()   # the core defaults
 PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
@@ -52,46 +54,46 @@ PARAMS = (
     LATEST_ONLY,
     ParameterSpec('pairing_depth', 1000, 'stamps buffered while pairing the three inputs',
                   'stamps', 1, 10000, read_only=True),
-    ParameterSpec('mode', 'auto', 'management mode', choices=MODES),
-    ParameterSpec('management_time_s', 0.3, 'ramp of the ceiling from v_col to its floor (and '
-                  'of the feedback factor)', 's', 0.0, 60.0),
-    ParameterSpec('recovery_time_s', 2.0, 'duration of the ramps back to nominal', 's',
-                  0.0, 60.0),
-    ParameterSpec('alpha', 1.5, 'safety factor of the eq. (19) pay-out', '', 0.0, 10.0),
-    ParameterSpec('strategy1_feedback_factor', 1.0, 'joint-feedback factor under Strategy 1 '
-                  '(0: the paper)', '', 0.0, 1.0),
-    ParameterSpec('strategy2_feedback_factor', 1.0, 'joint-feedback factor under Strategy 2',
-                  '', 0.0, 1.0),
-    ParameterSpec('release_margin_n', 1.0, 'margin above the least feasible tension', 'N',
-                  0.0, 100.0),
-    ParameterSpec('uncollided_margin_n', 2.0, 'the release LP keeps the other cables this far '
-                  'above tau_min', 'N', 0.0, 100.0),
-    ParameterSpec('feasibility_period_s', 0.1, 'period of the release-feasibility LP', 's',
-                  0.0, 10.0),
-    ParameterSpec('escalation_excess_n', 8.0, 'Strategy 1 escalates when the measured tension '
-                  'stays this far above the desired one after its ramp', 'N', 0.0, 1000.0),
-    ParameterSpec('escalation_hold_s', 0.1, 'for this long', 's', 0.0, 60.0),
-    ParameterSpec('strategy2_payout', 'tracking', 'Strategy 2 pay-out: relieve on the measured '
-                  'tension (tracking) or eq. (19) fixed at its start (paper)', choices=PAYOUTS),
-    ParameterSpec('strategy2_tracking_time_s', 0.1, 'time constant of the tracking pay-out',
-                  's', 0.001, 10.0),
-    ParameterSpec('strategy2_max_payout_m', 0.03, 'bound of the Strategy 2 pay-out', 'm',
-                  0.0, 2.0),
-    ParameterSpec('relief_excess_n', 6.0, 'tracking: relieved at this excess over the desired '
-                  'tension (a hand still there shows in it)', 'N', 0.0, 100.0),
-    ParameterSpec('payout_check_m', 1.5e-3, 'tracking: the pay-out effect is judged over this '
-                  'much cable let out', 'm', 1e-5, 0.1),
-    ParameterSpec('payout_stop_ratio', 0.3, 'tracking: stop when the excess falls by less than '
-                  'this share of what a held cable would give', '', 0.0, 1.0),
-    ParameterSpec('probe_drop_n', 4.0, 'tracking: a relieved excess falling this much below its '
-                  'peak winds the pay-out back in', 'N', 0.0, 100.0),
-    ParameterSpec('probe_guard_n', 2.0, 'the wind-in stops when the excess rises this much '
-                  'above the relieved one', 'N', 0.0, 100.0),
-    ParameterSpec('probe_rate_m_s', 0.01, 'wind-in rate of a taut cable', 'm/s', 1e-4, 1.0),
-    ParameterSpec('probe_slack_rate_m_s', 0.05, 'wind-in rate of a loose cable (below 2 N, or '
-                  'probe_guard_n below its desired tension)', 'm/s', 1e-4, 1.0),
-    ParameterSpec('tension_filter_s', 0.02, 'low-pass time constant of the measured tension',
-                  's', 0.001, 1.0),
+    core_spec(_ARBITER, 'mode', 'management mode', choices=MODES),
+    core_spec(_ARBITER, 'management_time_s', 'ramp of the ceiling from v_col to its floor (and '
+              'of the feedback factor)', 's', 0.0, 60.0),
+    core_spec(_ARBITER, 'recovery_time_s', 'duration of the ramps back to nominal', 's',
+              0.0, 60.0),
+    core_spec(_ARBITER, 'alpha', 'safety factor of the eq. (19) pay-out', '', 0.0, 10.0),
+    core_spec(_ARBITER, 'strategy1_feedback_factor', 'joint-feedback factor under Strategy 1 '
+              '(0: the paper)', '', 0.0, 1.0),
+    core_spec(_ARBITER, 'strategy2_feedback_factor', 'joint-feedback factor under Strategy 2',
+              '', 0.0, 1.0),
+    core_spec(_ARBITER, 'release_margin_n', 'margin above the least feasible tension', 'N',
+              0.0, 100.0),
+    core_spec(_ARBITER, 'uncollided_margin_n', 'the release LP keeps the other cables this far '
+              'above tau_min', 'N', 0.0, 100.0),
+    core_spec(_ARBITER, 'feasibility_period_s', 'period of the release-feasibility LP', 's',
+              0.0, 10.0),
+    core_spec(_ARBITER, 'escalation_excess_n', 'Strategy 1 escalates when the measured tension '
+              'stays this far above the desired one after its ramp', 'N', 0.0, 1000.0),
+    core_spec(_ARBITER, 'escalation_hold_s', 'for this long', 's', 0.0, 60.0),
+    core_spec(_ARBITER, 'strategy2_payout', 'Strategy 2 pay-out: relieve on the measured '
+              'tension (tracking) or eq. (19) fixed at its start (paper)', choices=PAYOUTS),
+    core_spec(_ARBITER, 'strategy2_tracking_time_s', 'time constant of the tracking pay-out',
+              's', 0.001, 10.0),
+    core_spec(_ARBITER, 'strategy2_max_payout_m', 'bound of the Strategy 2 pay-out', 'm',
+              0.0, 2.0),
+    core_spec(_ARBITER, 'relief_excess_n', 'tracking: relieved at this excess over the desired '
+              'tension (a hand still there shows in it)', 'N', 0.0, 100.0),
+    core_spec(_ARBITER, 'payout_check_m', 'tracking: the pay-out effect is judged over this '
+              'much cable let out', 'm', 1e-5, 0.1),
+    core_spec(_ARBITER, 'payout_stop_ratio', 'tracking: stop when the excess falls by less than '
+              'this share of what a held cable would give', '', 0.0, 1.0),
+    core_spec(_ARBITER, 'probe_drop_n', 'tracking: a relieved excess falling this much below its '
+              'peak winds the pay-out back in', 'N', 0.0, 100.0),
+    core_spec(_ARBITER, 'probe_guard_n', 'the wind-in stops when the excess rises this much '
+              'above the relieved one', 'N', 0.0, 100.0),
+    core_spec(_ARBITER, 'probe_rate_m_s', 'wind-in rate of a taut cable', 'm/s', 1e-4, 1.0),
+    core_spec(_ARBITER, 'probe_slack_rate_m_s', 'wind-in rate of a loose cable (below 2 N, or '
+              'probe_guard_n below its desired tension)', 'm/s', 1e-4, 1.0),
+    core_spec(_ARBITER, 'tension_filter_s', 'low-pass time constant of the measured tension',
+              's', 0.001, 1.0),
     ParameterSpec('managed_republish_s', 0.5, 'steady-time period of management/managed',
                   's', 0.05, 60.0, read_only=True),
     SENSOR_QOS,
@@ -105,7 +107,8 @@ class ArbiterNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('arbiter', **kwargs)
-        self._values = declare_parameters(self, PARAMS, self._on_param)
+        self._values = declare_parameters(self, PARAMS, self._on_param,
+                                          core_check(ArbiterParams))
         values = self._values
         robot = load_robot(resolve_named('robot', values['robot_file']))
         self._core = Arbiter(robot, core_params(ArbiterParams, values))

@@ -31,7 +31,8 @@ from std_msgs.msg import Float64MultiArray
 
 from cdpr_collision.identification import RANKINGS
 from cdpr_collision.monitor_core import IDENTIFICATION_METHODS, CollisionMonitor, MonitorParams
-from cdpr_collision.node_common import EventSink, core_params, publish_status
+from cdpr_collision.node_common import (
+    EventSink, core_check, core_params, core_spec, publish_status)
 from cdpr_collision.pairing import StampPairer
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_control.kinematics import cable_unit_vectors_batch
@@ -52,6 +53,7 @@ _PHASE_CODES = {member.label: int(member) for member in Phase}       # MonitorSt
 _SEVERITY_CODES = {member.label: int(member) for member in Severity}
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S (true division: 5430000000 -> 5.43 exactly)
 RUN_START_S = 0.1  # [s] a first tick before this is the start of a run, not a restart
+_MONITOR, _SENSORS = MonitorParams(), SensorHealthParams()   # the core defaults
 PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
                   read_only=True),
@@ -59,63 +61,63 @@ PARAMS = (
     LATEST_ONLY,
     ParameterSpec('pairing_depth', 1000, 'stamps buffered while pairing the three inputs',
                   'stamps', 1, 10000, read_only=True),
-    ParameterSpec('detection_threshold_n', 5.0, 'T_h, eq. (9)', 'N', 0.1, 1000.0),
-    ParameterSpec('detection_samples', 1, 'consecutive ticks above T_h (1 = paper)', 'ticks',
-                  1, 1000),
-    ParameterSpec('identification_window_s', 0.04, 'averaging after detection (0 = paper)',
-                  's', 0.0, 5.0),
-    ParameterSpec('identification_lead_s', 0.1, 'the averaging starts this long before '
-                  'detection (0 = paper)', 's', 0.0, 2.0),
-    ParameterSpec('identification_method', 'wrench', 'wrench-consistency fit or the paper '
-                  'composite rule', choices=IDENTIFICATION_METHODS),
-    ParameterSpec('baseline_window_s', 0.2, 'median dtau over this window is subtracted before '
-                  'identifying (0 = none)', 's', 0.0, 2.0),
-    ParameterSpec('baseline_gap_s', 0.2, 'the baseline window ends this long before detection',
-                  's', 0.0, 2.0),
-    ParameterSpec('secondary_fit_ratio', 1.5, 'a second detection an active collision fits '
-                  'this much as well as a new cable is that collision evolving (0 = off)', '',
-                  0.0, 100.0),
-    ParameterSpec('desired_fall_share', 0.5, 'while cables are managed, a detection whose tau_d '
-                  'fell by this share of its residual rise is a tension lag (0 = off)', '',
-                  0.0, 100.0),
-    ParameterSpec('slack_guard_n', 2.0, 'while a collision is active, no second detection '
-                  'while an unmanaged cable reads below this (slack; 0 = off)', 'N', 0.0, 100.0),
-    ParameterSpec('severe_hold_s', 0.05, 'severe needs |f_eq| above severe_threshold_n this '
-                  'long', 's', 0.0, 5.0),
-    ParameterSpec('severe_threshold_n', 10.0, '|f_eq| above which a collision is severe', 'N',
-                  0.1, 1000.0),
-    ParameterSpec('classification_window_s', 0.2, 'max |f_eq| window after identification',
-                  's', 0.0, 5.0),
-    ParameterSpec('end_threshold_n', 5.0, '|U_d dtau| below which the contact may have ended',
-                  'N', 0.1, 1000.0),
-    ParameterSpec('end_cable_threshold_n', 3.0, "|dtau| of the collided cable (low-passed) "
-                  'below which the contact may have ended', 'N', 0.0, 1000.0),
-    ParameterSpec('end_hold_s', 0.5, 'time both must stay below their thresholds', 's',
-                  0.0, 60.0),
-    ParameterSpec('recovery_time_s', 2.0, 'a cable stays excluded after its end (= arbiter)',
-                  's', 0.0, 60.0),
-    ParameterSpec('g_ranking', 'signed', 'identification ranks cables by signed g or by abs(g)',
-                  choices=RANKINGS),
-    ParameterSpec('secondary_holdoff_s', 0.3, 'pattern learning after an identification', 's',
-                  0.0, 10.0),
-    ParameterSpec('sensor_spike_step_n', 10.0, 'a tension step above this in one tick is a '
-                  'sensor spike (0 = off)', 'N', 0.0, 1000.0),
-    ParameterSpec('sensor_spike_company_s', 0.05, 'a spike is no fault when another cable '
-                  'stepped by half the spike bound within this', 's', 0.0, 1.0),
-    ParameterSpec('sensor_dropout_threshold_n', 0.5, 'a reading below this is a dropout while '
-                  'tau_d is above sensor_dropout_expected_n (0 = off)', 'N', 0.0, 100.0),
-    ParameterSpec('sensor_dropout_expected_n', 3.0, 'tau_d above which a near-zero reading is '
-                  'a dropout', 'N', 0.0, 1000.0),
-    ParameterSpec('sensor_dropout_hold_s', 0.02, 'a dropout needs the low reading this long '
-                  '(at once after a jump)', 's', 0.0, 10.0),
-    ParameterSpec('sensor_dropout_step_n', 3.0, 'a dropout is a fall by more than this in one '
-                  'tick (a cable going slack falls gradually)', 'N', 0.0, 1000.0),
-    ParameterSpec('sensor_noise_std_n', 0.0, 'dynamometer noise std; > 0 enables the stuck '
-                  'check (0 = readings may repeat)', 'N', 0.0, 100.0),
-    ParameterSpec('sensor_stuck_hold_s', 0.05, 'bit-identical readings this long are a stuck '
-                  'sensor', 's', 0.0, 10.0),
-    ParameterSpec('sensor_readmit_hold_s', 0.5, 'a faulty cable is re-admitted after this long '
-                  'without a flag', 's', 0.0, 60.0),
+    core_spec(_MONITOR, 'detection_threshold_n', 'T_h, eq. (9)', 'N', 0.1, 1000.0),
+    core_spec(_MONITOR, 'detection_samples', 'consecutive ticks above T_h (1 = paper)', 'ticks',
+              1, 1000),
+    core_spec(_MONITOR, 'identification_window_s', 'averaging after detection (0 = paper)',
+              's', 0.0, 5.0),
+    core_spec(_MONITOR, 'identification_lead_s', 'the averaging starts this long before '
+              'detection (0 = paper)', 's', 0.0, 2.0),
+    core_spec(_MONITOR, 'identification_method', 'wrench-consistency fit or the paper '
+              'composite rule', choices=IDENTIFICATION_METHODS),
+    core_spec(_MONITOR, 'baseline_window_s', 'median dtau over this window is subtracted before '
+              'identifying (0 = none)', 's', 0.0, 2.0),
+    core_spec(_MONITOR, 'baseline_gap_s', 'the baseline window ends this long before detection',
+              's', 0.0, 2.0),
+    core_spec(_MONITOR, 'secondary_fit_ratio', 'a second detection an active collision fits '
+              'this much as well as a new cable is that collision evolving (0 = off)', '',
+              0.0, 100.0),
+    core_spec(_MONITOR, 'desired_fall_share', 'while cables are managed, a detection whose tau_d '
+              'fell by this share of its residual rise is a tension lag (0 = off)', '',
+              0.0, 100.0),
+    core_spec(_MONITOR, 'slack_guard_n', 'while a collision is active, no second detection '
+              'while an unmanaged cable reads below this (slack; 0 = off)', 'N', 0.0, 100.0),
+    core_spec(_MONITOR, 'severe_hold_s', 'severe needs |f_eq| above severe_threshold_n this '
+              'long', 's', 0.0, 5.0),
+    core_spec(_MONITOR, 'severe_threshold_n', '|f_eq| above which a collision is severe', 'N',
+              0.1, 1000.0),
+    core_spec(_MONITOR, 'classification_window_s', 'max |f_eq| window after identification',
+              's', 0.0, 5.0),
+    core_spec(_MONITOR, 'end_threshold_n', '|U_d dtau| below which the contact may have ended',
+              'N', 0.1, 1000.0),
+    core_spec(_MONITOR, 'end_cable_threshold_n', "|dtau| of the collided cable (low-passed) "
+              'below which the contact may have ended', 'N', 0.0, 1000.0),
+    core_spec(_MONITOR, 'end_hold_s', 'time both must stay below their thresholds', 's',
+              0.0, 60.0),
+    core_spec(_MONITOR, 'recovery_time_s', 'a cable stays excluded after its end (= arbiter)',
+              's', 0.0, 60.0),
+    core_spec(_MONITOR, 'g_ranking', 'identification ranks cables by signed g or by abs(g)',
+              choices=RANKINGS),
+    core_spec(_MONITOR, 'secondary_holdoff_s', 'pattern learning after an identification', 's',
+              0.0, 10.0),
+    core_spec(_SENSORS, 'sensor_spike_step_n', 'a tension step above this in one tick is a '
+              'sensor spike (0 = off)', 'N', 0.0, 1000.0),
+    core_spec(_SENSORS, 'sensor_spike_company_s', 'a spike is no fault when another cable '
+              'stepped by half the spike bound within this', 's', 0.0, 1.0),
+    core_spec(_SENSORS, 'sensor_dropout_threshold_n', 'a reading below this is a dropout while '
+              'tau_d is above sensor_dropout_expected_n (0 = off)', 'N', 0.0, 100.0),
+    core_spec(_SENSORS, 'sensor_dropout_expected_n', 'tau_d above which a near-zero reading is '
+              'a dropout', 'N', 0.0, 1000.0),
+    core_spec(_SENSORS, 'sensor_dropout_hold_s', 'a dropout needs the low reading this long '
+              '(at once after a jump)', 's', 0.0, 10.0),
+    core_spec(_SENSORS, 'sensor_dropout_step_n', 'a dropout is a fall by more than this in one '
+              'tick (a cable going slack falls gradually)', 'N', 0.0, 1000.0),
+    core_spec(_SENSORS, 'sensor_noise_std_n', 'dynamometer noise std; > 0 enables the stuck '
+              'check (0 = readings may repeat)', 'N', 0.0, 100.0),
+    core_spec(_SENSORS, 'sensor_stuck_hold_s', 'bit-identical readings this long are a stuck '
+              'sensor', 's', 0.0, 10.0),
+    core_spec(_SENSORS, 'sensor_readmit_hold_s', 'a faulty cable is re-admitted after this long '
+              'without a flag', 's', 0.0, 60.0),
     ParameterSpec('restore_wait_s', 3.0, "steady time from the start to wait for the arbiter's "
                   'managed cables before processing ticks (0 = start idle at once)', 's',
                   0.0, 60.0, read_only=True),
@@ -130,7 +132,8 @@ class MonitorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('monitor', **kwargs)
-        self._values = declare_parameters(self, PARAMS, self._on_param)
+        self._values = declare_parameters(self, PARAMS, self._on_param,
+                                          core_check(MonitorParams, SensorHealthParams))
         values = self._values
         self._robot = load_robot(resolve_named('robot', values['robot_file']))
         self._core = CollisionMonitor(self._robot, core_params(MonitorParams, values),

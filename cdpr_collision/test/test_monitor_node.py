@@ -110,6 +110,17 @@ def test_thresholds_change_at_run_time_and_bad_values_are_refused(graph):
     assert not result.successful and monitor._core.params.end_hold_s == 0.5
 
 
+def test_a_value_the_core_refuses_with_another_is_refused_not_applied(graph):
+    """The spec admits it alone; the sensor check needs expected above threshold."""
+    monitor = graph[0]
+    expected = monitor.get_parameter('sensor_dropout_expected_n').value
+    result = monitor.set_parameters(
+        [Parameter('sensor_dropout_threshold_n', value=expected + 1.0)])[0]
+    assert not result.successful and result.reason.startswith('sensor_dropout_expected_n:')
+    threshold = monitor._core.sensor_health.params.sensor_dropout_threshold_n
+    assert monitor.get_parameter('sensor_dropout_threshold_n').value == threshold < expected
+
+
 def test_strategy_shown_from_the_management_command(graph, robot, spin):
     monitor, driver, executor, pubs, received, _ = graph
     management = driver.create_publisher(JointState, names.MANAGEMENT_COMMAND, qos.COMMAND)
