@@ -32,6 +32,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -40,7 +41,7 @@ from rclpy.signals import SignalHandlerOptions
 from cdpr_bringup import bag_io
 from cdpr_bringup.bag_spool import SpooledBagWriter
 from cdpr_msgs_py import names
-from cdpr_msgs_py.node_runtime import make_executor
+from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, make_executor
 from cdpr_msgs_py.qos import qos_for
 
 SUMMARY_FILE = 'recording_summary.json'
@@ -54,6 +55,13 @@ BATCH_S = 0.005
 #: wall time [ns] a reading of the node clock serves as the receive time of later messages
 STAMP_REFRESH_NS = 1_000_000
 DRAIN_LIMIT_S = 3.0
+PARAMS = (
+    ParameterSpec('queue_depth', QUEUE_DEPTH, 'KEEP_LAST depth of every subscription (at least '
+                  "the stream's own)", 'messages', min=1, read_only=True),
+    ParameterSpec('writer_process', True, 'write the bag from a child process '
+                  "(cdpr_bringup.bag_spool); false = from the node's own thread",
+                  read_only=True),
+)
 
 
 def default_output() -> str:
@@ -90,13 +98,9 @@ class RecorderNode(Node):
         unknown = set(self.tapped) - {spec.name for spec in names.TOPICS}
         if unknown:
             raise ValueError(f'tapped: not cell topics: {sorted(unknown)}')
-        self.declare_parameter('queue_depth', QUEUE_DEPTH)
-        self.declare_parameter('writer_process', True)
-        depth = int(self.get_parameter('queue_depth').value)
-        if depth < 1:
-            raise ValueError(f'queue_depth: expected >= 1, got {depth}')
-        writer_class = (SpooledBagWriter if self.get_parameter('writer_process').value
-                        else bag_io.BagWriter)
+        values = declare_parameters(self, PARAMS)
+        depth = values['queue_depth']
+        writer_class = SpooledBagWriter if values['writer_process'] else bag_io.BagWriter
         self.writer = writer_class(output, storage=storage,
                                    custom_data={'recorder': 'cdpr_bringup.recorder_node'})
         self.writer.open()
@@ -255,7 +259,7 @@ def record(output: str, storage: str, namespace: str, duration_s: float | None,
         drain(executor, node)
         summary = node.finish()
         return 0 if summary['lost'] == 0 else 1
-    except (bag_io.BagError, ValueError) as err:
+    except (bag_io.BagError, ValueError, ParameterException) as err:
         print(f'cdpr record: {err}', file=sys.stderr)
         return 1
     finally:
