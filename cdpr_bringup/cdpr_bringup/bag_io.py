@@ -25,6 +25,8 @@ from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterEr
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 import yaml
 
+from cdpr_msgs_py import wire
+
 _LOG = logging.getLogger(__name__)
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -486,107 +488,68 @@ class PoseArrays:
     quaternion: np.ndarray
 
 
-def _align(off: int, size: int) -> int:
-    return off + (-off) % size
+def _first_layout(raws: RawMessages, topic: str, read):
+    """``read`` (a ``wire.read_*``) of the first message; every other must have its layout."""
+    if len(raws) == 0:
+        raise EmptyBagError(f'{topic}: no message')
+    try:
+        return read(bytes(raws[0]))
+    except wire.WireError as err:
+        raise BagFormatError(f'{topic}: {err}') from None
 
 
-def _header_end(raw: bytes) -> int:
-    """Offset (in the CDR body, after the 4-byte encapsulation) just past ``header``."""
-    (frame_len,) = struct.unpack_from('<I', raw, 4 + 8)
-    return 8 + 4 + frame_len
-
-
-def _check_little_endian(raws: RawMessages, topic: str) -> None:
-    if bytes(raws[0][:2]) != b'\x00\x01':
-        raise BagFormatError(f'{topic}: only little-endian CDR is supported')
-
-
-def _stack(raws: RawMessages) -> np.ndarray | None:
-    """(N, L) uint8 array of equally long messages (an array is taken as is), or None when
-    lengths differ."""
-    if isinstance(raws, np.ndarray):
-        return raws
-    if len(set(map(len, raws))) != 1:
-        return None
-    return np.frombuffer(b''.join(raws), dtype=np.uint8).reshape(len(raws), len(raws[0]))
-
-
-def _stamps(block: np.ndarray) -> np.ndarray:
-    sec = block[:, 4:8].view('<i4')[:, 0].astype(np.int64)     # views: columns of the rows
-    nsec = block[:, 8:12].view('<u4')[:, 0].astype(np.int64)
-    return sec * 1_000_000_000 + nsec
-
-
-def _f64(block: np.ndarray, off: int, count: int) -> np.ndarray:
-    return block[:, off:off + 8 * count].view('<f8').copy()
+def _rows(raws: RawMessages, layout: wire.Layout, topic: str, what: str) -> np.ndarray:
+    """The messages as (N, L) uint8 rows, each checked to have ``layout``."""
+    if isinstance(raws, np.ndarray):                # already stacked
+        rows = raws
+    elif len(set(map(len, raws))) == 1:
+        rows = np.frombuffer(b''.join(raws), dtype=np.uint8).reshape(len(raws), len(raws[0]))
+    else:
+        rows = None
+    if rows is None or not layout.matches_rows(rows):
+        raise BagError(f'{topic}: messages do not share one layout ({what}); cannot extract '
+                       'arrays')
+    return rows
 
 
 def joint_arrays(raws: RawMessages, topic: str = 'JointState',
                  joints: int | None = None) -> JointArrays:
     """Decode raw JointState CDR messages (see ``RawMessages``) into arrays, vectorised.
 
-    All messages of one recording share one layout (same frame id and joint names), so the
-    fields sit at fixed byte offsets: one pass of NumPy slicing, no per-message decoding.
-    Empty ``velocity`` / ``effort`` give NaN-free (N, 0) arrays; ``joints`` checks the width.
-    Raises :class:`BagError` naming the topic when layouts differ.
+    All messages of one recording share one layout (``wire.read_joint_state`` of the first:
+    same frame id, joint names and array lengths), so the fields sit at fixed byte offsets:
+    one pass of NumPy slicing, no per-message decoding. Empty ``velocity`` / ``effort`` give
+    (N, 0) arrays; ``joints`` checks the width. Raises :class:`BagError` naming the topic when
+    layouts differ.
     """
-    if len(raws) == 0:
-        raise EmptyBagError(f'{topic}: no message')
-    _check_little_endian(raws, topic)
-    block = _stack(raws)
-    first = bytes(raws[0])
-    off = _align(_header_end(first), 4)
-    (count,) = struct.unpack_from('<I', first, 4 + off)
-    off += 4
-    names = []
-    for _ in range(count):
-        off = _align(off, 4)
-        (size,) = struct.unpack_from('<I', first, 4 + off)
-        names.append(bytes(first[4 + off + 4:4 + off + 3 + size]).decode())
-        off += 4 + size
-    if block is None or not (block[:, 4 + 8:4 + off] == block[0, 4 + 8:4 + off]).all():
-        raise BagError(f'{topic}: messages do not share one layout (frame id or joint names '
-                       'change); cannot extract arrays')
-    fields = []
-    for name in ('position', 'velocity', 'effort'):
-        off = _align(off, 4)
-        sizes = block[:, 4 + off:4 + off + 4].view('<u4')[:, 0]
-        size = int(sizes[0])
-        if (sizes != size).any():
-            raise BagError(f'{topic}: {name} length changes between messages')
-        off += 4
-        if size:
-            off = _align(off, 8)
-        fields.append(_f64(block, 4 + off, size))
-        off += 8 * size
+    layout, names, counts = _first_layout(raws, topic, wire.read_joint_state)
+    rows = _rows(raws, layout, topic, 'frame id, joint names or array lengths change')
+    fields = [wire.float64_rows(rows, layout.doubles.get(field, 0), counts[field])
+              for field in wire.JOINT_STATE_FIELDS]
     if joints is not None and fields[0].shape[1] != joints and fields[2].shape[1] != joints:
         raise BagError(f'{topic}: expected {joints} joints, got {len(names)}')
-    return JointArrays(_stamps(block), tuple(names), *fields)
+    return JointArrays(wire.stamps_ns(rows), names, *fields)
 
 
-def _stamped_pair(raws: RawMessages, topic: str, second: int):
-    """Stamps (N,) [ns] and the two float64 vectors (N, 3), (N, `second`) that follow the
-    header of a raw Stamped CDR message (PoseStamped: position, quaternion; WrenchStamped:
-    force, torque), vectorised (see ``joint_arrays``)."""
-    if len(raws) == 0:
-        raise EmptyBagError(f'{topic}: no message')
-    _check_little_endian(raws, topic)
-    block = _stack(raws)
-    end = _header_end(bytes(raws[0]))
-    if block is None or not (block[:, 4 + 8:4 + end] == block[0, 4 + 8:4 + end]).all():
-        raise BagError(f'{topic}: messages do not share one layout (frame id changes)')
-    off = 4 + _align(end, 8)
-    return _stamps(block), _f64(block, off, 3), _f64(block, off + 24, second)
+def _stamped_pair(raws: RawMessages, topic: str, field: str, second: int):
+    """Stamps (N,) [ns] and the two float64 vectors (N, 3), (N, ``second``) that follow the
+    header of a raw stamped CDR message (``wire.stamped``; PoseStamped: position, quaternion;
+    WrenchStamped: force, torque), vectorised (see ``joint_arrays``)."""
+    layout = _first_layout(raws, topic, lambda raw: wire.read_stamped(raw, field, 3 + second))
+    rows = _rows(raws, layout, topic, 'the frame id changes')
+    offset = layout.doubles[field]
+    return (wire.stamps_ns(rows), wire.float64_rows(rows, offset, 3),
+            wire.float64_rows(rows, offset + 24, second))
 
 
 def pose_arrays(raws: RawMessages, topic: str = 'PoseStamped') -> PoseArrays:
     """Decode raw PoseStamped CDR messages into arrays, vectorised (see ``joint_arrays``)."""
-    return PoseArrays(*_stamped_pair(raws, topic, 4))
+    return PoseArrays(*_stamped_pair(raws, topic, 'pose', 4))
 
 
 def wrench_arrays(raws: RawMessages, topic: str = 'WrenchStamped') -> dict:
     """Raw WrenchStamped messages -> {'t': (N,) [s], 'force': (N, 3) [N], 'torque': (N, 3)}."""
-    stamps, force, torque = _stamped_pair(raws, topic, 3)
+    stamps, force, torque = _stamped_pair(raws, topic, 'wrench', 3)
     return {'t': stamps * 1e-9, 'force': force, 'torque': torque}
 
 

@@ -2,7 +2,8 @@
 
 Each group is a ``run() -> dict[str, float]`` function in the package that owns the code it
 measures, or in this one when it needs the simulated cell (``bench_collision``: the
-cdpr_collision core figures plus the physics suite; ``bench_loss``); this module only
+cdpr_collision core figures plus the physics suite; ``bench_loss``) or the bag reader too
+(``bench_codecs``); this module only
 dispatches, prints and writes. Figures are measurements, never asserts: see the README for
 the figures and the command that produced them.
 """
@@ -25,6 +26,7 @@ GROUPS = {
     'graph': 'cdpr_bringup.bench_graph',
     'floor': 'cdpr_bringup.bench_floor',
     'safety': 'cdpr_bringup.bench_safety',
+    'codecs': 'cdpr_bringup.bench_codecs',
 }
 
 

@@ -59,7 +59,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cdpr_msgs_py import names
+from cdpr_msgs_py import names, wire
 from cdpr_msgs_py.qos import qos_for
 from cdpr_msgs_py.start_gate import (
     GATE_POLL_S, ReadyAnnouncer, ReadyListener, WriterGate, parse_expected_ready,
@@ -88,7 +88,6 @@ TICK_TIMEOUT_S = 0.05
 ANSWERED_AFTER_THE_END = frozenset({names.MANAGEMENT_COMMAND, names.COLLISION_RESIDUALS})
 #: wall s the counting recorder waits, after the stop, for what reliable writers resend
 REPAIR_WAIT_S = 6.0
-_STAMP = struct.Struct('<iI')
 _ROS_KEYS = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
 _RESIDUAL_STAMP = struct.Struct('<2d')
 
@@ -116,7 +115,7 @@ def payloads() -> dict[str, StampedPayload]:
     """Per-tick topic -> payload, encoded with the encoders (layouts, frames, fields) the nodes
     use, constant arrays."""
     from cdpr_msgs_py import convert
-    from cdpr_msgs_py.residuals import Residuals
+    from cdpr_msgs_py.residuals import ResidualsCdr
 
     ones8, zeros3 = np.ones(8), np.zeros(3)
     joint = {
@@ -135,14 +134,13 @@ def payloads() -> dict[str, StampedPayload]:
         names.DESIRED_TWIST: convert.TwistStampedCdr().encode(0, np.zeros(6)),
         names.SIM_CONTACT: convert.WrenchStampedCdr().encode(0, zeros3, zeros3),
     }
-    built = {topic: StampedPayload(raw, 4, _STAMP) for topic, raw in joint.items()}
+    built = {topic: StampedPayload(raw, wire.BODY, wire.STAMP) for topic, raw in joint.items()}
     zeros8 = np.zeros(8)
-    template = Residuals(0, zeros8, zeros8, zeros3).to_msg()
-    encoder = convert.Float64MultiArrayCdr(template)
-    marker_ns = 1234 * 1_000_000_000 + 5678
-    marked = encoder.encode(Residuals(marker_ns, zeros8, zeros8, zeros3).to_msg().data)
+    residuals = ResidualsCdr()
+    marked = residuals.encode(1234 * 1_000_000_000 + 5678, zeros8, zeros8, zeros3)
     offset = marked.index(_RESIDUAL_STAMP.pack(1234.0, 5678.0))
-    built[names.COLLISION_RESIDUALS] = _ResidualsPayload(encoder.encode(template.data), offset)
+    built[names.COLLISION_RESIDUALS] = _ResidualsPayload(
+        residuals.encode(0, zeros8, zeros8, zeros3), offset)
     return built
 
 

@@ -151,6 +151,54 @@ def test_stacked_messages_of_mixed_layouts_are_refused():
         bag_io.joint_arrays(_stacked(raws), topic='/cdpr/cables/measured')
 
 
+@pytest.mark.parametrize('frame', ['', 'w', 'abc', 'world', 'platform'])
+def test_arrays_of_any_frame_id_ignore_the_padding_bytes(frame):
+    """Odd-length frame ids (every alignment case), padding bytes that differ from message to
+    message (a serialiser leaves them undefined): the arrays are the type store's values."""
+    from cdpr_msgs_py import wire
+    store = bag_io.typestore()
+    joints = [bytearray(bag_io.serialize(joint_state(store, k, frame), JOINT_STATE, store))
+              for k in range(6)]
+    poses = []
+    for k in range(6):
+        msg = pose(store, k)
+        msg.header.frame_id = frame
+        poses.append(bytearray(bag_io.serialize(msg, POSE, store)))
+    for raws, (layout, *_) in ((joints, wire.read_joint_state(bytes(joints[0]))),
+                               (poses, (wire.read_stamped(bytes(poses[0]), 'pose', 7),))):
+        fields = set()
+        for a, b, _ in layout.constant:
+            fields |= set(range(a, b))
+        for offset in layout.doubles.values():
+            fields |= set(range(offset, layout.end))
+        for k, raw in enumerate(raws):
+            for index in set(range(wire.STAMP_END, layout.end)) - fields:
+                raw[index] = 0x11 * (k + 1)
+    decoded = bag_io.joint_arrays([bytes(r) for r in joints], joints=8)
+    for k, raw in enumerate(joints):
+        msg = store.deserialize_cdr(bytes(raw), JOINT_STATE)
+        assert decoded.names == tuple(msg.name) == tuple(NAMES)
+        for field in ('position', 'velocity', 'effort'):
+            np.testing.assert_array_equal(getattr(decoded, field)[k], getattr(msg, field))
+        assert decoded.stamps_ns[k] == msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+    decoded = bag_io.pose_arrays([bytes(r) for r in poses])
+    for k, raw in enumerate(poses):
+        msg = store.deserialize_cdr(bytes(raw), POSE).pose
+        np.testing.assert_array_equal(decoded.position[k], [msg.position.x, 2.0, 3.0])
+        np.testing.assert_array_equal(decoded.quaternion[k], [0.0, 0.0, 0.6, 0.8])
+
+
+def test_arrays_refuse_big_endian_and_cut_messages():
+    store = bag_io.typestore()
+    raw = bag_io.serialize(joint_state(store, 0), JOINT_STATE, store)
+    with pytest.raises(bag_io.BagFormatError, match='little-endian'):
+        bag_io.joint_arrays([b'\x00\x00' + raw[2:]], topic='/x')
+    with pytest.raises(bag_io.BagFormatError, match='^/x: '):
+        bag_io.joint_arrays([raw[:40]], topic='/x')
+    with pytest.raises(bag_io.BagError, match='one layout'):
+        bag_io.joint_arrays([raw, raw[:-8]], topic='/x')
+
+
 def test_directory_without_metadata_is_read_from_storage(tmp_path):
     bag = write_bag(tmp_path / 'bag', 20)
     (bag / 'metadata.yaml').unlink()

@@ -16,8 +16,6 @@ it resumes the management of the collided cable from the command the state carri
 stamps jumping back (a looped replay) reset the core and the pairing (`cdpr_msgs_py.time_jump`).
 """
 
-import struct
-
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
@@ -44,8 +42,6 @@ from cdpr_msgs_py.residuals import ResidualsCdr
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
 
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S
-NS_PER_S_INT = 1_000_000_000
-_STAMP, _STAMP_OFFSET = struct.Struct('<iI'), 4     # header.stamp (sec, nanosec) in the CDR
 _ARBITER = ArbiterParams()   # the core defaults
 PARAMS = (
     ParameterSpec('robot_file', 'craft', 'robot YAML: a name in cdpr_bringup/config or a path',
@@ -142,8 +138,6 @@ class ArbiterNode(Node):
         self._measured_cdr = JointStateCdr(names.CABLE_NAMES)
         self._pose_cdr = PoseStampedCdr()
         self._command_cdr = ManagementCommandCdr()
-        self._last_command = None       # the last command encoded, and its bytes
-        self._last_command_raw = bytearray()
         sensor_qos = qos.sensor_stream(values['sensor_qos'], values['latest_only'])
         self.create_subscription(JointState, names.CABLES_MEASURED, self._on_measured,
                                  sensor_qos, raw=True)
@@ -230,24 +224,9 @@ class ArbiterNode(Node):
                 stamp / NS_PER_S, residuals, measured['effort'], measured['position'],
                 *samples['pose'], stamp_ns=stamp, tau_d=measured['effort'] - residuals.dtau)
             self._events.write(events)      # before the command: a command seen is on record
-            self._command_pub.publish(self._encode(command))
+            self._command_pub.publish(self._command_cdr.encode(command))
             self.commands_sent += 1
             self._publish_managed(stamp)
-
-    def _encode(self, command) -> bytes:
-        """The serialised command. While idle the core answers every tick with the same
-        (read-only) nominal arrays: then only the stamp of the last bytes is rewritten (CDR:
-        header.stamp at bytes 4..12, as convert.raw_stamp_ns reads it), ~6 us less a tick."""
-        last = self._last_command
-        if last is not None and command.delta_q is last.delta_q \
-                and command.feedback_factor is last.feedback_factor \
-                and command.tau_max is last.tau_max:
-            _STAMP.pack_into(self._last_command_raw, _STAMP_OFFSET,
-                             *divmod(command.stamp_ns, NS_PER_S_INT))
-            return bytes(self._last_command_raw)
-        raw = self._command_cdr.encode(command)
-        self._last_command, self._last_command_raw = command, bytearray(raw)
-        return raw
 
     def _publish_managed(self, stamp_ns: int) -> None:
         """Latch the managed cables when they changed (nothing to compare while idle)."""

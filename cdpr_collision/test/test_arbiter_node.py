@@ -121,22 +121,21 @@ def test_bad_residuals_are_refused(graph, spin):
 
 
 def test_commands_are_encoded_as_the_codec_does_idle_or_not(graph, robot):
-    """The idle fast path (the stamp rewritten in the last bytes) against the plain codec."""
+    """The idle fast path (the stamp rewritten in the last bytes) against a fresh codec."""
     arbiter = graph[0]
     idle = Residuals(0, np.zeros(8), np.zeros(8), np.zeros(3))
     managing = Residuals(0, np.zeros(8), np.zeros(8), np.zeros(3), int(Phase.MANAGING), 8,
                          int(Severity.SEVERE))
     pose = robot.initial_position, rotation_rpy(robot.initial_rpy)
     tension, length = np.full(8, 40.0), np.full(8, 2.0)
-    codec = ManagementCommandCdr()
     seen = []
     for k, verdict in enumerate([idle] * 3 + [managing] * 3 + [idle] * 2, start=1):
         if k == 7:
             arbiter._core.reset()               # nominal again after managed commands
         command, _ = arbiter._core.step(k * 1e-3, verdict, tension, length, *pose,
                                         stamp_ns=k * MS + 999)
-        seen.append(arbiter._encode(command))
-        assert seen[-1] == codec.encode(command)
+        seen.append(arbiter._command_cdr.encode(command))
+        assert seen[-1] == ManagementCommandCdr().encode(command)
     assert len(set(seen)) == len(seen)          # every stamp its own bytes
 
 

@@ -10,17 +10,15 @@ twists are ``[p_dot (3) [m/s], omega (3) [rad/s]]``.
 import array
 import math
 import operator
-import struct
-import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-NS_PER_S = 1_000_000_000
-JOINT_STATE_FIELDS = ('position', 'velocity', 'effort')
+from cdpr_msgs_py import wire
+from cdpr_msgs_py.wire import JOINT_STATE_FIELDS, NS_PER_S
 #: largest accepted deviation of a quaternion's norm from 1
 QUATERNION_NORM_TOLERANCE = 1e-3
 #: largest accepted entry of |R^T R - I| for a rotation matrix
@@ -132,12 +130,11 @@ def stamp_to_ns(stamp) -> int:
 
 
 def raw_stamp_ns(raw: bytes) -> int:
-    """header.stamp [ns] of a serialised stamped message, read without decoding the rest (CDR:
-    a 4-byte encapsulation header, then the Header's int32 sec and uint32 nanosec)."""
-    if len(raw) < 12:
-        raise WrongLengthError('header.stamp',
-                               f'header.stamp: expected at least 12 bytes, got {len(raw)}')
-    sec, nanosec = struct.unpack_from('<iI' if raw[1] & 1 else '>iI', raw, 4)
+    """header.stamp [ns] of a serialised stamped message, read without decoding the rest."""
+    if len(raw) < wire.STAMP_END:
+        raise WrongLengthError('header.stamp', f'header.stamp: expected at least '
+                                               f'{wire.STAMP_END} bytes, got {len(raw)}')
+    sec, nanosec = wire.read_stamp(raw)
     if nanosec >= NS_PER_S:
         raise OutOfRangeError('header.stamp.nanosec',
                               f'header.stamp.nanosec: expected < 1e9, got {nanosec}')
@@ -146,7 +143,7 @@ def raw_stamp_ns(raw: bytes) -> int:
 
 def ns_to_stamp(ns: int, msg_stamp=None) -> Time:
     """Write integer nanoseconds into ``msg_stamp`` (a new Time if None) and return it."""
-    sec, nanosec = _split_stamp(ns)
+    sec, nanosec = split_stamp(ns)
     stamp = Time() if msg_stamp is None else msg_stamp
     stamp.sec = sec
     stamp.nanosec = nanosec
@@ -227,47 +224,25 @@ def arrays_to_joint_state(stamp_ns: int, names, position=None, velocity=None, ef
 
 # --- JointState as serialised CDR (the 1 kHz streams: no message object per tick) ---
 
-_STAMP = struct.Struct('<iI')
-_STAMP_OFFSET = 4           # after the 4-byte CDR encapsulation header
-#: first byte after the header stamp of a serialised stamped message
-STAMP_END = _STAMP_OFFSET + _STAMP.size
-
-_MARKERS = {field: 1e300 * (index + 1) for index, field in enumerate(JOINT_STATE_FIELDS)}
-
-
 class JointStateCdr:
-    """The fixed CDR layout of a JointState with ``names`` and the ``fields`` filled (n each).
+    """Serialised JointState with ``names`` and the ``fields`` filled (n each) <-> arrays.
 
-    The layout (frame_id '', the other fields empty) is walked here and checked against
-    rclpy's own serialiser at construction (whose total size, trailing padding included, the
-    encoded messages keep). :meth:`encode` writes a stamp and arrays into it
-    (alignment padding zeroed); :meth:`decode` reads a message in this layout with one slice
-    comparison per constant run (padding, whose bytes a serialiser may leave undefined, is
-    skipped) and ``numpy.frombuffer`` per field, and falls back to ``deserialize_message`` +
-    :func:`joint_state_to_arrays` for any other layout (names reordered, other lengths or
-    frame_id), so every message is validated exactly as there.
+    The layout (frame_id '', the other fields empty) is ``wire.joint_state``'s.
+    :meth:`encode` writes a stamp and arrays into it (alignment padding zeroed);
+    :meth:`decode` reads a message in this layout with one slice comparison per constant run
+    (padding, whose bytes a serialiser may leave undefined, is skipped) and one strided read
+    of the doubles, and falls back to ``deserialize_message`` + :func:`joint_state_to_arrays`
+    for any other layout (names reordered, other lengths or frame_id), so every message is
+    validated exactly as there.
     """
 
     def __init__(self, names, fields=JOINT_STATE_FIELDS):
         self.names = tuple(names)
         self.fields = tuple(fields)
         count = len(self.names)
-        template = JointState(name=list(self.names))
-        for field in self.fields:
-            setattr(template, field, [_MARKERS[field]] * count)
-        serialised = serialize_message(template)
-        constant, self._offsets, size = _joint_state_layout(self.names, self.fields)
-        for field, offset in self._offsets.items():
-            marker = struct.pack(f'<{count}d', *[_MARKERS[field]] * count)
-            if serialised[offset:offset + 8 * count] != marker or size > len(serialised):
-                raise RuntimeError('JointState CDR layout differs from the serialiser\'s')
-        self._end = size                 # the serialiser may add trailing padding after it
-        size = len(serialised)
-        self._constant = [(a, b, serialised[a:b]) for a, b in constant]
-        self._buffer = bytearray(size)
-        self._buffer[:_STAMP_OFFSET] = serialised[:_STAMP_OFFSET]
-        for a, b, run in self._constant:
-            self._buffer[a:b] = run
+        self._layout = wire.joint_state(self.names, dict.fromkeys(self.fields, count))
+        self._offsets = self._layout.doubles
+        self._buffer = bytearray(self._layout.template)
         self._views = {field: np.frombuffer(self._buffer, np.float64, count, offset)
                        for field, offset in self._offsets.items()}
         self._count = count
@@ -306,9 +281,9 @@ class JointStateCdr:
 
         Raises like :func:`arrays_to_joint_state` (a field of the layout missing: KeyError).
         """
-        sec, nanosec = _split_stamp(stamp_ns)
+        sec, nanosec = split_stamp(stamp_ns)
         buffer = self._buffer
-        _STAMP.pack_into(buffer, _STAMP_OFFSET, sec, nanosec)
+        wire.STAMP.pack_into(buffer, wire.BODY, sec, nanosec)
         views, shape = self._views, (self._count,)
         written = self._written
         if written is not None:
@@ -337,8 +312,8 @@ class JointStateCdr:
         """
         fields = self.fields if fields is None else tuple(fields)
         plan = self._plan(fields)
-        if plan is not None and len(raw) >= self._end and self._constant_runs_match(raw):
-            sec, nanosec = _STAMP.unpack_from(raw, _STAMP_OFFSET)
+        if plan is not None and self._layout.matches(raw):
+            sec, nanosec = wire.STAMP.unpack_from(raw, wire.BODY)
             # One strided read of all the fields (equally spaced: n doubles, then the next
             # field's count and its alignment padding), one copy, one finiteness sum; each
             # field a row of the copy. Non-finite (or a sum that overflows): the converter
@@ -350,55 +325,34 @@ class JointStateCdr:
         msg = deserialize_raw(raw, JointState)
         return stamp_to_ns(msg.header.stamp), joint_state_to_arrays(msg, self.names, fields)
 
-    def _constant_runs_match(self, raw) -> bool:
-        for a, b, constant in self._constant:
-            if raw[a:b] != constant:
-                return False
-        return True
-
 
 class StampedDoublesCdr:
-    """The CDR layout of a stamped message whose body is ``count`` float64 and nothing else.
+    """Serialised stamped message whose body is ``count`` float64 keyed ``field``
+    (``wire.stamped``), with a fixed ``frame_id``.
 
-    PoseStamped (7: position x y z, orientation x y z w), TwistStamped (6: linear, angular),
-    WrenchStamped (6: force, torque) with a fixed ``frame_id``. :meth:`encode_values` /
-    :meth:`decode_values` move the stamp and the doubles; a message of any other layout
-    (another frame_id) is deserialised instead, so nothing is ever misread.
+    :meth:`encode_values` / :meth:`decode_values` move the stamp and the doubles; a message of
+    any other layout (another frame_id) is deserialised instead, so nothing is ever misread.
     """
 
-    def __init__(self, msg_type, count: int, frame_id: str = 'world'):
+    def __init__(self, msg_type, field: str, count: int, frame_id: str = 'world'):
         self.msg_type = msg_type
         self.frame_id = frame_id
-        template = msg_type()
-        template.header.frame_id = frame_id
-        serialised = serialize_message(template)
-        text = frame_id.encode() + b'\0'
-        start = _STAMP_OFFSET + _STAMP.size
-        body = 8 + 4 + len(text)
-        body += -body % 8
-        self._run = (start, start + 4 + len(text), serialised[start:start + 4 + len(text)])
-        self._offset = body + _STAMP_OFFSET
-        self._end = self._offset + 8 * count
-        if len(serialised) < self._end or serialised[start + 4:start + 4 + len(text)] != text:
-            raise RuntimeError(f'{msg_type.__name__} CDR layout differs from the serialiser\'s')
-        # Alignment padding zeroed (the serialiser leaves it undefined): the same bytes each run.
-        self._buffer = bytearray(len(serialised))
-        self._buffer[:self._run[1]] = serialised[:self._run[1]]
-        self._buffer[self._offset:] = serialised[self._offset:]
+        self._layout = wire.stamped(field, count, frame_id)
+        self._offset = self._layout.doubles[field]
+        self._buffer = bytearray(self._layout.template)
         self._view = np.frombuffer(self._buffer, np.float64, count, self._offset)
         self._count = count
 
     def encode_values(self, stamp_ns: int, values) -> bytes:
         """Serialised message of ``stamp_ns`` and ``count`` doubles (checked by the caller)."""
-        _STAMP.pack_into(self._buffer, _STAMP_OFFSET, *_split_stamp(stamp_ns))
+        wire.STAMP.pack_into(self._buffer, wire.BODY, *split_stamp(stamp_ns))
         self._view[:] = values
         return bytes(self._buffer)
 
     def decode_values(self, raw: bytes):
         """Return (stamp_ns, (count,) doubles) in this layout, or (None, message) otherwise."""
-        a, b, run = self._run
-        if len(raw) >= self._end and raw[a:b] == run:
-            sec, nanosec = _STAMP.unpack_from(raw, _STAMP_OFFSET)
+        if self._layout.matches(raw):
+            sec, nanosec = wire.STAMP.unpack_from(raw, wire.BODY)
             if nanosec < NS_PER_S:
                 return sec * NS_PER_S + nanosec, np.frombuffer(raw, np.float64, self._count,
                                                                self._offset)
@@ -409,7 +363,7 @@ class PoseStampedCdr(StampedDoublesCdr):
     """Serialised PoseStamped <-> (stamp_ns, p (3,) [m], R (3, 3)), validated as the others."""
 
     def __init__(self, frame_id: str = 'world'):
-        super().__init__(PoseStamped, 7, frame_id)
+        super().__init__(PoseStamped, 'pose', 7, frame_id)
 
     def encode(self, stamp_ns: int, p, R) -> bytes:
         """Like :func:`arrays_to_pose`, as bytes."""
@@ -432,7 +386,7 @@ class TwistStampedCdr(StampedDoublesCdr):
     """Serialised TwistStamped of v (6,) = [p_dot [m/s], omega [rad/s]] (encode only)."""
 
     def __init__(self, frame_id: str = 'world'):
-        super().__init__(TwistStamped, 6, frame_id)
+        super().__init__(TwistStamped, 'twist', 6, frame_id)
 
     def encode(self, stamp_ns: int, v) -> bytes:
         """Like :func:`array_to_twist`, as bytes."""
@@ -443,7 +397,7 @@ class WrenchStampedCdr(StampedDoublesCdr):
     """Serialised WrenchStamped of force (3,) [N] and torque (3,) [N m] (encode only)."""
 
     def __init__(self, frame_id: str = 'world'):
-        super().__init__(WrenchStamped, 6, frame_id)
+        super().__init__(WrenchStamped, 'wrench', 6, frame_id)
 
     def encode(self, stamp_ns: int, force, torque) -> bytes:
         """Like :func:`arrays_to_wrench`, as bytes."""
@@ -455,118 +409,15 @@ class PointStampedCdr(StampedDoublesCdr):
     """Serialised PointStamped of p (3,) [m] (encode only)."""
 
     def __init__(self, frame_id: str = 'world'):
-        super().__init__(PointStamped, 3, frame_id)
+        super().__init__(PointStamped, 'point', 3, frame_id)
 
     def encode(self, stamp_ns: int, p) -> bytes:
         """Like :func:`array_to_point`, as bytes."""
         return self.encode_values(stamp_ns, checked_vector(p, 'p', 3))
 
 
-class Float64MultiArrayCdr:
-    """The CDR layout of a Float64MultiArray with a fixed layout and ``len(template.data)`` data.
-
-    :meth:`encode` writes the data into the template's bytes; :meth:`decode` fills (and
-    returns) one reused message with the data of a message in this layout, else returns the
-    deserialised message, for the caller's own validation either way (e.g.
-    ``Residuals.from_msg``).
-    """
-
-    def __init__(self, template):
-        from std_msgs.msg import Float64MultiArray
-        self.msg_type = Float64MultiArray
-        count = len(template.data)
-        runs, offset, end = _multi_array_layout(template.layout, count)
-        serialised = serialize_message(template)
-        if len(serialised) < end:
-            raise RuntimeError('Float64MultiArray CDR layout differs from the serialiser\'s')
-        self._constant = [(a, b, serialised[a:b]) for a, b in runs]
-        self._offset, self._end, self._count = offset, end, count
-        # Alignment padding zeroed (the serialiser leaves it undefined): the same bytes each run.
-        self._buffer = bytearray(len(serialised))
-        self._buffer[:_STAMP_OFFSET] = serialised[:_STAMP_OFFSET]
-        for a, b, run in self._constant:
-            self._buffer[a:b] = run
-        self._buffer[offset:] = serialised[offset:]
-        self._view = np.frombuffer(self._buffer, np.float64, count, offset)
-        self._message = Float64MultiArray()
-        self._message.layout = deserialize_message(serialised, Float64MultiArray).layout
-
-    def encode(self, data) -> bytes:
-        """Serialised message of this layout with ``data`` (checked by the caller)."""
-        self._view[:] = data
-        return bytes(self._buffer)
-
-    def decode(self, raw: bytes):
-        """Return a message with the data of ``raw`` (the reused one when the layout matches)."""
-        if len(raw) >= self._end and all(raw[a:b] == run for a, b, run in self._constant):
-            data = array.array('d')
-            data.frombytes(raw[self._offset:self._end])
-            self._message.data = data
-            return self._message
-        return deserialize_raw(raw, self.msg_type)
-
-
-def _multi_array_layout(layout, count: int) -> tuple[list, int, int]:
-    """Walk the CDR of a Float64MultiArray: (constant byte runs, offset of the data, end)."""
-    runs = []
-    position = 0
-
-    def constant(length: int, alignment: int = 4) -> None:
-        nonlocal position
-        position += -position % alignment
-        start = position + _STAMP_OFFSET
-        position += length
-        if runs and runs[-1][1] == start:
-            runs[-1] = (runs[-1][0], start + length)
-        else:
-            runs.append((start, start + length))
-
-    constant(4)                                     # dim: count
-    for dim in layout.dim:
-        constant(4 + len(dim.label.encode()) + 1)   # label
-        constant(8)                                 # size, stride
-    constant(4)                                     # data_offset
-    constant(4)                                     # data: count
-    position += -position % 8
-    offset = position + _STAMP_OFFSET
-    return runs, offset, offset + 8 * count
-
-
-def _joint_state_layout(names, fields) -> tuple[list, dict, int]:
-    """Walk the CDR of a JointState: (constant byte runs, {field: offset of its doubles}, size).
-
-    Offsets count from the start of the serialised message (4-byte encapsulation header
-    first; alignment is relative to the end of that header).
-    """
-    runs, offsets = [], {}
-    position = 8                                    # header.stamp: sec, nanosec
-
-    def take(length: int, alignment: int = 4) -> int:
-        nonlocal position
-        position += -position % alignment
-        start = position
-        position += length
-        return start
-
-    def constant(length: int) -> None:
-        start = take(length) + _STAMP_OFFSET
-        if runs and runs[-1][1] == start:
-            runs[-1] = (runs[-1][0], start + length)
-        else:
-            runs.append((start, start + length))
-
-    constant(4 + 1)                                 # frame_id: length 1, '\0'
-    constant(4)                                     # name: count
-    for name in names:
-        constant(4 + len(name.encode()) + 1)
-    for field in JOINT_STATE_FIELDS:
-        constant(4)                                 # the field's count
-        if field in fields:
-            offsets[field] = take(8 * len(names), 8) + _STAMP_OFFSET
-    return runs, offsets, position + _STAMP_OFFSET
-
-
-def _split_stamp(ns: int) -> tuple[int, int]:
+def split_stamp(ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of integer nanoseconds ``ns``; OutOfRangeError when sec is not int32."""
     try:
         ns = operator.index(ns)
     except TypeError:
@@ -729,56 +580,3 @@ def array_to_point(stamp_ns: int, p, frame_id: str = 'world',
     msg.header.frame_id = frame_id
     _set_xyz(msg.point, values)
     return msg
-
-
-# --- benchmark ---
-
-def _round_trip_us(round_trip, iterations: int) -> float:
-    start = time.perf_counter_ns()
-    for _ in range(iterations):
-        round_trip()
-    return (time.perf_counter_ns() - start) / iterations / 1000.0
-
-
-def benchmark_converters(iterations: int = 2000) -> dict:
-    """Return the mean round-trip time [us] of each converter (array -> message -> array)."""
-    names = tuple(f'cable_{number}' for number in range(1, 9))
-    values = np.linspace(0.5, 4.0, 8)
-    joint_state = JointState()
-    shuffled = JointState(name=list(reversed(names)), position=values.tolist(),
-                          velocity=values.tolist(), effort=values.tolist())
-    pose, twist, wrench = PoseStamped(), TwistStamped(), WrenchStamped()
-    rotation = quaternion_to_matrix(0.1, -0.2, 0.3, 0.927)
-    p, v = np.array([0.1, 0.2, 0.3]), np.arange(6.0)
-
-    def joint_state_round_trip():
-        arrays_to_joint_state(1, names, values, values, values, msg=joint_state)
-        joint_state_to_arrays(joint_state, names)
-
-    def pose_round_trip():
-        arrays_to_pose(1, p, rotation, msg=pose)
-        pose_to_arrays(pose)
-
-    def twist_round_trip():
-        array_to_twist(1, v, msg=twist)
-        twist_to_array(twist)
-
-    def wrench_round_trip():
-        arrays_to_wrench(1, p, p, msg=wrench)
-        wrench_to_arrays(wrench)
-
-    layout = JointStateCdr(names)
-    raw = layout.encode(1, position=values, velocity=values, effort=values)
-
-    return {
-        'joint_state_round_trip_us': _round_trip_us(joint_state_round_trip, iterations),
-        'joint_state_cdr_encode_us': _round_trip_us(
-            lambda: layout.encode(1, position=values, velocity=values, effort=values),
-            iterations),
-        'joint_state_cdr_decode_us': _round_trip_us(lambda: layout.decode(raw), iterations),
-        'joint_state_reordered_read_us': _round_trip_us(
-            lambda: joint_state_to_arrays(shuffled, names), iterations),
-        'pose_round_trip_us': _round_trip_us(pose_round_trip, iterations),
-        'twist_round_trip_us': _round_trip_us(twist_round_trip, iterations),
-        'wrench_round_trip_us': _round_trip_us(wrench_round_trip, iterations),
-    }

@@ -11,9 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from cdpr_msgs_py import wire
 from cdpr_msgs_py.convert import (
-    STAMP_END, JointStateCdr, OutOfRangeError, checked_vector, arrays_to_joint_state,
-    joint_state_to_arrays, raw_stamp_ns, stamp_to_ns)
+    JointStateCdr, OutOfRangeError, checked_vector, arrays_to_joint_state,
+    joint_state_to_arrays, raw_stamp_ns, split_stamp, stamp_to_ns)
 from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
 
 
@@ -137,26 +138,37 @@ class ManagementCommandCdr:
     """Serialised management JointState <-> :class:`ManagementCommand` (the nodes' raw
     subscriptions and publisher), validated as :meth:`ManagementCommand.from_msg`.
 
-    The arbiter sends the same command tick after tick, restamped: a message whose bytes after
-    the stamp equal the last decoded one's gives that command's (read-only) arrays again, with
-    its own stamp, without decoding or checking them again.
+    The arbiter sends the same command tick after tick, restamped: a command with the
+    (read-only) arrays of the last one encoded only has the stamp of those bytes rewritten,
+    and a message whose bytes after the stamp equal the last decoded one's gives that
+    command's arrays again, with its own stamp, without decoding or checking them again.
     """
 
     def __init__(self):
         self._cdr = JointStateCdr(CABLE_NAMES)
         self._last_body: tuple[bytes, bytes] | None = None
         self._last: ManagementCommand | None = None
+        self._sent: ManagementCommand | None = None
+        self._sent_raw = bytearray()
 
     def encode(self, command: ManagementCommand) -> bytes:
         """The serialised JointState of ``command``."""
-        return self._cdr.encode(command.stamp_ns, position=command.delta_q,
-                                velocity=command.feedback_factor, effort=command.tau_max)
+        sent = self._sent
+        if sent is not None and command.delta_q is sent.delta_q \
+                and command.feedback_factor is sent.feedback_factor \
+                and command.tau_max is sent.tau_max:
+            wire.STAMP.pack_into(self._sent_raw, wire.BODY, *split_stamp(command.stamp_ns))
+            return bytes(self._sent_raw)
+        raw = self._cdr.encode(command.stamp_ns, position=command.delta_q,
+                               velocity=command.feedback_factor, effort=command.tau_max)
+        self._sent, self._sent_raw = command, bytearray(raw)
+        return raw
 
     def decode(self, raw: bytes) -> ManagementCommand:
         """The command of a serialised JointState; raises a MessageError subclass naming the
         field of a malformed one."""
         # the encapsulation header (byte order) and everything after the stamp
-        body = (raw[:STAMP_END - 8], raw[STAMP_END:])
+        body = (raw[:wire.BODY], raw[wire.STAMP_END:])
         if body == self._last_body:
             return self._last.with_stamp(raw_stamp_ns(raw))
         command = ManagementCommand._from_arrays(*self._cdr.decode(raw))

@@ -13,13 +13,12 @@ and to the fields, with the same checks and errors as :class:`Residuals` and ``f
 import array
 import itertools
 import math
-import struct
 from dataclasses import dataclass
 
 import numpy as np
-from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from cdpr_msgs_py import wire
 from cdpr_msgs_py.collision_state import Phase, Severity, check_cable, check_strategy
 from cdpr_msgs_py.convert import (
     NS_PER_S, LayoutError, NonFiniteError, OutOfRangeError, WrongLengthError, checked_vector,
@@ -145,24 +144,19 @@ class ResidualsCdr:
     """Serialised residuals (the fixed layout) <-> fields, without a message per tick.
 
     :meth:`encode` gives the bytes of ``Residuals(...).to_msg()`` and raises as the
-    constructor does; :meth:`decode` gives ``Residuals.from_msg`` of the message. The data are
-    the last DATA_LENGTH doubles of the CDR; a message whose bytes before them are those
-    :meth:`encode` writes (the layout, padding zeroed) is read at that offset, any other
-    (another serialiser's padding, a bad layout) is deserialised and checked by ``from_msg``,
-    so it is refused as there. About 30 us per tick less than a Residuals and a
-    Float64MultiArray on both sides.
+    constructor does; :meth:`decode` gives ``Residuals.from_msg`` of the message. The layout is
+    ``wire.float64_multi_array``'s, the data its last DATA_LENGTH doubles; a message whose
+    bytes before them are those :meth:`encode` writes (the layout, padding zeroed) is read at
+    that offset, any other (another serialiser's padding, a bad layout) is deserialised and
+    checked by ``from_msg``, so it is refused as there.
     """
 
     def __init__(self):
-        prefix = _layout_prefix()
-        probe = Residuals(0, np.zeros(N_CABLES), np.zeros(N_CABLES), np.zeros(3),
-                          cable=N_CABLES).to_msg()
-        serialised = prefix + np.asarray(probe.data).tobytes()
-        if len(serialised) != len(serialize_message(probe)) or Residuals.from_msg(
-                deserialize_message(serialised, Float64MultiArray)).cable != N_CABLES:
-            raise RuntimeError("Float64MultiArray CDR layout differs from the serialiser's")
-        self._prefix, self._offset = prefix, len(prefix)
-        self._buffer = bytearray(serialised)
+        layout = wire.float64_multi_array([(label, size, size) for label, size in LAYOUT],
+                                          DATA_LENGTH)
+        self._offset = layout.doubles['data']
+        self._prefix = layout.template[:self._offset]
+        self._buffer = bytearray(layout.template)
         self._data = np.frombuffer(self._buffer, np.float64, DATA_LENGTH, self._offset)
 
     def encode(self, stamp_ns: int, dtau, g, f_eq, phase_code: int = int(Phase.IDLE),
@@ -195,25 +189,6 @@ class ResidualsCdr:
         if len(raw) == len(self._buffer) and raw[:offset] == self._prefix:
             return Residuals._from_data(np.frombuffer(raw, np.float64, DATA_LENGTH, offset).copy())
         return Residuals.from_msg(deserialize_raw(raw, Float64MultiArray))
-
-
-def _layout_prefix() -> bytes:
-    """The CDR (little endian) of a residuals message up to its data: the layout and the data
-    count, padding zeroed (rclpy's serialiser leaves its padding bytes undefined)."""
-    out = bytearray(b'\x00\x01\x00\x00')     # encapsulation header: plain CDR, little endian
-
-    def pad(alignment: int) -> None:        # alignment counts from after that header
-        out.extend(bytes(-(len(out) - 4) % alignment))
-
-    out += struct.pack('<I', len(LAYOUT))
-    for label, size in LAYOUT:
-        text = label.encode() + b'\0'
-        out += struct.pack('<I', len(text)) + text
-        pad(4)
-        out += struct.pack('<II', size, size)
-    out += struct.pack('<II', 0, DATA_LENGTH)   # data_offset, data count
-    pad(8)
-    return bytes(out)
 
 
 def _is_float_vector(values, length: int) -> bool:

@@ -11,6 +11,7 @@ from hypothesis.extra import numpy as hnp
 from sensor_msgs.msg import JointState
 
 from cdpr_msgs_py import convert as cv
+from cdpr_msgs_py import wire
 from cdpr_msgs_py.names import CABLE_NAMES, WINCH_NAMES
 
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
@@ -230,12 +231,6 @@ def test_non_finite_twist_wrench_point_refused():
         cv.array_to_twist(0, [0, 0, 0, 0, math.nan, 0])
 
 
-def test_benchmark_returns_figures():
-    figures = cv.benchmark_converters(iterations=50)
-    assert set(figures) >= {'joint_state_round_trip_us', 'pose_round_trip_us'}
-    assert all(value > 0 for value in figures.values())
-
-
 # --- JointStateCdr: the serialised fast path is byte-exact and validates like the slow one ---
 
 @settings(max_examples=50, deadline=None)
@@ -260,12 +255,8 @@ def test_cdr_decode_skips_padding_whatever_its_bytes(monkeypatch):
     layout = cv.JointStateCdr(CABLE_NAMES)
     raw = bytearray(serialize_message(cv.arrays_to_joint_state(
         9, CABLE_NAMES, np.arange(8.0), -np.arange(8.0), np.ones(8))))
-    covered = set(range(12))
-    for a, b, _ in layout._constant:
-        covered |= set(range(a, b))
-    for offset in layout._offsets.values():
-        covered |= set(range(offset, offset + 64))
-    padding = sorted(set(range(len(raw))) - covered)
+    padding = _padding(wire.joint_state(CABLE_NAMES, dict.fromkeys(cv.JOINT_STATE_FIELDS, 8)),
+                       len(raw))
     assert padding                         # after frame_id and before the doubles
     for index in padding:
         raw[index] = 0xA5
@@ -352,25 +343,6 @@ def test_pose_cdr_decode_refuses_what_pose_to_arrays_refuses():
         pose.encode(0, np.zeros(3), 2 * np.eye(3))
 
 
-def test_multi_array_cdr_round_trips_and_leaves_other_layouts_to_the_caller():
-    from rclpy.serialization import deserialize_message, serialize_message
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-    template = Float64MultiArray(data=[0.0] * 5)
-    template.layout.dim = [MultiArrayDimension(label='dtau', size=3, stride=3),
-                           MultiArrayDimension(label='g', size=2, stride=2)]
-    layout = cv.Float64MultiArrayCdr(template)
-    raw = bytearray(layout.encode(np.arange(5.0)))
-    assert deserialize_message(bytes(raw), Float64MultiArray).data.tolist() == [0, 1, 2, 3, 4]
-    raw[4 + 4 + 4 + 5] = 0xA5                     # padding after 'dtau\0' does not matter
-    decoded = layout.decode(bytes(raw))
-    assert decoded.data.tolist() == [0, 1, 2, 3, 4]
-    assert [d.label for d in decoded.layout.dim] == ['dtau', 'g']
-    other = Float64MultiArray(data=[1.0] * 5)
-    other.layout.dim = [MultiArrayDimension(label='dtaU', size=3, stride=3),
-                        MultiArrayDimension(label='g', size=2, stride=2)]
-    assert layout.decode(serialize_message(other)).layout.dim[0].label == 'dtaU'
-
-
 # --- the block fast paths of JointStateCdr give what the per-field computation gives ---
 
 def _decoded_by_the_converter(raw, names, fields):
@@ -445,22 +417,73 @@ def test_quaternion_to_matrix_is_the_nested_formula(q):
     assert matrix.shape == (3, 3) and matrix.tobytes() == expected.tobytes()
 
 
-def test_stamped_and_multi_array_encoders_zero_the_alignment_padding():
+def _padding(layout, length):
+    """The byte offsets of a message of ``layout`` that belong to no field."""
+    covered = set(range(wire.STAMP_END))
+    for a, b, _ in layout.constant:
+        covered |= set(range(a, b))
+    for field, offset in layout.doubles.items():
+        covered |= set(range(offset, offset + 8 * (7 if field == 'pose' else 8)))
+    return sorted(set(range(length)) - covered)
+
+
+def test_stamped_encoders_zero_the_alignment_padding():
     from rclpy.serialization import deserialize_message
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
     pose = cv.PoseStampedCdr()
     raw = pose.encode(5, np.ones(3), np.eye(3))
-    a, b, _ = pose._run
-    assert raw[b:pose._offset] == bytes(pose._offset - b) and pose._offset > b
-    assert deserialize_message(raw, PoseStamped) == cv.arrays_to_pose(5, np.ones(3), np.eye(3))
-    template = Float64MultiArray(data=[0.0] * 5)
-    template.layout.dim = [MultiArrayDimension(label='abcde', size=5, stride=5)]
-    layout = cv.Float64MultiArrayCdr(template)
-    raw = layout.encode(np.arange(5.0))
-    covered = set(range(4)) | set(range(layout._offset, len(raw)))
-    for a, b, _ in layout._constant:
-        covered |= set(range(a, b))
-    padding = sorted(set(range(len(raw))) - covered)
+    padding = _padding(wire.stamped('pose', 7), len(raw))
     assert padding and all(raw[index] == 0 for index in padding)
-    back = deserialize_message(raw, Float64MultiArray)
-    assert list(back.data) == [0.0, 1.0, 2.0, 3.0, 4.0] and back.layout == template.layout
+    assert deserialize_message(raw, PoseStamped) == cv.arrays_to_pose(5, np.ones(3), np.eye(3))
+
+
+# --- odd-length names and frame ids: every alignment case against rclpy's serialiser ---
+
+# any UTF-8 text but NUL (ROS strings end at it): byte lengths of every residue mod 4
+ros_text = st.characters(exclude_characters='\x00', codec='utf-8')
+odd_names = st.lists(st.text(ros_text, min_size=1, max_size=9), min_size=1, max_size=5,
+                     unique=True)
+frame_ids = st.text(ros_text, max_size=9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(names=odd_names, fields=st.sampled_from([cv.JOINT_STATE_FIELDS, ('effort',),
+                                                 ('position', 'velocity'), ('velocity',)]),
+       stamp=stamps.filter(lambda ns: ns >= 0))
+def test_joint_state_cdr_round_trips_any_names(names, fields, stamp):
+    from rclpy.serialization import deserialize_message, serialize_message
+    layout = cv.JointStateCdr(names, fields)
+    values = {field: np.arange(len(names)) + 0.5 * index for index, field in enumerate(fields)}
+    raw = layout.encode(stamp, **values)
+    expected = cv.arrays_to_joint_state(stamp, names, **values)
+    assert deserialize_message(raw, JointState) == expected
+    assert len(raw) == len(serialize_message(expected))
+    stamp_ns, arrays = layout.decode(serialize_message(expected), fields)   # rclpy's padding
+    assert stamp_ns == stamp
+    for field in fields:
+        np.testing.assert_array_equal(arrays[field], values[field])
+
+
+@settings(max_examples=60, deadline=None)
+@given(frame_id=frame_ids, stamp=stamps.filter(lambda ns: ns >= 0),
+       p=hnp.arrays(np.float64, 3, elements=finite), q=quaternions())
+def test_stamped_cdr_round_trips_any_frame_id(frame_id, stamp, p, q):
+    from rclpy.serialization import deserialize_message, serialize_message
+    rotation = cv.quaternion_to_matrix(*q)
+    pose = cv.PoseStampedCdr(frame_id)
+    raw = pose.encode(stamp, p, rotation)
+    expected = cv.arrays_to_pose(stamp, p, rotation, frame_id=frame_id)
+    assert deserialize_message(raw, PoseStamped) == expected
+    assert len(raw) == len(serialize_message(expected))
+    stamp_ns, (position, matrix) = pose.decode(serialize_message(expected))
+    assert stamp_ns == stamp
+    np.testing.assert_array_equal(position, p)
+    np.testing.assert_allclose(matrix, rotation, atol=1e-12)
+    for codec, message, expected in (
+            (cv.TwistStampedCdr(frame_id).encode(stamp, np.r_[p, p]), TwistStamped,
+             cv.array_to_twist(stamp, np.r_[p, p], frame_id)),
+            (cv.WrenchStampedCdr(frame_id).encode(stamp, p, -p), WrenchStamped,
+             cv.arrays_to_wrench(stamp, p, -p, frame_id)),
+            (cv.PointStampedCdr(frame_id).encode(stamp, p), PointStamped,
+             cv.array_to_point(stamp, p, frame_id))):
+        assert deserialize_message(codec, message) == expected
+        assert len(codec) == len(serialize_message(expected))

@@ -329,3 +329,21 @@ def test_a_repeated_command_is_decoded_once_and_restamped():
     raw[8:12] = (2_000_000_000).to_bytes(4, 'little')   # nanosec out of range
     with pytest.raises(cv.MessageError, match='nanosec'):
         cdr.decode(bytes(raw))
+
+
+def test_a_command_with_the_last_ones_arrays_is_encoded_by_restamping_its_bytes():
+    """The arbiter's idle ticks: the same read-only arrays, another stamp; the bytes are those
+    of a fresh encode, and a command with other arrays is encoded anew."""
+    from sensor_msgs.msg import JointState
+    cdr = ManagementCommandCdr()
+    nominal = ManagementCommand.nominal(1_000_000, 100.0)
+    first = cdr.encode(nominal)
+    for stamp_ns in (2_000_000, 3 * cv.NS_PER_S + 7, 0):
+        later = nominal.with_stamp(stamp_ns)
+        assert cdr.encode(later) == ManagementCommandCdr().encode(later)
+        assert ManagementCommand.from_msg(deserialize_message(cdr.encode(later), JointState)) \
+            == later
+    changed = ManagementCommand(4_000_000, np.full(8, -0.01), np.ones(8), np.full(8, 100.0))
+    assert cdr.encode(changed) == ManagementCommandCdr().encode(changed) != first
+    with pytest.raises(cv.OutOfRangeError, match='stamp.sec'):
+        cdr.encode(changed.with_stamp(2 ** 40 * cv.NS_PER_S))
