@@ -14,7 +14,7 @@ import os
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from hypothesis import HealthCheck, given, settings, strategies as st
 from rclpy.context import Context
 from rclpy.parameter import Parameter
@@ -27,7 +27,7 @@ from cdpr_control.controller_node import ControllerNode
 from cdpr_control.kinematics import rotation_rpy
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.bridge_node import HwBridgeNode
-from cdpr_msgs_py import managed_cables, names
+from cdpr_msgs_py import held_readings, managed_cables, names
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
 from cdpr_msgs_py.isolation import isolate_ros_environment
@@ -331,27 +331,24 @@ def test_monitor_managed_cables_callback(monitor, mutation, index):
     feed(monitor, names.MANAGED_CABLES, msg, mutation != 'valid')
 
 
-def tension_status(node, stamp_ns, mutation):
-    """The bridge's tension_sensors /diagnostics status (cable 3 held), then ``mutation``."""
-    values = {'stamp_ns': str(stamp_ns), 'held_cables': '3', 'nonfinite_readings': '1'}
-    if mutation == 'no_stamp':
-        del values['stamp_ns']
-    elif mutation == 'bad_stamp':
-        values['stamp_ns'] = '1.5e'
-    elif mutation == 'bad_cable':
-        values['held_cables'] = '3 9'
-    elif mutation == 'garbage':
-        values['held_cables'] = 'x!'
-    status = DiagnosticStatus(name=node._bridge_status, level=DiagnosticStatus.WARN,
-                              values=[KeyValue(key=k, value=v) for k, v in values.items()])
-    return DiagnosticArray(status=[status])
+def held_mask(stamp_ns, mutation, index):
+    """The bridge's cables/held mask (cable ``index`` + 1 held), then ``mutation`` (one of
+    JOINT_MUTATIONS, or 'bad_flag': a value neither 1 nor 0)."""
+    held = np.arange(8) == index % 8
+    msg = arrays_to_joint_state(stamp_ns, names.CABLE_NAMES,
+                                effort=held_readings.to_flags(held))
+    if mutation == 'bad_flag':
+        msg.effort[index % 8] = 0.5
+        return msg
+    return mutate(msg, mutation, index, ('effort',))
 
 
 @FUZZ
-@given(mutation=st.sampled_from(('no_stamp', 'bad_stamp', 'bad_cable', 'garbage', 'valid')))
-def test_monitor_tension_status_callback(monitor, mutation):
-    msg = tension_status(monitor.node, monitor.next_stamp(), mutation)
-    feed(monitor, names.DIAGNOSTICS.lstrip('/'), msg, mutation != 'valid')
+@given(mutation=st.sampled_from(JOINT_MUTATIONS + ('bad_flag',)), index=st.integers(0, 7),
+       back=st.booleans())
+def test_monitor_held_mask_callback(monitor, mutation, index, back):
+    msg = held_mask(monitor.next_stamp() - (20 * MS if back else 0), mutation, index)
+    feed(monitor, names.CABLES_HELD, msg, mutation not in VALID)
 
 
 @FUZZ
@@ -385,6 +382,7 @@ def test_monitor_publishes_finite_residuals_for_a_paired_tick():
         for topic in (names.CABLES_MEASURED, names.CABLES_DESIRED):
             monitor.deliver(topic, arrays_to_joint_state(stamp, names.CABLE_NAMES,
                                                          effort=np.full(8, 40.0)))
+        monitor.deliver(names.CABLES_HELD, held_mask(stamp, 'valid', 2))
         monitor.deliver(names.DESIRED_POSE, pose(stamp, 'valid'))
         assert monitor.published_count > 0, 'no residuals for a complete tick'
         monitor.assert_nothing_non_finite()

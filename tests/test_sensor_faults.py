@@ -2,11 +2,14 @@
 `tests/scenarios/sensor_faults.yaml` holds the start pose without contact while the mock
 dynamometers of cables 1, 3, 5 and 7 drop out, stick, spike and hand NaN. Each faulted cable is
 reported as `sensor_fault` with its kind and re-admitted (`sensor_recovered`); nothing is taken
-for a collision, no management starts, and nothing non-finite is published.
+for a collision, no management starts, and nothing non-finite is published. The NaN readings are
+held by the bridge and flagged on `cables/held`, the only way the monitor learns of them (it
+does not read /diagnostics).
 """
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
@@ -20,8 +23,8 @@ from cdpr_msgs_py.scenario import load_scenario
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(120)]
 CELL = ['hw_bridge', 'controller', 'monitor', 'arbiter']
-STREAMS = {names.CABLES_MEASURED: JointState, names.COLLISION_RESIDUALS: Float64MultiArray,
-           names.MANAGEMENT_COMMAND: JointState}
+STREAMS = {names.CABLES_MEASURED: JointState, names.CABLES_HELD: JointState,
+           names.COLLISION_RESIDUALS: Float64MultiArray, names.MANAGEMENT_COMMAND: JointState}
 FAULTS = {1: 'dropout', 3: 'stuck', 5: 'spike', 7: 'nan'}
 DURATION_S = load_scenario(Path(__file__).parent / 'scenarios' / 'sensor_faults.yaml').duration
 
@@ -55,6 +58,8 @@ def test_sensor_faults_are_reported_never_as_collisions(tmp_path):
         watcher.wait_until(lambda: 'cdpr/hw_bridge/tension_sensors' in cell.diagnostics
                            and 'cdpr/monitor' in cell.diagnostics, 5,
                            'bridge and monitor diagnostics', cell.group.check_alive)
+        held_readers = watcher.subscriber_nodes(f'/cdpr/{names.CABLES_HELD}')
+        diagnostics_readers = watcher.subscriber_nodes(names.DIAGNOSTICS)
     finally:
         cell.close()
 
@@ -71,6 +76,19 @@ def test_sensor_faults_are_reported_never_as_collisions(tmp_path):
     # management commands all nominal: no ceiling lowered, no pay-out, no faded feedback
     for msg in cell.streams[names.MANAGEMENT_COMMAND]:
         assert not any(msg.position) and all(v == 1.0 for v in msg.velocity)
+    # the held mask: one per cables/measured, same stamp, cable 7 flagged over its NaN second;
+    # the monitor's nan fault on cable 7 came from it (the first flagged tick), not /diagnostics
+    assert '/cdpr/monitor' in held_readers and '/cdpr/monitor' not in diagnostics_readers
+    masks = {stamp_ns(m): np.array(m.effort) for m in cell.streams[names.CABLES_HELD]}
+    assert sorted(masks) == sorted({stamp_ns(m) for m in cell.streams[names.CABLES_MEASURED]})
+    flagged = np.array([masks[s] for s in sorted(masks)])
+    assert set(np.unique(flagged)) == {0.0, 1.0}
+    assert not np.delete(flagged, 6, axis=1).any()
+    held_stamps = [s for s in sorted(masks) if masks[s][6] == 1.0]
+    assert len(held_stamps) == 1000 and held_stamps[-1] - held_stamps[0] == 999_000_000
+    [nan_fault] = [e for e in events if e['event'] == 'sensor_fault' and e['kind'] == 'nan']
+    assert nan_fault['cable'] == 7 and nan_fault['t'] == pytest.approx(held_stamps[0] / 1e9,
+                                                                       abs=1e-9)
     bridge = cell.status_values('cdpr/hw_bridge')
     assert int(bridge['nonfinite_tension_readings']) == 1000      # cable 7, 1 s at 1 kHz
     assert cell.status_values('cdpr/hw_bridge/tension_sensors')['held_cables'] == ''

@@ -2,19 +2,22 @@
 recorded ticks.
 
 ``cdpr analyze BAG --robot FILE --out DIR`` reads ``cables/measured`` (tau_m [N]),
-``cables/desired`` (tau_d [N]) and ``platform/desired_pose`` (p_d [m], R_d, world), pairs them
-by ``header.stamp``, computes the desired cable unit vectors U_d (all ticks at once), runs
+``cables/desired`` (tau_d [N]), ``platform/desired_pose`` (p_d [m], R_d, world) and
+``cables/held`` (the bridge's held readings, ``cdpr_msgs_py.held_readings``), pairs them by
+``header.stamp`` (a bag recorded before ``cables/held``: the held readings from the bridge's
+``tension_sensors`` status in ``/diagnostics``; neither: none held), computes the desired
+cable unit vectors U_d (all ticks at once), runs
 ``cdpr_collision.monitor_core.CollisionMonitor`` through ``cdpr_collision.batch.run_offline``
 (the events of stepping it on every tick, stepping it only where it can change state) and
 writes ``events.jsonl``, ``summary.json``, ``summary.txt`` and ``residuals.npz`` into DIR
 (each atomically). Event times ``t`` [s] are the tick stamps (sim time since the run started).
-An intact uncompressed MCAP bag is read through its message index, only the three topics.
+An intact uncompressed MCAP bag is read through its message index, only the input topics.
 
 Exit codes: 0 done, 1 unreadable / empty bag or missing topics, 2 usage, 3 the bag is damaged
 (the analysis of what could be read is still written).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import io
 import mmap
 import os
@@ -28,11 +31,13 @@ from cdpr_collision.batch import run_offline
 from cdpr_collision.monitor_core import CollisionMonitor
 from cdpr_control.kinematics import cable_unit_vectors_batch
 from cdpr_control.robot import load_robot
-from cdpr_msgs_py import events, names
+from cdpr_msgs_py import events, held_readings, names
 from cdpr_msgs_py.paths import config_file
 
 EXIT_OK, EXIT_ERROR, EXIT_DAMAGED = 0, 1, 3
 INPUT_TOPICS = (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE)
+#: paired with the inputs when the bag has it
+HELD_TOPIC = names.CABLES_HELD
 PHASE_CODES = {'idle': 0, 'detected': 1, 'managing': 2, 'ended': 3, 'recovering': 4}
 
 
@@ -48,13 +53,14 @@ class AnalysisError(Exception):
 @dataclass
 class Ticks:
     """Inputs paired by stamp: t (N,) [s], tau_m, tau_d (N, 8) [N], p_d (N, 3) [m],
-    R_d (N, 3, 3)."""
+    R_d (N, 3, 3), held (N, 8) bool (the readings of tau_m the bridge held; None: none)."""
 
     t: np.ndarray
     tau_m: np.ndarray
     tau_d: np.ndarray
     p_d: np.ndarray
     rotation_d: np.ndarray
+    held: np.ndarray | None = None
 
 
 @dataclass
@@ -105,21 +111,25 @@ def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
 
 
 def pair_ticks(measured: bag_io.JointArrays, desired: bag_io.JointArrays,
-               pose: bag_io.PoseArrays) -> Ticks:
-    """Keep the stamps present on all three streams (first message of a repeated stamp)."""
-    firsts = [_first_of_each(a.stamps_ns) for a in (measured, desired, pose)]
-    (sm, _), (sd, _), (sp, _) = firsts
-    if np.array_equal(sm, sd) and np.array_equal(sm, sp):
-        common = sm
+               pose: bag_io.PoseArrays, held: bag_io.JointArrays | None = None) -> Ticks:
+    """Keep the stamps present on every stream (first message of a repeated stamp): the
+    three inputs and, when given, the held readings (effort flags of cables/held)."""
+    streams = (measured, desired, pose) + (() if held is None else (held,))
+    firsts = [_first_of_each(a.stamps_ns) for a in streams]
+    first_stamps = firsts[0][0]
+    if all(np.array_equal(first_stamps, stamps) for stamps, _ in firsts[1:]):
+        common = first_stamps
         pick = [index for _, index in firsts]
     else:
-        common = np.intersect1d(np.intersect1d(sm, sd, assume_unique=True), sp,
-                                assume_unique=True)
+        common = first_stamps
+        for stamps, _ in firsts[1:]:
+            common = np.intersect1d(common, stamps, assume_unique=True)
         pick = [np.searchsorted(stamps, common) if index is None
                 else index[np.searchsorted(stamps, common)] for stamps, index in firsts]
     if common.size == 0:
-        raise AnalysisError('no tick stamp is common to cables/measured, cables/desired and '
-                            'platform/desired_pose')
+        raise AnalysisError('no tick stamp is common to cables/measured, cables/desired, '
+                            'platform/desired_pose' + ('' if held is None else
+                                                       ' and cables/held'))
 
     def take(values, index):
         return values if index is None else values[index]
@@ -131,8 +141,53 @@ def pair_ticks(measured: bag_io.JointArrays, desired: bag_io.JointArrays,
             raise AnalysisError(f'{label}: expected {names.N_CABLES} tensions, '
                                 f'got {value.shape[1]}')
     p_d = take(pose.position, pick[2])
+    mask = None
+    if held is not None:
+        try:
+            mask = held_readings.from_flags(take(held.effort, pick[3]), 'cables/held.effort')
+        except held_readings.HeldFlagError as error:
+            raise AnalysisError(str(error)) from None
     return Ticks(common * 1e-9, tau_m, tau_d, p_d,
-                 rotations_from_quaternions(take(pose.quaternion, pick[2])))
+                 rotations_from_quaternions(take(pose.quaternion, pick[2])), mask)
+
+
+def held_from_diagnostics(reader: bag_io.BagReader, t: np.ndarray,
+                          namespace: str = names.DEFAULT_NAMESPACE, warn=None
+                          ) -> np.ndarray | None:
+    """(N, 8) bool held readings at the ticks t (N,) [s] from the bridge's ``tension_sensors``
+    statuses in the bag's /diagnostics (each from the tick of its ``stamp_ns`` on), or None
+    when the bag has none.
+
+    Only for bags recorded before ``cables/held``, whose held readings travelled there; the
+    cell reads the mask from ``cables/held`` alone. A malformed status is skipped (warned).
+    """
+    if names.DIAGNOSTICS not in reader.info.topics:
+        return None
+    status_name = names.status_name(namespace, names.TENSION_SENSORS_STATUS)
+    changes: dict[int, list[int]] = {}      # stamp_ns -> held cable indices from there on
+    try:
+        for _, _, _, msg in reader.messages([names.DIAGNOSTICS]):
+            for status in msg.status:
+                if status.name != status_name:
+                    continue
+                values = {kv.key: kv.value for kv in status.values}
+                try:
+                    changes[int(values['stamp_ns'])] = [
+                        names.cable_index(int(cable)) for cable in values['held_cables'].split()]
+                except (KeyError, ValueError) as error:
+                    if warn:
+                        warn(f'{reader.path}: {status_name} status skipped: {error!r}')
+    except bag_io.BagCorruptError:
+        pass            # what lies before the damage is used; the inputs' read reports it
+    if not changes:
+        return None
+    stamps = np.array(sorted(changes), dtype=np.int64)
+    rows = np.zeros((len(stamps), names.N_CABLES), dtype=bool)
+    for row, stamp in enumerate(stamps.tolist()):
+        rows[row, changes[stamp]] = True
+    # stamp_ns * 1e-9 as the ticks' t: equal stamps give equal times
+    change = np.searchsorted(stamps * 1e-9, t, side='right') - 1
+    return rows[np.maximum(change, 0)] & (change >= 0)[:, None]
 
 
 def unit_vectors(robot, ticks: Ticks) -> np.ndarray:
@@ -153,7 +208,7 @@ def run_monitor(robot, ticks: Ticks, progress=None) -> Analysis:
     """Run the monitor over every tick; ``progress(done, total)`` is called now and then."""
     unit = unit_vectors(robot, ticks)
     result = run_offline(CollisionMonitor(robot), ticks.t, ticks.tau_m, ticks.tau_d, unit,
-                         progress, carry_on=False)
+                         progress, carry_on=False, held=ticks.held)
     codes = np.array([PHASE_CODES.get(s.phase, -1) for s in result.states], dtype=np.int8)
     # a tick the driver skipped has the state of the last stepped tick before it
     phase = codes[np.searchsorted(result.stepped, np.arange(len(ticks.t)), side='right') - 1]
@@ -357,14 +412,16 @@ def _read_inputs(reader, topics, indexed_read):
 
 def analyze_bag(bag: str | os.PathLike, robot, namespace: str = names.DEFAULT_NAMESPACE,
                 progress=None, warn=None) -> Analysis:
-    """Read the three input topics of ``bag`` and run the monitor over them.
+    """Read the input topics of ``bag`` (and its held readings) and run the monitor over them.
 
     A damaged bag is analysed up to the damage; ``Analysis.damage`` then says what happened.
     Raises ``bag_io.BagError`` (unreadable / empty) or :class:`AnalysisError`.
     """
     reader = bag_io.open_bag(bag, warn=warn)
     topics = [names.full_name(t, namespace) for t in INPUT_TOPICS]
-    raws, damage = read_inputs(reader, topics)
+    held_topic = names.full_name(HELD_TOPIC, namespace)
+    recorded = [held_topic] if held_topic in reader.info.topics else []
+    raws, damage = read_inputs(reader, topics + recorded)
     missing = [t for t in topics if len(raws[t]) == 0]
     if missing:
         found = ', '.join(sorted(reader.info.topics)) or 'none'
@@ -374,13 +431,21 @@ def analyze_bag(bag: str | os.PathLike, robot, namespace: str = names.DEFAULT_NA
     measured = bag_io.joint_arrays(raws[topics[0]], topics[0])
     desired = bag_io.joint_arrays(raws[topics[1]], topics[1])
     pose = bag_io.pose_arrays(raws[topics[2]], topics[2])
-    ticks = pair_ticks(measured, desired, pose)
+    held = bag_io.joint_arrays(raws[held_topic], held_topic) \
+        if recorded and len(raws[held_topic]) else None
+    ticks = pair_ticks(measured, desired, pose, held)
+    if held is None:
+        ticks.held = held_from_diagnostics(reader, ticks.t, namespace, warn)
+        if ticks.held is None and warn:
+            warn(f'{Path(bag)}: no held readings recorded (neither {held_topic} nor the '
+                 "bridge's tension_sensors status): no reading is taken as held")
     keep = finite_mask(ticks)
     if not keep.all():
         if warn:
             warn(f'{Path(bag)}: {int((~keep).sum())} ticks with non-finite values dropped')
-        ticks = Ticks(*(getattr(ticks, f)[keep] for f in
-                        ('t', 'tau_m', 'tau_d', 'p_d', 'rotation_d')))
+        ticks = replace(ticks, **{f: None if getattr(ticks, f) is None else
+                                  getattr(ticks, f)[keep] for f in
+                                  ('t', 'tau_m', 'tau_d', 'p_d', 'rotation_d', 'held')})
     analysis = run_monitor(robot, ticks, progress)
     analysis.damage = str(damage) if damage else ''
     return analysis

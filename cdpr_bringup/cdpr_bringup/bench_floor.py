@@ -7,21 +7,22 @@ size (the project's CDR encoders, constant arrays, only the stamp patched per ti
 same lockstep rule (ARCHITECTURE §3):
 
 - ``hw_bridge`` (the ticker) publishes ``winch/joint_states``, ``cables/measured``,
-  ``platform/pose``, ``sim/contact`` of tick k only once ``winch/torque_command`` of tick k-1
-  arrived, and ``/clock`` every ``clock_period_ms`` of sim time and on the last tick;
+  ``cables/held``, ``platform/pose``, ``sim/contact`` of tick k only once
+  ``winch/torque_command`` of tick k-1 arrived, and ``/clock`` every ``clock_period_ms`` of sim
+  time and on the last tick;
 - ``controller`` answers each joint state with ``winch/torque_command``, ``cables/desired``,
   ``platform/desired_pose``, ``platform/desired_twist`` once the management command of tick
   k - ``management_delay_ticks`` is in (ticks before the first need none);
 - ``monitor`` publishes ``collision/residuals`` of a stamp once ``cables/measured``,
-  ``cables/desired`` and ``platform/desired_pose`` of it are in;
+  ``cables/desired``, ``platform/desired_pose`` and ``cables/held`` of it are in;
 - ``arbiter`` publishes ``management/command`` of a stamp once ``collision/residuals``,
   ``cables/measured`` and ``platform/desired_pose`` of it are in (``ArbiterNode._add``);
 - ``recorder`` takes every topic of ``names.TOPICS`` raw with the real recorder's QoS and
   batching, counting (``count``), or the real ``recorder`` executable writes the bag
   (``bag``), or there is none (``none``).
 
-Every other subscription of the nodes (``/diagnostics``, ``collision/state``,
-``management/managed``, ``/clock`` through ``use_sim_time``) exists too; the event-driven
+Every other subscription of the nodes (``collision/state``, ``management/managed``, ``/clock``
+through ``use_sim_time``) exists too; the event-driven
 publishes (``sim/contact_point`` outside a contact, ``collision/state``, ``/diagnostics``,
 ``management/managed`` after its first latch) are not made: a few per second. Like
 ``cdpr sim``, the bench process watches the graph (``GraphWatcher``), takes ``/clock`` while
@@ -73,13 +74,14 @@ LOOP_ROLES = ('hw_bridge', 'controller', 'monitor', 'arbiter')
 RECORDERS = ('count', 'none', 'bag')
 #: what each node pairs by stamp before it answers (monitor_node / arbiter_node StampPairer)
 PAIRED = {
-    'monitor': (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE),
+    'monitor': (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE,
+                names.CABLES_HELD),
     'arbiter': (names.COLLISION_RESIDUALS, names.CABLES_MEASURED, names.DESIRED_POSE),
 }
 #: publishers of STREAM_ENDPOINTS that are event-driven, not per tick (no publish in the floor)
 EVENT_DRIVEN = (names.SIM_CONTACT_POINT, names.MANAGED_CABLES)
 #: the nodes' subscriptions outside STREAM_ENDPOINTS (monitor_node, arbiter_node)
-EXTRA_SUBSCRIPTIONS = {'monitor': (names.DIAGNOSTICS,), 'arbiter': (names.COLLISION_STATE,)}
+EXTRA_SUBSCRIPTIONS = {'arbiter': (names.COLLISION_STATE,)}
 START_TIMEOUT_S = 60.0
 #: wall s allowed per tick before a run counts as hung (start-up aside)
 TICK_TIMEOUT_S = 0.05
@@ -114,7 +116,7 @@ class StampedPayload:
 def payloads() -> dict[str, StampedPayload]:
     """Per-tick topic -> payload, encoded with the encoders (layouts, frames, fields) the nodes
     use, constant arrays."""
-    from cdpr_msgs_py import convert
+    from cdpr_msgs_py import convert, held_readings
     from cdpr_msgs_py.residuals import ResidualsCdr
 
     ones8, zeros3 = np.ones(8), np.zeros(3)
@@ -123,6 +125,8 @@ def payloads() -> dict[str, StampedPayload]:
             0, position=ones8, velocity=ones8, effort=ones8),
         names.CABLES_MEASURED: convert.JointStateCdr(names.CABLE_NAMES).encode(
             0, position=ones8, velocity=ones8, effort=ones8),
+        names.CABLES_HELD: convert.JointStateCdr(names.CABLE_NAMES, held_readings.FIELDS).encode(
+            0, effort=held_readings.to_flags(np.zeros(8, dtype=bool))),
         names.CABLES_DESIRED: convert.JointStateCdr(names.CABLE_NAMES).encode(
             0, position=ones8, velocity=ones8, effort=ones8),
         names.MANAGEMENT_COMMAND: convert.JointStateCdr(names.CABLE_NAMES).encode(
@@ -203,8 +207,8 @@ class _Ticker:
         self.node, self.settings, self.payload = node, settings, payload
         self.publishers = publishers
         self.streams = [(publishers[t], payload[t]) for t in (
-            names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.PLATFORM_POSE,
-            names.SIM_CONTACT)]
+            names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.CABLES_HELD,
+            names.PLATFORM_POSE, names.SIM_CONTACT)]
         self.writer_gate = WriterGate(node, publishers, parse_expected_subscribers(
             settings.expected_subscribers.get('hw_bridge', ''), publishers))
         self.ready = ReadyListener(node)

@@ -24,14 +24,15 @@ from cdpr_msgs_py.paths import share_dir
 #: every writer is matched (cdpr_msgs_py.start_gate), so no node misses the first ticks;
 #: tests/test_stream_endpoints.py checks the table against the live graph.
 STREAM_ENDPOINTS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    'hw_bridge': ((names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.PLATFORM_POSE,
-                   names.SIM_CONTACT, names.SIM_CONTACT_POINT), (names.TORQUE_COMMAND,)),
+    'hw_bridge': ((names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.CABLES_HELD,
+                   names.PLATFORM_POSE, names.SIM_CONTACT, names.SIM_CONTACT_POINT),
+                  (names.TORQUE_COMMAND,)),
     'controller': ((names.TORQUE_COMMAND, names.CABLES_DESIRED, names.DESIRED_POSE,
                     names.DESIRED_TWIST),
                    (names.WINCH_JOINT_STATES, names.CABLES_MEASURED, names.MANAGEMENT_COMMAND)),
     'monitor': ((names.COLLISION_RESIDUALS,),
                 (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE,
-                 names.MANAGEMENT_COMMAND, names.MANAGED_CABLES)),
+                 names.CABLES_HELD, names.MANAGEMENT_COMMAND, names.MANAGED_CABLES)),
     'arbiter': ((names.MANAGEMENT_COMMAND, names.MANAGED_CABLES),
                 (names.CABLES_MEASURED, names.COLLISION_RESIDUALS, names.DESIRED_POSE)),
     'recorder': ((), tuple(spec.name for spec in names.TOPICS

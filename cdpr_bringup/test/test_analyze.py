@@ -68,6 +68,61 @@ def test_pairing_by_stamp_drops_unmatched_ticks(robot):
     np.testing.assert_array_equal(ticks.tau_d, tau_d[2:])
 
 
+def test_pairing_takes_the_held_readings_of_each_tick_by_stamp(robot):
+    t, tau_m, tau_d, p_d, _ = bench_analysis.synthetic_ticks(robot, 0.01, None)
+    stamps = np.round(t * 1e9).astype(np.int64)
+    names = tuple(f'cable_{i}' for i in range(1, 9))
+    empty = np.zeros((len(t), 0))
+    measured = analyze.bag_io.JointArrays(stamps, names, empty, empty, tau_m)
+    desired = analyze.bag_io.JointArrays(stamps, names, empty, empty, tau_d)
+    pose = analyze.bag_io.PoseArrays(stamps, p_d, np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1)))
+    flags = np.zeros((len(t), 8))
+    flags[4:6, 6] = 1.0
+    keep = np.arange(len(t)) != 3                  # the held mask of tick 3 was not recorded
+    held = analyze.bag_io.JointArrays(stamps[keep][::-1], names, empty[keep], empty[keep],
+                                      flags[keep][::-1])
+    ticks = analyze.pair_ticks(measured, desired, pose, held)
+    np.testing.assert_array_equal(ticks.t, t[keep])
+    np.testing.assert_array_equal(ticks.held, flags[keep] == 1.0)
+    bad = flags.copy()
+    bad[2, 1] = 0.5
+    with pytest.raises(analyze.AnalysisError, match=r'cables/held.effort\[2, 1\] \(cable_2\)'):
+        analyze.pair_ticks(measured, desired, pose,
+                           analyze.bag_io.JointArrays(stamps, names, empty, empty, bad))
+    assert analyze.pair_ticks(measured, desired, pose).held is None
+
+
+@pytest.mark.parametrize('held_record', bench_analysis.HELD_RECORDS)
+def test_a_held_reading_is_a_nan_fault_from_the_bag_or_its_diagnostics(tmp_path, robot,
+                                                                      held_record):
+    """cables/held, or for a bag recorded before it the bridge's tension_sensors status:
+    the same held ticks, the same nan fault on the first of them, the same events."""
+    bag = tmp_path / held_record
+    hold = bench_analysis.Hold(cable=7, start_s=1.0, duration_s=0.5)
+    bench_analysis.synthesize_bag(bag, 3.0, None, robot, hold=hold, held_record=held_record)
+    warnings = []
+    analysis = analyze.analyze_bag(bag, robot, warn=warnings.append)
+    assert warnings == []
+    np.testing.assert_array_equal(analysis.ticks.held, hold.mask(analysis.ticks.t))
+    faults = [(e['t'], e['cable'], e['kind']) for e in analysis.events
+              if e['event'] == 'sensor_fault']
+    assert faults == [(1.0, 7, 'nan')]
+    assert [e['cable'] for e in analysis.events if e['event'] == 'sensor_recovered'] == [7]
+    assert not analysis.collisions
+
+
+def test_a_bag_without_held_readings_takes_none_as_held_and_says_so(tmp_path, robot):
+    source = tmp_path / 'held'
+    bench_analysis.synthesize_bag(source, 2.0, None, robot,
+                                  hold=bench_analysis.Hold(start_s=0.5, duration_s=0.5))
+    bag = tmp_path / 'inputs_only'
+    _copy_with_bad_values(source, bag, ())
+    warnings = []
+    analysis = analyze.analyze_bag(bag, robot, warn=warnings.append)
+    assert analysis.ticks.held is None and analysis.events == []
+    assert any('no held readings recorded' in w for w in warnings)
+
+
 def test_truncated_bag_exit_3_with_partial_analysis(push_bag, tmp_path):
     bag = tmp_path / 'cut'
     bag.mkdir()

@@ -63,7 +63,7 @@ def test_indexed_read_skips_other_topics(tmp_path, monkeypatch):
     bag = tmp_path / 'extras'
     bench_analysis.synthesize_bag(bag, 2.0, Push(cable=8, start_s=0.5), ROBOT, extras=True)
     reader = bag_io.open_bag(bag)
-    assert len(reader.info.topics) == 5
+    assert len(reader.info.topics) == 6     # the inputs, cables/held and the two extras
     generic, _ = bag_io.read_topics_raw(reader, TOPICS)
 
     def refuse(*args):

@@ -19,8 +19,9 @@ every tick (its learned baseline before a detection): every tick within that his
 too, so the history the monitor sees at a detection holds the same ticks. The monitor's
 sensor-health check runs first in every step: a skipped tick must also be one it passes as quiet
 (`SensorHealth.quiet_ticks`: no spike, no low or repeated reading), the ticks it would check
-are stepped, no tick is skipped while a sensor is faulty, and after skipped ticks the check
-takes their last reading (`SensorHealth.skip_quiet`). Pending and active collisions and
+and those with a reading the source marks held are stepped, no tick is skipped while a sensor
+is faulty, and after skipped ticks the check takes their last reading
+(`SensorHealth.skip_quiet`). Pending and active collisions and
 faulty sensors are followed through the monitor's own events (`collision_detected`,
 `cable_identified`, `collision_ended`, `sensor_fault`, `sensor_recovered`); a monitor handed
 in with a collision on record is stepped every tick until it is idle after a step. The
@@ -157,11 +158,12 @@ def _with_history(t: np.ndarray, hot: np.ndarray, span_s: float) -> np.ndarray:
 
 
 def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None,
-                carry_on: bool = True) -> OfflineRun:
+                carry_on: bool = True, held=None) -> OfflineRun:
     """Feed N ticks to `monitor` (a `CollisionMonitor`); same events as stepping every tick.
 
     t (N,) [s] increasing; tau_m, tau_d (N, 8) [N]; unit_d (N, 3, 8) desired unit vectors
-    (world). `progress(done, total)` is called about 100 times. With `carry_on` the monitor
+    (world); held (N, 8) bool: the readings the source marks held (None: none), the `held` of
+    each step. `progress(done, total)` is called about 100 times. With `carry_on` the monitor
     is left as after stepping every tick (its history included), so a run can go on with the
     next ticks; without, the last history span is not stepped when quiet (the events, states
     and residuals are the same).
@@ -174,13 +176,20 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None,
         raise ValueError(f't: expected shape ({len(dtau)},), got {t.shape}')
     if not (t[1:] > t[:-1]).all():
         raise ValueError('t: expected strictly increasing tick times')
+    if held is not None:
+        held = np.asarray(held, dtype=bool)
+        if held.shape != (n, NUM_CABLES):
+            raise ValueError(f'held: expected shape {(n, NUM_CABLES)}, got {held.shape}')
     hot = dtau.max(axis=1) > monitor.params.detection_threshold_n
     health = monitor.sensor_health
     warm_up_s = monitor.params.history_span_s + WARM_UP_MARGIN_S
     # the ticks a waiting monitor is stepped on: the hot ticks and the history span before
-    # each, the ticks the sensor-health check looks at, and the last one; to carry on, the
-    # last history span (so the monitor ends as after stepping every tick)
+    # each, the ticks the sensor-health check looks at (a held reading among them), and the
+    # last one; to carry on, the last history span (so the monitor ends as after stepping
+    # every tick)
     needed = _with_history(t, hot, warm_up_s) | ~health.quiet_ticks(tau_m)
+    if held is not None:
+        needed |= held.any(axis=1)
     needed[np.searchsorted(t, t[-1] - warm_up_s) if n and carry_on else n - 1:] = True
     needed_ticks = np.flatnonzero(needed)
     life = _Lifecycle(monitor.params.recovery_time_s, health.faults)
@@ -198,7 +207,8 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None,
                 health.skip_quiet(tau_m[wake - 1])
                 k = wake
         waiting_before = known and life.waiting
-        out = monitor.step(float(t[k]), tau_m[k], tau_d[k], unit_d[k])
+        out = monitor.step(float(t[k]), tau_m[k], tau_d[k], unit_d[k],
+                           None if held is None else held[k])
         dtau[k], g[k], f_eq[k] = out.dtau, out.g, out.f_eq
         stepped.append(k)
         states.append(out.state)

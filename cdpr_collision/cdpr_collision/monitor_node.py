@@ -1,13 +1,13 @@
 """`monitor` node: residuals, verdict and collision state from stamped tensions and pose.
 
-Subscribes `cables/measured` (tau_m = effort), `cables/desired` (tau_d = effort) and
-`platform/desired_pose`, paired by header.stamp; optionally `management/command` (to show the
-strategy) and `/diagnostics` (the bridge's `hw_bridge/tension_sensors` status: readings it holds
-in place of non-finite ones, applied from its `stamp_ns` on). Publishes `collision/residuals`
-every paired tick, `collision/state` (latched) on change and at 10 Hz (with the last management
-command heard for the collided cable, which a restarted arbiter resumes from), `/diagnostics`
-at 1 Hz. Input stamps jumping back (a looped replay) reset the core and the pairing
-(`cdpr_msgs_py.time_jump`).
+Subscribes `cables/measured` (tau_m = effort), `cables/desired` (tau_d = effort),
+`platform/desired_pose` and `cables/held` (the bridge's mask of the readings it holds in place
+of non-finite ones, `cdpr_msgs_py.held_readings`; not with `held_mask: false`), paired by
+header.stamp; optionally `management/command` (to show the strategy). Publishes
+`collision/residuals` every paired tick, `collision/state` (latched) on change and at 10 Hz
+(with the last management command heard for the collided cable, which a restarted arbiter
+resumes from), `/diagnostics` at 1 Hz. Input stamps jumping back (a looped replay) reset the
+core and the pairing (`cdpr_msgs_py.time_jump`).
 
 Restart pickup: the node reads the arbiter's latched `management/managed` and, on its first
 tick, rebuilds the records of the cables under management (`CollisionMonitor.restore`), so a
@@ -21,7 +21,6 @@ Core: `monitor_core.CollisionMonitor` (with its `sensor_health.SensorHealth`).
 
 import math
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
@@ -37,7 +36,7 @@ from cdpr_collision.pairing import StampPairer
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_control.kinematics import cable_unit_vectors_batch
 from cdpr_control.robot import load_robot
-from cdpr_msgs_py import managed_cables, names, qos
+from cdpr_msgs_py import held_readings, managed_cables, names, qos
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
@@ -59,8 +58,11 @@ PARAMS = (
                   read_only=True),
     ParameterSpec('events_file', '', "events.jsonl to append to ('' = off)", read_only=True),
     LATEST_ONLY,
-    ParameterSpec('pairing_depth', 1000, 'stamps buffered while pairing the three inputs',
+    ParameterSpec('pairing_depth', 1000, 'stamps buffered while pairing the inputs',
                   'stamps', 1, 10000, read_only=True),
+    ParameterSpec('held_mask', True, "pair every tick with the bridge's cables/held mask "
+                  '(false: a source without it, e.g. a bag recorded before it; no reading is '
+                  'then taken as held)', read_only=True),
     core_spec(_MONITOR, 'detection_threshold_n', 'T_h, eq. (9)', 'N', 0.1, 1000.0),
     core_spec(_MONITOR, 'detection_samples', 'consecutive ticks above T_h (1 = paper)', 'ticks',
               1, 1000),
@@ -138,15 +140,12 @@ class MonitorNode(Node):
         self._robot = load_robot(resolve_named('robot', values['robot_file']))
         self._core = CollisionMonitor(self._robot, core_params(MonitorParams, values),
                                       core_params(SensorHealthParams, values))
-        self._held = None               # (8,) bool of the bridge's held readings, or None
-        self._held_changes = []         # [(stamp_ns, held or None)] not yet applied
-        self._bridge_status = names.status_name(self.get_namespace(),
-                                                names.TENSION_SENSORS_STATUS)
-        self._pairer = StampPairer(('measured', 'desired', 'pose'), values['pairing_depth'])
+        streams = ('measured', 'desired', 'pose') + (('held',) if values['held_mask'] else ())
+        self._pairer = StampPairer(streams, values['pairing_depth'])
         self._events = EventSink(self, values['events_file'])
         self._time_guard = TimeJumpGuard.from_seconds(values['time_jump_tolerance_s'])
-        self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'management': 0, 'core': 0,
-                        'tension_status': 0, 'managed': 0}
+        self.refused = {'measured': 0, 'desired': 0, 'pose': 0, 'held': 0, 'management': 0,
+                        'core': 0, 'managed': 0}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._restore_deadline_ns = (self._steady.now().nanoseconds
                                      + round(values['restore_wait_s'] * 1e9))
@@ -183,8 +182,10 @@ class MonitorNode(Node):
                                  raw=True)
         self.create_subscription(JointState, names.MANAGEMENT_COMMAND, self._on_management,
                                  qos.COMMAND, raw=True)
-        self.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics,
-                                 qos.DIAGNOSTICS)
+        if values['held_mask']:
+            self._held_cdr = JointStateCdr(names.CABLE_NAMES, held_readings.FIELDS)
+            self.create_subscription(JointState, names.CABLES_HELD, self._on_held, sensor_qos,
+                                     raw=True)
         self.create_subscription(DiagnosticArray, names.MANAGED_CABLES, self._on_managed,
                                  qos.STATE)
         self.create_timer(0.1, self._publish_state)
@@ -220,25 +221,16 @@ class MonitorNode(Node):
             return
         self._add('pose', stamp_ns, pose)
 
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        """The bridge's tension_sensors status: which readings it holds, from which tick."""
-        for status in msg.status:
-            if status.name != self._bridge_status:
-                continue
-            values = {kv.key: kv.value for kv in status.values}
-            try:
-                stamp_ns = int(values['stamp_ns'])
-                cables = [int(c) for c in values['held_cables'].split()]
-                if not all(1 <= c <= 8 for c in cables):
-                    raise ValueError(f'held_cables: expected cables 1..8, got {cables}')
-            except (KeyError, ValueError) as error:
-                self._refuse('tension_status', error)
-                continue
-            held = np.zeros(8, dtype=bool)
-            held[[c - 1 for c in cables]] = True
-            if self._held_changes and stamp_ns <= self._held_changes[-1][0]:
-                continue            # the 1 Hz repeat of a change already queued
-            self._held_changes.append((stamp_ns, held if cables else None))
+    def _on_held(self, raw: bytes) -> None:
+        """A serialised JointState; effort = held flag (1 / 0) per cable_1..8 of the
+        cables/measured message with the same stamp."""
+        try:
+            stamp_ns, arrays = self._held_cdr.decode(raw, held_readings.FIELDS)
+            held = held_readings.from_flags(arrays['effort'])
+        except ValueError as error:     # MessageError, HeldFlagError
+            self._refuse('held', error)
+            return
+        self._add('held', stamp_ns, held)
 
     def _on_management(self, raw: bytes) -> None:
         """A serialised management JointState (layout: cdpr_msgs_py.management)."""
@@ -319,11 +311,9 @@ class MonitorNode(Node):
         position, rotation = samples['pose']
         # only the unit vectors (bit for bit cable_geometry's): ~5 us less than the full IGM
         unit = cable_unit_vectors_batch(self._robot, position[None], rotation[None])[0]
-        while self._held_changes and self._held_changes[0][0] <= stamp_ns:
-            self._held = self._held_changes.pop(0)[1]
         try:
             out = self._core.step(stamp_ns / NS_PER_S, samples['measured'],
-                                  samples['desired'], unit, self._held)
+                                  samples['desired'], unit, samples.get('held'))
         except ValueError as error:
             self._refuse('core', error)
             return

@@ -104,6 +104,32 @@ def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
         assert run.stepped[0] == 0 and t[run.stepped[1]] >= CONTACTS[0][1] - warm_up_s
 
 
+def test_a_held_reading_on_a_quiet_stretch_is_stepped_as_every_tick(robot, ticks):
+    """Cable 7 held (its last reading repeated, flagged) over 0.2 s of a quiet stretch: the
+    same nan fault and re-admission as stepping every tick, though the check alone would pass
+    the repeated readings as quiet."""
+    t, tau_m, tau_d, unit_d = ticks
+    tau_m = tau_m.copy()
+    held = np.zeros(tau_m.shape, dtype=bool)
+    held[4000:4200, 6] = True
+    tau_m[4000:4200, 6] = tau_m[3999, 6]
+    monitor = CollisionMonitor(robot)
+    outputs = [monitor.step(float(t[k]), tau_m[k], tau_d[k], unit_d[k], held[k])
+               for k in range(len(t))]
+    expected = [e for out in outputs for e in out.events]
+    faults = [(e['t'], e['cable'], e['kind']) for e in expected if e['event'] == 'sensor_fault']
+    assert faults == [(pytest.approx(4.0), 7, 'nan')]
+    assert any(e['event'] == 'sensor_recovered' and e['cable'] == 7 for e in expected)
+    run = run_offline(CollisionMonitor(robot), t, tau_m, tau_d, unit_d, held=held)
+    assert run.events == expected
+    assert states_per_tick(run, len(t)) == [out.state for out in outputs]
+    assert 4000 in run.stepped
+    without = run_offline(CollisionMonitor(robot), t, tau_m, tau_d, unit_d)
+    assert not any(e['event'] == 'sensor_fault' for e in without.events)
+    with pytest.raises(ValueError, match=r'held: expected shape'):
+        run_offline(CollisionMonitor(robot), t, tau_m, tau_d, unit_d, held=held[:, :7])
+
+
 @pytest.mark.parametrize('split_s, phase', [(0.95, 'idle'), (6.7, 'detected')])
 def test_a_run_carries_on_with_the_same_monitor(robot, ticks, split_s, phase):
     """Split just before the first contact (its baseline spans both parts) or in the middle

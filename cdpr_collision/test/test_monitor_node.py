@@ -13,7 +13,7 @@ from std_msgs.msg import Float64MultiArray
 
 from cdpr_collision.monitor_core import PAPER_IDENTIFICATION
 from cdpr_collision.monitor_node import MonitorNode
-from cdpr_msgs_py import names, qos
+from cdpr_msgs_py import held_readings, names, qos
 from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
@@ -21,16 +21,25 @@ from cdpr_msgs_py.residuals import Residuals
 
 TAU_D = np.full(8, 15.0)
 MS = 1_000_000
+NOT_HELD = np.zeros(8, dtype=bool)
 
 
-@pytest.fixture
-def graph(tmp_path, ros_context, spin):
-    context = ros_context
+def _input_publishers(node, held=True):
+    """The monitor's paired inputs, published by ``node``; cables/held unless not ``held``."""
+    pubs = {'measured': node.create_publisher(JointState, names.CABLES_MEASURED, qos.STREAM),
+            'desired': node.create_publisher(JointState, names.CABLES_DESIRED, qos.STREAM),
+            'pose': node.create_publisher(PoseStamped, names.DESIRED_POSE, qos.STREAM)}
+    if held:
+        pubs['held'] = node.create_publisher(JointState, names.CABLES_HELD, qos.STREAM)
+    return pubs
+
+
+def _monitor_graph(tmp_path, context, spin, *overrides, held=True):
     events_file = tmp_path / 'events.jsonl'
     # the paper's rule answers on the detection tick of these hand-made residuals
     monitor = MonitorNode(context=context, parameter_overrides=[
         Parameter('events_file', value=str(events_file)),
-        Parameter('restore_wait_s', value=0.0)] + [
+        Parameter('restore_wait_s', value=0.0), *overrides] + [
         Parameter(name, value=value) for name, value in PAPER_IDENTIFICATION.items()])
     driver = rclpy.create_node('driver', context=context)
     executor = SingleThreadedExecutor(context=context)
@@ -39,28 +48,34 @@ def graph(tmp_path, ros_context, spin):
     received = []
     driver.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
                                lambda msg: received.append(Residuals.from_msg(msg)), qos.STREAM)
-    pubs = {'measured': driver.create_publisher(JointState, names.CABLES_MEASURED, qos.STREAM),
-            'desired': driver.create_publisher(JointState, names.CABLES_DESIRED, qos.STREAM),
-            'pose': driver.create_publisher(PoseStamped, names.DESIRED_POSE, qos.STREAM)}
+    pubs = _input_publishers(driver, held)
     assert spin(executor, lambda: all(p.get_subscription_count() for p in pubs.values())
                       and driver.count_publishers(names.COLLISION_RESIDUALS))
-    yield monitor, driver, executor, pubs, received, events_file
+    return monitor, driver, executor, pubs, received, events_file
+
+
+@pytest.fixture
+def graph(tmp_path, ros_context, spin):
+    made = _monitor_graph(tmp_path, ros_context, spin)
+    yield made
+    monitor, driver, executor = made[:3]
     executor.shutdown()
     monitor.destroy_node()
     driver.destroy_node()
 
 
-def _publish_tick(pubs, robot, k, dtau, pose_first=False):
+def _publish_tick(pubs, robot, k, dtau, pose_first=False, held=NOT_HELD):
+    """Tick k: the inputs in one order or the other (pose_first: pose and held mask first)."""
     stamp = k * MS
     pose = arrays_to_pose(stamp, robot.initial_position, _rotation(robot))
     measured = arrays_to_joint_state(stamp, names.CABLE_NAMES, effort=TAU_D + dtau)
     desired = arrays_to_joint_state(stamp, names.CABLE_NAMES, effort=TAU_D)
-    if pose_first:
-        pubs['pose'].publish(pose)
-    pubs['desired'].publish(desired)
-    pubs['measured'].publish(measured)
-    if not pose_first:
-        pubs['pose'].publish(pose)
+    mask = arrays_to_joint_state(stamp, names.CABLE_NAMES, effort=held_readings.to_flags(held))
+    first = [('pose', pose), ('held', mask)] if pose_first else []
+    last = [] if pose_first else [('pose', pose), ('held', mask)]
+    for stream, msg in first + [('desired', desired), ('measured', measured)] + last:
+        if stream in pubs:
+            pubs[stream].publish(msg)
 
 
 def _rotation(robot):
@@ -97,9 +112,68 @@ def test_bad_input_is_refused_and_counted(graph, robot, spin):
     pubs['measured'].publish(bad)
     short = arrays_to_joint_state(MS, names.CABLE_NAMES[:7], effort=TAU_D[:7])
     pubs['desired'].publish(short)
+    flags = np.zeros(8)
+    flags[6] = 0.5
+    pubs['held'].publish(arrays_to_joint_state(MS, names.CABLE_NAMES, effort=flags))
     assert spin(executor, lambda: monitor.refused['measured'] == 1
-                      and monitor.refused['desired'] == 1)
+                      and monitor.refused['desired'] == 1 and monitor.refused['held'] == 1)
     assert received == []
+
+
+def test_a_held_reading_is_flagged_on_its_own_tick_only(graph, robot, spin):
+    """Cable 7 held on ticks 10..29: a nan fault on tick 10, whatever order the mask and the
+    tensions of a tick arrive in; its delta tau is 0 from there, the other cables' are not."""
+    monitor, driver, executor, pubs, received, events_file = graph
+    push = np.full(8, 1.0)
+    held = np.zeros(8, dtype=bool)
+    held[6] = True
+    for k in range(1, 41):
+        _publish_tick(pubs, robot, k, push, pose_first=k % 2 == 0,
+                      held=held if 10 <= k < 30 else NOT_HELD)
+        assert spin(executor, lambda: len(received) >= k)
+    assert [r.stamp_ns for r in received] == [k * MS for k in range(1, 41)]
+    assert received[8].dtau[6] == pytest.approx(1.0)        # tick 9: not held yet
+    assert received[9].dtau[6] == 0.0 and received[9].dtau[5] == pytest.approx(1.0)
+    lines = [json.loads(line) for line in events_file.read_text().splitlines()]
+    faults = [(e['t'], e['cable'], e['kind']) for e in lines if e['event'] == 'sensor_fault']
+    assert faults == [(0.01, 7, 'nan')]
+    assert monitor.refused['held'] == 0 and monitor._pairer.dropped == 0
+
+
+def test_a_tick_waits_for_its_own_held_mask(graph, robot, spin):
+    """The tensions of tick 2 are in, its mask is not: tick 2 waits (tick 1's mask is no
+    stand-in), and is processed with its own mask once that comes."""
+    monitor, driver, executor, pubs, received, events_file = graph
+    _publish_tick(pubs, robot, 1, np.zeros(8))
+    assert spin(executor, lambda: len(received) == 1)
+    no_held = {stream: pub for stream, pub in pubs.items() if stream != 'held'}
+    _publish_tick(no_held, robot, 2, np.zeros(8))
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.01)
+    assert len(received) == 1
+    held = np.zeros(8, dtype=bool)
+    held[2] = True
+    pubs['held'].publish(arrays_to_joint_state(2 * MS, names.CABLE_NAMES,
+                                               effort=held_readings.to_flags(held)))
+    assert spin(executor, lambda: len(received) == 2)
+    lines = [json.loads(line) for line in events_file.read_text().splitlines()]
+    assert [(e['t'], e['cable'], e['kind']) for e in lines if e['event'] == 'sensor_fault'] \
+        == [(0.002, 3, 'nan')]
+
+
+def test_without_held_mask_the_three_inputs_are_paired_alone(tmp_path, ros_context, robot,
+                                                             spin):
+    monitor, driver, executor, pubs, received, _ = _monitor_graph(
+        tmp_path, ros_context, spin, Parameter('held_mask', value=False), held=False)
+    try:
+        assert driver.count_subscribers(names.CABLES_HELD) == 0
+        for k in range(1, 11):
+            _publish_tick(pubs, robot, k, np.zeros(8))
+            assert spin(executor, lambda: len(received) >= k)
+    finally:
+        executor.shutdown()
+        monitor.destroy_node()
+        driver.destroy_node()
 
 
 def test_thresholds_change_at_run_time_and_bad_values_are_refused(graph):
@@ -204,9 +278,7 @@ def test_restarted_monitor_rebuilds_the_managed_cable_from_the_arbiter(tmp_path,
     received = []
     arbiter.create_subscription(Float64MultiArray, names.COLLISION_RESIDUALS,
                                 lambda msg: received.append(Residuals.from_msg(msg)), qos.STREAM)
-    pubs = {'measured': arbiter.create_publisher(JointState, names.CABLES_MEASURED, qos.STREAM),
-            'desired': arbiter.create_publisher(JointState, names.CABLES_DESIRED, qos.STREAM),
-            'pose': arbiter.create_publisher(PoseStamped, names.DESIRED_POSE, qos.STREAM)}
+    pubs = _input_publishers(arbiter)
     try:
         assert spin(executor, lambda: all(p.get_subscription_count() for p in pubs.values())
                     and arbiter.count_publishers(names.COLLISION_RESIDUALS))

@@ -4,10 +4,10 @@ One tick = 1 ms of sim / target time; wall time is the monotonic clock [ns] the 
 (``time.monotonic_ns``: CLOCK_MONOTONIC, the clock of the node's steady timers).
 :class:`BridgeCore` runs the bridge between a backend (:mod:`cdpr_hw_bridge.backends`) and the
 node: every measurement the backend produces gets finite tensions
-(:class:`~cdpr_hw_bridge.tension_guard.TensionGuard`), goes to the node for publication and is
-answered with one torque of the :class:`~cdpr_hw_bridge.watchdog.CommandSupervisor` (the latest
-command; the holding law before the first one, after a watchdog trip and on request). The answer
-goes out:
+(:class:`~cdpr_hw_bridge.tension_guard.TensionGuard`), goes to the node for publication with
+the mask of the readings held and is answered with one torque of the
+:class:`~cdpr_hw_bridge.watchdog.CommandSupervisor` (the latest command; the holding law before
+the first one, after a watchdog trip and on request). The answer goes out:
 
 - lockstep: when the command answering the tick is admitted, or after ``lockstep_timeout_ms``
   of wall time without one (a deadline miss). Until the first command, tick 0 is published
@@ -58,11 +58,13 @@ class Gate(enum.Enum):
 class BridgeOutputs(Protocol):
     """What the core hands to the node, which publishes and logs."""
 
-    def publish_measurement(self, sample, cables: bool, clock: bool) -> None:
-        """Publish the tick ``sample``; ``cables``: cables/measured too; ``clock``: /clock too."""
+    def publish_measurement(self, sample, held: np.ndarray, cables: bool, clock: bool) -> None:
+        """Publish the tick ``sample``; ``held`` (8,) bool: its tension readings the guard held;
+        ``cables``: cables/measured (and its held mask) too; ``clock``: /clock too."""
 
     def publish_tension_status(self) -> None:
-        """The held tension readings changed with the tick about to be published."""
+        """The held tension readings changed with the tick about to be published (the status
+        for people)."""
 
     def deadline_missed(self, stamp_ns: int, last_tick: bool) -> None:
         """No command answered the tick ``stamp_ns`` [ns] within the lockstep timeout."""
@@ -259,7 +261,7 @@ class BridgeCore:
         if not cables:
             self.measured_dropped += 1
         self.loop_stats.measurement_published(stamp_ns, self._clock())
-        self.outputs.publish_measurement(sample, cables, clock)
+        self.outputs.publish_measurement(sample, self.tension_guard.held, cables, clock)
 
     def _advance(self) -> None:
         """Answer the current measurement with the supervisor's torque."""

@@ -7,7 +7,8 @@ deactivate / cleanup / shutdown: release. With ``autostart`` (default) the node 
 activates itself. The node turns the core's measurements into messages (ground truth with the
 sim backend or ``udp_ground_truth``), commands into arrays, the core's status into
 /diagnostics. The 1 kHz streams go out as serialised CDR (``convert.JointStateCdr`` and
-friends: no message object per tick).
+friends: no message object per tick); ``cables/held`` goes out with every ``cables/measured``,
+same stamp (``cdpr_msgs_py.held_readings``).
 Topics, services, parameters and time modes: see the package README.
 """
 
@@ -32,7 +33,7 @@ from cdpr_hw_bridge.backends import SimBackend, build_simulator
 from cdpr_hw_bridge.bridge_core import BridgeCore, Gate
 from cdpr_hw_bridge.udp_backend import UdpBackend
 from cdpr_hw_bridge.watchdog import HoldingLaw
-from cdpr_msgs_py import convert, names, qos
+from cdpr_msgs_py import convert, held_readings, names, qos
 from cdpr_msgs_py.node_runtime import (
     EXPECTED_SUBSCRIBERS, ParameterSpec, declare_parameters, run_node)
 from cdpr_msgs_py.paths import config_file, resolve_named
@@ -83,8 +84,9 @@ PARAMETERS = (
     ParameterSpec('udp_target_host', '127.0.0.1', 'real-time target address (udp backend)'),
     ParameterSpec('udp_target_port', 25001, 'real-time target UDP port', min=1, max=65535),
     ParameterSpec('drop_measured_ratio', 0.0, 'test fault injection (sim backend): share of '
-                  'cables/measured publications dropped at random (the other streams, so the '
-                  'lockstep loop, go on)', min=0.0, max=0.9, read_only=True),
+                  'cables/measured publications (with their cables/held) dropped at random (the '
+                  'other streams, so the lockstep loop, go on)', min=0.0, max=0.9,
+                  read_only=True),
     ParameterSpec('drop_seed', 0, 'seed of the cables/measured drops', min=0, max=2 ** 31 - 1,
                   read_only=True),
     EXPECTED_SUBSCRIBERS,
@@ -117,6 +119,7 @@ class HwBridgeNode(LifecycleNode):
             JointState, names.WINCH_JOINT_STATES, stream)
         self._pub_cables = self.create_lifecycle_publisher(
             JointState, names.CABLES_MEASURED, stream)
+        self._pub_held = self.create_lifecycle_publisher(JointState, names.CABLES_HELD, stream)
         self._pub_pose = self.create_lifecycle_publisher(PoseStamped, names.PLATFORM_POSE, stream)
         self._pub_contact = self.create_lifecycle_publisher(
             WrenchStamped, names.SIM_CONTACT, stream)
@@ -124,8 +127,8 @@ class HwBridgeNode(LifecycleNode):
             PointStamped, names.SIM_CONTACT_POINT, stream)
         self._stream_publishers = {
             names.WINCH_JOINT_STATES: self._pub_joints, names.CABLES_MEASURED: self._pub_cables,
-            names.PLATFORM_POSE: self._pub_pose, names.SIM_CONTACT: self._pub_contact,
-            names.SIM_CONTACT_POINT: self._pub_contact_point}
+            names.CABLES_HELD: self._pub_held, names.PLATFORM_POSE: self._pub_pose,
+            names.SIM_CONTACT: self._pub_contact, names.SIM_CONTACT_POINT: self._pub_contact_point}
         self._pub_diag = self.create_lifecycle_publisher(
             DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._pub_finished = self.create_publisher(Bool, FINISHED, FINISHED_QOS)
@@ -142,6 +145,7 @@ class HwBridgeNode(LifecycleNode):
         self._point_cdr = convert.PointStampedCdr(WORLD)
         self._joints_cdr = convert.JointStateCdr(names.WINCH_NAMES)
         self._cables_cdr = convert.JointStateCdr(names.CABLE_NAMES)
+        self._held_cdr = convert.JointStateCdr(names.CABLE_NAMES, held_readings.FIELDS)
         self._command_cdr = convert.JointStateCdr(names.WINCH_NAMES, ('effort',))
         self._timers = []
         self._gate_timer = None
@@ -314,9 +318,10 @@ class HwBridgeNode(LifecycleNode):
         return response
 
     # ------------------------------------------------------------------ core outputs
-    def publish_measurement(self, s, cables: bool, clock: bool) -> None:
-        """The tick's streams (BridgeOutputs): /clock when ``clock``, cables/measured when
-        ``cables``, ground truth when configured."""
+    def publish_measurement(self, s, held: np.ndarray, cables: bool, clock: bool) -> None:
+        """The tick's streams (BridgeOutputs): /clock when ``clock``, cables/measured and the
+        ``held`` (8,) bool mask of its tensions on cables/held when ``cables``, ground truth
+        when configured."""
         if clock:
             convert.ns_to_stamp(s.stamp_ns, self._clock_msg.clock)
             self._pub_clock.publish(self._clock_msg)
@@ -326,6 +331,8 @@ class HwBridgeNode(LifecycleNode):
             self._pub_cables.publish(self._cables_cdr.encode(
                 s.stamp_ns, position=s.cable_lengths,
                 velocity=self._negative_drum_radius * s.q_dot, effort=s.tension_measured))
+            self._pub_held.publish(self._held_cdr.encode(
+                s.stamp_ns, effort=held_readings.to_flags(held)))
         if not self._publish_truth:
             return
         self._pub_pose.publish(self._pose_cdr.encode(s.stamp_ns, s.p, s.R))
@@ -334,8 +341,8 @@ class HwBridgeNode(LifecycleNode):
             self._pub_contact_point.publish(self._point_cdr.encode(s.stamp_ns, s.contact_point))
 
     def publish_tension_status(self) -> None:
-        """The held-tension status now (BridgeOutputs: a change, before that tick's
-        measurement)."""
+        """The held-tension status now (BridgeOutputs: a change), for people: the monitor
+        reads the held mask on cables/held."""
         msg = DiagnosticArray(status=[self._tension_status()])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._pub_diag.publish(msg)

@@ -2,9 +2,10 @@
 
 A dynamometer reading that is NaN or infinite is replaced by the last finite reading of that
 cable (0 N before the first one) and the cable is marked *held* until its reading is finite
-again. The bridge reports the held cables in its ``hw_bridge/tension_sensors`` /diagnostics
-status (on every change, stamped with the tick), which the monitor reads to flag a ``nan``
-sensor fault; the values on the wire are always finite.
+again. The bridge publishes the held mask of every tick on ``cables/held`` (paired by stamp
+with ``cables/measured``), which the monitor reads to flag a ``nan`` sensor fault, and reports
+the held cables to people in its ``hw_bridge/tension_sensors`` /diagnostics status; the values
+on the wire are always finite.
 """
 
 import math

@@ -94,11 +94,12 @@ class Outputs:
 
     def __init__(self):
         self.events = []
-        self.measurements = []      # (stamp [ns], cables, clock, tension)
+        self.measurements = []      # (stamp [ns], cables, clock, tension, held mask)
 
-    def publish_measurement(self, s, cables, clock):
+    def publish_measurement(self, s, held, cables, clock):
         self.events.append(('measurement', s.stamp_ns))
-        self.measurements.append((s.stamp_ns, cables, clock, s.tension_measured.copy()))
+        self.measurements.append((s.stamp_ns, cables, clock, s.tension_measured.copy(),
+                                  held.copy()))
 
     def publish_tension_status(self):
         self.events.append(('tension',))
@@ -258,7 +259,7 @@ def test_udp_realtime_answers_every_streamed_measurement():
     core.on_timer()
     assert outputs.stamps == [0, MS, 2 * MS]
     assert [stamp for stamp, _ in backend.submitted] == [0, MS, 2 * MS]
-    assert not any(clock_due for _, _, clock_due, _ in outputs.measurements)   # no /clock
+    assert not any(clock_due for _, _, clock_due, _, _ in outputs.measurements)   # no /clock
 
 
 def test_the_run_finishes_with_the_answer_to_the_duration_tick():
@@ -315,19 +316,21 @@ def test_a_command_before_activation_is_not_taken_and_activate_forgets_the_run()
     assert core.current is None and core.ticks == 0 and not core.finished
 
 
-def test_a_non_finite_tension_is_held_and_announced_before_its_tick():
+def test_a_non_finite_tension_is_held_flagged_with_its_tick_and_announced():
     nan = TENSION.copy()
     nan[2] = np.nan
     core, backend, outputs, clock = make(backend=FakeBackend(tensions={MS: nan}))
     core.command(0, COMMAND)
     assert outputs.events[-2:] == [('tension',), ('measurement', MS)]
     np.testing.assert_array_equal(outputs.measurements[-1][3], TENSION)
+    assert not outputs.measurements[0][4].any()
+    assert outputs.measurements[-1][4].tolist() == [i == 2 for i in range(8)]
     level, message, values = core.tension_status()
     assert level == 'WARN' and values == {'stamp_ns': str(MS), 'held_cables': '3',
                                           'nonfinite_readings': '1'}
     core.command(MS, COMMAND)
     assert outputs.events[-2:] == [('tension',), ('measurement', 2 * MS)]
-    assert core.tension_status()[0] == 'OK'
+    assert core.tension_status()[0] == 'OK' and not outputs.measurements[-1][4].any()
 
 
 def test_a_lost_cable_reading_is_not_published_and_counted():

@@ -290,6 +290,32 @@ def test_lockstep_runs_to_duration_and_is_deterministic_under_load(graph):
     assert np.all(np.isfinite(first['tension'])) and np.ptp(first['q']) > 0.0
 
 
+def test_the_held_mask_goes_out_with_every_cables_measured_stamp(graph, tmp_path):
+    """A NaN reading of cable 7 over [0.1, 0.15) s: held (the last finite value again) and
+    flagged on cables/held with the stamp of exactly those ticks; nothing else flagged."""
+    scenario = tmp_path / 'nan.yaml'
+    scenario.write_text('name: nan\nduration: 0.3\nseed: 7\ntrajectory: craft_8phase\n'
+                        'collisions: []\nsensor_faults:\n'
+                        '  - {cable: 7, kind: nan, start: 0.1, duration: 0.05}\n')
+    g = graph(lockstep(scenario_file=str(scenario), expected_subscribers='cables/held=1'))
+    flags = {}
+
+    def on_held(msg):
+        flags[convert.stamp_to_ns(msg.header.stamp)] = convert.joint_state_to_arrays(
+            msg, names.CABLE_NAMES, ('effort',))['effort']
+    g.probe.create_subscription(JointState, names.CABLES_HELD, on_held, qos.STREAM)
+    run = record(g)
+    g.spin_until(lambda: 300 * MS in flags, what='the held mask of the last tick')
+    assert sorted(flags) == run['stamp'].tolist()
+    held = np.array([flags[stamp] for stamp in run['stamp']])
+    assert set(np.unique(held)) == {0.0, 1.0} and not held[:, :6].any() and not held[:, 7].any()
+    held_ticks = np.flatnonzero(held[:, 6])
+    np.testing.assert_array_equal(held_ticks, np.arange(held_ticks[0], held_ticks[0] + 50))
+    assert held_ticks[0] == 100      # the tick stamped 0.1 s
+    tension = run['tension'][:, 6]
+    assert (tension[held_ticks] == tension[held_ticks[0] - 1]).all()
+
+
 def test_clock_every_clock_period_and_on_the_last_tick(graph):
     from rosgraph_msgs.msg import Clock as ClockMsg
     g = graph(lockstep(duration=0.105, clock_period_ms=20.0))

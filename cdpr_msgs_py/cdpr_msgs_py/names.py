@@ -22,6 +22,9 @@ WINCH_NAMES = tuple(f'winch_{number}' for number in range(1, N_CABLES + 1))
 WINCH_JOINT_STATES = 'winch/joint_states'
 #: encoder cable length [m], length rate [m/s], measured tension tau_m [N]; bridge, 1 kHz
 CABLES_MEASURED = 'cables/measured'
+#: effort = 1.0 where that tick's cables/measured effort is a held value, else 0.0
+#: (cdpr_msgs_py.held_readings); bridge, one per cables/measured, same stamp
+CABLES_HELD = 'cables/held'
 #: l_d [m], l_dot_d [m/s], tau_d [N]; controller, 1 kHz
 CABLES_DESIRED = 'cables/desired'
 #: effort = motor torque Gamma [N m], names winch_1..8, stamp = the measurement answered
@@ -50,9 +53,10 @@ SIM_CONTACT_POINT = 'sim/contact_point'
 LOCKSTEP_READY = 'lockstep/ready'
 DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
-#: /diagnostics status of the bridge's held (non-finite) tension readings, named
-#: '<namespace>/hw_bridge/tension_sensors'; keys stamp_ns (tick of the last change),
-#: held_cables (space-separated 1..8), nonfinite_readings; published on change and at 1 Hz
+#: /diagnostics status of the bridge's held (non-finite) tension readings, for people (the
+#: data is on CABLES_HELD), named '<namespace>/hw_bridge/tension_sensors'; keys stamp_ns (tick
+#: of the last change), held_cables (space-separated 1..8), nonfinite_readings; published on
+#: change and at 1 Hz
 TENSION_SENSORS_STATUS = 'hw_bridge/tension_sensors'
 
 
@@ -90,6 +94,7 @@ TOPICS = (
     TopicSpec(CLOCK, CLOCK_TYPE, QOS_CLOCK),
     TopicSpec(WINCH_JOINT_STATES, JOINT_STATE, QOS_STREAM),
     TopicSpec(CABLES_MEASURED, JOINT_STATE, QOS_STREAM),
+    TopicSpec(CABLES_HELD, JOINT_STATE, QOS_STREAM),
     TopicSpec(CABLES_DESIRED, JOINT_STATE, QOS_STREAM),
     TopicSpec(TORQUE_COMMAND, JOINT_STATE, QOS_STREAM),
     TopicSpec(DESIRED_POSE, POSE_STAMPED, QOS_STREAM),
