@@ -70,6 +70,19 @@ def test_a_severe_rigid_push_is_relieved_within_1_s_ended_after_release_and_reco
     _assert_ended_and_recovered(run, contact, ended, 1.2)
 
 
+def test_a_strong_force_driven_push_is_managed_once_and_ends_without_false_faults(runs):
+    """A 20 N push that follows the cable: the platform leaves its pose by ~5 cm and cables
+    of the other internal-force mode go slack, the release jolts every cable. Still one
+    contact: no second detection, no sensor fault, the end after the hand let go."""
+    run, (contact,) = runs('safety_force_push')
+    detected, identified, started, ended = _chain(run, contact)
+    assert detected and identified['cable'] == contact.cable, run.events
+    assert [e['cable'] for e in run.of('management_started')] == [contact.cable]
+    assert len(run.of('collision_detected')) == 1 and not run.of('sensor_fault'), run.events
+    print(f'safety_force_push: ended {ended["t"] - contact.end:+.3f} s after the hand let go')
+    _assert_ended_and_recovered(run, contact, ended, 2.0)
+
+
 def test_a_second_contact_while_the_first_is_managed_is_detected_and_managed(runs):
     run, contacts = runs('safety_second_contact')
     assert [e['cable'] for e in run.of('cable_identified')] == [c.cable for c in contacts]
