@@ -28,10 +28,9 @@ def spin_until(executor, condition, timeout_s: float = 10.0) -> bool:
 @pytest.fixture
 def ros_context():
     """A fresh rclpy Context on its own localhost-only domain; shut down afterwards."""
+    from cdpr_msgs_py.isolation import isolate_ros_environment
     import rclpy
     from rclpy.context import Context
-
-    from cdpr_msgs_py.isolation import isolate_ros_environment
     domain_id = isolate_ros_environment(os.environ)
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
@@ -80,9 +79,8 @@ def empty_bag(tmp_path_factory):
 @pytest.fixture(scope='session')
 def wrong_format_bag(tmp_path_factory):
     """A sqlite3 bag whose one message is serialised as 'wrong_format', not CDR."""
-    from rosbags.rosbag2 import Writer
-
     from cdpr_bringup import bag_io
+    from rosbags.rosbag2 import Writer
     path = tmp_path_factory.mktemp('bags') / 'wrong_format'
     with Writer(path, version=bag_io.METADATA_VERSION) as writer:
         connection = writer.add_connection(*CHATTER, typestore=bag_io.typestore(),

@@ -1,7 +1,7 @@
 """ament_python package cdpr_collision (shared setup in scripts/ament_python_setup.py)."""
 
-import sys
 from pathlib import Path
+import sys
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'scripts'))
 from ament_python_setup import ament_python_setup  # noqa: E402

@@ -13,9 +13,9 @@ Importing the node modules needs rclpy and the message packages, not a running R
 
 import argparse
 import importlib
+from pathlib import Path
 import re
 import sys
-from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 #: node -> (module, name of its ParameterSpec tuple, README holding its table)

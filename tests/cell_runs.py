@@ -3,18 +3,18 @@ lockstep) once per test session, and read what they wrote back as arrays."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
 import signal
 import subprocess
 import sys
-from dataclasses import dataclass
-from pathlib import Path
-
-import numpy as np
 
 from cdpr_bringup.bag_io import joint_arrays, open_bag, pose_arrays
 from cdpr_msgs_py.events import read_events
-from cdpr_msgs_py.names import CABLES_DESIRED, CABLES_MEASURED, DESIRED_POSE, PLATFORM_POSE, \
-    MANAGEMENT_COMMAND
+from cdpr_msgs_py.names import (
+    CABLES_DESIRED, CABLES_MEASURED, DESIRED_POSE, MANAGEMENT_COMMAND, PLATFORM_POSE
+)
+import numpy as np
 
 CDPR = str(Path(sys.executable).parent / 'cdpr')
 NS = '/cdpr/'

@@ -8,19 +8,18 @@ import array
 import dataclasses
 import math
 import os
-import signal
 from pathlib import Path
+import signal
 
-import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
-from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
-
-from cdpr_bringup.cell_graph import NodeSpec, cell_nodes, write_params_file
+from cdpr_bringup.cell_graph import cell_nodes, NodeSpec, write_params_file
 from cdpr_bringup.graph_watch import GraphWatcher
 from cdpr_bringup.processes import ProcessGroup, resolve_executable
 from cdpr_msgs_py import qos
 from cdpr_msgs_py.paths import config_file, resolve_named
+from diagnostic_msgs.msg import DiagnosticArray
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+import numpy as np
 
 NAMESPACE = 'cdpr'
 SCENARIOS = Path(__file__).resolve().parent / 'scenarios'
@@ -168,14 +167,14 @@ def non_finite_in(messages: list) -> list[str]:
     """'<index> <field>' for every NaN / inf float field in a list of messages."""
     return [f'{i} {field}' for i, msg in enumerate(messages) for field in non_finite_fields(msg)]
 
+
 def drive(namespace: str = NAMESPACE, nodes: tuple[str, ...] = ('hw_bridge', 'controller',
-                                                                  'monitor', 'arbiter'),
+                                                                'monitor', 'arbiter'),
           timeout: float = 120.0) -> None:
     """Wait for the cell's nodes, activate the bridge and return once it reports finished
     (run as a process of its own, e.g. inside a network namespace)."""
-    from std_msgs.msg import Bool
-
     from cdpr_hw_bridge.bridge_node import FINISHED_QOS
+    from std_msgs.msg import Bool
 
     with GraphWatcher('cdpr_cell_driver') as watcher:
         finished = watcher.collect(f'/{namespace}/hw_bridge/finished', Bool, FINISHED_QOS)

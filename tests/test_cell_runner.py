@@ -1,10 +1,10 @@
 """The cell runner as a user meets it: --help, bad input, Ctrl-C and a node that dies."""
 
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import psutil
 import pytest

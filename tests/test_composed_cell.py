@@ -2,10 +2,9 @@
 
 from pathlib import Path
 
+from cell_runs import run_cell
 import numpy as np
 import pytest
-
-from cell_runs import run_cell
 
 SCENARIO = str(Path(__file__).parent / 'scenarios' / 'composed_short.yaml')
 #: events and ticks compared up to here [s]: the whole 3 s run (the runner lets the monitor and

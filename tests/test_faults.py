@@ -16,14 +16,13 @@ with SIGKILL mid-run and the rest of the cell must react as documented.
 import json
 import time
 
-import pytest
+from cdpr_msgs_py import names
 from diagnostic_msgs.msg import DiagnosticStatus
+from fault_utils import cell_specs, CellUnderTest, non_finite_in, stamp_ns
 from geometry_msgs.msg import PoseStamped
+import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-
-from fault_utils import CellUnderTest, cell_specs, non_finite_in, stamp_ns
-from cdpr_msgs_py import names
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(120)]
 CELL = ['hw_bridge', 'controller', 'monitor', 'arbiter']
@@ -173,6 +172,7 @@ def test_restarted_arbiter_keeps_the_collided_cable_relieved(tmp_path):
         mgmt = cell.streams[names.MANAGEMENT_COMMAND]
         # managing: the ceiling of cable 8 lowered (10 N below nominal) 300 ticks ago, so the
         # monitor's 10 Hz state (sim time) carries the arbiter's command
+
         def managed_for(ticks):
             low = next((i for i, m in enumerate(mgmt) if m.effort[7] < nominal - 10.0), None)
             return low is not None and len(mgmt) > low + ticks

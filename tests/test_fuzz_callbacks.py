@@ -11,16 +11,6 @@ published is NaN / inf.
 import math
 import os
 
-import numpy as np
-import pytest
-import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
-from hypothesis import HealthCheck, given, settings, strategies as st
-from rclpy.context import Context
-from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import JointState
-
 from cdpr_collision.arbiter_node import ArbiterNode
 from cdpr_collision.monitor_node import MonitorNode
 from cdpr_control.controller_node import ControllerNode
@@ -34,7 +24,17 @@ from cdpr_msgs_py.isolation import isolate_ros_environment
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.residuals import Residuals
+from diagnostic_msgs.msg import DiagnosticStatus
 from fault_utils import non_finite_fields
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
 
 MS = 1_000_000
 ROBOT = load_robot(resolve_named('robot', 'craft'))
@@ -273,7 +273,7 @@ def test_arbiter_callbacks(arbiter, mutation, joint_mutation, index, stream):
              mutation != 'valid')
     elif stream == 'measured':
         msg = joint_state(stamp, names.CABLE_NAMES, joint_mutation, index, ('position',
-                                                                             'effort'))
+                                                                            'effort'))
         feed(arbiter, names.CABLES_MEASURED, msg, joint_mutation not in VALID)
     else:
         feed(arbiter, names.DESIRED_POSE, pose(stamp, 'valid'), False)
@@ -388,9 +388,6 @@ def test_monitor_publishes_finite_residuals_for_a_paired_tick():
         monitor.assert_nothing_non_finite()
     finally:
         monitor.close()
-
-
-
 
 
 @pytest.mark.parametrize('node_name', ['controller', 'monitor', 'arbiter', 'bridge'])

@@ -1,11 +1,11 @@
 """Every command line with bad arguments: non-zero exit, one clear error line (no traceback),
 and no half-written output (an --out directory is left absent or empty)."""
 
+from concurrent.futures import ThreadPoolExecutor
 import os
+from pathlib import Path
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import pytest
 

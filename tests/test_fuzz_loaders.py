@@ -9,16 +9,16 @@ document, the file) -- never any other exception.
 import math
 from pathlib import Path
 
-import pytest
-import yaml
-from hypothesis import HealthCheck, given, settings, strategies as st
-
 from cdpr_control.robot import load_robot
 from cdpr_control.trajectory import Trajectory
 from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_msgs_py.paths import config_file, resolve_named
 from cdpr_msgs_py.scenario import load_scenario
 from cdpr_msgs_py.yaml_fields import ConfigError
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
+import pytest
+import yaml
 
 ROBOT = load_robot(resolve_named('robot', 'craft'))
 ROOT = Path(__file__).resolve().parents[1]

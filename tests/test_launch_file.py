@@ -9,14 +9,13 @@ check, and a user with ``ros2 launch`` does: that launch_ros starts them.
 """
 
 import importlib.util
+from pathlib import Path
 import sys
 import types
-from pathlib import Path
-
-import pytest
 
 from cdpr_bringup.cell_graph import cell_nodes, default_params_file
 from cdpr_msgs_py.paths import resolve_named, share_dir
+import pytest
 
 LAUNCH_FILE = Path(__file__).resolve().parents[1] / 'cdpr_bringup' / 'launch' / 'cell.launch.py'
 
@@ -38,7 +37,7 @@ def _stand_ins() -> dict:
         'launch', 'launch.actions', 'launch.substitutions', 'launch_ros', 'launch_ros.actions')}
     modules['launch'].LaunchDescription = type('LaunchDescription', (_Recorded,), {})
     modules['launch.actions'].DeclareLaunchArgument = type('DeclareLaunchArgument',
-                                                          (_Recorded,), {})
+                                                           (_Recorded,), {})
     modules['launch.actions'].OpaqueFunction = type('OpaqueFunction', (_Recorded,), {})
     modules['launch.substitutions'].LaunchConfiguration = _LaunchConfiguration
     modules['launch_ros.actions'].Node = type('Node', (_Recorded,), {})

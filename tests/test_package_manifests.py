@@ -3,9 +3,9 @@ on each other without a cycle: what `colcon build` and `rosdep install` on a ROS
 """
 
 import ast
+from pathlib import Path
 import sys
 import xml.etree.ElementTree as ElementTree
-from pathlib import Path
 
 import pytest
 

@@ -5,13 +5,11 @@ read its events and bag. The platform's largest deviation from its desired pose 
 management is printed for each (the paper's Assumption 2: it stays put).
 """
 
-import numpy as np
-import pytest
-
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.scenario import load_scenario
-
 from cell_runs import run_cell
+import numpy as np
+import pytest
 
 pytestmark = pytest.mark.graph
 SETTLE_S = 5.0     # [s] tensions are read this long after management started (the paper's ramp)

@@ -4,18 +4,17 @@ configure, and what a spec admits the core accepts. No node is started."""
 
 import dataclasses
 import importlib.util
+from pathlib import Path
 import re
 import shutil
 import subprocess
 import sys
-from pathlib import Path
-
-import pytest
 
 from cdpr_collision.arbiter_core import ArbiterParams
 from cdpr_collision.monitor_core import MonitorParams
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_control.joint_control import JointGains
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / 'scripts' / 'parameter_tables.py'

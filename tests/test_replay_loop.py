@@ -7,12 +7,6 @@ import subprocess
 import sys
 import time
 
-import pytest
-from diagnostic_msgs.msg import DiagnosticArray
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray
-
-from fault_utils import NAMESPACE, node_argv
 from cdpr_bringup import bench_analysis
 from cdpr_bringup.cell_graph import NodeSpec, write_params_file
 from cdpr_bringup.graph_watch import GraphWatcher
@@ -22,6 +16,11 @@ from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import NS_PER_S
 from cdpr_msgs_py.paths import config_file
 from cdpr_msgs_py.residuals import Residuals
+from diagnostic_msgs.msg import DiagnosticArray
+from fault_utils import NAMESPACE, node_argv
+import pytest
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(90)]
 BAG_S = 3.0
@@ -105,7 +104,7 @@ def _replay_into_collision_nodes(tmp_path, push, bag_s=BAG_S, rate=RATE):
 
         watcher.wait_until(reported_after_end, 20, lambda: (
             f'the nodes to report after the end (last state t {last_t()}, last diagnostics '
-            f'{ {name: diagnostics[name][-1:] for name in NODES} })'), group.check_alive)
+            f'{str({name: diagnostics[name][-1:] for name in NODES})})'), group.check_alive)
         group.check_alive(list(NODES))
     events = [json.loads(line) for line in events_file.read_text().splitlines()] \
         if events_file.exists() else []

@@ -3,16 +3,15 @@
 """
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
-import pytest
 from ament_index_python.packages import get_package_prefix
-
 from cdpr_bringup.graph_watch import GraphWatcher
 from cdpr_bringup.processes import ProcessGroup, resolve_executable
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ['cdpr_msgs_py', 'cdpr_control', 'cdpr_collision', 'cdpr_hw_bridge', 'cdpr_bringup']

@@ -7,12 +7,10 @@ its `end` (its release ramp is over then).
 
 from pathlib import Path
 
-import pytest
-
 from cdpr_bringup.bench_safety import relief_time
 from cdpr_msgs_py.scenario import load_scenario
-
 from cell_runs import run_cell
+import pytest
 
 pytestmark = pytest.mark.graph
 SCENARIOS = Path(__file__).parent / 'scenarios'

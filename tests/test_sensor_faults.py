@@ -9,17 +9,16 @@ does not read /diagnostics).
 
 from pathlib import Path
 
-import numpy as np
-import pytest
-from diagnostic_msgs.msg import DiagnosticStatus
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
-
-from fault_utils import CellUnderTest, activate_bridge, cell_specs, non_finite_in, stamp_ns
 from cdpr_hw_bridge.bridge_node import FINISHED_QOS
 from cdpr_msgs_py import names
 from cdpr_msgs_py.events import read_events
 from cdpr_msgs_py.scenario import load_scenario
+from diagnostic_msgs.msg import DiagnosticStatus
+from fault_utils import activate_bridge, cell_specs, CellUnderTest, non_finite_in, stamp_ns
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64MultiArray
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(120)]
 CELL = ['hw_bridge', 'controller', 'monitor', 'arbiter']

@@ -1,8 +1,8 @@
 """The setup script: idempotent, and clear about a missing Python 3.12."""
 
+from pathlib import Path
 import shutil
 import subprocess
-from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 SETUP = REPO / 'scripts' / 'setup_venv.sh'

@@ -4,12 +4,11 @@ uses but the table lacks could lose its first ticks again."""
 
 import os
 
-import pytest
-
-from cdpr_bringup.cell_graph import STREAM_ENDPOINTS, NodeSpec, missing_endpoints
+from cdpr_bringup.cell_graph import missing_endpoints, NodeSpec, STREAM_ENDPOINTS
 from cdpr_msgs_py import names
 from cdpr_msgs_py.isolation import DOMAIN_ID_MAX, DOMAIN_ID_MIN
-from fault_utils import NAMESPACE, CellUnderTest, cell_specs
+from fault_utils import cell_specs, CellUnderTest, NAMESPACE
+import pytest
 
 DATA_STREAMS = {names.full_name(spec.name) for spec in names.TOPICS
                 if spec.qos in (names.QOS_STREAM, names.QOS_COMMAND)

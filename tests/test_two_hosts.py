@@ -8,15 +8,14 @@ pair are removed in a finally block; nothing is routed out of them.
 """
 
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import sys
-from pathlib import Path
-
-import pytest
 
 from cdpr_msgs_py.events import read_events
-from fault_utils import CellUnderTest, cell_specs, node_argv
+from fault_utils import cell_specs, CellUnderTest, node_argv
+import pytest
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(180)]
 TAG = f'{os.getpid() % 100000}'
@@ -31,7 +30,7 @@ def _ip(*args: str, netns: str | None = None) -> subprocess.CompletedProcess:
 
 
 def _create_hosts() -> None:
-    (ns_a, veth_a, addr_a), (ns_b, veth_b, addr_b) = HOSTS['bridge'], HOSTS['cell']
+    (ns_a, veth_a, _), (ns_b, veth_b, _) = HOSTS['bridge'], HOSTS['cell']
     _ip('netns', 'add', ns_a)
     _ip('netns', 'add', ns_b)
     _ip('link', 'add', veth_a, 'netns', ns_a, 'type', 'veth', 'peer', 'name', veth_b,
@@ -83,7 +82,7 @@ def test_bridge_on_another_host_collision_detected_and_managed(tmp_path):
     if reason is not None:
         pytest.skip(reason)
     specs = cell_specs('two_hosts', tmp_path)
-    bridge_ns, cell_ns = HOSTS['bridge'][0], HOSTS['cell'][0]
+    cell_ns = HOSTS['cell'][0]
     addr_bridge, addr_cell = HOSTS['bridge'][2], HOSTS['cell'][2]
     cells = {'bridge': CellUnderTest(specs, tmp_path / 'bridge_host', _env(addr_cell)),
              'cell': CellUnderTest(specs, tmp_path / 'cell_host', _env(addr_bridge))}

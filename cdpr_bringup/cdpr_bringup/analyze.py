@@ -24,8 +24,6 @@ import os
 from pathlib import Path
 import sys
 
-import numpy as np
-
 from cdpr_bringup import bag_io
 from cdpr_collision.batch import run_offline
 from cdpr_collision.monitor_core import CollisionMonitor
@@ -33,6 +31,7 @@ from cdpr_control.kinematics import cable_unit_vectors_batch
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import events, held_readings, names
 from cdpr_msgs_py.paths import config_file
+import numpy as np
 
 EXIT_OK, EXIT_ERROR, EXIT_DAMAGED = 0, 1, 3
 INPUT_TOPICS = (names.CABLES_MEASURED, names.CABLES_DESIRED, names.DESIRED_POSE)
@@ -498,8 +497,8 @@ def write_outputs(analysis: Analysis, bag: str, out: Path) -> dict:
     buffer = io.BytesIO()
     # uncompressed: zlib takes about twice the whole analysis for a 30 % smaller file
     np.savez(buffer, t=analysis.ticks.t, dtau=analysis.dtau, g=analysis.g,
-                        f_eq=analysis.f_eq, phase=analysis.phase, tau_m=analysis.ticks.tau_m,
-                        tau_d=analysis.ticks.tau_d)
+             f_eq=analysis.f_eq, phase=analysis.phase, tau_m=analysis.ticks.tau_m,
+             tau_d=analysis.ticks.tau_d)
     events.atomic_write_bytes(out / 'residuals.npz', buffer.getvalue())
     return report
 
@@ -559,7 +558,6 @@ def run(args) -> int:
         print(f'cdpr analyze: {analysis.damage}', file=sys.stderr)
         return EXIT_DAMAGED
     return EXIT_OK
-
 
 
 @dataclass

@@ -18,14 +18,14 @@ import os
 from pathlib import Path
 import struct
 
+from cdpr_msgs_py import wire
 import numpy as np
 from rosbags.interfaces import (
-    Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
+    Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+)
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 import yaml
-
-from cdpr_msgs_py import wire
 
 _LOG = logging.getLogger(__name__)
 
@@ -117,7 +117,7 @@ class BagWriter(WriterContext):
         self.counts: dict[str, int] = {}
         self._open = False
 
-    def open(self) -> 'BagWriter':
+    def open(self) -> 'BagWriter':  # noqa: A003 (public API name)
         """Create the bag directory and storage file."""
         try:
             self._writer.open()

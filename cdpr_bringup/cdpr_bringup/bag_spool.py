@@ -24,6 +24,7 @@ stdout.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import fcntl
 import os
 from pathlib import Path
@@ -33,7 +34,6 @@ import struct
 import subprocess
 import sys
 import time
-from collections.abc import Mapping
 
 from cdpr_bringup import bag_io
 
@@ -79,7 +79,7 @@ class SpooledBagWriter(bag_io.WriterContext):
         self._process: subprocess.Popen | None = None
         self._open = False
 
-    def open(self) -> 'SpooledBagWriter':
+    def open(self) -> 'SpooledBagWriter':  # noqa: A003 (public API name)
         """Start the child and create the bag directory and storage file there."""
         self._process = subprocess.Popen(
             [sys.executable, '-m', 'cdpr_bringup.bag_spool'], stdin=subprocess.PIPE,

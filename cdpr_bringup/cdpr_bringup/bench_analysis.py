@@ -16,14 +16,13 @@ from pathlib import Path
 import tempfile
 import time
 
-import numpy as np
-
 from cdpr_bringup import analyze, bag_io
 from cdpr_collision.batch import run_offline
 from cdpr_collision.monitor_core import CollisionMonitor
 from cdpr_control.kinematics import cable_geometry, quaternion_from_rotation, rotation_rpy
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import held_readings, names
+import numpy as np
 
 TAU_D_N = 30.0
 #: where synthesize_bag records the held readings: 'topic' (cables/held, as the cell records
@@ -133,7 +132,7 @@ def synthesize_bag(path, duration_s: float = 8.0, push: Push | Sequence[Push] | 
     joint_state, pose_type = types[names.JOINT_STATE], types[names.POSE_STAMPED]
     quat = quaternion_from_rotation(rotation[0])
     orientation = types['geometry_msgs/msg/Quaternion'](x=quat[0], y=quat[1], z=quat[2],
-                                                         w=quat[3])
+                                                        w=quat[3])
     topics = {key: names.full_name(key, namespace) for key in analyze.INPUT_TOPICS}
     held_topic = names.full_name(names.CABLES_HELD, namespace)
     flags = held_readings.to_flags(held)

@@ -40,15 +40,14 @@ def _alternating(first, second):
 
 def _live_cases() -> dict:
     """case -> (codec function, rclpy function)."""
-    from geometry_msgs.msg import PoseStamped
-    from rclpy.serialization import deserialize_message, serialize_message
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
-
     from cdpr_msgs_py import convert as cv
     from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
     from cdpr_msgs_py.names import CABLE_NAMES
     from cdpr_msgs_py.residuals import Residuals, ResidualsCdr
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
 
     values, p, v = np.linspace(0.5, 4.0, 8), np.array([0.1, 0.2, 0.3]), np.arange(6.0)
     rotation = cv.quaternion_to_matrix(0.1, -0.2, 0.3, 0.927)

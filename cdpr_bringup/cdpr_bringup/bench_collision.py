@@ -10,17 +10,14 @@ chained by `cell_core.run_cell_inprocess`, no DDS): `identification_suite` (with
 script's `if __name__ == '__main__':` block (``python -m cdpr_bringup.bench_collision``).
 """
 
+from concurrent.futures import ProcessPoolExecutor
 import functools
 import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-
-import numpy as np
-import yaml
 
 from cdpr_bringup.cell_core import run_cell_inprocess
 from cdpr_collision import benchmarks
-from cdpr_collision.monitor_core import PAPER_IDENTIFICATION, CollisionMonitor, MonitorParams
+from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams, PAPER_IDENTIFICATION
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_control.controller_core import ControllerCore
 from cdpr_control.robot import load_robot
@@ -28,6 +25,8 @@ from cdpr_control.trajectory import Trajectory
 from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_msgs_py.paths import config_file, resolve_named
 from cdpr_msgs_py.scenario import Contact, Scenario
+import numpy as np
+import yaml
 
 ROBOT_FILE = config_file('cdpr_bringup', 'craft.yaml')
 TRAJECTORY_FILE = resolve_named('trajectory', 'craft_8phase')

@@ -51,20 +51,20 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from pathlib import Path
 import signal
 import struct
 import sys
 import tempfile
 import time
-from pathlib import Path
-
-import numpy as np
 
 from cdpr_msgs_py import names, wire
 from cdpr_msgs_py.qos import qos_for
 from cdpr_msgs_py.start_gate import (
-    GATE_POLL_S, ReadyAnnouncer, ReadyListener, WriterGate, parse_expected_ready,
-    parse_expected_subscribers)
+    GATE_POLL_S, parse_expected_ready, parse_expected_subscribers, ReadyAnnouncer, ReadyListener,
+    WriterGate
+)
+import numpy as np
 
 NAMESPACE = names.DEFAULT_NAMESPACE
 DEFAULT_TICKS = 20_000
@@ -164,10 +164,9 @@ class _ResidualsPayload(StampedPayload):
 
 def _make_role_node(role: str, settings: argparse.Namespace, payload: dict):
     """The node of one role; see the module docstring for what it does."""
+    from cdpr_bringup.cell_graph import STREAM_ENDPOINTS
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-
-    from cdpr_bringup.cell_graph import STREAM_ENDPOINTS
 
     publishes, subscribes = STREAM_ENDPOINTS[role]
     subscribes = subscribes + EXTRA_SUBSCRIPTIONS.get(role, ())
@@ -198,11 +197,10 @@ class _Ticker:
     """The bridge's lockstep: tick k after the torque command of tick k-1."""
 
     def __init__(self, node, settings, payload, publishers):
+        from cdpr_hw_bridge.bridge_node import FINISHED, FINISHED_QOS
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Bool
         from std_srvs.srv import Trigger
-
-        from cdpr_hw_bridge.bridge_node import FINISHED, FINISHED_QOS
 
         self.node, self.settings, self.payload = node, settings, payload
         self.publishers = publishers
@@ -368,11 +366,10 @@ def _counting_recorder(recorded: str):
     reader that polls every 5 ms comes again only with the writer's next heartbeat, so
     :func:`_run_counting_recorder` waits for those repairs.
     """
+    from cdpr_bringup.recorder_node import BATCH_S, QUEUE_DEPTH, subscription_qos, take_queued
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-
-    from cdpr_bringup.recorder_node import BATCH_S, QUEUE_DEPTH, subscription_qos, take_queued
 
     class CountingRecorder(Node):
         executor_poll_period_s = BATCH_S
@@ -419,11 +416,10 @@ def _run_counting_recorder(recorded: str, ticks: int) -> int:
     """Spin like ``recorder_node.record`` until SIGINT / SIGTERM; then, while the writers
     live, up to :data:`REPAIR_WAIT_S` more for every tick of each per-tick topic (the
     reliable writers resend what the reader missed); write the counts."""
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
     from cdpr_bringup.recorder_node import drain
     from cdpr_msgs_py.node_runtime import make_executor
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
 
     stop = []
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -452,9 +448,8 @@ def _recorder_node(settings: argparse.Namespace):
     counting one."""
     if not settings.record:
         return _counting_recorder(settings.recorded)
-    from rclpy.parameter import Parameter
-
     from cdpr_bringup.recorder_node import RecorderNode
+    from rclpy.parameter import Parameter
 
     return RecorderNode(settings.record, namespace=NAMESPACE, parameter_overrides=[
         Parameter('use_sim_time', Parameter.Type.BOOL, True)])
@@ -531,13 +526,12 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
     ``wall_ms_per_tick``) plus ``recorded`` (per topic, the counting recorder only)."""
     from cdpr_bringup.graph_watch import GraphTimeout, GraphWatcher
     from cdpr_bringup.processes import NodeDiedError, ProcessGroup, resolve_executable
+    from cdpr_hw_bridge.bridge_node import FINISHED_QOS
     from cdpr_msgs_py.isolation import isolate_ros_environment
-    from rosgraph_msgs.msg import Clock
     from rclpy.qos import qos_profile_sensor_data
+    from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
-
-    from cdpr_hw_bridge.bridge_node import FINISHED_QOS
 
     if recorder not in RECORDERS:
         raise ValueError(f'recorder: expected one of {RECORDERS}, got {recorder!r}')

@@ -27,19 +27,17 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
-import yaml
-
+from cdpr_bringup.cell_graph import BRIDGE_STATS_FILE
 from cdpr_msgs_py.isolation import isolate_ros_environment
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.scenario import load_scenario
-
-from cdpr_bringup.cell_graph import BRIDGE_STATS_FILE
+import yaml
 
 DEFAULT_DURATION_S = 60.0
 PROBE_S = 5.0               # wall s of the bare-timer probe
@@ -85,13 +83,12 @@ def timer_probe(seconds: float) -> dict[str, float]:
     """Lateness of a bare 1 kHz steady timer spun by a LeanExecutor for ``seconds`` of wall time
     (own Context, own ROS domain): ``probe_tick_lateness_ms_p50`` / ``_p99`` and
     ``probe_skipped_ratio`` (skipped timer slots / slots)."""
+    from cdpr_hw_bridge.loop_stats import LoopStats
+    from cdpr_msgs_py.node_runtime import make_executor
     import rclpy
     from rclpy.clock import Clock, ClockType
     from rclpy.context import Context
     from rclpy.node import Node
-
-    from cdpr_hw_bridge.loop_stats import LoopStats
-    from cdpr_msgs_py.node_runtime import make_executor
 
     keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
     saved = {key: os.environ.get(key) for key in keys}

@@ -10,16 +10,16 @@ after the contact start, as identified when the first `cable_identified` names i
 ``cdpr bench --only loss`` (or ``python -m cdpr_bringup.bench_loss``) prints the table.
 """
 
-import numpy as np
-
 from cdpr_bringup.bench_collision import (
-    CONTACT_FOLLOW_S, ROBOT_FILE, _contact_case, _pool, trajectory_from)
+    _contact_case, _pool, CONTACT_FOLLOW_S, ROBOT_FILE, trajectory_from
+)
 from cdpr_bringup.cell_core import run_cell_inprocess
 from cdpr_collision.monitor_core import CollisionMonitor
 from cdpr_control.controller_core import ControllerCore
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_msgs_py.scenario import Scenario
+import numpy as np
 
 LOSS_RATES = (0.0, 0.01, 0.05, 0.10, 0.20, 0.50)
 

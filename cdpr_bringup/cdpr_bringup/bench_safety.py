@@ -32,13 +32,11 @@ reaches T_h owes no detection: it is counted apart (`contacts_below_threshold`).
 """
 
 import argparse
+from dataclasses import dataclass
 import functools
 import math
-from dataclasses import dataclass
 
-import numpy as np
-
-from cdpr_bringup.bench_collision import ROBOT_FILE, _pool, trajectory_from
+from cdpr_bringup.bench_collision import _pool, ROBOT_FILE, trajectory_from
 from cdpr_bringup.cell_core import run_cell_inprocess
 from cdpr_collision.arbiter_core import Arbiter, ArbiterParams
 from cdpr_collision.feasibility import held_stiffness
@@ -51,7 +49,8 @@ from cdpr_control.robot import load_robot
 from cdpr_control.tension import TensionDistributor
 from cdpr_hw_bridge.contact import contact_geometry, distance, hand_force_magnitude, push_normal
 from cdpr_hw_bridge.mock_hardware import load_hardware
-from cdpr_msgs_py.scenario import SENSOR_FAULT_KINDS, Contact, Scenario, SensorFault
+from cdpr_msgs_py.scenario import Contact, Scenario, SENSOR_FAULT_KINDS, SensorFault
+import numpy as np
 
 HANDS = ('depth', 'force', 'compliant')
 HAND_ON_N = 0.5                  # [N] a hand is on while its true force is at least this
@@ -74,7 +73,7 @@ OVERLAP_SHARE = 0.1
 FAULT_SHARE = 0.1
 DEPTH_LIMIT_FRACTION = 0.4       # of the free cable length (the simulator stops at 0.45)
 END_WAIT_S = 2.5                 # [s] the managed run goes on this long after the last
-                                 # contact, and the recovery time
+# contact, and the recovery time
 OFF_TAIL_S = 1.0                 # [s] the unmanaged run goes on this long after the contacts
 NOMINAL_RUNS, NOMINAL_DURATION_S = 10, 60.0
 DT = 1e-3
@@ -140,8 +139,8 @@ def _draw_contact(rng, robot, trajectory, cable: int, hand: str, start: float):
     duration = float(rng.uniform(min(max(DURATION_S[0], rise + release + 0.3), DURATION_S[1]),
                                  DURATION_S[1]))
     rise = min(rise, duration - release)
-    fields = dict(cable=cable, start=start, duration=duration, position=position,
-                  direction=direction, rise=rise, release=release, hand=hand)
+    fields = {'cable': cable, 'start': start, 'duration': duration, 'position': position,
+              'direction': direction, 'rise': rise, 'release': release, 'hand': hand}
     if hand == 'force':
         fields.update(force=float(rng.uniform(*FORCE_N)), depth=None)
         return Contact(**fields), None

@@ -14,22 +14,20 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import shutil
 import signal
 import sys
 import time
-from pathlib import Path
 
-import yaml
-
+from cdpr_bringup.cell_graph import cell_nodes, write_params_file
+from cdpr_bringup.processes import NodeDiedError, ProcessGroup, resolve_executable
 from cdpr_msgs_py.events import atomic_write_text
 from cdpr_msgs_py.isolation import isolate_ros_environment
 from cdpr_msgs_py.paths import resolve_named, share_dir
 from cdpr_msgs_py.scenario import load_scenario
 from cdpr_msgs_py.yaml_fields import ConfigError
-
-from cdpr_bringup.cell_graph import cell_nodes, write_params_file
-from cdpr_bringup.processes import NodeDiedError, ProcessGroup, resolve_executable
+import yaml
 
 NAMESPACE = 'cdpr'
 #: outputs of a previous run in the same directory that a new run replaces
@@ -165,13 +163,12 @@ def _option(arguments: tuple[str, ...], flag: str) -> str:
 def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: float,
                composed: bool = False) -> int:
     from cdpr_bringup.graph_watch import GraphTimeout, GraphWatcher
-    from lifecycle_msgs.msg import Transition
-    from lifecycle_msgs.srv import ChangeState
-    from diagnostic_msgs.msg import DiagnosticArray
-    from std_msgs.msg import Bool
-
     from cdpr_hw_bridge.bridge_node import FINISHED_QOS
     from cdpr_msgs_py import names, qos
+    from diagnostic_msgs.msg import DiagnosticArray
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+    from std_msgs.msg import Bool
 
     group = ProcessGroup(out / 'logs', env)
     previous = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGINT, signal.SIGTERM)}

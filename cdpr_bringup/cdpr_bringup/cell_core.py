@@ -7,11 +7,9 @@ answers tick k from measurement k and the controller output k; the simulator the
 torque of tick k for one tick. Results are per-tick arrays (see `run_cell_inprocess`).
 """
 
-import math
-
-import numpy as np
 
 from cdpr_msgs_py.management import ManagementCommand
+import numpy as np
 
 MANAGEMENT_DELAY_TICKS = 2
 

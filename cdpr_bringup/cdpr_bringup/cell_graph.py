@@ -11,12 +11,11 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import yaml
-
 from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_msgs_py import names
 from cdpr_msgs_py.names import DEFAULT_NAMESPACE
 from cdpr_msgs_py.paths import share_dir
+import yaml
 
 #: The per-tick data streams each cell executable publishes and subscribes (relative names),
 #: plus the arbiter's latched `management/managed` (the monitor waits for it before its first

@@ -26,16 +26,15 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import sys
 from collections import deque
+import sys
 from typing import Callable
-
-from rclpy.qos import HistoryPolicy
-from rclpy.serialization import deserialize_message, serialize_message
-from rclpy.utilities import remove_ros_args
 
 from cdpr_bringup.cell_graph import local_taps
 from cdpr_msgs_py.node_runtime import run_node
+from rclpy.qos import HistoryPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.utilities import remove_ros_args
 
 #: node name -> (package, executable) of the nodes this module can compose
 NODES = {'hw_bridge': ('cdpr_hw_bridge', 'hw_bridge'),

@@ -12,15 +12,14 @@ events of ``events.jsonl`` with vertical lines. Time axis: seconds of sim time.
 from pathlib import Path
 import sys
 
-import matplotlib
-import numpy as np
-
 from cdpr_bringup import analyze, bag_io
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names
+import matplotlib
+import numpy as np
 
 matplotlib.use('Agg')
-from matplotlib import pyplot  # noqa: E402  (after choosing the headless backend)
+from matplotlib import pyplot  # noqa: E402, I100  (after choosing the headless backend)
 
 DETECTION_THRESHOLD_N = 5.0
 END_THRESHOLD_N = 5.0

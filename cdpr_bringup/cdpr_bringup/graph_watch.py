@@ -11,11 +11,10 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
+from cdpr_msgs_py.node_runtime import make_executor
 import rclpy
 from rclpy.context import Context
 from rclpy.qos import QoSProfile
-
-from cdpr_msgs_py.node_runtime import make_executor
 
 
 class GraphTimeout(TimeoutError):

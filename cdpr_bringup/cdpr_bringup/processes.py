@@ -8,13 +8,13 @@ node can be named with its last log lines, and stopping the group leaves no orph
 from __future__ import annotations
 
 import collections
+from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 
 
 class NodeDiedError(RuntimeError):

@@ -22,27 +22,26 @@ bytes, without DDS delivering and the recorder taking a dozen messages per tick 
 
 import argparse
 from collections.abc import Callable, Iterable
-import math
 from datetime import datetime, timezone
 import json
+import math
 import os
 from pathlib import Path
 import signal
 import sys
 import time
 
+from cdpr_bringup import bag_io
+from cdpr_bringup.bag_spool import SpooledBagWriter
+from cdpr_msgs_py import names
+from cdpr_msgs_py.node_runtime import declare_parameters, make_executor, ParameterSpec
+from cdpr_msgs_py.qos import qos_for
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
-
-from cdpr_bringup import bag_io
-from cdpr_bringup.bag_spool import SpooledBagWriter
-from cdpr_msgs_py import names
-from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters, make_executor
-from cdpr_msgs_py.qos import qos_for
 
 SUMMARY_FILE = 'recording_summary.json'
 QUEUE_DEPTH = 1000
@@ -215,8 +214,8 @@ class RecorderNode(Node):
             if count['received']:
                 self.get_logger().info(f"{topic}: received {count['received']}, "
                                        f"written {count['written']}")
-        self.get_logger().info(f"bag closed: {self.writer.path} "
-                               f"({sum(self.writer.counts.values())} messages)")
+        self.get_logger().info(f'bag closed: {self.writer.path} '
+                               f'({sum(self.writer.counts.values())} messages)')
         self._summary = summary
         return summary
 

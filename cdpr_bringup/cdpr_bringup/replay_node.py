@@ -14,8 +14,8 @@ every subscriber to acknowledge the last messages.
 The pacing plan (:class:`ReplayPlan`) has no rclpy import and is tested on its own.
 """
 
-import copy
 from collections.abc import Iterator, Sequence
+import copy
 from dataclasses import dataclass
 import signal
 import sys
@@ -110,13 +110,12 @@ def load_messages(reader: bag_io.BagReader, topics: Sequence[str] | None, warn
 def replay(bag: str, rate: float, start_offset_s: float, loops: int,
            topics: Sequence[str] | None, wait_subscribers_s: float = 0.0, ros_args=None) -> int:
     """Open, plan and run the replay; returns the exit code."""
+    from cdpr_msgs_py.qos import CLOCK, qos_for
     import rclpy
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
-
-    from cdpr_msgs_py.qos import CLOCK, qos_for
 
     def warn(message):
         print(f'cdpr replay: {message}', file=sys.stderr)

@@ -13,6 +13,15 @@ import signal
 import sys
 import time
 
+from cdpr_bringup import rerun_view
+from cdpr_control.kinematics import quaternion_from_rotation
+from cdpr_control.robot import load_robot
+from cdpr_msgs_py import convert, names
+from cdpr_msgs_py.collision_state import CollisionState, Phase
+from cdpr_msgs_py.convert import MessageError
+from cdpr_msgs_py.management import ManagementCommand
+from cdpr_msgs_py.qos import qos_for
+from cdpr_msgs_py.residuals import Residuals
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 import numpy as np
@@ -23,16 +32,6 @@ from rclpy.signals import SignalHandlerOptions
 import rerun as rr
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-
-from cdpr_bringup import rerun_view
-from cdpr_control.kinematics import quaternion_from_rotation
-from cdpr_control.robot import load_robot
-from cdpr_msgs_py import convert, names
-from cdpr_msgs_py.collision_state import CollisionState, Phase
-from cdpr_msgs_py.convert import MessageError
-from cdpr_msgs_py.management import ManagementCommand
-from cdpr_msgs_py.qos import qos_for
-from cdpr_msgs_py.residuals import Residuals
 
 PLOT_EVERY = 5
 HANDLED = (int(Phase.DETECTED), int(Phase.MANAGING))

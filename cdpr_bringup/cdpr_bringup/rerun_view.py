@@ -14,14 +14,13 @@ lines (and the hand force), tau_m against tau_d of the collided cable, and the m
 
 import sys
 
-import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
-
 from cdpr_bringup import analyze, bag_io
 from cdpr_control.kinematics import cable_geometry, quaternion_from_rotation
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
 
 APPLICATION_ID = 'cdpr_collision_cell'
 TIMELINE = 'sim_time'

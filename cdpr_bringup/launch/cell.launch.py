@@ -7,13 +7,12 @@ itself here (``autostart``); ``cdpr sim`` instead activates it once every node i
 
 from pathlib import Path
 
+from cdpr_bringup.cell_graph import cell_nodes, default_params_file
+from cdpr_msgs_py.paths import resolve_named, share_dir
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import LifecycleNode, Node
-
-from cdpr_bringup.cell_graph import cell_nodes, default_params_file
-from cdpr_msgs_py.paths import resolve_named, share_dir
 
 
 def _nodes(context):

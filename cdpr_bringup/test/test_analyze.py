@@ -3,11 +3,10 @@
 import argparse
 import json
 
-import numpy as np
-import pytest
-
 from cdpr_bringup import analyze, bench_analysis
 from cdpr_control.robot import load_robot
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope='module')
@@ -94,7 +93,7 @@ def test_pairing_takes_the_held_readings_of_each_tick_by_stamp(robot):
 
 @pytest.mark.parametrize('held_record', bench_analysis.HELD_RECORDS)
 def test_a_held_reading_is_a_nan_fault_from_the_bag_or_its_diagnostics(tmp_path, robot,
-                                                                      held_record):
+                                                                       held_record):
     """cables/held, or for a bag recorded before it the bridge's tension_sensors status:
     the same held ticks, the same nan fault on the first of them, the same events."""
     bag = tmp_path / held_record
@@ -205,7 +204,7 @@ def _copy_with_bad_values(source, target, bad_ticks):
 
 
 def test_non_finite_ticks_are_dropped_with_a_warning_and_the_rest_analysed(push_bag, tmp_path,
-                                                                          robot):
+                                                                           robot):
     bag = tmp_path / 'bad_values'
     _copy_with_bad_values(push_bag, bag, (500, 700, 701))
     warnings = []

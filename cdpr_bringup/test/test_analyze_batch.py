@@ -3,9 +3,6 @@
 from pathlib import Path
 import shutil
 
-import numpy as np
-import pytest
-
 from cdpr_bringup import analyze, bag_io, bench_analysis
 from cdpr_bringup.bench_analysis import Push
 from cdpr_collision.batch import run_offline
@@ -13,6 +10,8 @@ from cdpr_collision.monitor_core import CollisionMonitor
 from cdpr_control.kinematics import cable_geometry, cable_unit_vectors_batch
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import names
+import numpy as np
+import pytest
 
 BRINGUP = Path(__file__).resolve().parents[1]
 ROBOT = load_robot(analyze.default_robot_file())

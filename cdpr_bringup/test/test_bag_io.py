@@ -1,9 +1,8 @@
 """bag_io: our writer's metadata, round trips, the real rosbag2 fixtures, damage handling."""
 
+from cdpr_bringup import bag_io
 import numpy as np
 import pytest
-
-from cdpr_bringup import bag_io
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 POSE = 'geometry_msgs/msg/PoseStamped'

@@ -1,8 +1,8 @@
 """Our MCAP bags pass rerun's structural and timeline check (`rerun mcap check`)."""
 
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 from cdpr_bringup.bench_analysis import synthesize_bag
 

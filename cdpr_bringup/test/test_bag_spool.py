@@ -5,10 +5,9 @@ import subprocess
 import sys
 import textwrap
 
-import pytest
-
 from cdpr_bringup import bag_io
 from cdpr_bringup.bag_spool import SpooledBagWriter
+import pytest
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 
@@ -89,7 +88,7 @@ def test_the_writer_process_ignores_sigint_and_finishes_the_bag(tmp_path):
 def test_the_bag_is_finished_when_the_parent_dies(tmp_path):
     """A parent killed without closing: the child sees its pipe end and closes the bag with
     every batch it was sent."""
-    script = textwrap.dedent(f'''
+    script = textwrap.dedent(f"""
         import os
         from cdpr_bringup.bag_spool import SpooledBagWriter
         from rclpy.serialization import serialize_message
@@ -101,7 +100,7 @@ def test_the_bag_is_finished_when_the_parent_dies(tmp_path):
             writer.write('/a', k, raw)
         print(writer._process.pid, flush=True)
         os._exit(3)
-    ''')
+    """)
     parent = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                             timeout=60)
     assert parent.returncode == 3, parent.stderr

@@ -1,10 +1,9 @@
 """The physics suite of ``cdpr bench --only collision``: restarted trajectory, small suite."""
 
-import numpy as np
-
 from cdpr_bringup import bench_collision
 from cdpr_control.robot import load_robot
 from cdpr_control.trajectory import Trajectory
+import numpy as np
 
 ROBOT = load_robot(bench_collision.ROBOT_FILE)
 

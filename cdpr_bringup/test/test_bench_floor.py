@@ -1,10 +1,9 @@
 """The messaging floor: the cell's lockstep pattern without computation, over real processes."""
 
-import pytest
-
 from cdpr_bringup import bench_floor
 from cdpr_bringup.cell_graph import STREAM_ENDPOINTS
 from cdpr_msgs_py import names
+import pytest
 
 TICKS = 300
 

@@ -1,8 +1,7 @@
 """The graph benchmark runs the real cell (short), lockstep and real time, and returns figures."""
 
-import pytest
-
 from cdpr_bringup import bench_graph
+import pytest
 
 
 @pytest.mark.graph

@@ -1,9 +1,8 @@
 """Detection with lost measured/desired messages holds at the rate the README claims (5 %;
 cdpr_collision/README.md, "Lost sensor messages")."""
 
-import pytest
-
 from cdpr_bringup import bench_loss
+import pytest
 
 CLAIMED_LOSS = 0.05
 

@@ -1,11 +1,11 @@
 """The whole-chain benchmark draws the suite the README describes and scores what happened."""
 
+from cdpr_bringup.bench_safety import (
+    DT, HANDS, partner, safety_case, SafetyCase, score_case, summarise
+)
+from cdpr_msgs_py.scenario import Contact
 import numpy as np
 import pytest
-
-from cdpr_bringup.bench_safety import (
-    DT, HANDS, SafetyCase, partner, safety_case, score_case, summarise)
-from cdpr_msgs_py.scenario import Contact
 
 
 def test_partners_are_the_diagonal_pairs():
@@ -98,4 +98,3 @@ def test_a_chain_that_errs_is_scored_a_failure(case):
     figures = summarise([score], nominal_alarms=2)
     assert figures['false_alarms'] == 3 and figures['unrelieved_contacts'] == 1
     assert figures['relief_s_p50'] == np.inf
-

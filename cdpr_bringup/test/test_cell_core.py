@@ -3,14 +3,13 @@
 import dataclasses
 from pathlib import Path
 
-import numpy as np
-import pytest
-
-from cdpr_bringup.cell_core import ScriptedStrategy, run_cell_inprocess
+from cdpr_bringup.cell_core import run_cell_inprocess, ScriptedStrategy
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.scenario import load_scenario
+import numpy as np
+import pytest
 
 BRINGUP = Path(__file__).resolve().parents[1]
 ROBOT = load_robot(BRINGUP / 'config' / 'craft.yaml')

@@ -1,14 +1,13 @@
 """Local links of the composed cell (composed_cell.make_nodes): a node takes the streams of its
 process-mates from their publishers, through a queue its executor drains, not over DDS."""
 
+from cdpr_bringup import composed_cell
+from cdpr_msgs_py.node_runtime import make_executor
 import rclpy
 from rclpy.lifecycle import LifecycleNode
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
-
-from cdpr_bringup import composed_cell
-from cdpr_msgs_py.node_runtime import make_executor
 
 TOPIC = '/cdpr/winch/torque_command'
 

@@ -4,9 +4,8 @@ import argparse
 import json
 import shutil
 
-import pytest
-
 from cdpr_bringup import bench_analysis, figures
+import pytest
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 

@@ -5,7 +5,7 @@ import sys
 from cdpr_bringup.processes import ProcessGroup
 
 # A child that, on SIGINT, writes whether the marker of the other child exists, then exits.
-CHILD = '''
+CHILD = """
 import pathlib, signal, sys, time
 mine, other = map(pathlib.Path, sys.argv[1:3])
 def stop(*_):
@@ -15,7 +15,7 @@ signal.signal(signal.SIGINT, stop)
 pathlib.Path(str(mine) + '.ready').touch()
 while True:
     time.sleep(0.01)
-'''
+"""
 
 
 def _wait_ready(*paths):

@@ -7,12 +7,11 @@ import subprocess
 import sys
 import time
 
-import pytest
-
 from cdpr_bringup import bag_io, recorder_node
 from cdpr_msgs_py.isolation import isolate_ros_environment
+import pytest
 
-PUBLISHER = r'''
+PUBLISHER = r"""
 import sys
 import rclpy
 from rclpy.node import Node
@@ -52,7 +51,7 @@ for p in pubs:
 print('SENT', sent[0], flush=True)
 node.destroy_node()
 rclpy.try_shutdown()
-'''
+"""
 
 
 def wait_for(predicate, timeout_s, what):
@@ -133,13 +132,12 @@ def test_existing_output_is_refused(tmp_path, capsys):
 def test_a_composed_recorder_writes_what_is_still_queued_when_destroyed(tmp_path):
     """Composed with the cell (``composed_cell --record``) the recorder is destroyed after the
     context was shut down: what its subscriptions still hold goes into the bag all the same."""
+    from cdpr_msgs_py import names
+    from cdpr_msgs_py.qos import qos_for
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
-
-    from cdpr_msgs_py import names
-    from cdpr_msgs_py.qos import qos_for
 
     context = Context()
     rclpy.init(context=context)
@@ -200,13 +198,12 @@ def test_receive_stamps_share_one_clock_reading_per_millisecond(tmp_path, monkey
 def test_a_dead_writer_process_is_reported_in_the_summary(tmp_path):
     """The recorder's bag writer process killed: the node logs it, raises nothing, keeps
     counting, and its summary names the error and the messages lost."""
+    from cdpr_msgs_py import names
+    from cdpr_msgs_py.qos import qos_for
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
-
-    from cdpr_msgs_py import names
-    from cdpr_msgs_py.qos import qos_for
 
     context = Context()
     rclpy.init(context=context)
@@ -243,16 +240,15 @@ def test_tapped_topics_are_recorded_from_their_publishers(tmp_path):
     """A recorder composed with its publishers (composed_cell.tap_publisher) has no
     subscription on a tapped topic, records bytes and messages as published, and nothing a
     lifecycle publisher refused while inactive."""
+    from cdpr_bringup.composed_cell import tap_publisher
+    from cdpr_msgs_py import names
+    from cdpr_msgs_py.qos import qos_for
+    from geometry_msgs.msg import PoseStamped
     import rclpy
     from rclpy.context import Context
     from rclpy.lifecycle import LifecycleNode
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-    from geometry_msgs.msg import PoseStamped
-
-    from cdpr_bringup.composed_cell import tap_publisher
-    from cdpr_msgs_py import names
-    from cdpr_msgs_py.qos import qos_for
 
     context = Context()
     rclpy.init(context=context)

@@ -7,9 +7,8 @@ import subprocess
 import sys
 import time
 
-import pytest
-
 from cdpr_bringup import bench_analysis, replay_node
+import pytest
 
 
 def test_plan_keeps_timing_rate_offset_and_loops():
@@ -32,8 +31,8 @@ def test_plan_rejects_bad_options(kwargs, field):
 
 
 def args(bag, **overrides):
-    values = dict(bag=str(bag), rate=1000.0, start_offset=0.0, loop=1, topics=None,
-                  wait_subscribers=0.0)
+    values = {'bag': str(bag), 'rate': 1000.0, 'start_offset': 0.0, 'loop': 1, 'topics': None,
+              'wait_subscribers': 0.0}
     values.update(overrides)
     return argparse.Namespace(**values)
 
@@ -70,15 +69,13 @@ def test_empty_and_non_cdr_bags_are_refused(isolated, capsys, request, bag, word
 
 @pytest.mark.timeout(60)
 def test_replayed_bag_reaches_a_live_subscriber_with_clock(isolated, tmp_path):
+    from cdpr_msgs_py.qos import CLOCK
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
-
-    from rclpy.qos import QoSProfile
-
-    from cdpr_msgs_py.qos import CLOCK
 
     bag = tmp_path / 'syn'
     bench_analysis.synthesize_bag(bag, 0.5, None)

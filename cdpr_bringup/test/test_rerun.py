@@ -6,13 +6,12 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-import pytest
-import rerun as rr
-
 from cdpr_bringup import bench_analysis, rerun_bridge_node, rerun_view
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
+import numpy as np
+import pytest
+import rerun as rr
 
 RERUN = Path(sys.executable).parent / 'rerun'
 
@@ -92,14 +91,13 @@ def test_live_view_core_logs_a_collision(tmp_path, robot):
 
 @pytest.mark.timeout(60)
 def test_bridge_node_forwards_residuals(tmp_path, robot, monkeypatch):
+    from cdpr_msgs_py.isolation import isolate_ros_environment
+    from cdpr_msgs_py.qos import qos_for
+    from cdpr_msgs_py.residuals import Residuals
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
-
-    from cdpr_msgs_py.isolation import isolate_ros_environment
-    from cdpr_msgs_py.qos import qos_for
-    from cdpr_msgs_py.residuals import Residuals
 
     env = {}
     isolate_ros_environment(env)

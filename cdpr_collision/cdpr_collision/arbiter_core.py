@@ -41,10 +41,8 @@ after its ramp; a severe (re)classification switches to Strategy 2.
 Modes: auto (minor -> 1, severe -> 2) | off | strategy1 | strategy2.
 """
 
-import math
 from dataclasses import dataclass
-
-import numpy as np
+import math
 
 from cdpr_collision.feasibility import held_stiffness, least_feasible_tension
 from cdpr_collision.ramps import Ramp, smoothstep_quintic
@@ -54,6 +52,7 @@ from cdpr_msgs_py.collision_state import Phase, Severity
 from cdpr_msgs_py.events import make_event
 from cdpr_msgs_py.managed_cables import ManagedCable
 from cdpr_msgs_py.management import ManagementCommand
+import numpy as np
 
 MODES = ('auto', 'off', 'strategy1', 'strategy2')
 PAYOUTS = ('tracking', 'fixed')
@@ -482,4 +481,3 @@ class Arbiter:
         for array in (delta_q, feedback, tau_max):
             array.setflags(write=False)
         return _unchecked_command(stamp_ns, delta_q, feedback, tau_max)
-

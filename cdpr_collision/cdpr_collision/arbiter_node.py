@@ -16,17 +16,10 @@ it resumes the management of the collided cable from the command the state carri
 stamps jumping back (a looped replay) reset the core and the pairing (`cdpr_msgs_py.time_jump`).
 """
 
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from std_srvs.srv import SetBool, Trigger
-
-from cdpr_collision.arbiter_core import MODES, PAYOUTS, Arbiter, ArbiterParams
+from cdpr_collision.arbiter_core import Arbiter, ArbiterParams, MODES, PAYOUTS
 from cdpr_collision.node_common import (
-    EventSink, core_check, core_params, core_spec, publish_status)
+    core_check, core_params, core_spec, EventSink, publish_status
+)
 from cdpr_collision.pairing import StampPairer
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py import managed_cables, names, qos
@@ -34,12 +27,20 @@ from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
 from cdpr_msgs_py.management import ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
-    EXPECTED_SUBSCRIBERS, LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec,
-    declare_parameters, run_node)
+    declare_parameters, EXPECTED_SUBSCRIBERS, LATEST_ONLY, ParameterSpec, run_node, SENSOR_QOS,
+    TIME_JUMP_TOLERANCE
+)
 from cdpr_msgs_py.paths import resolve_named
-from cdpr_msgs_py.start_gate import ReadyAnnouncer
 from cdpr_msgs_py.residuals import ResidualsCdr
+from cdpr_msgs_py.start_gate import ReadyAnnouncer
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
 
 NS_PER_S = 1e9     # t [s] = stamp_ns / NS_PER_S
 _ARBITER = ArbiterParams()   # the core defaults

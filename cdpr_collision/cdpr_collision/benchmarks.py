@@ -8,16 +8,15 @@ nominal alarms) need the simulated cell and live in `cdpr_bringup.bench_collisio
 
 import time
 
-import numpy as np
-
 from cdpr_collision.arbiter_core import Arbiter
-from cdpr_collision.identification import RANKINGS, g_values, identify
+from cdpr_collision.identification import g_values, identify, RANKINGS
 from cdpr_collision.monitor_core import CollisionMonitor
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_collision.synthetic import contact_residuals
 from cdpr_control.kinematics import cable_geometry, rotation_rpy
 from cdpr_control.robot import load_robot
 from cdpr_msgs_py.paths import resolve_named
+import numpy as np
 
 
 def _robot_and_geometry(robot_file='craft'):
@@ -65,7 +64,7 @@ def identification_accuracy_synthetic(trials: int = 400, noise_n: float = 0.0,
     rng = np.random.default_rng(seed)
     tau_d = np.full(8, 15.0)
     none = np.zeros(8, dtype=bool)
-    composite = {ranking: 0 for ranking in RANKINGS}
+    composite = dict.fromkeys(RANKINGS, 0)
     max_dtau = 0
     for _ in range(trials):
         cable = int(rng.integers(8))

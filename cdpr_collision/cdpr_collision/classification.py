@@ -10,4 +10,3 @@ def equivalent_force(unit_d: np.ndarray, dtau: np.ndarray, collided: np.ndarray)
     The collided cables are left out: their real direction differs from u_jd (paper section IV).
     """
     return unit_d @ np.where(collided, 0.0, dtau)
-

@@ -20,12 +20,11 @@ Composite rule (0-based indices, cables under management excluded from every set
 The max-delta_tau heuristic's answer is reported beside it (`cable_max_dtau`).
 """
 
-import math
 from dataclasses import dataclass
-
-import numpy as np
+import math
 
 from cdpr_control.kinematics import cable_geometry
+import numpy as np
 
 
 @dataclass(frozen=True)

@@ -35,18 +35,18 @@ and its row is left out of the wrench fit; it reports `sensor_fault` / `sensor_r
 never a collision.
 """
 
-import math
 from dataclasses import dataclass, field
-
-import numpy as np
+import math
 
 from cdpr_collision.classification import equivalent_force
 from cdpr_collision.detection import Detector
 from cdpr_collision.identification import (
-    RANKINGS, g_values, g_values_and_sum, identify, identify_wrench, pose_from_unit_vectors,
-    wrench_residuals)
+    g_values, g_values_and_sum, identify, identify_wrench, pose_from_unit_vectors, RANKINGS,
+    wrench_residuals
+)
 from cdpr_collision.sensor_health import SensorHealth, SensorHealthParams
 from cdpr_msgs_py.events import make_event
+import numpy as np
 
 NUM_CABLES = 8
 TIME_EPS_S = 1e-9    # ticks are float seconds: windows end at the tick within this

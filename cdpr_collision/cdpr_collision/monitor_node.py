@@ -21,17 +21,11 @@ Core: `monitor_core.CollisionMonitor` (with its `sensor_health.SensorHealth`).
 
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-
 from cdpr_collision.identification import RANKINGS
-from cdpr_collision.monitor_core import IDENTIFICATION_METHODS, CollisionMonitor, MonitorParams
+from cdpr_collision.monitor_core import CollisionMonitor, IDENTIFICATION_METHODS, MonitorParams
 from cdpr_collision.node_common import (
-    EventSink, core_check, core_params, core_spec, publish_status)
+    core_check, core_params, core_spec, EventSink, publish_status
+)
 from cdpr_collision.pairing import StampPairer
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_control.kinematics import cable_unit_vectors_batch
@@ -41,12 +35,19 @@ from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
-    EXPECTED_SUBSCRIBERS, LATEST_ONLY, SENSOR_QOS, TIME_JUMP_TOLERANCE, ParameterSpec,
-    declare_parameters, run_node)
+    declare_parameters, EXPECTED_SUBSCRIBERS, LATEST_ONLY, ParameterSpec, run_node, SENSOR_QOS,
+    TIME_JUMP_TOLERANCE
+)
 from cdpr_msgs_py.paths import resolve_named
-from cdpr_msgs_py.start_gate import ReadyAnnouncer
 from cdpr_msgs_py.residuals import ResidualsCdr
+from cdpr_msgs_py.start_gate import ReadyAnnouncer
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 _PHASE_CODES = {member.label: int(member) for member in Phase}       # MonitorState labels
 _SEVERITY_CODES = {member.label: int(member) for member in Severity}
@@ -92,7 +93,7 @@ PARAMS = (
               's', 0.0, 5.0),
     core_spec(_MONITOR, 'end_threshold_n', '|U_d dtau| below which the contact may have ended',
               'N', 0.1, 1000.0),
-    core_spec(_MONITOR, 'end_cable_threshold_n', "|dtau| of the collided cable (low-passed) "
+    core_spec(_MONITOR, 'end_cable_threshold_n', '|dtau| of the collided cable (low-passed) '
               'below which the contact may have ended', 'N', 0.0, 1000.0),
     core_spec(_MONITOR, 'end_hold_s', 'time both must stay below their thresholds', 's',
               0.0, 60.0),

@@ -4,10 +4,9 @@ events sink."""
 
 import dataclasses
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
 from cdpr_msgs_py.events import EventWriter
 from cdpr_msgs_py.node_runtime import ParameterSpec
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 
 def core_spec(defaults, name: str, *args, **kwargs) -> ParameterSpec:

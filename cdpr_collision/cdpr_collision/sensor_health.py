@@ -26,12 +26,11 @@ once no check has flagged it for `sensor_readmit_hold_s` (event ``sensor_recover
 kind, duration [s]}). Spikes smaller than `sensor_spike_step_n` are not told from the signal.
 """
 
-import math
 from dataclasses import dataclass, fields
-
-import numpy as np
+import math
 
 from cdpr_msgs_py.events import make_event
+import numpy as np
 
 TIME_EPS_S = 1e-9    # ticks are float seconds: holds end at the tick within this
 

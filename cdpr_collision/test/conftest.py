@@ -2,11 +2,10 @@
 
 from pathlib import Path
 
-import numpy as np
-import pytest
-
 from cdpr_control.kinematics import cable_geometry, rotation_rpy
 from cdpr_control.robot import load_robot
+import numpy as np
+import pytest
 
 ROBOT_FILE = Path(__file__).resolve().parents[2] / 'cdpr_bringup' / 'config' / 'craft.yaml'
 

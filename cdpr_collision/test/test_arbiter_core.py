@@ -1,10 +1,9 @@
-import numpy as np
-import pytest
-
 from cdpr_collision.arbiter_core import Arbiter, ArbiterParams
 from cdpr_collision.monitor_core import MonitorState
 from cdpr_msgs_py.managed_cables import ManagedCable
 from cdpr_msgs_py.management import ManagementCommand
+import numpy as np
+import pytest
 
 IDLE = MonitorState()
 TAU_D = np.full(8, 20.0)      # desired tensions before management [N]
@@ -165,7 +164,7 @@ def test_a_falling_excess_winds_the_payout_in_and_a_hand_still_there_stops_it(ro
     assert _payout_m(robot, commands[-1][1]) >= held - 1e-9
     # gone: wound in to 0
     arbiter2 = Arbiter(robot)
-    _run(arbiter2, pose, verdict, 0, 1.5, tau_m_at=_pushed(40.0), l_u_at=lambda t, l: L_U)
+    _run(arbiter2, pose, verdict, 0, 1.5, tau_m_at=_pushed(40.0), l_u_at=lambda t, lengths: L_U)
     commands, _ = _run(arbiter2, pose, verdict, 1.5, 3.0, tau_m_at=_pushed(0.0, 0.0))
     assert _payout_m(robot, commands[-1][1]) == 0.0
 
@@ -179,7 +178,7 @@ def test_a_cable_left_below_its_desired_tension_is_wound_in_fast(robot, pose):
 
     def wound_in(after_letgo_n):
         arbiter = Arbiter(robot, params)
-        _run(arbiter, pose, verdict, 0, 1.5, tau_m_at=_pushed(40.0), l_u_at=lambda t, l: L_U)
+        _run(arbiter, pose, verdict, 0, 1.5, tau_m_at=_pushed(40.0), l_u_at=lambda t, lengths: L_U)
         tau_d = TAU_D.copy()
         tau_d[7] = 12.0
         tau_m = tau_d.copy()

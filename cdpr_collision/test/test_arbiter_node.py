@@ -1,15 +1,5 @@
 import json
 
-import numpy as np
-import pytest
-import rclpy
-from geometry_msgs.msg import PoseStamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from std_srvs.srv import SetBool, Trigger
-
 from cdpr_collision.arbiter_node import ArbiterNode
 from cdpr_control.kinematics import rotation_rpy
 from cdpr_msgs_py import names, qos
@@ -17,6 +7,15 @@ from cdpr_msgs_py.collision_state import Phase, Severity
 from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.residuals import Residuals
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
 
 MS = 1_000_000
 

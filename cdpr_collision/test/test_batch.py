@@ -1,14 +1,12 @@
 """The offline driver gives exactly the monitor's per-tick events, states and residuals."""
 
-import numpy as np
-import pytest
-
-from cdpr_collision.batch import (
-    g_values_batch, residuals, run_offline, WARM_UP_MARGIN_S)
+from cdpr_collision.batch import g_values_batch, residuals, run_offline, WARM_UP_MARGIN_S
 from cdpr_collision.identification import g_values
 from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
 from cdpr_collision.synthetic import contact_residuals
 from cdpr_control.kinematics import cable_unit_vectors_batch, rotation_rpy
+import numpy as np
+import pytest
 
 TAU_D_N = 15.0
 DT_S = 0.001

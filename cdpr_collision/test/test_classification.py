@@ -1,6 +1,5 @@
-import numpy as np
-
 from cdpr_collision.classification import equivalent_force
+import numpy as np
 
 
 def test_equivalent_force_without_collision_is_u_d_dtau(geometry, rng):
@@ -16,4 +15,3 @@ def test_equivalent_force_leaves_out_the_collided_cables(geometry):
     collided[5] = True
     np.testing.assert_allclose(equivalent_force(geometry.unit, dtau, collided),
                                geometry.unit[:, 2] * 4.0)
-

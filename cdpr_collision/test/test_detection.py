@@ -1,7 +1,6 @@
+from cdpr_collision.detection import Detector
 import numpy as np
 import pytest
-
-from cdpr_collision.detection import Detector
 
 NONE = np.zeros(8, dtype=bool)
 

@@ -1,10 +1,11 @@
+from cdpr_collision.identification import (
+    g_values, identify, identify_wrench, pose_from_unit_vectors, wrench_residuals
+)
+from cdpr_collision.synthetic import contact_residuals
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
-from cdpr_collision.identification import (
-    g_values, identify, identify_wrench, pose_from_unit_vectors, wrench_residuals)
-from cdpr_collision.synthetic import contact_residuals
 
 NONE = np.zeros(8, dtype=bool)
 

@@ -1,10 +1,9 @@
-import numpy as np
-import pytest
-
-from cdpr_collision.monitor_core import PAPER_IDENTIFICATION, CollisionMonitor, MonitorParams
+from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams, PAPER_IDENTIFICATION
 from cdpr_collision.sensor_health import SensorHealthParams
 from cdpr_collision.synthetic import contact_residuals
 from cdpr_msgs_py.managed_cables import ManagedCable
+import numpy as np
+import pytest
 
 TAU_D = np.full(8, 15.0)
 DT = 0.001
@@ -297,7 +296,7 @@ def _restarted(robot, geometry, contact, managed, t_restart):
 
 
 def test_restored_managed_cable_is_not_detected_again_and_its_end_comes(robot, pose,
-                                                                         geometry):
+                                                                        geometry):
     contact = _contact(robot, pose, geometry, 7)
     fresh = CollisionMonitor(robot, MonitorParams(), STEPS)
     events, _ = _run(fresh, geometry, lambda t: contact if t < 3.0 else np.zeros(8), 2.0, 0.1)

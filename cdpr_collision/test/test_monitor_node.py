@@ -1,16 +1,6 @@
 import json
 import struct
 
-import numpy as np
-import pytest
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-
 from cdpr_collision.monitor_core import PAPER_IDENTIFICATION
 from cdpr_collision.monitor_node import MonitorNode
 from cdpr_msgs_py import held_readings, names, qos
@@ -18,6 +8,15 @@ from cdpr_msgs_py.collision_state import CollisionState
 from cdpr_msgs_py.convert import arrays_to_joint_state, arrays_to_pose
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.residuals import Residuals
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 TAU_D = np.full(8, 15.0)
 MS = 1_000_000
@@ -50,7 +49,7 @@ def _monitor_graph(tmp_path, context, spin, *overrides, held=True):
                                lambda msg: received.append(Residuals.from_msg(msg)), qos.STREAM)
     pubs = _input_publishers(driver, held)
     assert spin(executor, lambda: all(p.get_subscription_count() for p in pubs.values())
-                      and driver.count_publishers(names.COLLISION_RESIDUALS))
+                and driver.count_publishers(names.COLLISION_RESIDUALS))
     return monitor, driver, executor, pubs, received, events_file
 
 
@@ -116,7 +115,7 @@ def test_bad_input_is_refused_and_counted(graph, robot, spin):
     flags[6] = 0.5
     pubs['held'].publish(arrays_to_joint_state(MS, names.CABLE_NAMES, effort=flags))
     assert spin(executor, lambda: monitor.refused['measured'] == 1
-                      and monitor.refused['desired'] == 1 and monitor.refused['held'] == 1)
+                and monitor.refused['desired'] == 1 and monitor.refused['held'] == 1)
     assert received == []
 
 
@@ -230,7 +229,7 @@ def test_a_repeated_management_command_is_read_as_a_decoded_one(graph, robot):
     for k in range(1, 4):
         monitor._on_management(command(k))
         assert monitor._strategy == {4: 1, 8: 2}
-    assert monitor._time_guard.check(3 * MS, 'management').name == 'OK'      # the stamps were guarded
+    assert monitor._time_guard.check(3 * MS, 'management').name == 'OK'  # the stamps were guarded
     bad = bytearray(command(4))
     struct.pack_into('<I', bad, 8, 2_000_000_000)               # header.stamp.nanosec
     monitor._on_management(bytes(bad))

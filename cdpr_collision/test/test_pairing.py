@@ -1,6 +1,5 @@
-import pytest
-
 from cdpr_collision.pairing import StampPairer
+import pytest
 
 
 def test_pairs_by_stamp_whatever_the_interleaving_of_the_streams():

@@ -1,11 +1,10 @@
 from pathlib import Path
 
+from cdpr_collision.feasibility import least_feasible_tension
+from cdpr_collision.ramps import Ramp, smoothstep_quintic
 import numpy as np
 import pytest
 import yaml
-
-from cdpr_collision.feasibility import least_feasible_tension
-from cdpr_collision.ramps import Ramp, smoothstep_quintic
 
 ROBOT_FILE = Path(__file__).resolve().parents[2] / 'cdpr_bringup' / 'config' / 'craft.yaml'
 

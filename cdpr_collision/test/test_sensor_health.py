@@ -1,9 +1,8 @@
-import numpy as np
-import pytest
-
 from cdpr_collision.monitor_core import CollisionMonitor, MonitorParams
 from cdpr_collision.sensor_health import SensorHealth, SensorHealthParams
 from cdpr_collision.synthetic import contact_residuals
+import numpy as np
+import pytest
 
 DT = 1e-3
 TAU_D = np.full(8, 15.0)

@@ -2,13 +2,12 @@
 
 import time
 
-import numpy as np
-
 from cdpr_control.controller_core import ControllerCore
 from cdpr_control.robot import load_robot
 from cdpr_control.trajectory import Trajectory
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.paths import resolve_named
+import numpy as np
 
 
 def _time_steps(core, ticks, mgmt):

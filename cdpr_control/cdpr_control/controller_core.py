@@ -16,12 +16,11 @@ the previous tick is not exactly one `dt` back (first tick, a jump in t).
 import math
 from typing import NamedTuple
 
-import numpy as np
-
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.joint_control import JointController, JointGains
 from cdpr_control.kinematics import cable_lengths_and_wrench
 from cdpr_control.tension import TdaStatus, TensionDistributor
+import numpy as np
 
 _add_reduce = np.add.reduce
 

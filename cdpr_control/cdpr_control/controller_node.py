@@ -20,13 +20,6 @@ asynchronously, if the service is up.
 
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, TwistStamped
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
-
 from cdpr_control.controller_core import ControllerCore, ControllerInputError
 from cdpr_control.joint_control import JointGains
 from cdpr_control.lockstep import ManagementPairing
@@ -37,12 +30,19 @@ from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import JointStateCdr, MessageError, PoseStampedCdr, TwistStampedCdr
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.node_runtime import (
-    EXPECTED_SUBSCRIBERS, LATEST_ONLY, TIME_JUMP_TOLERANCE, ParameterSpec, declare_parameters,
-    run_node)
+    declare_parameters, EXPECTED_SUBSCRIBERS, LATEST_ONLY, ParameterSpec, run_node,
+    TIME_JUMP_TOLERANCE
+)
 from cdpr_msgs_py.paths import resolve_named
-from cdpr_msgs_py.start_gate import ReadyAnnouncer
 from cdpr_msgs_py.scenario import load_scenario
+from cdpr_msgs_py.start_gate import ReadyAnnouncer
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 NS = 1e-9
 _DEFAULT_GAINS = JointGains()
@@ -52,7 +52,7 @@ PARAMS = (
     ParameterSpec('trajectory', 'craft_8phase',
                   'trajectory YAML: a name in cdpr_control/config or a path', read_only=True),
     ParameterSpec('scenario_file', '', "scenario whose trajectory (and loop) to run ('' = use "
-                  "`trajectory`); the 60 s trajectory loops when the scenario is longer",
+                  '`trajectory`); the 60 s trajectory loops when the scenario is longer',
                   read_only=True),
     ParameterSpec('loop_trajectory', False, 'wrap the trajectory time past its end',
                   read_only=True),
@@ -66,7 +66,7 @@ PARAMS = (
                   0.0, 1e10),
     ParameterSpec('gains.kr', _DEFAULT_GAINS.kr, 'following gain of a cable whose feedback is '
                   'faded (k_fb < 1): (1 - k_fb) (I_m (kr (q_dot_d - q_dot) + kr^2/4 min(q_d - q, '
-                  '0)) + friction feed-forward) added to eq. (7); 0 = the paper\'s eq. (7)',
+                  "0)) + friction feed-forward) added to eq. (7); 0 = the paper's eq. (7)",
                   '1/s', 0.0, 1e4),
     ParameterSpec('management_delay_ticks', 2, 'a tick uses the management command stamped '
                   'this many ticks earlier', 'ticks', 0, 100, read_only=True),

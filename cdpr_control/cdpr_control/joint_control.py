@@ -25,9 +25,8 @@ bounded by the torque limit.
 import dataclasses
 from typing import NamedTuple
 
-import numpy as np
-
 from cdpr_msgs_py.yaml_fields import ConfigError
+import numpy as np
 
 # Reductions called directly: the ndarray methods .min() / .any() add a Python-level wrapper.
 _min_reduce = np.minimum.reduce

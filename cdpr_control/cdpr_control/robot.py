@@ -6,11 +6,11 @@ mass in `platform`. The simulator builds its perturbed "true" robot with `RobotP
 
 import dataclasses
 
-import numpy as np
-
 from cdpr_msgs_py.yaml_fields import (
     ConfigError, get_mapping, get_matrix, get_number, get_vector, load_yaml_mapping,
-    reject_unknown_keys)
+    reject_unknown_keys
+)
+import numpy as np
 
 NUM_CABLES = 8
 

@@ -24,14 +24,14 @@ when needed: by a call whose `W^+ w_ext` breaks a bound, or on reading `kernel`;
 tick (lambda = 0) needs one Cholesky solve of `W W^T` and no kernel.
 """
 
-import math
 from enum import IntEnum
+import math
 from typing import NamedTuple
 
 import numpy as np
 import osqp
-import scipy.sparse as sparse
 from scipy.linalg.lapack import dposv, dpotrs
+import scipy.sparse as sparse
 
 _NUM = 8
 _KERNEL = 2

@@ -11,15 +11,15 @@ import math
 from pathlib import Path
 from typing import NamedTuple
 
-import numpy as np
-
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.tension import TdaStatus, TensionDistributor
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.yaml_fields import (
     ConfigError, get_list, get_mapping, get_number, get_vector, load_yaml_mapping,
-    reject_unknown_keys, to_mapping)
+    reject_unknown_keys, to_mapping
+)
+import numpy as np
 
 FEASIBILITY_STEP_S = 0.05
 

@@ -2,9 +2,8 @@
 
 from pathlib import Path
 
-import pytest
-
 from cdpr_control.robot import load_robot
+import pytest
 
 CRAFT_YAML = Path(__file__).resolve().parents[2] / 'cdpr_bringup' / 'config' / 'craft.yaml'
 

@@ -1,8 +1,5 @@
 """Tests of one control tick (ControllerCore) along the real trajectory."""
 
-import numpy as np
-import pytest
-
 from cdpr_control import benchmarks
 from cdpr_control.controller_core import ControllerCore, ControllerInputError
 from cdpr_control.elastostatics import motor_angle, unstretched_length
@@ -11,6 +8,8 @@ from cdpr_control.kinematics import cable_geometry
 from cdpr_control.tension import TdaStatus
 from cdpr_control.trajectory import Trajectory
 from cdpr_msgs_py.management import ManagementCommand
+import numpy as np
+import pytest
 
 DT = 1e-3
 

@@ -2,21 +2,20 @@
 
 import math
 
-import numpy as np
-import pytest
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
-
 from cdpr_control.controller_node import ControllerNode
 from cdpr_control.kinematics import cable_lengths_and_wrench
 from cdpr_msgs_py import names, qos
 from cdpr_msgs_py.convert import arrays_to_joint_state, ns_to_stamp, stamp_to_ns
 from cdpr_msgs_py.management import ManagementCommand
 from cdpr_msgs_py.node_runtime import make_executor
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 MS = 1_000_000
 
@@ -39,7 +38,7 @@ def graph(ros_context, request, spin):
     pubs = {'joints': driver.create_publisher(JointState, names.WINCH_JOINT_STATES, qos.STREAM),
             'mgmt': driver.create_publisher(JointState, names.MANAGEMENT_COMMAND, qos.COMMAND)}
     assert spin(executor, lambda: all(p.get_subscription_count() for p in pubs.values())
-                      and driver.count_publishers(names.TORQUE_COMMAND))
+                and driver.count_publishers(names.TORQUE_COMMAND))
     yield controller, driver, executor, pubs, received, spin
     executor.shutdown()
     controller.destroy_node()

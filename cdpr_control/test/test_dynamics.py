@@ -1,9 +1,8 @@
 """Tests of the inverse dynamic model eq. (4)."""
 
-import numpy as np
-
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import rotation_rpy
+import numpy as np
 
 
 def _newton_euler_about_com(robot, com_platform, rotation, twist, twist_rate):

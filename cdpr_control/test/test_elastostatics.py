@@ -1,9 +1,9 @@
 """Tests of the IGEM (elastic cable, winch angle)."""
 
-import numpy as np
-
 from cdpr_control.elastostatics import (
-    elastic_tension, motor_angle, stretched_length, unstretched_from_angle, unstretched_length)
+    elastic_tension, motor_angle, stretched_length, unstretched_from_angle, unstretched_length
+)
+import numpy as np
 
 
 def test_stretch_round_trip_and_tension(robot):

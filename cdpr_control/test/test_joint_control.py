@@ -1,10 +1,9 @@
 """Tests of the computed-torque joint PID: eq. (1) converges, eq. (2) as printed diverges."""
 
-import numpy as np
-import pytest
-
 from cdpr_control.joint_control import JointController, JointGains
 from cdpr_msgs_py.yaml_fields import ConfigError
+import numpy as np
+import pytest
 
 DT = 1e-3
 

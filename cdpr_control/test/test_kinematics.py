@@ -1,12 +1,12 @@
 """Tests of the swivel-pulley IGM, wrench matrix and rotation helpers."""
 
-import numpy as np
-import pytest
-
 from cdpr_control.kinematics import (
     angular_velocity_map, angular_velocity_map_rate, cable_geometry, cable_lengths_and_wrench,
     cable_unit_vectors_batch, quaternion_from_rotation, rotation_from_quaternion, rotation_rpy,
-    rpy_from_rotation)
+    rpy_from_rotation
+)
+import numpy as np
+import pytest
 
 
 def _pose(robot):

@@ -1,9 +1,8 @@
 """Tests of the management pairing by stamp."""
 
-import numpy as np
-
 from cdpr_control.lockstep import ManagementPairing
 from cdpr_msgs_py.management import ManagementCommand
+import numpy as np
 
 MS = 1_000_000
 

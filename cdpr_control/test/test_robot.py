@@ -1,11 +1,10 @@
 """Tests of the robot YAML loader and RobotParams validation."""
 
+from cdpr_control.robot import load_robot
+from cdpr_msgs_py.yaml_fields import ConfigError
 import numpy as np
 import pytest
 import yaml
-
-from cdpr_control.robot import load_robot
-from cdpr_msgs_py.yaml_fields import ConfigError
 
 
 def _write(tmp_path, craft_yaml, edit):

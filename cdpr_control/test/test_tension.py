@@ -1,13 +1,12 @@
 """Tests of the OSQP tension distribution (eq. (5)-(6))."""
 
-import numpy as np
-import pytest
-from scipy.optimize import minimize
-
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import cable_geometry, rotation_rpy
 from cdpr_control.tension import TdaStatus, TensionDistributor
 from cdpr_control.trajectory import Trajectory
+import numpy as np
+import pytest
+from scipy.optimize import minimize
 
 
 @pytest.fixture

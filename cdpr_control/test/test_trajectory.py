@@ -1,12 +1,11 @@
 """Tests of the eight-phase quintic trajectory."""
 
+from cdpr_control.kinematics import rotation_rpy
+from cdpr_control.trajectory import resolve_trajectory_path, Trajectory
+from cdpr_msgs_py.yaml_fields import ConfigError
 import numpy as np
 import pytest
 import yaml
-
-from cdpr_control.kinematics import rotation_rpy
-from cdpr_control.trajectory import Trajectory, resolve_trajectory_path
-from cdpr_msgs_py.yaml_fields import ConfigError
 
 
 @pytest.fixture(scope='module')

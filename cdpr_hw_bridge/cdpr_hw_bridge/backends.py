@@ -16,12 +16,11 @@ from __future__ import annotations
 
 from typing import Protocol
 
-import numpy as np
-
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_hw_bridge.physics import CraftSimulator
 from cdpr_msgs_py.scenario import load_scenario
+import numpy as np
 
 
 class Backend(Protocol):

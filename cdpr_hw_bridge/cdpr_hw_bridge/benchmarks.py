@@ -2,12 +2,11 @@
 
 import time
 
-import numpy as np
-
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_hw_bridge.physics import CraftSimulator
 from cdpr_msgs_py.paths import resolve_named
+import numpy as np
 
 
 class _Scenario:

@@ -27,18 +27,17 @@ The start gate (:meth:`BridgeCore.gate`) holds the first tick until the node's g
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import dataclasses
 import enum
 import time
-from collections.abc import Callable
 from typing import Protocol
-
-import numpy as np
 
 from cdpr_hw_bridge.backends import Backend
 from cdpr_hw_bridge.loop_stats import LoopStats
 from cdpr_hw_bridge.tension_guard import TensionGuard
 from cdpr_hw_bridge.watchdog import CommandSupervisor, HoldingLaw, SupervisorState
+import numpy as np
 
 TICK_NS = 1_000_000
 #: lockstep start-up: tick 0 is published again this often [s] until a command answers it

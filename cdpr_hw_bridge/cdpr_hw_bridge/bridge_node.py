@@ -16,10 +16,23 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
+from cdpr_control.robot import load_robot
+from cdpr_hw_bridge.backends import build_simulator, SimBackend
+from cdpr_hw_bridge.bridge_core import BridgeCore, Gate
+from cdpr_hw_bridge.udp_backend import UdpBackend
+from cdpr_hw_bridge.watchdog import HoldingLaw
+from cdpr_msgs_py import convert, held_readings, names, qos
+from cdpr_msgs_py.node_runtime import (
+    declare_parameters, EXPECTED_SUBSCRIBERS, ParameterSpec, run_node
+)
+from cdpr_msgs_py.paths import config_file, resolve_named
+from cdpr_msgs_py.start_gate import (
+    GATE_POLL_S, parse_expected_ready, parse_expected_subscribers, ReadyListener, WriterGate
+)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from lifecycle_msgs.srv import ChangeState
+import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -27,18 +40,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
-
-from cdpr_control.robot import load_robot
-from cdpr_hw_bridge.backends import SimBackend, build_simulator
-from cdpr_hw_bridge.bridge_core import BridgeCore, Gate
-from cdpr_hw_bridge.udp_backend import UdpBackend
-from cdpr_hw_bridge.watchdog import HoldingLaw
-from cdpr_msgs_py import convert, held_readings, names, qos
-from cdpr_msgs_py.node_runtime import (
-    EXPECTED_SUBSCRIBERS, ParameterSpec, declare_parameters, run_node)
-from cdpr_msgs_py.paths import config_file, resolve_named
-from cdpr_msgs_py.start_gate import (
-    GATE_POLL_S, ReadyListener, WriterGate, parse_expected_ready, parse_expected_subscribers)
 
 WORLD = 'world'
 FINISHED = '~/finished'
@@ -90,7 +91,7 @@ PARAMETERS = (
     ParameterSpec('drop_seed', 0, 'seed of the cables/measured drops', min=0, max=2 ** 31 - 1,
                   read_only=True),
     EXPECTED_SUBSCRIBERS,
-    ParameterSpec('expected_ready', '', "start gate: names of the nodes (in this namespace) "
+    ParameterSpec('expected_ready', '', 'start gate: names of the nodes (in this namespace) '
                   'whose own stream writers must be matched first: each says so on '
                   "lockstep/ready (cdpr_msgs_py.start_gate; '' = none; the cell runner fills "
                   'it in)', read_only=True),

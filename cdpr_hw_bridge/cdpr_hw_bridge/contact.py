@@ -4,9 +4,10 @@ A hand pushes cable c at the point a fraction `position` along its straight part
 the platform anchor B towards the point L where the cable leaves its swivel pulley. The point is
 pushed aside by a depth d [m] along the scenario `direction` with its along-cable component
 removed: d is the contact's depth (a rigid obstacle), or where the cable's resistance balances
-a constant push (`depth_for_force`) or a compliant arm (`CompliantHand`). The straight part becomes two straight segments B-P and P-L through the contact point
-P (world frame). The cable then pulls the platform along P - B (the real u_cr, not the
-controller's u_cd, paper eq. (11)); the force of the hand on the cable is
+a constant push (`depth_for_force`) or a compliant arm (`CompliantHand`). The straight part
+becomes two straight segments B-P and P-L through the contact point P (world frame). The cable
+then pulls the platform along P - B (the real u_cr, not the controller's u_cd, paper eq. (11));
+the force of the hand on the cable is
 `-tau (e_PB + e_PL)` with e_PB, e_PL the unit vectors from P towards B and L.
 """
 

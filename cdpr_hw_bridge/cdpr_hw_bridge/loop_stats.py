@@ -21,9 +21,8 @@ from __future__ import annotations
 
 import array
 
-import numpy as np
-
 from cdpr_msgs_py.events import write_json_atomic
+import numpy as np
 
 #: measurements remembered for the latency pairing (commands answer recent stamps)
 PUBLISHED_SLOTS = 256

@@ -8,11 +8,11 @@ the sensors and the hand. Units SI; errors are `ConfigError`s naming the dotted 
 import dataclasses
 from pathlib import Path
 
-import numpy as np
-
 from cdpr_msgs_py.paths import config_file
 from cdpr_msgs_py.yaml_fields import (
-    get_int, get_mapping, get_number, get_vector, load_yaml_mapping, reject_unknown_keys)
+    get_int, get_mapping, get_number, get_vector, load_yaml_mapping, reject_unknown_keys
+)
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)

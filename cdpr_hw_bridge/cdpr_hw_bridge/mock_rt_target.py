@@ -14,18 +14,17 @@ counters are printed as one JSON line on stdout.
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 import json
 import signal
 import socket
 import sys
 import time
-from collections import Counter
-
-import numpy as np
 
 from cdpr_hw_bridge import udp_protocol as up
 from cdpr_hw_bridge.backends import build_simulator
 from cdpr_msgs_py.paths import config_file, resolve_named
+import numpy as np
 
 TICK_S = 1e-3
 _IDLE_POLL_S = 0.05

@@ -18,16 +18,16 @@ Cable tension `ES (l - l_u) / l_u + damping`, never negative, 0 when slack.
 import math
 from typing import NamedTuple
 
-import numpy as np
-from scipy.optimize import minimize
-
 from cdpr_control.kinematics import cable_geometry, cable_lengths_and_wrench, rotation_rpy
 from cdpr_hw_bridge.contact import (
-    CompliantHand, active_contacts, contact_geometry, depth_for_force, distance, level_and_rate,
-    push_normal)
+    active_contacts, CompliantHand, contact_geometry, depth_for_force, distance, level_and_rate,
+    push_normal
+)
 from cdpr_hw_bridge.mock_hardware import true_robot
 from cdpr_hw_bridge.sensors import DynamometerFaults, Dynamometers, Encoders
 from cdpr_hw_bridge.winch import WinchBank
+import numpy as np
+from scipy.optimize import minimize
 
 
 class SimMeasurement(NamedTuple):

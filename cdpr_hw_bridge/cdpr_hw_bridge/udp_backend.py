@@ -9,12 +9,12 @@ foreign datagrams are counted, never delivered.
 from __future__ import annotations
 
 import collections
+from collections import Counter
 import socket
 import threading
-from collections import Counter
-import numpy as np
 
 from cdpr_hw_bridge import udp_protocol as up
+import numpy as np
 
 _RECEIVE_POLL_S = 0.05
 _QUEUE_DEPTH = 1000

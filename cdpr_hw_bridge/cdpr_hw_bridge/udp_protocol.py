@@ -24,11 +24,11 @@ Arrays are 0-based: index i is cable/winch i + 1.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import enum
 import struct
 import time
 import zlib
-from dataclasses import dataclass
 
 import numpy as np
 

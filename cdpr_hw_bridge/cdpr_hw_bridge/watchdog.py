@@ -18,9 +18,9 @@ captured when the hold began.
 
 from __future__ import annotations
 
+from collections import Counter
 import enum
 import math
-from collections import Counter
 
 import numpy as np
 

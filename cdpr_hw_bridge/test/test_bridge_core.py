@@ -1,18 +1,17 @@
 """Bridge core without rclpy: tick scheduling per time mode and backend, watchdog, start gate,
 finish, held tensions, the sim backend's cable-reading loss; wall time is a scripted clock."""
 
+from collections import deque
 import subprocess
 import sys
-from collections import deque
 from typing import NamedTuple
 
-import numpy as np
-import pytest
-
-from cdpr_hw_bridge.backends import SimBackend, build_simulator
+from cdpr_hw_bridge.backends import build_simulator, SimBackend
 from cdpr_hw_bridge.bridge_core import BridgeCore, Gate
 from cdpr_hw_bridge.watchdog import HoldingLaw, SupervisorState
 from cdpr_msgs_py.paths import config_file, resolve_named
+import numpy as np
+import pytest
 
 MS = 1_000_000
 TENSION = np.full(8, 20.0)

@@ -6,13 +6,19 @@ import sys
 import threading
 import time
 
-import numpy as np
-import pytest
-import rclpy
+from cdpr_control.robot import load_robot
+from cdpr_hw_bridge.bridge_node import FINISHED_QOS, HwBridgeNode
+from cdpr_hw_bridge.watchdog import HoldingLaw
+from cdpr_msgs_py import convert, names, qos
+from cdpr_msgs_py.node_runtime import make_executor
+from cdpr_msgs_py.paths import config_file
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
+import numpy as np
+import pytest
+import rclpy
 from rclpy.context import Context
 from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.node import Node
@@ -20,13 +26,6 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
-
-from cdpr_control.robot import load_robot
-from cdpr_hw_bridge.bridge_node import FINISHED_QOS, HwBridgeNode
-from cdpr_hw_bridge.watchdog import HoldingLaw
-from cdpr_msgs_py import convert, names, qos
-from cdpr_msgs_py.node_runtime import make_executor
-from cdpr_msgs_py.paths import config_file
 
 NS = 'cdpr'
 TIMEOUT_S = 20.0
@@ -87,7 +86,7 @@ class Probe(Node):
                                  qos.DIAGNOSTICS)
         self.create_subscription(Bool, 'hw_bridge/finished', self._on_finished, FINISHED_QOS)
         self.trigger_clients = {name: self.create_client(Trigger, f'hw_bridge/{name}')
-                        for name in ('resume', 'safe_hold')}
+                                for name in ('resume', 'safe_hold')}
 
     def _on_diag(self, msg):
         for status in msg.status:
@@ -239,9 +238,8 @@ def test_an_impossible_change_state_request_is_refused_not_fatal(graph):
 
 def test_the_first_tick_waits_until_the_expected_nodes_are_ready(graph):
     """expected_ready: no tick before the named nodes said their own writers are matched."""
-    from std_msgs.msg import String
-
     from cdpr_msgs_py.start_gate import READY_QOS
+    from std_msgs.msg import String
     bad = graph(lockstep(autostart=False, expected_ready='controller 2x'), controller=False)
     assert bad.bridge.trigger_configure() == TransitionCallbackReturn.FAILURE
     g = graph(lockstep(autostart=False, expected_ready='controller monitor'), controller=False)

@@ -3,12 +3,12 @@
 import math
 from types import SimpleNamespace
 
-import numpy as np
-import pytest
-
 from cdpr_hw_bridge.contact import (
     active_contacts, contact_geometry, depth_for_force, extra_length_and_slope,
-    hand_force_magnitude, level, push_normal)
+    hand_force_magnitude, level, push_normal
+)
+import numpy as np
+import pytest
 
 ANCHOR = np.array([0.0, 0.0, 0.0])
 LEAVE = np.array([0.0, 0.0, 3.0])

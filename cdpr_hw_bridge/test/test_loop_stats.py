@@ -2,9 +2,8 @@
 
 import json
 
+from cdpr_hw_bridge.loop_stats import LoopStats, PUBLISHED_SLOTS
 import pytest
-
-from cdpr_hw_bridge.loop_stats import PUBLISHED_SLOTS, LoopStats
 
 MS = 1_000_000
 

@@ -2,9 +2,6 @@
 
 from pathlib import Path
 
-import numpy as np
-import pytest
-
 from cdpr_control.kinematics import cable_geometry
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.mock_hardware import HardwareConfig, load_hardware
@@ -12,6 +9,8 @@ from cdpr_hw_bridge.physics import CraftSimulator
 from cdpr_hw_bridge.winch import WinchBank
 from cdpr_msgs_py.paths import config_file
 from cdpr_msgs_py.yaml_fields import ConfigError
+import numpy as np
+import pytest
 
 ROBOT_FILE = Path(__file__).resolve().parents[2] / 'cdpr_bringup' / 'config' / 'craft.yaml'
 

@@ -2,8 +2,6 @@
 
 import dataclasses
 
-import numpy as np
-
 from cdpr_control.robot import load_robot
 from cdpr_hw_bridge.mock_hardware import load_hardware
 from cdpr_hw_bridge.physics import CraftSimulator
@@ -11,6 +9,7 @@ from cdpr_hw_bridge.sensors import DynamometerFaults, Dynamometers, Encoders
 from cdpr_hw_bridge.tension_guard import TensionGuard
 from cdpr_msgs_py.paths import config_file
 from cdpr_msgs_py.scenario import Scenario, SensorFault
+import numpy as np
 
 
 def test_encoder_rate_follows_a_constant_speed():

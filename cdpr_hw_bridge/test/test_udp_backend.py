@@ -4,11 +4,10 @@ import socket
 import time
 from types import SimpleNamespace
 
-import numpy as np
-import pytest
-
 from cdpr_hw_bridge import udp_protocol as up
 from cdpr_hw_bridge.udp_backend import UdpBackend
+import numpy as np
+import pytest
 
 TIMEOUT_S = 5.0
 

@@ -4,12 +4,11 @@ import socket
 import subprocess
 import sys
 
-import pytest
-
 from cdpr_hw_bridge import udp_protocol as up
 from cdpr_hw_bridge.backends import build_simulator
 from cdpr_hw_bridge.mock_rt_target import FaultInjector, MockTarget
 from cdpr_msgs_py.paths import config_file
+import pytest
 
 MS = 1_000_000
 

@@ -1,15 +1,14 @@
 """UDP protocol v1: round trips (property-based), bad datagrams, sequence tracking."""
 
 import struct
-import zlib
 from types import SimpleNamespace
-
-import numpy as np
-import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+import zlib
 
 from cdpr_hw_bridge import udp_protocol as up
+from hypothesis import given, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 vec8 = st.lists(finite, min_size=8, max_size=8)
@@ -19,11 +18,12 @@ stamps = st.integers(-2 ** 63, 2 ** 63 - 1)
 
 
 def measurement(stamp_ns=1_000_000, cable=0, **overrides):
-    fields = dict(
-        stamp_ns=stamp_ns, q=np.arange(8.0), q_dot=np.ones(8), applied_torque=np.full(8, 2.0),
-        cable_lengths=np.full(8, 3.1), tension_measured=np.full(8, 20.0),
-        p=np.array([1.7, 2.2, 0.9]), R=np.eye(3), twist=np.zeros(6), contact_cable=cable,
-        contact_force=np.array([0.0, 5.0, 0.0]), contact_point=np.array([1.0, 1.0, 2.0]))
+    fields = {
+        'stamp_ns': stamp_ns, 'q': np.arange(8.0), 'q_dot': np.ones(8),
+        'applied_torque': np.full(8, 2.0), 'cable_lengths': np.full(8, 3.1),
+        'tension_measured': np.full(8, 20.0), 'p': np.array([1.7, 2.2, 0.9]), 'R': np.eye(3),
+        'twist': np.zeros(6), 'contact_cable': cable,
+        'contact_force': np.array([0.0, 5.0, 0.0]), 'contact_point': np.array([1.0, 1.0, 2.0])}
     fields.update(overrides)
     return SimpleNamespace(**fields)
 

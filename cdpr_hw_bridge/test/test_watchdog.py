@@ -1,9 +1,8 @@
 """Command supervisor: admission reasons, watchdog trip, explicit resume, holding law."""
 
+from cdpr_hw_bridge.watchdog import CommandSupervisor, HoldingLaw, SupervisorState
 import numpy as np
 import pytest
-
-from cdpr_hw_bridge.watchdog import CommandSupervisor, HoldingLaw, SupervisorState
 
 MS = 1_000_000
 Q = np.linspace(0.1, 0.8, 8)

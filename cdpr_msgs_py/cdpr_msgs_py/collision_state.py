@@ -10,16 +10,16 @@ monitor last heard for ``cable``: ``tau_max`` [N], ``feedback_factor``, ``delta_
 unknown). Floats are written with ``repr`` so they round-trip exactly.
 """
 
-import math
 from dataclasses import dataclass
 from enum import IntEnum
+import math
 
-import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-from cdpr_msgs_py.convert import LayoutError, NonFiniteError, OutOfRangeError, ns_to_stamp
-from cdpr_msgs_py.convert import stamp_to_ns
+from cdpr_msgs_py.convert import (
+    LayoutError, NonFiniteError, ns_to_stamp, OutOfRangeError, stamp_to_ns
+)
 from cdpr_msgs_py.names import N_CABLES
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
 
 STATUS_NAME = 'cdpr/collision'
 STRATEGIES = (0, 1, 2)

@@ -11,14 +11,14 @@ import array
 import math
 import operator
 
-import numpy as np
 from builtin_interfaces.msg import Time
+from cdpr_msgs_py import wire
+from cdpr_msgs_py.wire import JOINT_STATE_FIELDS, NS_PER_S
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+import numpy as np
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from cdpr_msgs_py import wire
-from cdpr_msgs_py.wire import JOINT_STATE_FIELDS, NS_PER_S
 #: largest accepted deviation of a quaternion's norm from 1
 QUATERNION_NORM_TOLERANCE = 1e-3
 #: largest accepted entry of |R^T R - I| for a rotation matrix

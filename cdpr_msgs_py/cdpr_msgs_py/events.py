@@ -12,12 +12,11 @@ two processes can share one file).
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
-
-import numpy as np
+import tempfile
 
 from cdpr_msgs_py.names import N_CABLES
+import numpy as np
 
 
 class EventError(ValueError):
@@ -132,7 +131,7 @@ def make_event(kind: str, t: float, /, **fields) -> dict:
     NumPy values are converted (arrays -> lists, scalars -> Python numbers).
     """
     if 'event' in fields:
-        raise EventError("event: give the kind as the first argument, not as a field")
+        raise EventError('event: give the kind as the first argument, not as a field')
     event = {'t': to_jsonable(t), 'event': kind}
     event.update((key, to_jsonable(value)) for key, value in fields.items())
     return validate_event(event)

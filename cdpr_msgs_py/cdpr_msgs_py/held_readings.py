@@ -10,9 +10,8 @@ No rclpy: the nodes move the flags as CDR with ``convert.JointStateCdr(CABLE_NAM
 FIELDS)``; the offline analysis reads them from bag arrays.
 """
 
-import numpy as np
-
 from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
+import numpy as np
 
 HELD = 1.0
 NOT_HELD = 0.0

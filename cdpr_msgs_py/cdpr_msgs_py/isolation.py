@@ -1,8 +1,8 @@
 """Give a process (test run, cell run) its own ROS domain with discovery kept on localhost."""
 
+from collections.abc import MutableMapping
 import os
 import time
-from collections.abc import MutableMapping
 
 #: Set to '1' by a caller whose ROS_DOMAIN_ID must be kept (e.g. a test that talks to the
 #: processes it starts).

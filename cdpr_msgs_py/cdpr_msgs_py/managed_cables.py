@@ -11,15 +11,14 @@ managing). No status: nothing managed. Floats are written with ``repr`` so they 
 exactly.
 """
 
-import math
 from dataclasses import dataclass
+import math
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-from cdpr_msgs_py.collision_state import Phase, Severity, check_cable
+from cdpr_msgs_py.collision_state import check_cable, Phase, Severity
 from cdpr_msgs_py.convert import (
-    LayoutError, MessageError, NonFiniteError, OutOfRangeError, ns_to_stamp)
-from cdpr_msgs_py.convert import stamp_to_ns
+    LayoutError, MessageError, NonFiniteError, ns_to_stamp, OutOfRangeError, stamp_to_ns
+)
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 STATUS_PREFIX = 'cdpr/managed/cable_'
 VALUE_KEYS = ('cable', 'strategy', 'phase', 'severity', 't_started', 't_ended')

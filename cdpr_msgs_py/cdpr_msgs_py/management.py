@@ -8,14 +8,14 @@ tau_max [N] (> 0); ``header.stamp`` = stamp of the tick it answers.
 
 from dataclasses import dataclass
 
-import numpy as np
-from sensor_msgs.msg import JointState
-
 from cdpr_msgs_py import wire
 from cdpr_msgs_py.convert import (
-    JointStateCdr, OutOfRangeError, checked_vector, arrays_to_joint_state,
-    joint_state_to_arrays, raw_stamp_ns, split_stamp, stamp_to_ns)
+    arrays_to_joint_state, checked_vector, joint_state_to_arrays, JointStateCdr, OutOfRangeError,
+    raw_stamp_ns, split_stamp, stamp_to_ns
+)
 from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
+import numpy as np
+from sensor_msgs.msg import JointState
 
 
 # The in-range tests of the 1 kHz path are done on Python floats (min / max of 8 floats

@@ -69,7 +69,7 @@ class TopicSpec(NamedTuple):
     """A topic of the cell: relative (or absolute) name, ROS type string and QoS key."""
 
     name: str
-    type: str
+    type: str  # noqa: A003 (public API name)
     qos: str
 
 

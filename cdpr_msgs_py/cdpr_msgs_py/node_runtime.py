@@ -12,29 +12,30 @@ node's core refuses by us) and hands accepted changes to the node through a post
 """
 
 import array
+from collections import deque
+from collections.abc import Callable, Iterable, Sequence
 import ctypes
+from dataclasses import dataclass
 import inspect
 import math
 import sys
 import threading
 import time
-from collections import deque
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
-import rclpy
+from cdpr_msgs_py.qos import SENSOR_QOS_CHOICES
 from rcl_interfaces.msg import (
-    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
+    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+)
+import rclpy
 from rclpy.executors import (
-    ExternalShutdownException, SingleThreadedExecutor, TimeoutObject, timeout_sec_to_nsec)
+    ExternalShutdownException, SingleThreadedExecutor, timeout_sec_to_nsec, TimeoutObject
+)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.waitable import NumberOfEntities
-
-from cdpr_msgs_py.qos import SENSOR_QOS_CHOICES
 
 _INT64_MIN, _INT64_MAX = -2 ** 63, 2 ** 63 - 1
 #: entity kinds in the order their ready callbacks run (LeanExecutor)
@@ -383,8 +384,8 @@ class ParameterSpec:
     default: Any
     description: str
     unit: str = ''
-    min: float | None = None
-    max: float | None = None
+    min: float | None = None  # noqa: A003 (public API name)
+    max: float | None = None  # noqa: A003 (public API name)
     choices: tuple | None = None
     read_only: bool = False
 
@@ -403,7 +404,7 @@ class ParameterSpec:
             raise ValueError(f'default: {reason}')
 
     @property
-    def type(self) -> int:
+    def type(self) -> int:  # noqa: A003 (public API name)
         """The rcl_interfaces ParameterType of the parameter."""
         return _parameter_type(self.default, self.name)
 

@@ -1,7 +1,7 @@
 """Where a package's data lives (config/, scenarios/, launch/) and named-file lookup.
 
-``share_dir`` is the package's source folder (``<repo>/<package>``) when the package is imported from
-its source tree (editable install, colcon ``--symlink-install``), else the ament index share
+``share_dir`` is the package's source folder (``<repo>/<package>``) when the package is imported
+from its source tree (editable install, colcon ``--symlink-install``), else the ament index share
 directory of a colcon install.
 """
 

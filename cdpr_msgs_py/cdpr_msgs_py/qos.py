@@ -17,9 +17,8 @@ reliable writers and is never retransmitted to. Lockstep needs RELIABLE: every l
 there costs a wait (a deadline miss) and makes a run differ from the next.
 """
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
 from cdpr_msgs_py import names
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 STREAM_DEPTH = 1000     # 1 s at 1 kHz
 

@@ -11,19 +11,19 @@ and to the fields, with the same checks and errors as :class:`Residuals` and ``f
 """
 
 import array
+from dataclasses import dataclass
 import itertools
 import math
-from dataclasses import dataclass
-
-import numpy as np
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from cdpr_msgs_py import wire
-from cdpr_msgs_py.collision_state import Phase, Severity, check_cable, check_strategy
+from cdpr_msgs_py.collision_state import check_cable, check_strategy, Phase, Severity
 from cdpr_msgs_py.convert import (
-    NS_PER_S, LayoutError, NonFiniteError, OutOfRangeError, WrongLengthError, checked_vector,
-    deserialize_raw, ns_to_stamp)
+    checked_vector, deserialize_raw, LayoutError, NonFiniteError, NS_PER_S, ns_to_stamp,
+    OutOfRangeError, WrongLengthError
+)
 from cdpr_msgs_py.names import CABLE_NAMES, N_CABLES
+import numpy as np
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 #: (label, size) of each segment, in wire order
 LAYOUT = (('dtau', N_CABLES), ('g', N_CABLES), ('f_eq', 3), ('stamp', 2), ('verdict', 4))

@@ -32,13 +32,13 @@ errors name the field with 0-based list indices, e.g. ``collisions.1.cable: expe
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from cdpr_msgs_py.names import N_CABLES
 from cdpr_msgs_py.paths import resolve_named
 from cdpr_msgs_py.yaml_fields import (
     ConfigError, get_bool, get_int, get_list, get_number, get_str, get_vector, join_path,
-    load_yaml_mapping, reject_unknown_keys, to_mapping)
+    load_yaml_mapping, reject_unknown_keys, to_mapping
+)
+import numpy as np
 
 MANAGEMENT_MODES = ('auto', 'off', 'strategy1', 'strategy2')
 SCENARIO_KEYS = ('name', 'description', 'duration', 'seed', 'trajectory', 'collisions',
@@ -146,7 +146,8 @@ def _contact_fields(node, path: str) -> dict:
     needed = 'force' if fields['hand'] == 'force' else 'depth'
     if fields[needed] is None:
         raise ConfigError(join_path(path, needed),
-                          f"required for hand {fields['hand']} ({'N' if needed == 'force' else 'm'})")
+                          f"required for hand {fields['hand']} "
+                          f"({'N' if needed == 'force' else 'm'})")
     if fields['hand'] != 'force' and fields['force'] is not None:
         raise ConfigError(join_path(path, 'force'), f"not for hand {fields['hand']}")
     if fields['hand'] == 'compliant':

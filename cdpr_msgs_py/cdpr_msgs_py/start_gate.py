@@ -21,13 +21,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
+from cdpr_msgs_py import names
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
-
-from cdpr_msgs_py import names
 
 #: steady-time period [s] at which a gate that is not open yet is checked again
 GATE_POLL_S = 0.01
@@ -88,7 +87,7 @@ class WriterGate:
         discovered = self._node.count_subscribers(publisher.topic_name)
         return publisher.get_subscription_count(), max(self._expected[topic], discovered)
 
-    def open(self) -> bool:
+    def open(self) -> bool:  # noqa: A003 (public API name)
         """True when every expected topic has its matched subscriptions."""
         return all(matched >= needed
                    for matched, needed in map(self._counts, self._expected))

@@ -14,8 +14,8 @@ Offsets are bytes from the start of the serialised message. No rclpy: the nodes'
 the first message of a topic) take their layouts from here.
 """
 
-import struct
 from dataclasses import dataclass
+import struct
 
 import numpy as np
 

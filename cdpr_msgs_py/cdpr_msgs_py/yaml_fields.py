@@ -6,11 +6,11 @@ e.g. ``cables.4.exit: expected 3 numbers, got 2``. Values must be finite. Each `
 validates a value already in hand (e.g. a list item) at ``path``.
 """
 
+from collections.abc import Iterable, Mapping, Sequence
 import difflib
 import math
-import re
-from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+import re
 
 import numpy as np
 import yaml
@@ -37,12 +37,12 @@ class _Required:
 REQUIRED = _Required()
 
 # YAML 1.1 (PyYAML) reads ``1e-3`` as a string; accept the YAML 1.2 float forms as numbers.
-_FLOAT_PATTERN = re.compile(r'''^[-+]?(?:
+_FLOAT_PATTERN = re.compile(r"""^[-+]?(?:
     [0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
    |[0-9][0-9_]*[eE][-+]?[0-9]+
    |\.(?:inf|Inf|INF)
-   |\.(?:nan|NaN|NAN))$''', re.X)
+   |\.(?:nan|NaN|NAN))$""", re.X)
 
 
 class _StrictLoader(yaml.SafeLoader):
@@ -160,7 +160,8 @@ def to_list(value, path: str, min_length: int = 0) -> list:
     return list(value)
 
 
-def _check_range(number, path: str, min, max, min_exclusive, max_exclusive):
+def _check_range(number, path: str,
+                 min, max, min_exclusive, max_exclusive):  # noqa: A002 (public keyword names)
     if min is not None and number < min:
         raise ConfigError(path, f'must be >= {min}, got {number}')
     if max is not None and number > max:
@@ -171,8 +172,9 @@ def _check_range(number, path: str, min, max, min_exclusive, max_exclusive):
         raise ConfigError(path, f'must be < {max_exclusive}, got {number}')
 
 
-def to_number(value, path: str, min=None, max=None, min_exclusive=None,
-              max_exclusive=None) -> float:
+def to_number(value, path: str,
+              min=None, max=None,  # noqa: A002 (public keyword names)
+              min_exclusive=None, max_exclusive=None) -> float:
     """Validate a finite real number (int or float, not bool) within the bounds; as float."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(path, f'expected a number, got {_describe(value)}')
@@ -183,7 +185,7 @@ def to_number(value, path: str, min=None, max=None, min_exclusive=None,
     return number
 
 
-def to_int(value, path: str, min=None, max=None) -> int:
+def to_int(value, path: str, min=None, max=None) -> int:  # noqa: A002 (public keyword names)
     """Validate an integer (not bool; 3.0 is refused) within [min, max]."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(path, f'expected an integer, got {_describe(value)}')
@@ -210,7 +212,8 @@ def to_bool(value, path: str) -> bool:
     return value
 
 
-def to_vector(value, path: str, length: int | None = None, min=None, max=None) -> np.ndarray:
+def to_vector(value, path: str, length: int | None = None,
+              min=None, max=None) -> np.ndarray:  # noqa: A002 (public keyword names)
     """Validate a list of finite numbers (of ``length`` if given); as a float64 array."""
     if not isinstance(value, (list, tuple)):
         what = f'{length} numbers' if length is not None else 'a list of numbers'
@@ -245,7 +248,8 @@ def get_list(node: Mapping, key: str, path: str = '', default=REQUIRED, min_leng
     return to_list(value, field, min_length) if found else value
 
 
-def get_number(node: Mapping, key: str, path: str = '', min=None, max=None,
+def get_number(node: Mapping, key: str, path: str = '',
+               min=None, max=None,  # noqa: A002 (public keyword names)
                default=REQUIRED, min_exclusive=None, max_exclusive=None):
     """Return ``node[key]`` as a finite float in the bounds (``default`` when absent)."""
     value, field, found = _lookup(node, key, path, default)
@@ -254,7 +258,8 @@ def get_number(node: Mapping, key: str, path: str = '', min=None, max=None,
     return to_number(value, field, min, max, min_exclusive, max_exclusive)
 
 
-def get_int(node: Mapping, key: str, path: str = '', min=None, max=None, default=REQUIRED):
+def get_int(node: Mapping, key: str, path: str = '',
+            min=None, max=None, default=REQUIRED):  # noqa: A002 (public keyword names)
     """Return ``node[key]`` as an int in [min, max] (``default`` when absent)."""
     value, field, found = _lookup(node, key, path, default)
     return to_int(value, field, min, max) if found else value
@@ -274,7 +279,7 @@ def get_bool(node: Mapping, key: str, path: str = '', default=REQUIRED):
 
 
 def get_vector(node: Mapping, key: str, path: str = '', length: int | None = None,
-               default=REQUIRED, min=None, max=None):
+               default=REQUIRED, min=None, max=None):  # noqa: A002 (public keyword names)
     """Return ``node[key]`` as a float64 array of ``length`` finite numbers."""
     value, field, found = _lookup(node, key, path, default)
     if not found:

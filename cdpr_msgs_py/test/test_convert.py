@@ -2,17 +2,16 @@
 
 import math
 
-import numpy as np
-import pytest
+from cdpr_msgs_py import convert as cv
+from cdpr_msgs_py import wire
+from cdpr_msgs_py.names import CABLE_NAMES, WINCH_NAMES
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+import numpy as np
+import pytest
 from sensor_msgs.msg import JointState
-
-from cdpr_msgs_py import convert as cv
-from cdpr_msgs_py import wire
-from cdpr_msgs_py.names import CABLE_NAMES, WINCH_NAMES
 
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
 vector8 = hnp.arrays(np.float64, 8, elements=finite)
@@ -447,7 +446,7 @@ frame_ids = st.text(ros_text, max_size=9)
 
 @settings(max_examples=60, deadline=None)
 @given(names=odd_names, fields=st.sampled_from([cv.JOINT_STATE_FIELDS, ('effort',),
-                                                 ('position', 'velocity'), ('velocity',)]),
+                                                ('position', 'velocity'), ('velocity',)]),
        stamp=stamps.filter(lambda ns: ns >= 0))
 def test_joint_state_cdr_round_trips_any_names(names, fields, stamp):
     from rclpy.serialization import deserialize_message, serialize_message

@@ -2,20 +2,19 @@
 
 import math
 
-import numpy as np
-import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from hypothesis import given
-from hypothesis import strategies as st
-from hypothesis.extra import numpy as hnp
-from rclpy.serialization import deserialize_message, serialize_message
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-
 from cdpr_msgs_py import convert as cv
 from cdpr_msgs_py.collision_state import CollisionState, Phase, Severity
 from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
 from cdpr_msgs_py.names import CABLE_NAMES
 from cdpr_msgs_py.residuals import DATA_LENGTH, LAYOUT, Residuals, ResidualsCdr
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
 stamps = st.integers(min_value=0, max_value=(2 ** 31 - 1) * cv.NS_PER_S)
@@ -68,7 +67,7 @@ def test_management_arrays_are_copied_and_read_only():
     (lambda m: m.position.__setitem__(1, math.nan), cv.NonFiniteError,
      r'^position\[1\] \(cable_2\) is NaN$'),
     (lambda m: setattr(m, 'effort', []), cv.WrongLengthError, r'^effort: expected 8 values'),
-    (lambda m: m.name.__setitem__(0, 'winch_1'), cv.UnknownNameError, r"^name\[0\]"),
+    (lambda m: m.name.__setitem__(0, 'winch_1'), cv.UnknownNameError, r'^name\[0\]'),
 ])
 def test_management_from_bad_msg(change, error, match):
     msg = ManagementCommand.nominal(0, 100.0).to_msg()
@@ -246,7 +245,7 @@ def _set_value(msg, key, value):
      cv.LayoutError, r'^values: missing key\(s\) t$'),
     (lambda m: _set_value(m, 'cable', '9'), cv.OutOfRangeError,
      r'^values\.cable: expected 0\.\.8'),
-    (lambda m: _set_value(m, 'cable', 'two'), cv.OutOfRangeError, r"^values\.cable: cannot read"),
+    (lambda m: _set_value(m, 'cable', 'two'), cv.OutOfRangeError, r'^values\.cable: cannot read'),
     (lambda m: _set_value(m, 'phase', 'lost'), cv.OutOfRangeError, r'^values\.phase'),
     (lambda m: _set_value(m, 't', 'nan'), cv.NonFiniteError, r'^values\.t is nan'),
     (lambda m: _set_value(m, 'f_eq_norm', '-1'), cv.OutOfRangeError, r'^values\.f_eq_norm'),

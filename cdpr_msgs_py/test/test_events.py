@@ -4,26 +4,25 @@ import json
 import multiprocessing
 import os
 
-import numpy as np
-import pytest
-from hypothesis import given
-from hypothesis import strategies as st
-
 from cdpr_msgs_py import events as ev
 from cdpr_msgs_py.events import EventError
+from hypothesis import given
+from hypothesis import strategies as st
+import numpy as np
+import pytest
 
 VALID = {
-    'collision_detected': dict(cable_max_dtau=8, dtau_max=5.3),
-    'cable_identified': dict(cable=8, g=[0.0] * 8, dtau=[1.0] * 8, cable_max_dtau=8),
-    'classified': dict(cable=8, severity='minor', f_eq=6.1),
-    'management_started': dict(cable=8, strategy=1),
-    'release_limited': dict(cable=3, tau_floor=4.3),
-    'escalated': dict(cable=3, from_strategy=1, to_strategy=2),
-    'payout_stopped': dict(cable=3, payout_m=0.004, excess_n=21.5),
-    'collision_ended': dict(cable=8),
-    'recovered': dict(cable=8),
-    'sensor_fault': dict(cable=2, kind='stuck'),
-    'sensor_recovered': dict(cable=2, kind='stuck', duration=1.5),
+    'collision_detected': {'cable_max_dtau': 8, 'dtau_max': 5.3},
+    'cable_identified': {'cable': 8, 'g': [0.0] * 8, 'dtau': [1.0] * 8, 'cable_max_dtau': 8},
+    'classified': {'cable': 8, 'severity': 'minor', 'f_eq': 6.1},
+    'management_started': {'cable': 8, 'strategy': 1},
+    'release_limited': {'cable': 3, 'tau_floor': 4.3},
+    'escalated': {'cable': 3, 'from_strategy': 1, 'to_strategy': 2},
+    'payout_stopped': {'cable': 3, 'payout_m': 0.004, 'excess_n': 21.5},
+    'collision_ended': {'cable': 8},
+    'recovered': {'cable': 8},
+    'sensor_fault': {'cable': 2, 'kind': 'stuck'},
+    'sensor_recovered': {'cable': 2, 'kind': 'stuck', 'duration': 1.5},
 }
 
 
@@ -45,24 +44,25 @@ def test_numpy_values_are_converted_and_extras_kept():
 
 @pytest.mark.parametrize('kind, fields, match', [
     ('collision_started', {}, "event: unknown kind 'collision_started'"),
-    ('collision_detected', dict(dtau_max=5.3), 'cable_max_dtau: required by collision_detected'),
-    ('collision_detected', dict(cable_max_dtau=9, dtau_max=1.0),
+    ('collision_detected', {'dtau_max': 5.3}, 'cable_max_dtau: required by collision_detected'),
+    ('collision_detected', {'cable_max_dtau': 9, 'dtau_max': 1.0},
      'cable_max_dtau: expected a cable'),
-    ('collision_detected', dict(cable_max_dtau=True, dtau_max=1.0), 'cable_max_dtau: expected'),
-    ('collision_detected', dict(cable_max_dtau=1, dtau_max=float('nan')),
+    ('collision_detected', {'cable_max_dtau': True, 'dtau_max': 1.0}, 'cable_max_dtau: expected'),
+    ('collision_detected', {'cable_max_dtau': 1, 'dtau_max': float('nan')},
      'dtau_max: expected a finite'),
-    ('cable_identified', dict(cable=1, g=[0.0] * 7, dtau=[0.0] * 8, cable_max_dtau=1),
+    ('cable_identified', {'cable': 1, 'g': [0.0] * 7, 'dtau': [0.0] * 8, 'cable_max_dtau': 1},
      'g: expected a list of 8 numbers, got 7 values'),
-    ('cable_identified', dict(cable=1, g=[0.0] * 8, dtau=[0.0] * 7 + ['x'], cable_max_dtau=1),
+    ('cable_identified',
+     {'cable': 1, 'g': [0.0] * 8, 'dtau': [0.0] * 7 + ['x'], 'cable_max_dtau': 1},
      r'dtau\[7\]: expected a number'),
-    ('classified', dict(cable=1, severity='bad', f_eq=1.0), "severity: expected 'minor'"),
-    ('classified', dict(cable=1, severity='minor', f_eq=-1.0), 'f_eq: expected >= 0'),
-    ('management_started', dict(cable=1, strategy=3), 'strategy: expected strategy 1 or 2'),
-    ('escalated', dict(cable=1, from_strategy=1, to_strategy=1.0), 'to_strategy: expected'),
-    ('sensor_fault', dict(cable=1, kind=''), 'kind: expected a non-empty string'),
-    ('sensor_recovered', dict(cable=1, kind='nan', duration=-1.0), 'duration: expected >= 0'),
-    ('recovered', dict(cable=1, extra=float('inf')), 'not serialisable as strict JSON'),
-    ('recovered', dict(cable=1, extra=object()), 'not serialisable'),
+    ('classified', {'cable': 1, 'severity': 'bad', 'f_eq': 1.0}, "severity: expected 'minor'"),
+    ('classified', {'cable': 1, 'severity': 'minor', 'f_eq': -1.0}, 'f_eq: expected >= 0'),
+    ('management_started', {'cable': 1, 'strategy': 3}, 'strategy: expected strategy 1 or 2'),
+    ('escalated', {'cable': 1, 'from_strategy': 1, 'to_strategy': 1.0}, 'to_strategy: expected'),
+    ('sensor_fault', {'cable': 1, 'kind': ''}, 'kind: expected a non-empty string'),
+    ('sensor_recovered', {'cable': 1, 'kind': 'nan', 'duration': -1.0}, 'duration: expected >= 0'),
+    ('recovered', {'cable': 1, 'extra': float('inf')}, 'not serialisable as strict JSON'),
+    ('recovered', {'cable': 1, 'extra': object()}, 'not serialisable'),
 ])
 def test_bad_events_are_refused(kind, fields, match):
     with pytest.raises(EventError, match=match):

@@ -1,15 +1,14 @@
 """The held-readings mask (`cables/held`): flags <-> mask, through the CDR the nodes use."""
 
-import numpy as np
-import pytest
-from hypothesis import given
-from hypothesis.extra import numpy as hnp
-from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import JointState
-
 from cdpr_msgs_py import held_readings
 from cdpr_msgs_py.convert import JointStateCdr, stamp_to_ns
 from cdpr_msgs_py.names import CABLE_NAMES
+from hypothesis import given
+from hypothesis.extra import numpy as hnp
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
 
 
 @given(hnp.arrays(bool, 8))

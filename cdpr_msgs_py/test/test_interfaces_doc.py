@@ -5,14 +5,14 @@ citations in the repo point at sections that exist. Pure: reads files, starts no
 import ast
 import json
 import os
-import re
 from pathlib import Path
-
-import pytest
-import yaml
+import re
 
 from cdpr_msgs_py import (
-    collision_state, events, managed_cables, names, qos, residuals, scenario, start_gate)
+    collision_state, events, managed_cables, names, qos, residuals, scenario, start_gate
+)
+import pytest
+import yaml
 
 REPO = Path(__file__).resolve().parents[2]
 DOC_PATH = REPO / 'docs' / 'INTERFACES.md'

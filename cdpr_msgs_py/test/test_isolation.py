@@ -1,8 +1,7 @@
 """Each run gets its own ROS domain, discovery on localhost."""
 
-import pytest
-
 from cdpr_msgs_py.isolation import isolate_ros_environment
+import pytest
 
 
 def test_picks_a_domain_and_localhost():

@@ -1,12 +1,11 @@
 import math
 
-import pytest
-from diagnostic_msgs.msg import KeyValue
-
 from cdpr_msgs_py import managed_cables
 from cdpr_msgs_py.collision_state import Phase, Severity
 from cdpr_msgs_py.convert import MessageError
 from cdpr_msgs_py.managed_cables import ManagedCable
+from diagnostic_msgs.msg import KeyValue
+import pytest
 
 ITEMS = (ManagedCable(4, 2, 'recovering', 'severe', 3.25, 7.125),
          ManagedCable(8, 1, Phase.MANAGING, 'minor', 0.1 + 0.2))

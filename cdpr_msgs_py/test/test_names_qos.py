@@ -1,10 +1,9 @@
 """Names, numbering, the topic table and one QoS profile per stream."""
 
+from cdpr_msgs_py import names, qos
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
-
-from cdpr_msgs_py import names, qos
 
 
 def test_cable_numbering_round_trip():

@@ -8,15 +8,14 @@ import subprocess
 import sys
 import textwrap
 
+from cdpr_msgs_py.node_runtime import declare_parameters, ParameterSpec
 import pytest
-import rclpy
 from rcl_interfaces.msg import ParameterType
+import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Int32
-
-from cdpr_msgs_py.node_runtime import ParameterSpec, declare_parameters
 
 SPECS = (
     ParameterSpec('threshold', 5.0, 'detection threshold T_h on |dtau|', 'N', min=0.0, max=100.0),
@@ -86,7 +85,7 @@ def test_good_values_are_applied_through_the_callback(context):
 
 def test_start_up_overrides_are_validated(context):
     node = _node(context, [Parameter('threshold', value=12.0), Parameter('robot_file',
-                                                                           value='r.yaml')])
+                                                                         value='r.yaml')])
     values = declare_parameters(node, SPECS)
     assert values['threshold'] == 12.0 and values['robot_file'] == 'r.yaml'
     node.destroy_node()
@@ -129,19 +128,20 @@ def test_the_check_across_parameters_refuses_what_it_names(context):
 
 
 @pytest.mark.parametrize('kwargs, match', [
-    (dict(name='x', default=5.0, description='', min=1.0, max=0.0), 'min 1.0 > max 0.0'),
-    (dict(name='x', default='a', description='', min=0.0), 'a range needs a number'),
-    (dict(name='x', default=None, description=''), 'must be a bool, int, float, str'),
-    (dict(name='x', default=[1, 'a'], description=''), 'must be a bool'),
-    (dict(name='x', default=-1.0, description='', min=0.0), 'default: x: -1.0 not in'),
-    (dict(name='x', default='b', description='', choices=('a',)), 'default: x:'),
+    ({'name': 'x', 'default': 5.0, 'description': '', 'min': 1.0, 'max': 0.0},
+     'min 1.0 > max 0.0'),
+    ({'name': 'x', 'default': 'a', 'description': '', 'min': 0.0}, 'a range needs a number'),
+    ({'name': 'x', 'default': None, 'description': ''}, 'must be a bool, int, float, str'),
+    ({'name': 'x', 'default': [1, 'a'], 'description': ''}, 'must be a bool'),
+    ({'name': 'x', 'default': -1.0, 'description': '', 'min': 0.0}, 'default: x: -1.0 not in'),
+    ({'name': 'x', 'default': 'b', 'description': '', 'choices': ('a',)}, 'default: x:'),
 ])
 def test_bad_specs_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         ParameterSpec(**kwargs)
 
 
-RUNNER = textwrap.dedent('''
+RUNNER = textwrap.dedent("""
     import sys
     from rclpy.node import Node
     from cdpr_msgs_py.node_runtime import run_node
@@ -155,7 +155,7 @@ RUNNER = textwrap.dedent('''
         return node
 
     sys.exit(run_node(make))
-''')
+""")
 
 
 @pytest.mark.parametrize('signal_name', ['SIGTERM', 'SIGINT'])
@@ -181,7 +181,7 @@ def test_run_node_exits_cleanly_on_signal(signal_name):
 # 'after_factory' first waits for the shutdown and returns, so the runner's own next rcl call
 # is the first on the shut down context (the race that once failed CI; SIGTERM only: SIGINT
 # also raises KeyboardInterrupt in the factory at once).
-STOPPED_WHILE_STARTING = textwrap.dedent('''
+STOPPED_WHILE_STARTING = textwrap.dedent("""
     import os, signal, sys, time
     import rclpy
     from rclpy.node import Node
@@ -202,7 +202,7 @@ STOPPED_WHILE_STARTING = textwrap.dedent('''
         return node
 
     sys.exit(run_node(make))
-''')
+""")
 
 
 @pytest.mark.parametrize('signal_name, when', [
@@ -220,10 +220,9 @@ def test_run_node_exits_cleanly_on_a_signal_during_start_up(signal_name, when):
 # --- LeanExecutor: every entity kind runs, entities made while spinning join ---
 
 def test_lean_executor_runs_subscriptions_timers_services_clients_and_tasks(context, spin_until):
+    from cdpr_msgs_py.node_runtime import make_executor
     from std_msgs.msg import Int32
     from std_srvs.srv import SetBool
-
-    from cdpr_msgs_py.node_runtime import make_executor
 
     node = Node('lean_test', context=context)
     executor = make_executor(context=context)
@@ -262,9 +261,8 @@ def test_lean_executor_runs_subscriptions_timers_services_clients_and_tasks(cont
 def test_lean_executor_returns_on_timeout_and_on_context_shutdown(context):
     import time
 
-    from rclpy.executors import ExternalShutdownException
-
     from cdpr_msgs_py.node_runtime import make_executor
+    from rclpy.executors import ExternalShutdownException
 
     node = Node('lean_timeout', context=context)
     executor = make_executor(context=context)
@@ -278,11 +276,10 @@ def test_lean_executor_returns_on_timeout_and_on_context_shutdown(context):
 
 
 def test_lean_executor_delivers_qos_events_to_their_handlers(context, spin_until):
+    from cdpr_msgs_py.node_runtime import make_executor
     from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Int32
-
-    from cdpr_msgs_py.node_runtime import make_executor
 
     node = Node('lean_events', context=context)
     executor = make_executor(context=context)
@@ -299,9 +296,8 @@ def test_lean_executor_delivers_qos_events_to_their_handlers(context, spin_until
 
 
 def test_lean_executor_take_all_drains_a_subscription_in_one_spin(context, spin_until):
-    from std_msgs.msg import Int32
-
     from cdpr_msgs_py.node_runtime import make_executor
+    from std_msgs.msg import Int32
 
     node = Node('lean_take_all', context=context)
     executor = make_executor(context=context, take_all=True)
@@ -376,9 +372,8 @@ def test_lean_executor_runs_a_ready_subscription_before_a_ready_timer(context, s
     """A real-time tick (timer) must see the command that arrived before it fired."""
     import time
 
-    from std_msgs.msg import Int32
-
     from cdpr_msgs_py.node_runtime import make_executor
+    from std_msgs.msg import Int32
 
     node = Node('lean_order', context=context)
     executor = make_executor(context=context)
@@ -397,10 +392,9 @@ def test_lean_executor_runs_a_ready_subscription_before_a_ready_timer(context, s
 
 
 def test_a_latest_only_reader_skips_a_backlog(context, spin_until):
-    from std_msgs.msg import Int32
-
     from cdpr_msgs_py import qos
     from cdpr_msgs_py.node_runtime import make_executor
+    from std_msgs.msg import Int32
 
     node = Node('lean_latest', context=context)
     executor = make_executor(context=context)
@@ -421,10 +415,9 @@ def test_lean_executor_serves_a_service_behind_a_busy_subscription(context, spin
     subscription ready at every spin must not starve them."""
     import time
 
+    from cdpr_msgs_py.node_runtime import LeanExecutor
     from std_msgs.msg import Int32
     from std_srvs.srv import SetBool
-
-    from cdpr_msgs_py.node_runtime import LeanExecutor
 
     node = Node('lean_busy', context=context)
     executor = LeanExecutor(context=context, service_period_s=0.02)
@@ -451,9 +444,8 @@ def test_lean_executor_blocking_spin_serves_a_request_at_once(context):
     import threading
     import time
 
-    from std_srvs.srv import SetBool
-
     from cdpr_msgs_py.node_runtime import LeanExecutor
+    from std_srvs.srv import SetBool
 
     server = Node('lean_server', context=context)
     executor = LeanExecutor(context=context, service_period_s=3600.0)
@@ -482,7 +474,7 @@ def test_tighten_timer_slack_sets_the_threads_slack():
     """run_node's processes wait with 1 us of timer slack, not the kernel's 50 us."""
     import ctypes
 
-    from cdpr_msgs_py.node_runtime import TIMER_SLACK_NS, tighten_timer_slack
+    from cdpr_msgs_py.node_runtime import tighten_timer_slack, TIMER_SLACK_NS
 
     if not sys.platform.startswith('linux'):
         assert tighten_timer_slack() is False
@@ -541,7 +533,7 @@ def _endless_chain(context, name):
     """A node on a LeanExecutor whose guard starts a call_soon chain that schedules itself for
     ever (a lockstep loop of local deliveries); returns (node, executor, runs) after the first
     spin, which ran exactly SOON_PER_SPIN of it."""
-    from cdpr_msgs_py.node_runtime import SOON_PER_SPIN, make_executor
+    from cdpr_msgs_py.node_runtime import make_executor, SOON_PER_SPIN
 
     node = Node(name, context=context)
     executor = make_executor(context=context)
@@ -578,9 +570,8 @@ def test_call_soon_functions_run_while_a_task_is_pending(context):
     runs, and the spin does not block on it."""
     import time
 
-    from rclpy.task import Future
-
     from cdpr_msgs_py.node_runtime import SOON_PER_SPIN
+    from rclpy.task import Future
 
     node, executor, runs = _endless_chain(context, 'soon_task')
     never = Future()

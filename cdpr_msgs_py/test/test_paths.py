@@ -2,9 +2,8 @@
 
 from pathlib import Path
 
-import pytest
-
 from cdpr_msgs_py import paths
+import pytest
 
 
 def test_share_dir_of_source_packages_holds_package_xml():

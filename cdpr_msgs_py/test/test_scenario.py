@@ -2,15 +2,14 @@
 
 import copy
 
+from cdpr_msgs_py.paths import share_dir
+from cdpr_msgs_py.scenario import Contact, load_scenario, Scenario, scenario_from_mapping
+from cdpr_msgs_py.yaml_fields import ConfigError
+from hypothesis import given
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 import yaml
-from hypothesis import given
-from hypothesis import strategies as st
-
-from cdpr_msgs_py.paths import share_dir
-from cdpr_msgs_py.scenario import Contact, Scenario, load_scenario, scenario_from_mapping
-from cdpr_msgs_py.yaml_fields import ConfigError
 
 BASE = {
     'duration': 20.0, 'seed': 7, 'trajectory': 'craft_8phase', 'management': 'auto',
@@ -72,7 +71,7 @@ def _drop_contact(key, index=0):
     (_set_contact('rise', 1.6), r'^collisions\.1\.rise: rise \+ release \(3\.2 s\) exceeds'),
     (_set_contact('release', 3.5), r'^collisions\.1\.rise: rise \+ release \(3\.5 s\) exceeds'),
     (_set_contact('release', -1), r'^collisions\.1\.release: must be >= 0'),
-    (_set_contact('hand', 'glove'), r"^collisions\.1\.hand: expected one of"),
+    (_set_contact('hand', 'glove'), r'^collisions\.1\.hand: expected one of'),
     (_set_contact('hand', 'depth'), r'^collisions\.1\.depth: required for hand depth'),
     (_set_contact('hand', 'compliant'), r'^collisions\.1\.depth: required for hand compliant'),
     (_set_contact('stiffness', 500.0), r'^collisions\.1\.stiffness: only for hand compliant'),
@@ -90,14 +89,14 @@ def _drop_contact(key, index=0):
     (_set_contact('cable', 8), r'^collisions\.1\.start: overlaps collisions\.0 on cable 8'),
     (lambda d: d.__setitem__('collisions', {}), r'^collisions: expected a list'),
     (lambda d: d['collisions'].append(3), r'^collisions\.2: expected a mapping'),
-    (lambda d: d.__setitem__('management', 'manual'), r"^management: expected one of auto"),
+    (lambda d: d.__setitem__('management', 'manual'), r'^management: expected one of auto'),
     (lambda d: d.__setitem__('duration', 0), r'^duration: must be > 0'),
     (lambda d: d.pop('duration'), r'^duration: required field is missing'),
     (lambda d: d.__setitem__('seed', -1), r'^seed: must be >= 0'),
     (lambda d: d.__setitem__('seed', 1.5), r'^seed: expected an integer'),
     (lambda d: d.__setitem__('realtime', 'no'), r'^realtime: expected true or false'),
     (lambda d: d.__setitem__('trajectory', ''), r'^trajectory: expected a non-empty string'),
-    (lambda d: d.__setitem__('colisions', []), r"^colisions: unknown key \(did you mean"),
+    (lambda d: d.__setitem__('colisions', []), r'^colisions: unknown key \(did you mean'),
 ])
 def test_bad_scenarios_name_the_field(change, match):
     with pytest.raises(ConfigError, match=match):
@@ -198,13 +197,13 @@ def test_sensor_faults_load_and_round_trip():
 
 
 @pytest.mark.parametrize('change, match', [
-    (_set_fault('kind', 'drift'), r"^sensor_faults\.1\.kind: expected one of dropout, stuck"),
+    (_set_fault('kind', 'drift'), r'^sensor_faults\.1\.kind: expected one of dropout, stuck'),
     (_set_fault('cable', 9), r'^sensor_faults\.1\.cable: expected an integer 1\.\.8, got 9$'),
     (_set_fault('start', 20.0), r'^sensor_faults\.1\.start: 20 s is not before the end'),
     (_set_fault('duration', 0.0), r'^sensor_faults\.1\.duration: must be > 0'),
     (_set_fault('magnitude', -2.0), r'^sensor_faults\.1\.magnitude: must be > 0'),
     (_set_fault('interval', 0.0), r'^sensor_faults\.1\.interval: must be > 0'),
-    (_set_fault('magnitude', 2.0, 0), r"^sensor_faults\.0\.magnitude: only for kind spike"),
+    (_set_fault('magnitude', 2.0, 0), r'^sensor_faults\.0\.magnitude: only for kind spike'),
     (_set_fault('cable', 3), r'^sensor_faults\.1\.start: overlaps sensor_faults\.0 on cable 3'),
     (_set_fault('size', 1), r'^sensor_faults\.1\.size: unknown key'),
     (lambda d: d.__setitem__('sensor_faults', [{'cable': 1, 'kind': 'spike', 'start': 1.0,

@@ -1,13 +1,13 @@
 """The lockstep start gate: parameter parsing, a node's announcement, the bridge's listener."""
 
-import pytest
-from rclpy.node import Node
-from std_msgs.msg import Int32
-
 from cdpr_msgs_py import qos
 from cdpr_msgs_py.node_runtime import make_executor
 from cdpr_msgs_py.start_gate import (
-    ReadyAnnouncer, ReadyListener, WriterGate, parse_expected_ready, parse_expected_subscribers)
+    parse_expected_ready, parse_expected_subscribers, ReadyAnnouncer, ReadyListener, WriterGate
+)
+import pytest
+from rclpy.node import Node
+from std_msgs.msg import Int32
 
 
 def test_expected_subscribers_are_parsed_and_bad_items_named():

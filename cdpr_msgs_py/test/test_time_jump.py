@@ -1,8 +1,7 @@
 """The backward-time-jump guard: jumps, interleaved streams, stragglers from before a jump."""
 
-import pytest
-
 from cdpr_msgs_py.time_jump import StampVerdict, TimeJumpGuard
+import pytest
 
 MS = 1_000_000
 OK, JUMP, STALE = StampVerdict.OK, StampVerdict.JUMP, StampVerdict.STALE

@@ -3,16 +3,15 @@
 import subprocess
 import sys
 
-import numpy as np
-import pytest
+from cdpr_msgs_py import wire
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-
-from cdpr_msgs_py import wire
 
 # any UTF-8 text but NUL (ROS strings end at it): byte lengths of every residue mod 4 and 8
 ros_text = st.characters(exclude_characters='\x00', codec='utf-8')
@@ -79,7 +78,7 @@ def test_stamped_layouts_are_rclpys_serialisation_and_read_back(frame_id, kind):
     assert wire.read_stamped(raw, field, count) == layout
     padding = set(range(len(raw))) - set(range(wire.STAMP_END)) - set(
         range(offset, offset + 8 * count)) - {i for a, b, _ in layout.constant
-                                             for i in range(a, b)}
+                                              for i in range(a, b)}
     assert all(layout.template[i] == 0 for i in padding)
 
 

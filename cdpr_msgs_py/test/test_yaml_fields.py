@@ -2,13 +2,12 @@
 
 import math
 
-import numpy as np
-import pytest
-from hypothesis import given
-from hypothesis import strategies as st
-
 from cdpr_msgs_py import yaml_fields as yf
 from cdpr_msgs_py.yaml_fields import ConfigError
+from hypothesis import given
+from hypothesis import strategies as st
+import numpy as np
+import pytest
 
 
 def test_config_error_is_a_value_error_with_field_first():
@@ -87,7 +86,7 @@ def test_matrix_shape():
 
 
 def test_unknown_key_with_suggestion():
-    with pytest.raises(ConfigError, match=r"^collisions\.0\.durration: unknown key "
+    with pytest.raises(ConfigError, match=r'^collisions\.0\.durration: unknown key '
                                           r"\(did you mean 'duration'\?"):
         yf.reject_unknown_keys({'durration': 1}, ('start', 'duration'), 'collisions.0')
     yf.reject_unknown_keys({'start': 1}, ('start', 'duration'))
