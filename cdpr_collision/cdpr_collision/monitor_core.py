@@ -25,8 +25,8 @@ new detection in that time). While collisions are active the rule runs on delta_
 largest active pattern, each scaled by max(1, delta_tau_c / pattern_c) of its own cable c (a
 deepening push scales its pattern). A second collision is detected once a cable's residual
 exceeds that by T_h. No second detection starts, while a collision is active, when an
-unmanaged cable hangs slack
-(`slack_guard_n`): the platform has then left the pose the patterns belong to.
+unmanaged cable hangs slack (`slack_guard_n`): the platform has then left the pose the
+patterns belong to.
 
 Sensor faults (beyond the paper, `sensor_health.SensorHealth`, run first in every step): a
 cable whose dynamometer is flagged faulty carries no information, so its delta_tau is set to 0
