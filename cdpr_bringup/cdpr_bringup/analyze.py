@@ -231,7 +231,7 @@ def collisions(event_list: list) -> list[dict]:
                 't_detected': detected['t'] if detected else event['t'],
                 't_identified': event['t'], 't_classified': None, 't_ended': None})
             detected = None
-        elif kind in ('classified', 'reclassified', 'collision_ended'):
+        elif kind in ('classified', 'collision_ended'):    # reclassified: a field of classified
             row = next((r for r in reversed(rows) if r['cable'] == event.get('cable')), None)
             if row is None:
                 continue
