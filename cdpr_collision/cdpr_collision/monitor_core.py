@@ -393,9 +393,8 @@ class CollisionMonitor:
         guard = self.params.slack_guard_n
         if guard <= 0.0:
             return False
+        # a faulty sensor's dtau is 0 here: it never reads slack
         slack = (tau_m < guard) & (dtau < -guard) & ~excluded
-        if self._faulty is not None:
-            slack &= ~self._faulty
         if slack.any():
             self._slack_until = t + SLACK_GUARD_HOLD_S
         return t < self._slack_until - TIME_EPS_S

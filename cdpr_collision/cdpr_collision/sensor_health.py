@@ -112,7 +112,8 @@ class SensorHealth:
 
     def _quiet(self, tau_m: np.ndarray, step: np.ndarray) -> bool:
         """True when no check can fire on this tick and nothing is left to track (the fast
-        path): finite readings, steps within the spike bound, none low, none repeated."""
+        path): finite readings, steps within half the spike bound (a larger one is followed for
+        its company), none low, none repeated."""
         p = self.params
         if p.sensor_spike_step_n > 0.0:     # a NaN or inf step fails the bound
             np.abs(step, out=step)
