@@ -66,8 +66,11 @@ class QuaternionError(MessageError):
 
 
 def deserialize_raw(raw: bytes, msg_type: type):
-    """``rclpy.serialization.deserialize_message`` that raises a MessageError (field ``raw``)
-    instead of the middleware's error when the bytes are not a serialised ``msg_type``."""
+    """Deserialise like ``rclpy.serialization.deserialize_message``, raising a MessageError.
+
+    The MessageError (field ``raw``) replaces the middleware's error when the bytes are not a
+    serialised ``msg_type``.
+    """
     try:
         return deserialize_message(raw, msg_type)
     except Exception as error:  # RMWError and friends: all mean "not this message"
@@ -251,8 +254,10 @@ class JointStateCdr:
         self._plans = {}
 
     def _block(self, buffer, fields):
-        """The doubles of ``fields`` in ``buffer`` as one strided (len(fields), n) view, or
-        None when they are not equally spaced in this layout's field order."""
+        """Return the doubles of ``fields`` in ``buffer`` as one strided (len(fields), n) view.
+
+        Return None when they are not equally spaced in this layout's field order.
+        """
         if not fields:
             return None
         offsets = [self._offsets[field] for field in fields]
@@ -264,8 +269,11 @@ class JointStateCdr:
                           (stride, 8))
 
     def _plan(self, fields):
-        """(offset, shape, strides) of the block read for ``fields``, or None: read the message
-        through the validating converter (a field not in the layout, another order)."""
+        """Return (offset, shape, strides) of the block read for ``fields``, or None.
+
+        None: read the message through the validating converter (a field not in the layout, another
+        order).
+        """
         plan = self._plans.get(fields, False)
         if plan is False:
             plan = None
@@ -277,7 +285,7 @@ class JointStateCdr:
         return plan
 
     def encode(self, stamp_ns: int, **arrays) -> bytes:
-        """Serialised JointState of ``stamp_ns`` and one finite (n,) array per field.
+        """Return the serialised JointState of ``stamp_ns`` and one finite (n,) array per field.
 
         Raises like :func:`arrays_to_joint_state` (a field of the layout missing: KeyError).
         """
@@ -327,8 +335,9 @@ class JointStateCdr:
 
 
 class StampedDoublesCdr:
-    """Serialised stamped message whose body is ``count`` float64 keyed ``field``
-    (``wire.stamped``), with a fixed ``frame_id``.
+    """Serialised stamped message of ``count`` float64 keyed ``field``, with a fixed ``frame_id``.
+
+    Its layout is ``wire.stamped``.
 
     :meth:`encode_values` / :meth:`decode_values` move the stamp and the doubles; a message of
     any other layout (another frame_id) is deserialised instead, so nothing is ever misread.
@@ -344,7 +353,10 @@ class StampedDoublesCdr:
         self._count = count
 
     def encode_values(self, stamp_ns: int, values) -> bytes:
-        """Serialised message of ``stamp_ns`` and ``count`` doubles (checked by the caller)."""
+        """Return the serialised message of ``stamp_ns`` and ``count`` doubles.
+
+        The doubles are checked by the caller.
+        """
         wire.STAMP.pack_into(self._buffer, wire.BODY, *split_stamp(stamp_ns))
         self._view[:] = values
         return bytes(self._buffer)

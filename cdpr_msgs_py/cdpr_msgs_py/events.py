@@ -1,5 +1,6 @@
-"""Event output (docs/INTERFACES.md §7): one JSON object per line in ``events.jsonl``, plus
-atomic writes.
+"""Event output (docs/INTERFACES.md §7): one JSON object per line, plus atomic writes.
+
+The events go to ``events.jsonl``.
 
 Each event has ``t`` (seconds of trajectory time, >= 0), ``event`` (its kind), the fields its
 kind requires (:data:`EVENT_FIELDS`) and any extra JSON fields. Cable numbers are 1..8. Fields

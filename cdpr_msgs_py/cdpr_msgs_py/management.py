@@ -101,8 +101,10 @@ class ManagementCommand:
 
     @classmethod
     def _from_arrays(cls, stamp_ns: int, arrays: dict) -> 'ManagementCommand':
-        """The command of decoded JointState arrays (finite, (8,), in cable order: checked by
-        the decoder), its factors and ceilings checked here."""
+        """Return the command of decoded JointState arrays, its factors and ceilings checked here.
+
+        The arrays are finite, (8,), in cable order: checked by the decoder.
+        """
         delta_q, factor, tau_max = arrays['position'], arrays['velocity'], arrays['effort']
         _check_factor(factor, 'velocity')
         _check_tau_max(tau_max, 'effort')
@@ -118,7 +120,7 @@ class ManagementCommand:
         return command
 
     def with_stamp(self, stamp_ns: int) -> 'ManagementCommand':
-        """This command for another tick ``stamp_ns`` [ns] (the same read-only arrays)."""
+        """Return this command for another tick ``stamp_ns`` [ns] (the same read-only arrays)."""
         command = object.__new__(ManagementCommand)
         command.__dict__.update(self.__dict__, stamp_ns=int(stamp_ns))
         return command
@@ -135,8 +137,10 @@ class ManagementCommand:
 
 
 class ManagementCommandCdr:
-    """Serialised management JointState <-> :class:`ManagementCommand` (the nodes' raw
-    subscriptions and publisher), validated as :meth:`ManagementCommand.from_msg`.
+    """Serialised management JointState <-> :class:`ManagementCommand`.
+
+    For the nodes' raw subscriptions and publisher; validated as
+    :meth:`ManagementCommand.from_msg`.
 
     The arbiter sends the same command tick after tick, restamped: a command with the
     (read-only) arrays of the last one encoded only has the stamp of those bytes rewritten,
@@ -152,7 +156,7 @@ class ManagementCommandCdr:
         self._sent_raw = bytearray()
 
     def encode(self, command: ManagementCommand) -> bytes:
-        """The serialised JointState of ``command``."""
+        """Return the serialised JointState of ``command``."""
         sent = self._sent
         if sent is not None and command.delta_q is sent.delta_q \
                 and command.feedback_factor is sent.feedback_factor \
@@ -165,8 +169,10 @@ class ManagementCommandCdr:
         return raw
 
     def decode(self, raw: bytes) -> ManagementCommand:
-        """The command of a serialised JointState; raises a MessageError subclass naming the
-        field of a malformed one."""
+        """Return the command of a serialised JointState.
+
+        Raises a MessageError subclass naming the field of a malformed one.
+        """
         # the encapsulation header (byte order) and everything after the stamp
         body = (raw[:wire.BODY], raw[wire.STAMP_END:])
         if body == self._last_body:

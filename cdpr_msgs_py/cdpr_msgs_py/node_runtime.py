@@ -93,7 +93,7 @@ class LeanExecutor(SingleThreadedExecutor):
         self._calling_thread = None     # thread id while a callback of _call runs
 
     def wake(self) -> None:
-        """An entity or node was added or removed: rebuild the wait set before the next wait."""
+        """Rebuild the wait set before the next wait: an entity or node was added or removed."""
         self._stale = True
         super().wake()
 
@@ -200,8 +200,11 @@ class LeanExecutor(SingleThreadedExecutor):
             self._take(entity, _DRAIN)
 
     def _fill(self, wait_set, services: bool, waitables: bool) -> None:
-        """Put the entities into the (cleared) wait set: always subscriptions, timers,
-        clients and guard conditions; the services and the waitables when asked."""
+        """Put the entities into the (cleared) wait set.
+
+        Always subscriptions, timers, clients and guard conditions; the services and the waitables
+        when asked.
+        """
         wait_set.clear_entities()
         for entity in self._subscriptions:
             wait_set.add_subscription(entity.handle)
@@ -219,8 +222,10 @@ class LeanExecutor(SingleThreadedExecutor):
                 waitable.add_to_wait_set(wait_set)
 
     def _ready(self, wait_set, waitables: bool, services: bool = False) -> dict | None:
-        """{kind: ready handle pointers (kind 'waitable': the ready waitables)} after a wait,
-        None when nothing is ready."""
+        """Return the ready handles after a wait, None when nothing is ready.
+
+        The handles come as {kind: ready handle pointers (kind 'waitable': the ready waitables)}.
+        """
         ready = {kind: wait_set.get_ready_entities(kind)
                  for kind in (_KINDS if services else _KINDS_BUT_SERVICES)}
         if waitables:
@@ -271,20 +276,24 @@ class LeanExecutor(SingleThreadedExecutor):
                 self._call(subscription.callback, *taken)
 
     def call_soon(self, function: Callable[[], None]) -> bool:
-        """Run ``function()`` in this executor's thread once the callback running now has
-        returned, before the executor waits again (after the functions scheduled before it;
-        at most :data:`SOON_PER_SPIN` per spin, the rest in the next spins). Return False, and
-        schedule nothing, when no callback of this executor runs in the calling thread (a
-        publish from a service, a task or another thread): the caller then wakes the executor
-        its own way, e.g. with a guard condition."""
+        """Run ``function()`` in this executor's thread once the callback running now has returned.
+
+        It runs before the executor waits again (after the functions scheduled before it; at most
+        :data:`SOON_PER_SPIN` per spin, the rest in the next spins). Return False, and schedule
+        nothing, when no callback of this executor runs in the calling thread (a publish from a
+        service, a task or another thread): the caller then wakes the executor its own way, e.g.
+        with a guard condition.
+        """
         if self._calling_thread != threading.get_ident():
             return False
         self._soon.append(function)
         return True
 
     def _call(self, callback, *args) -> None:
-        """Run one callback (None: none), then the functions :meth:`call_soon` scheduled,
-        while the spin's budget lasts."""
+        """Run one callback (None: none), then the functions :meth:`call_soon` scheduled.
+
+        They run while the spin's budget lasts.
+        """
         if self._calling_thread is not None:       # within a callback: call_soon's functions
             self._run(callback, args)              # run when the outermost one has returned
             return
@@ -316,7 +325,7 @@ class LeanExecutor(SingleThreadedExecutor):
 
 
 def make_executor(context=None, take_all: bool = False) -> LeanExecutor:
-    """The executor ``run_node`` spins (tests spin their nodes in the same one)."""
+    """Return the executor ``run_node`` spins (tests spin their nodes in the same one)."""
     return LeanExecutor(context=context, take_all=take_all)
 
 
@@ -328,8 +337,10 @@ _PR_SET_TIMERSLACK = 29
 
 
 def tighten_timer_slack(slack_ns: int = TIMER_SLACK_NS) -> bool:
-    """Set the calling thread's timer slack (threads it starts later inherit it, so call it
-    before ``rclpy.init``); returns False where that is not available (not Linux)."""
+    """Set the calling thread's timer slack; return False where that is not available (not Linux).
+
+    Threads it starts later inherit it, so call it before ``rclpy.init``.
+    """
     if not sys.platform.startswith('linux'):
         return False
     try:
@@ -339,8 +350,9 @@ def tighten_timer_slack(slack_ns: int = TIMER_SLACK_NS) -> bool:
 
 
 def run_node(node_factory: Callable[[], Node | Sequence[Node]], args=None) -> int:
-    """Init rclpy (timer slack tightened first), build the node(s), spin them in one
-    :class:`LeanExecutor`, shut down.
+    """Init rclpy, build the node(s), spin them in one :class:`LeanExecutor`, shut down.
+
+    The timer slack is tightened first.
 
     SIGINT and SIGTERM both shut the context down through rclpy's signal handlers (installed
     for both here), which ends the spin cleanly: the exit code is then 0, also when the signal
@@ -405,7 +417,7 @@ class ParameterSpec:
 
     @property
     def type(self) -> int:  # noqa: A003 (public API name)
-        """The rcl_interfaces ParameterType of the parameter."""
+        """Return the rcl_interfaces ParameterType of the parameter."""
         return _parameter_type(self.default, self.name)
 
     def descriptor(self) -> ParameterDescriptor:

@@ -56,9 +56,11 @@ PROFILES = {
 
 
 def sensor_stream(choice: str, latest_only: bool = False) -> QoSProfile:
-    """The monitor's / arbiter's profile of a 1 kHz sensor stream: 'best_effort', or
-    'reliable' (:data:`STREAM_LATEST` in real time with ``latest_only``, else
-    :data:`STREAM`)."""
+    """Return the monitor's / arbiter's profile of a 1 kHz sensor stream.
+
+    ``choice`` 'best_effort', or 'reliable' (:data:`STREAM_LATEST` in real time with
+    ``latest_only``, else :data:`STREAM`).
+    """
     if choice not in SENSOR_QOS_CHOICES:
         raise ValueError(f'sensor_qos: expected one of {SENSOR_QOS_CHOICES}, got {choice!r}')
     if choice == 'best_effort':

@@ -74,12 +74,12 @@ class Residuals:
 
     @property
     def phase(self) -> Phase:
-        """The phase as a :class:`Phase`."""
+        """Return the phase as a :class:`Phase`."""
         return Phase(self.phase_code)
 
     @property
     def severity(self) -> Severity:
-        """The severity as a :class:`Severity`."""
+        """Return the severity as a :class:`Severity`."""
         return Severity(self.severity_code)
 
     def to_msg(self, msg: Float64MultiArray | None = None) -> Float64MultiArray:
@@ -110,7 +110,10 @@ class Residuals:
 
     @classmethod
     def _from_data(cls, data: np.ndarray) -> 'Residuals':
-        """The validated residuals of the DATA_LENGTH doubles of a message (a fresh array)."""
+        """Return the validated residuals of the DATA_LENGTH doubles of a message.
+
+        The residuals hold a fresh array.
+        """
         if not math.isfinite(data.sum()):
             for index, value in enumerate(data.tolist()):
                 if not math.isfinite(value):
@@ -162,8 +165,10 @@ class ResidualsCdr:
     def encode(self, stamp_ns: int, dtau, g, f_eq, phase_code: int = int(Phase.IDLE),
                cable: int = 0, severity_code: int = int(Severity.NONE),
                strategy: int = 0) -> bytes:
-        """Serialised residuals of stamp_ns [ns], dtau (8,), g (8,), f_eq (3,) [N] and the
-        verdict codes."""
+        """Return the serialised residuals of stamp_ns [ns] and the verdict codes.
+
+        Residuals: dtau (8,), g (8,), f_eq (3,) [N].
+        """
         if not (type(stamp_ns) is int and _is_float_vector(dtau, N_CABLES)
                 and _is_float_vector(g, N_CABLES) and _is_float_vector(f_eq, 3)
                 and math.isfinite(dtau.sum() + g.sum() + f_eq.sum())
@@ -184,7 +189,10 @@ class ResidualsCdr:
         return bytes(self._buffer)
 
     def decode(self, raw: bytes) -> Residuals:
-        """The validated residuals of a serialised message (MessageError subclasses if bad)."""
+        """Return the validated residuals of a serialised message.
+
+        Raises MessageError subclasses if it is bad.
+        """
         offset = self._offset
         if len(raw) == len(self._buffer) and raw[:offset] == self._prefix:
             return Residuals._from_data(np.frombuffer(raw, np.float64, DATA_LENGTH, offset).copy())

@@ -104,7 +104,7 @@ class Contact:
 
 
 def _cable_field(node, path: str) -> int:
-    """The required ``cable`` of ``node`` as an int 1..8."""
+    """Return the required ``cable`` of ``node`` as an int 1..8."""
     if 'cable' not in node:
         raise ConfigError(join_path(path, 'cable'), 'required field is missing')
     cable = node['cable']
@@ -177,8 +177,9 @@ def _contact_fields(node, path: str) -> dict:
 
 @dataclass(frozen=True)
 class SensorFault:
-    """A scripted fault of cable ``cable``'s (1..8) dynamometer reading over
-    [``start``, ``start + duration``) [s].
+    """A scripted fault of one cable's dynamometer reading over a time window.
+
+    The reading of cable ``cable`` (1..8) over [``start``, ``start + duration``) [s].
 
     Kinds (what the mock hardware then reports for that cable):
     - ``dropout``: the amplifier output is lost, the reading is exactly 0 N (no bias, no noise);
@@ -271,8 +272,10 @@ class Scenario:
 
 
 def _check_scenario(scenario: Scenario, path: str) -> None:
-    """Cross-field checks: modes, contacts and sensor faults within the run and not
-    overlapping per cable."""
+    """Run the cross-field checks: modes, contacts and sensor faults.
+
+    They must be within the run and not overlapping per cable.
+    """
     node = {key: getattr(scenario, key) for key in ('duration', 'seed', 'trajectory',
                                                     'management', 'description', 'realtime')}
     get_number(node, 'duration', path, min_exclusive=0.0)

@@ -41,8 +41,10 @@ READY_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=32,
 
 
 def parse_expected_subscribers(text: str, topics: Iterable[str]) -> dict[str, int]:
-    """'topic=count ...' -> {topic: count}; ValueError naming the parameter when malformed or
-    when a topic is not one of ``topics``."""
+    """Parse 'topic=count ...' into {topic: count}.
+
+    Raise ValueError naming the parameter when malformed or when a topic is not one of ``topics``.
+    """
     topics = set(topics)
     expected = {}
     for item in text.split():
@@ -55,8 +57,10 @@ def parse_expected_subscribers(text: str, topics: Iterable[str]) -> dict[str, in
 
 
 def parse_expected_ready(text: str) -> frozenset[str]:
-    """'name ...' (node names in the bridge's namespace) -> the set; ValueError on a name
-    that is not a ROS node name."""
+    """Parse 'name ...' (node names in the bridge's namespace) into the set.
+
+    Raise ValueError on a name that is not a ROS node name.
+    """
     ready = frozenset(text.split())
     for name in ready:
         if not name.replace('_', 'a').isalnum() or name[0].isdigit():
@@ -65,8 +69,9 @@ def parse_expected_ready(text: str) -> frozenset[str]:
 
 
 class WriterGate:
-    """Whether ``publishers`` ({relative topic: Publisher} of ``node``) have their expected
-    matched subscriptions (``expected`` {topic: count}).
+    """Whether ``publishers`` of ``node`` have their expected matched subscriptions.
+
+    ``publishers`` is {relative topic: Publisher}, ``expected`` {topic: count}.
 
     A topic is ready when its writer has matched at least ``count`` subscriptions and every
     subscription ``node`` sees on it in the graph: an observer that subscribed early (a test's
@@ -82,13 +87,13 @@ class WriterGate:
         self._expected = dict(expected)
 
     def _counts(self, topic: str) -> tuple[int, int]:
-        """(matched, needed) subscriptions of ``topic``."""
+        """Return (matched, needed) subscriptions of ``topic``."""
         publisher = self._publishers[topic]
         discovered = self._node.count_subscribers(publisher.topic_name)
         return publisher.get_subscription_count(), max(self._expected[topic], discovered)
 
     def open(self) -> bool:  # noqa: A003 (public API name)
-        """True when every expected topic has its matched subscriptions."""
+        """Return True when every expected topic has its matched subscriptions."""
         return all(matched >= needed
                    for matched, needed in map(self._counts, self._expected))
 
@@ -100,8 +105,10 @@ class WriterGate:
 
 
 class ReadyAnnouncer:
-    """A node's side of the gate: says its name on :data:`names.LOCKSTEP_READY` once its
-    stream writers are matched (checked every :data:`GATE_POLL_S` of steady time).
+    """A node's side of the gate: says its name on :data:`names.LOCKSTEP_READY` when ready.
+
+    It is ready once its stream writers are matched (checked every :data:`GATE_POLL_S` of steady
+    time).
 
     ``publishers`` {relative topic: Publisher}: the node's streams; ``expected_text`` its
     ``expected_subscribers`` parameter (parsed here: ValueError naming it when malformed).
@@ -141,5 +148,5 @@ class ReadyListener:
                                  lambda msg: self.heard.add(msg.data), READY_READER_QOS)
 
     def missing(self, expected: Iterable[str]) -> list[str]:
-        """The ``expected`` names not heard yet, sorted."""
+        """Return the ``expected`` names not heard yet, sorted."""
         return sorted(set(expected) - self.heard)

@@ -52,7 +52,10 @@ class TimeJumpGuard:
 
     @classmethod
     def from_seconds(cls, tolerance_s: float) -> 'TimeJumpGuard':
-        """A guard with a tolerance given in seconds (the nodes' `time_jump_tolerance_s`)."""
+        """Return a guard with a tolerance given in seconds.
+
+        The tolerance is the nodes' `time_jump_tolerance_s`.
+        """
         return cls(int(round(tolerance_s * 1e9)))
 
     def check(self, stamp_ns: int, stream: str) -> StampVerdict:
@@ -86,6 +89,6 @@ class TimeJumpGuard:
         return StampVerdict.OK
 
     def describe(self, stamp_ns: int) -> str:
-        """The log line of the jump to ``stamp_ns`` [ns] just reported by :meth:`check`."""
+        """Return the log line of the jump to ``stamp_ns`` [ns] just reported by :meth:`check`."""
         return (f'input time jumped back from {self.jumped_from_ns * 1e-9:.3f} s to '
                 f'{stamp_ns * 1e-9:.3f} s (jump {self.jumps}): state and buffers reset')

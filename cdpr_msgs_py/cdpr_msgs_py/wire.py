@@ -54,7 +54,10 @@ class Layout:
     end: int
 
     def matches(self, raw) -> bool:
-        """True when the serialised message ``raw`` has this shape (padding not compared)."""
+        """Return True when the serialised message ``raw`` has this shape.
+
+        Padding is not compared.
+        """
         if len(raw) < self.end:
             return False
         for start, end, run in self.constant:
@@ -63,7 +66,10 @@ class Layout:
         return True
 
     def matches_rows(self, rows: np.ndarray) -> bool:
-        """True when every row of ``rows`` ((N, L) uint8, one message a row) has this shape."""
+        """Return True when every row of ``rows`` has this shape.
+
+        ``rows`` is (N, L) uint8, one message a row.
+        """
         return rows.shape[1] >= self.end and all(
             (rows[:, start:end] == np.frombuffer(run, np.uint8)).all()
             for start, end, run in self.constant)
@@ -82,7 +88,7 @@ def stamps_ns(rows: np.ndarray) -> np.ndarray:
 
 
 def float64_rows(rows: np.ndarray, offset: int, count: int) -> np.ndarray:
-    """The (N, count) float64 at ``offset`` of (N, L) uint8 rows (a copy)."""
+    """Return the (N, count) float64 at ``offset`` of (N, L) uint8 rows (a copy)."""
     return rows[:, offset:offset + 8 * count].view('<f8').copy()
 
 
@@ -186,41 +192,53 @@ def _stamped(walk: _Walk, field: str, count: int, frame_id=None) -> None:
 
 
 def joint_state(names, counts: dict, frame_id: str = '') -> Layout:
-    """sensor_msgs/JointState with ``names`` and ``counts[field]`` float64 in each field of
-    JOINT_STATE_FIELDS (a field absent: empty); doubles keyed by field."""
+    """Return the layout of a sensor_msgs/JointState with ``names``.
+
+    ``counts[field]`` float64 in each field of JOINT_STATE_FIELDS (a field absent: empty);
+    doubles keyed by field.
+    """
     walk = _Walk()
     _joint_state(walk, tuple(names), counts, frame_id)
     return walk.layout()
 
 
 def read_joint_state(raw) -> tuple[Layout, tuple[str, ...], dict[str, int]]:
-    """The layout, joint names and per-field counts of a serialised JointState (WireError if
-    it is not one)."""
+    """Return the layout, joint names and per-field counts of a serialised JointState.
+
+    Raises WireError if it is not one.
+    """
     walk = _Walk(raw)
     names, counts = _joint_state(walk)
     return walk.layout(), names, counts
 
 
 def stamped(field: str, count: int, frame_id: str = 'world') -> Layout:
-    """A Header then ``count`` float64 keyed ``field``: PoseStamped ('pose', 7: position,
-    orientation x y z w), TwistStamped ('twist', 6), WrenchStamped ('wrench', 6),
-    PointStamped ('point', 3)."""
+    """Return the layout of a Header then ``count`` float64 keyed ``field``.
+
+    PoseStamped ('pose', 7: position, orientation x y z w), TwistStamped ('twist', 6),
+    WrenchStamped ('wrench', 6), PointStamped ('point', 3).
+    """
     walk = _Walk()
     _stamped(walk, field, count, frame_id)
     return walk.layout()
 
 
 def read_stamped(raw, field: str, count: int) -> Layout:
-    """The layout of a serialised message of :func:`stamped` shape, its frame_id read from it
-    (WireError if it is not one)."""
+    """Return the layout of a serialised message of :func:`stamped` shape.
+
+    Its frame_id is read from it; raises WireError if it is not one.
+    """
     walk = _Walk(raw)
     _stamped(walk, field, count)
     return walk.layout()
 
 
 def float64_multi_array(dims, count: int, data_offset: int = 0) -> Layout:
-    """std_msgs/Float64MultiArray: ``dims`` as (label, size, stride) each, ``data_offset``,
-    then ``count`` float64 keyed 'data'."""
+    """Return the layout of a std_msgs/Float64MultiArray.
+
+    ``dims`` as (label, size, stride) each, ``data_offset``, then ``count`` float64 keyed
+    'data'.
+    """
     walk = _Walk()
     walk.uint32(len(dims))
     for label, size, stride in dims:

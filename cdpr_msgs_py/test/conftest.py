@@ -9,7 +9,7 @@ from rclpy.context import Context
 
 @pytest.fixture
 def context():
-    """An initialised rclpy Context of the test's own, shut down after it."""
+    """Yield an initialised rclpy Context of the test's own, shut down after it."""
     context = Context()
     rclpy.init(context=context)
     yield context
@@ -18,8 +18,11 @@ def context():
 
 @pytest.fixture
 def spin_until():
-    """``spin_until(executor, predicate, what, timeout=10.0)``: spin until the predicate holds,
-    failing the test naming ``what`` after ``timeout`` [s]."""
+    """Provide a helper that spins an executor until a predicate holds.
+
+    Call it as ``spin_until(executor, predicate, what, timeout=10.0)``: it spins until the
+    predicate holds, failing the test naming ``what`` after ``timeout`` [s].
+    """
     def spin(executor, predicate, what, timeout=10.0):
         deadline = time.monotonic() + timeout
         while not predicate():

@@ -417,7 +417,7 @@ def test_quaternion_to_matrix_is_the_nested_formula(q):
 
 
 def _padding(layout, length):
-    """The byte offsets of a message of ``layout`` that belong to no field."""
+    """Return the byte offsets of a message of ``layout`` that belong to no field."""
     covered = set(range(wire.STAMP_END))
     for a, b, _ in layout.constant:
         covered |= set(range(a, b))

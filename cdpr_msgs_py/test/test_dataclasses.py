@@ -149,8 +149,10 @@ def test_residuals_cdr_writes_the_same_bytes_before_the_data_every_time():
 
 
 def _same_message(raw: bytes, expected: bytes) -> bool:
-    """Same Float64MultiArray (the padding bytes of `expected` are undefined) and the same
-    data bytes."""
+    """Tell whether two messages are the same Float64MultiArray with the same data bytes.
+
+    The padding bytes of `expected` are undefined.
+    """
     ours, theirs = (deserialize_message(r, Float64MultiArray) for r in (raw, expected))
     return (len(raw) == len(expected) and raw[-8 * DATA_LENGTH:] == expected[-8 * DATA_LENGTH:]
             and ours.layout == theirs.layout and list(ours.data) == list(theirs.data))
@@ -310,8 +312,11 @@ def test_management_range_checks_at_the_exact_bounds():
 
 
 def test_a_repeated_command_is_decoded_once_and_restamped():
-    """The same command on later ticks: the arrays of the first decode again (read-only),
-    each with its own stamp; a changed command or a bad stamp is decoded / refused anew."""
+    """A repeated command is decoded once, then restamped.
+
+    The same command on later ticks: the arrays of the first decode again (read-only), each with
+    its own stamp; a changed command or a bad stamp is decoded / refused anew.
+    """
     cdr = ManagementCommandCdr()
     tau_max = np.full(8, 100.0)
     first = cdr.decode(cdr.encode(ManagementCommand.nominal(1_000_000, tau_max)))
@@ -331,8 +336,11 @@ def test_a_repeated_command_is_decoded_once_and_restamped():
 
 
 def test_a_command_with_the_last_ones_arrays_is_encoded_by_restamping_its_bytes():
-    """The arbiter's idle ticks: the same read-only arrays, another stamp; the bytes are those
-    of a fresh encode, and a command with other arrays is encoded anew."""
+    """A command with the last one's arrays is encoded by restamping its bytes.
+
+    The arbiter's idle ticks: the same read-only arrays, another stamp; the bytes are those of a
+    fresh encode, and a command with other arrays is encoded anew.
+    """
     from sensor_msgs.msg import JointState
     cdr = ManagementCommandCdr()
     nominal = ManagementCommand.nominal(1_000_000, 100.0)

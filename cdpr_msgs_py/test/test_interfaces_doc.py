@@ -1,6 +1,9 @@
-"""docs/INTERFACES.md documents what the code defines: every topic, every event kind and the
-fields the nodes write, every scenario key, the message layouts; its examples load; the section
-citations in the repo point at sections that exist. Pure: reads files, starts no node."""
+"""docs/INTERFACES.md documents what the code defines.
+
+Every topic, every event kind and the fields the nodes write, every scenario key, the message
+layouts; its examples load; the section citations in the repo point at sections that exist.
+Pure: reads files, starts no node.
+"""
 
 import ast
 import json
@@ -29,8 +32,10 @@ def doc() -> str:
 
 
 def section(doc: str, number: str) -> str:
-    """The text of section ``number`` ('7', '8.2'): from its heading to the next heading of the
-    same or a higher level."""
+    """Return the text of section ``number`` ('7', '8.2').
+
+    From its heading to the next heading of the same or a higher level.
+    """
     level = '#' * (number.count('.') + 2)
     match = re.search(rf'^{level} {re.escape(number)}[. ]', doc, re.MULTILINE)
     assert match, f'docs/INTERFACES.md has no section {number}'
@@ -40,7 +45,7 @@ def section(doc: str, number: str) -> str:
 
 
 def table_row(text: str, key: str) -> str:
-    """The table row of ``text`` whose first cell is `key`."""
+    """Return the table row of ``text`` whose first cell is `key`."""
     for line in text.splitlines():
         cells = [cell.strip() for cell in line.strip().strip('|').split('|')]
         if line.lstrip().startswith('|') and cells and cells[0] == f'`{key}`':
@@ -91,8 +96,10 @@ def test_every_qos_profile_is_documented(doc):
 
 
 def _emitted_events() -> dict[str, set[str]]:
-    """{kind: keyword fields} of every make_event / emit call with a literal kind in the
-    packages' modules (tests left out)."""
+    """Return {kind: keyword fields} of every make_event / emit call with a literal kind.
+
+    The calls are searched in the packages' modules (tests left out).
+    """
     emitted: dict[str, set[str]] = {}
     for path in sorted(REPO.glob('cdpr_*/cdpr_*/*.py')):
         tree = ast.parse(path.read_text(encoding='utf-8'), str(path))
@@ -170,8 +177,10 @@ def test_message_layouts_are_documented(doc):
 
 
 def _repo_texts():
-    """(path, text) of the repo's Python, Markdown and YAML files (caches, venv, runs left
-    out)."""
+    """Yield (path, text) of the repo's Python, Markdown and YAML files.
+
+    Caches, venv and runs are left out.
+    """
     for folder, dirs, files in os.walk(REPO):
         dirs[:] = [name for name in dirs if name not in SKIPPED_DIRS]
         for name in files:

@@ -411,8 +411,11 @@ def test_a_latest_only_reader_skips_a_backlog(context, spin_until):
 
 
 def test_lean_executor_serves_a_service_behind_a_busy_subscription(context, spin_until):
-    """Services join the wait set every service_period_s only; a stream that keeps a
-    subscription ready at every spin must not starve them."""
+    """The lean executor serves a service behind a busy subscription.
+
+    Services join the wait set every service_period_s only; a stream that keeps a subscription
+    ready at every spin must not starve them.
+    """
     import time
 
     from cdpr_msgs_py.node_runtime import LeanExecutor
@@ -492,9 +495,12 @@ def test_tighten_timer_slack_sets_the_threads_slack():
 
 
 def test_call_soon_runs_right_after_the_callback_in_order_before_the_next_wait(context):
-    """A function scheduled in a callback runs once that callback has returned, in the same
-    spin (no wait in between), after the ones scheduled before it, also when it was itself
-    scheduled by one of them; outside a callback nothing is scheduled."""
+    """A function scheduled in a callback runs right after it, in order, before the next wait.
+
+    It runs once that callback has returned, in the same spin (no wait in between), after the
+    ones scheduled before it, also when it was itself scheduled by one of them; outside a
+    callback nothing is scheduled.
+    """
     import threading
 
     from cdpr_msgs_py.node_runtime import make_executor
@@ -530,9 +536,11 @@ def test_call_soon_runs_right_after_the_callback_in_order_before_the_next_wait(c
 
 
 def _endless_chain(context, name):
-    """A node on a LeanExecutor whose guard starts a call_soon chain that schedules itself for
-    ever (a lockstep loop of local deliveries); returns (node, executor, runs) after the first
-    spin, which ran exactly SOON_PER_SPIN of it."""
+    """Start an endless call_soon chain on a LeanExecutor; return (node, executor, runs).
+
+    The node's guard starts a call_soon chain that schedules itself for ever (a lockstep loop of
+    local deliveries); returned after the first spin, which ran exactly SOON_PER_SPIN of it.
+    """
     from cdpr_msgs_py.node_runtime import make_executor, SOON_PER_SPIN
 
     node = Node(name, context=context)
@@ -551,8 +559,10 @@ def _endless_chain(context, name):
 
 
 def test_call_soon_without_end_leaves_timers_and_guards_their_turn(context, spin_until):
-    """An endless chain runs at most SOON_PER_SPIN functions per spin; a timer and a guard
-    condition still run."""
+    """An endless call_soon chain leaves timers and guards their turn.
+
+    It runs at most SOON_PER_SPIN functions per spin; a timer and a guard condition still run.
+    """
     from cdpr_msgs_py.node_runtime import SOON_PER_SPIN
 
     node, executor, runs = _endless_chain(context, 'soon_budget')
@@ -566,8 +576,11 @@ def test_call_soon_without_end_leaves_timers_and_guards_their_turn(context, spin
 
 
 def test_call_soon_functions_run_while_a_task_is_pending(context):
-    """With a task pending (rclpy's generic path spins then), what call_soon scheduled still
-    runs, and the spin does not block on it."""
+    """What call_soon scheduled runs while a task is pending.
+
+    With a task pending (rclpy's generic path spins then), what call_soon scheduled still runs,
+    and the spin does not block on it.
+    """
     import time
 
     from cdpr_msgs_py.node_runtime import SOON_PER_SPIN

@@ -62,8 +62,11 @@ def test_a_late_listener_still_hears_an_earlier_announcement(context, spin_until
 
 
 def test_every_discovered_subscription_must_be_matched(context, spin_until):
-    """An early observer cannot stand in for a reader that has not matched: here a reader
-    whose QoS never matches holds the gate although the count is met."""
+    """Every discovered subscription must be matched.
+
+    An early observer cannot stand in for a reader that has not matched: here a reader whose QoS
+    never matches holds the gate although the count is met.
+    """
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     executor = make_executor(context=context)

@@ -22,8 +22,11 @@ STAMPED = ((PoseStamped, 'pose', 7), (TwistStamped, 'twist', 6),
 
 
 def _same_bytes_but_padding(layout: wire.Layout, raw: bytes, doubles: dict) -> None:
-    """``raw`` (rclpy's, padding undefined) is ``layout``'s template with ``doubles``
-    ({field: values}) written: every byte of a field equal, the length equal."""
+    """Assert that ``raw`` is ``layout``'s template with ``doubles`` written, but for padding.
+
+    ``raw`` is rclpy's (padding undefined), ``doubles`` {field: values}: every byte of a field
+    equal, the length equal.
+    """
     assert len(raw) == len(layout.template)
     assert raw[:wire.BODY] == layout.template[:wire.BODY] and layout.matches(raw)
     for field, values in doubles.items():
