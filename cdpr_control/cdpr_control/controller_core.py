@@ -102,8 +102,11 @@ class ControllerCore:
         self._joints.reset()
 
     def _is_nominal(self, mgmt) -> bool:
-        """Whether `mgmt` is the nominal command; kept while its arrays are the same objects
-        (ManagementCommandCdr gives a repeated command's arrays again)."""
+        """Tell whether `mgmt` is the nominal command.
+
+        The answer is kept while its arrays are the same objects (ManagementCommandCdr gives a
+        repeated command's arrays again).
+        """
         seen = self._seen_mgmt
         if (seen is None or seen[0] is not mgmt.delta_q or seen[1] is not mgmt.feedback_factor
                 or seen[2] is not mgmt.tau_max):

@@ -184,7 +184,7 @@ class ControllerNode(Node):
         self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
 
     def _on_joint_state(self, raw: bytes) -> None:
-        """A serialised JointState: q [rad], q_dot [rad/s] per winch_1..8."""
+        """Handle a serialised JointState: q [rad], q_dot [rad/s] per winch_1..8."""
         try:
             stamp_ns, arrays = self._joint_states_cdr.decode(raw, ('position', 'velocity'))
         except MessageError as error:
@@ -215,8 +215,10 @@ class ControllerNode(Node):
         self._compute(stamp_ns, arrays['position'], arrays['velocity'], command)
 
     def _in_time(self, stamp_ns: int, stream: str) -> bool:
-        """Guard an input stamp [ns] of ``stream``: restart on a backward jump; False for a
-        straggler."""
+        """Guard an input stamp [ns] of ``stream``.
+
+        Restart on a backward jump; return False for a straggler.
+        """
         verdict = self._time_guard.check(stamp_ns, stream)
         if verdict is StampVerdict.JUMP:
             self.get_logger().warning(self._time_guard.describe(stamp_ns))
@@ -236,7 +238,7 @@ class ControllerNode(Node):
         self._last_measured_wall = time.monotonic()
 
     def _on_management(self, raw: bytes) -> None:
-        """A serialised management JointState (layout: cdpr_msgs_py.management)."""
+        """Handle a serialised management JointState (layout: cdpr_msgs_py.management)."""
         try:
             command = self._management_cdr.decode(raw)
         except MessageError as error:
@@ -318,7 +320,7 @@ class ControllerNode(Node):
                 self.get_logger().error('safe-hold service not available')
 
     def diagnostic_status(self) -> DiagnosticStatus:
-        """The controller's health: rates, stale inputs, TDA flags, deadline misses."""
+        """Return the controller's health: rates, stale inputs, TDA flags, deadline misses."""
         now = time.monotonic()
         elapsed = max(now - self._diagnostics_wall, 1e-9)
         self._diagnostics_wall = now

@@ -41,8 +41,11 @@ _DEFAULT_FOLLOW_GAIN = 100.0
 
 @dataclasses.dataclass(frozen=True)
 class JointGains:
-    """PID gains on the winch angle: kp [1/s^2], kd [1/s], ki [1/s^3]; faded-cable following
-    gain kr [1/s] (all >= 0; kr = 0 is the paper's eq. (7))."""
+    """PID gains on the winch angle and the faded-cable following gain.
+
+    kp [1/s^2], kd [1/s], ki [1/s^3]; faded-cable following gain kr [1/s] (all >= 0; kr = 0 is
+    the paper's eq. (7)).
+    """
 
     kp: float = 3.0 * _DEFAULT_POLE ** 2
     kd: float = 3.0 * _DEFAULT_POLE

@@ -23,8 +23,9 @@ _BATCH_CHUNK = 1024     # poses per vectorised step of the batched IGM (cache-si
 
 
 class CableGeometry:
-    """Cable geometry at one platform pose; arrays 0-based over the 8 cables (not to be
-    modified: `unit` is a view of `wrench`).
+    """Cable geometry at one platform pose.
+
+    Arrays are 0-based over the 8 cables (not to be modified: `unit` is a view of `wrench`).
 
     The unit vectors are solved at construction, every other field on first use and then
     kept (the 1 kHz monitor reads only `unit`, the physics the lengths and the wrench): the
@@ -37,7 +38,7 @@ class CableGeometry:
     """
 
     def __init__(self, constants: '_CableConstants', tangency: '_Tangency', moment_arms):
-        """The pose's solved tangency and moment arms R b_i (3, 8) [m]."""
+        """Keep the pose's solved tangency and moment arms R b_i (3, 8) [m]."""
         self._constants = constants
         self._tangency = tangency
         self._moment_arms = moment_arms
@@ -116,7 +117,7 @@ def angular_velocity_map_rate(rpy, rpy_dot) -> np.ndarray:
 
 
 def quaternion_from_rotation(rotation) -> np.ndarray:
-    """Unit quaternion [x, y, z, w] (w >= 0) of a rotation matrix."""
+    """Return the unit quaternion [x, y, z, w] (w >= 0) of a rotation matrix."""
     m = np.asarray(rotation, dtype=float)
     trace = m[0, 0] + m[1, 1] + m[2, 2]
     if trace > 0.0:
@@ -178,11 +179,13 @@ _LEVI_CIVITA.setflags(write=False)
 
 
 class _Tangency(NamedTuple):
-    """Shared swivel-pulley solution for one pose (3, 8) or N poses (N, 3, 8): vector
-    components on axis -2, cables on the last axis. With phi the leave-point angle on the
+    """Shared swivel-pulley solution for one pose (3, 8) or N poses (N, 3, 8).
+
+    Vector components on axis -2, cables on the last axis. With phi the leave-point angle on the
     pulley (from e, the unit vector from the axis towards B_i, to -axis) and dist the distance
     from the pulley centre to the anchor: cos(phi) = cos_num / dist_sq, sin(phi) = sin_num /
-    dist_sq, e = -away / perp_floor."""
+    dist_sq, e = -away / perp_floor.
+    """
 
     anchors_world: np.ndarray  # (..., 3, 8) [m] anchors B_i in `world`
     away: np.ndarray           # (..., 3, 8) [m] from B_i to the pulley axis, perpendicular to it
@@ -221,8 +224,10 @@ def _tangency(constants: _CableConstants, moment_arms, position) -> _Tangency:
 
 
 def _unit_vectors(constants: _CableConstants, tangency: _Tangency, out: np.ndarray):
-    """u_i = -sin(phi) e - cos(phi) a (anchor -> leave point), written into `out`:
-    `(sin_num / (dist_sq |away|)) away + (cos_num / dist_sq) (-a)`."""
+    """Write the unit vectors u_i = -sin(phi) e - cos(phi) a (anchor -> leave point) into `out`.
+
+    Computed as `(sin_num / (dist_sq |away|)) away + (cos_num / dist_sq) (-a)`.
+    """
     away_weight = tangency.sin_num / (tangency.dist_sq * tangency.perp_floor)
     np.multiply(away_weight[..., None, :], tangency.away, out=out)
     out += (tangency.cos_num / tangency.dist_sq)[..., None, :] * constants.negative_axis
@@ -242,15 +247,20 @@ def _wrap_angles(constants: _CableConstants, tangency: _Tangency) -> np.ndarray:
 
 
 def _moment_rows(moment_arms, unit, out) -> None:
-    """(R b_i) x u_i written into `out` (3, 8): the 8 cross products as one product with the
-    Levi-Civita tensor of the outer products (R b_i) u_i^T."""
+    """Write the moment rows (R b_i) x u_i into `out` (3, 8).
+
+    The 8 cross products as one product with the Levi-Civita tensor of the outer products
+    (R b_i) u_i^T.
+    """
     np.dot(_LEVI_CIVITA, (moment_arms[:, None, :] * unit).reshape(9, 8), out=out)
 
 
 def cable_lengths_and_wrench(robot, position, rotation):
-    """Path lengths l (8,) [m] and wrench matrix W (6, 8) at pose (`position` (3,) [m],
-    `rotation` (3, 3)); unit vectors U = W[:3]. The numbers of :func:`cable_geometry`, without
-    the anchors and leave points (the 1 kHz controller's part)."""
+    """Return path lengths l (8,) [m] and wrench matrix W (6, 8) at a pose.
+
+    The pose is `position` (3,) [m], `rotation` (3, 3); unit vectors U = W[:3]. The numbers of
+    :func:`cable_geometry`, without the anchors and leave points (the 1 kHz controller's part).
+    """
     constants, tangency, moment_arms = _pose_solution(robot, position, rotation)
     lengths = constants.radius * _wrap_angles(constants, tangency) + tangency.free
     wrench = np.empty((6, 8))

@@ -42,7 +42,7 @@ class ManagementPairing:
         return tick_ns - self.delay_ticks * self.period_ns
 
     def ready(self, tick_ns: int):
-        """The command for tick `tick_ns`, or None if the tick must wait for it."""
+        """Return the command for tick `tick_ns`, or None if the tick must wait for it."""
         if self._first_tick_ns is None:
             self._first_tick_ns = tick_ns
         needed = self.needed_stamp(tick_ns)
@@ -56,7 +56,10 @@ class ManagementPairing:
         return None
 
     def held(self, tick_ns: int) -> ManagementCommand:
-        """The command to use when tick `tick_ns` timed out waiting: latest at or before."""
+        """Return the command to use when tick `tick_ns` timed out waiting.
+
+        That is the latest command at or before the tick.
+        """
         return self._use(self._latest_before(self.needed_stamp(tick_ns)))
 
     def _latest_before(self, needed: int) -> ManagementCommand:

@@ -84,7 +84,7 @@ class RobotParams:
 
     @property
     def num_cables(self) -> int:
-        """Number of cables (8)."""
+        """Return the number of cables (8)."""
         return NUM_CABLES
 
     def replace(self, **changes) -> 'RobotParams':

@@ -56,8 +56,11 @@ class TdaStatus(IntEnum):
 
 
 class TensionResult(NamedTuple):
-    """Tensions [N] (8,), lambda [N] (2,) in the basis `TensionDistributor.kernel`, status,
-    max violation [N]."""
+    """Tensions, kernel coordinates, status and max violation of one tension distribution.
+
+    Tensions [N] (8,), lambda [N] (2,) in the basis `TensionDistributor.kernel`, status, max
+    violation [N].
+    """
 
     tensions: np.ndarray
     lam: np.ndarray
@@ -124,8 +127,10 @@ class TensionDistributor:
         return self._kernel
 
     def _solve_pending_kernel(self):
-        """The kernel basis of the last call's W, kept as the last one solved; None (the last
-        one kept) when it is not finite."""
+        """Solve the kernel basis of the last call's W and keep it as the last one solved.
+
+        Return it, or None (the last one kept) when it is not finite.
+        """
         wrench_matrix, factor = self._pending
         self._pending = None
         kernel = self._aligned_kernel(wrench_matrix, factor)
@@ -135,8 +140,11 @@ class TensionDistributor:
         return kernel
 
     def _particular(self, wrench_matrix, w_ext):
-        """Minimum-norm solution `W^T (W W^T)^-1 w_ext` (8,) [N] and the Cholesky factor of
-        `W W^T`, or (None, None) when W W^T is too ill-conditioned for an exact one."""
+        """Return the minimum-norm solution (8,) [N] and the Cholesky factor of `W W^T`.
+
+        The solution is `W^T (W W^T)^-1 w_ext`; (None, None) when W W^T is too ill-conditioned for
+        an exact one.
+        """
         factor, solved, info = dposv(np.dot(wrench_matrix, wrench_matrix.T), w_ext)
         if info != 0:
             return None, None

@@ -46,7 +46,7 @@ class Trajectory:
     """Piecewise quintic trajectory; `sample(t)` for any t (clamped, or wrapped with loop)."""
 
     def __init__(self, waypoints, durations, loop=False):
-        """waypoints (n+1, 6) [m, rad] rows [p, rpy]; durations (n,) [s] > 0."""
+        """Take waypoints (n+1, 6) [m, rad] rows [p, rpy] and durations (n,) [s] > 0."""
         self._waypoints = np.array(waypoints, dtype=float)
         self._durations = np.array(durations, dtype=float)
         if self._waypoints.shape != (len(self._durations) + 1, 6) or len(self._durations) < 1:

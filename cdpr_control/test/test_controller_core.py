@@ -100,9 +100,11 @@ def test_benchmark_returns_figures():
 
 
 def test_tension_step_does_not_kick_the_pid(robot, trajectory):
-    """A ceiling dropped at once (tau_d step of ~15 N) moves q_d (IGEM) and the PID answers
-    with its proportional term only: the tension-rate term of q_dot_d is clamped (unclamped,
-    Kd * l_u dtau / (ES r_d dt) would be ~40 N m)."""
+    """A ceiling dropped at once (tau_d step of ~15 N) does not kick the PID.
+
+    It moves q_d (IGEM) and the PID answers with its proportional term only: the tension-rate
+    term of q_dot_d is clamped (unclamped, Kd * l_u dtau / (ES r_d dt) would be ~40 N m).
+    """
     reference = ControllerCore(robot, trajectory)
     core = ControllerCore(robot, trajectory)
     tau_max = np.full(8, 100.0)
@@ -123,9 +125,11 @@ def test_tension_step_does_not_kick_the_pid(robot, trajectory):
 
 
 def test_a_nominal_command_gives_the_numbers_of_none(robot, trajectory):
-    """The nominal management command (as the arbiter sends it, one decode shared by every
-    tick) takes the default path: every output equals that of mgmt=None; a lowered ceiling
-    then changes them."""
+    """The nominal management command gives the numbers of mgmt=None.
+
+    The nominal command (as the arbiter sends it, one decode shared by every tick) takes the
+    default path: every output equals that of mgmt=None; a lowered ceiling then changes them.
+    """
     from cdpr_msgs_py.management import ManagementCommandCdr
 
     cdr = ManagementCommandCdr()

@@ -6,7 +6,7 @@ import numpy as np
 
 
 def _newton_euler_about_com(robot, com_platform, rotation, twist, twist_rate):
-    """Reference: Newton-Euler at the CoM, moment moved to the platform origin."""
+    """Compute the reference: Newton-Euler at the CoM, moment moved to the platform origin."""
     com = rotation @ com_platform
     omega, omega_dot = twist[3:], twist_rate[3:]
     accel_com = twist_rate[:3] + np.cross(omega_dot, com) + np.cross(omega, np.cross(omega, com))

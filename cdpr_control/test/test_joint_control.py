@@ -89,7 +89,7 @@ def _random_inputs(seed):
 
 
 def test_zero_rate_gain_is_eq7(robot):
-    """kr = 0: Gamma = sat(r_d tau_d + k_fb Gamma_c) for any feedback factor."""
+    """With kr = 0, Gamma = sat(r_d tau_d + k_fb Gamma_c) for any feedback factor."""
     controller = JointController(robot, JointGains(kr=0.0), DT)
     q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, factor = _random_inputs(3)
     command = controller.step(q_d, q_dot_d, q_ddot_d, q, q_dot, tau_d, factor)

@@ -138,9 +138,12 @@ def test_continuity_along_the_trajectory_with_active_ceiling(robot):
 
 
 def test_kernel_read_seldom_stays_continuous_and_matches_lambda(robot):
-    """The nominal tick leaves the kernel unsolved; read every 0.1 s (100 ticks) it is still a
+    """The kernel, read seldom, stays continuous and matches lambda.
+
+    The nominal tick leaves the kernel unsolved; read every 0.1 s (100 ticks) it is still a
     basis of the current W's kernel, aligned to the last read, and the lambda of a capped call
-    is in that basis."""
+    is in that basis.
+    """
     trajectory = Trajectory.load('craft_8phase', robot)
     dynamics = InverseDynamics(robot)
     distributor = TensionDistributor(robot)
