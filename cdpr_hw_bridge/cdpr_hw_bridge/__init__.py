@@ -1,2 +1,4 @@
-"""Hardware bridge lifecycle node with a mock-hardware physics backend (CRAFT under human
-contact) and a UDP real-time-target backend; watchdog and safe hold."""
+"""Hardware bridge lifecycle node with a watchdog and safe hold.
+
+Backends: mock-hardware physics (CRAFT under human contact) and UDP real-time target.
+"""

@@ -44,8 +44,10 @@ class Backend(Protocol):
         """Return the next measurement not yet returned, or None."""
 
     def cables_lost(self, stamp_ns: int) -> bool:
-        """True when the cable readings of the latest measurement, stamped ``stamp_ns``, were
-        lost on the way (not published)."""
+        """Return True when the cable readings of the latest measurement were lost on the way.
+
+        The measurement is stamped ``stamp_ns``; lost readings are not published.
+        """
 
     def counters(self) -> dict[str, int]:
         """Transport counters for /diagnostics (empty for an in-process backend)."""
@@ -61,9 +63,12 @@ class SimBackend:
     name = 'sim'
 
     def __init__(self, simulator, cables_loss_ratio: float = 0.0, loss_seed: int = 0):
-        """simulator: a cdpr_hw_bridge.physics.CraftSimulator (reset() / step(torque));
+        """Wrap a simulator, with a seeded loss of cable readings.
+
+        simulator: a cdpr_hw_bridge.physics.CraftSimulator (reset() / step(torque));
         cables_loss_ratio: share (0..1) of ticks whose cable readings are lost, drawn per tick
-        from a Generator seeded with loss_seed."""
+        from a Generator seeded with loss_seed.
+        """
         if not 0.0 <= cables_loss_ratio < 1.0:
             raise ValueError(f'cables_loss_ratio: expected 0..1, got {cables_loss_ratio}')
         self.simulator = simulator
@@ -100,7 +105,7 @@ class SimBackend:
         return sample
 
     def cables_lost(self, stamp_ns: int) -> bool:
-        """True when the cable readings of the latest measurement were drawn lost."""
+        """Return True when the cable readings of the latest measurement were drawn lost."""
         return stamp_ns == self._lost_stamp_ns
 
     def counters(self) -> dict[str, int]:
@@ -113,8 +118,9 @@ class SimBackend:
 
 
 def build_simulator(robot_file: str, hardware_file: str, scenario_file: str, seed: int):
-    """Load robot, mock hardware ('' = the package's default) and scenario; return
-    (CraftSimulator, Scenario).
+    """Load robot, mock hardware and scenario; return (CraftSimulator, Scenario).
+
+    Mock hardware '' = the package's default.
 
     seed < 0 takes the scenario's seed.
     """

@@ -58,18 +58,23 @@ class BridgeOutputs(Protocol):
     """What the core hands to the node, which publishes and logs."""
 
     def publish_measurement(self, sample, held: np.ndarray, cables: bool, clock: bool) -> None:
-        """Publish the tick ``sample``; ``held`` (8,) bool: its tension readings the guard held;
-        ``cables``: cables/measured (and its held mask) too; ``clock``: /clock too."""
+        """Publish the tick ``sample``.
+
+        ``held`` (8,) bool: its tension readings the guard held; ``cables``: cables/measured (and
+        its held mask) too; ``clock``: /clock too.
+        """
 
     def publish_tension_status(self) -> None:
-        """The held tension readings changed with the tick about to be published (the status
-        for people)."""
+        """Publish the tension status, for people.
+
+        The held tension readings changed with the tick about to be published.
+        """
 
     def deadline_missed(self, stamp_ns: int, last_tick: bool) -> None:
         """No command answered the tick ``stamp_ns`` [ns] within the lockstep timeout."""
 
     def run_finished(self, stamp_ns: int) -> None:
-        """The run ended at the tick ``stamp_ns`` [ns]: nothing is stepped any more."""
+        """Report the run's end at the tick ``stamp_ns`` [ns]: nothing is stepped any more."""
 
 
 class BridgeCore:
@@ -80,11 +85,14 @@ class BridgeCore:
                  clock_period_ms: float, lockstep_timeout_ms: float, resend_ms: float,
                  poll_ms: float, gate_wait_s: float,
                  clock: Callable[[], int] = time.monotonic_ns):
-        """watchdog_ms: no valid command for this long (in whole ticks) -> safe hold;
-        duration_s: run length in sim time, 0 = unlimited; clock_period_ms: /clock on the
-        ticks whose stamp is a multiple of it; lockstep_timeout_ms, resend_ms: wall-time
-        timeouts (attributes: a change applies at once); poll_ms: period of the UDP poll;
-        gate_wait_s: longest wait of the start gate; clock: wall time [ns]."""
+        """Set up one configuration of the bridge: its backend, holding law and outputs.
+
+        watchdog_ms: no valid command for this long (in whole ticks) -> safe hold; duration_s: run
+        length in sim time, 0 = unlimited; clock_period_ms: /clock on the ticks whose stamp is a
+        multiple of it; lockstep_timeout_ms, resend_ms: wall-time timeouts (attributes: a change
+        applies at once); poll_ms: period of the UDP poll; gate_wait_s: longest wait of the start
+        gate; clock: wall time [ns].
+        """
         self.backend = backend
         self.outputs = outputs
         self.lockstep = lockstep
@@ -109,13 +117,15 @@ class BridgeCore:
 
     @property
     def ticking(self) -> bool:
-        """True once the first measurement of an activation is out (commands are taken)."""
+        """Return True once the first measurement of an activation is out (commands are taken)."""
         return self.active and self.current is not None
 
     @property
     def tick_period_s(self) -> float:
-        """Period [s] of the node's tick timer: the UDP poll, the real-time tick, or the
-        lockstep look at its timeouts."""
+        """Period [s] of the node's tick timer.
+
+        It is the UDP poll, the real-time tick, or the lockstep look at its timeouts.
+        """
         if not self.backend.simulated:
             return self._poll_s
         if not self.lockstep:
@@ -143,8 +153,10 @@ class BridgeCore:
 
     # ------------------------------------------------------------------ activation
     def activate(self) -> None:
-        """Start a run: everything of the last one forgotten, the backend started (its
-        OSError passes, the core then stays inactive)."""
+        """Start a run: everything of the last one forgotten, the backend started.
+
+        The backend's OSError passes; the core then stays inactive.
+        """
         self._reset()
         self.backend.start()
         self.active = True
@@ -152,8 +164,11 @@ class BridgeCore:
             self.loop_stats.timer_started(self._clock())
 
     def gate(self, opened: bool) -> Gate:
-        """The start gate, given whether the node's gate (matched streams, ready nodes) is
-        open: OPEN or TIMED_OUT (``gate_wait_s`` after activate) start the ticking."""
+        """Return the start gate's state, given whether the node's gate is open.
+
+        The node's gate: matched streams, ready nodes. OPEN or TIMED_OUT (``gate_wait_s`` after
+        activate) start the ticking.
+        """
         if opened:
             return Gate.OPEN
         return Gate.TIMED_OUT if self._clock() >= self._gate_deadline_ns else Gate.WAIT
@@ -171,7 +186,7 @@ class BridgeCore:
 
     # ------------------------------------------------------------------ ticking
     def on_timer(self) -> None:
-        """The node's fixed-rate timer: UDP poll, real-time sim tick, lockstep timeouts."""
+        """Serve the node's fixed-rate timer: UDP poll, real-time sim tick, lockstep timeouts."""
         if self.finished:
             return
         if self._last_tick_published:
@@ -282,9 +297,12 @@ class BridgeCore:
         self.supervisor.refuse(reason)
 
     def command(self, stamp_ns: int, torque: np.ndarray) -> str | None:
-        """A command (torque (8,) [N m]) answering the tick ``stamp_ns`` [ns], taken while
-        :attr:`ticking`; return the supervisor's refusal reason or None. In lockstep an
-        admitted answer (also one refused as 'safe_hold') steps the backend."""
+        """Take a command answering the tick ``stamp_ns`` [ns]; return a refusal reason or None.
+
+        The command is a torque (8,) [N m], taken while :attr:`ticking`; the reason is the
+        supervisor's. In lockstep an admitted answer (also one refused as 'safe_hold') steps the
+        backend.
+        """
         self.loop_stats.command_received(stamp_ns, self._clock())
         current_ns = self.current.stamp_ns
         reason = self.supervisor.admit(stamp_ns, torque, current_ns)
@@ -302,8 +320,10 @@ class BridgeCore:
         return reason
 
     def request_hold(self) -> tuple[bool, str]:
-        """Safe hold on request (the ``safe_hold`` service): (success, message). After the
-        finish it changes nothing: the bridge no longer drives the winches."""
+        """Enter safe hold on request (the ``safe_hold`` service); return (success, message).
+
+        After the finish it changes nothing: the bridge no longer drives the winches.
+        """
         if self.finished:
             return True, 'run finished: the bridge no longer drives the winches'
         self.supervisor.request_hold('requested via ~/safe_hold')
@@ -311,8 +331,11 @@ class BridgeCore:
 
     # ------------------------------------------------------------------ figures
     def status(self) -> tuple[str, str, dict[str, str]]:
-        """(level 'OK' | 'WARN' | 'ERROR', message, values) of the bridge's /diagnostics
-        status; ``tick_rate_hz`` counts the ticks since the previous call."""
+        """Return the bridge's /diagnostics status: (level, message, values).
+
+        The level is 'OK' | 'WARN' | 'ERROR'; ``tick_rate_hz`` counts the ticks since the previous
+        call.
+        """
         sup = self.supervisor
         now_ns = self._clock()
         rate = (self.ticks - self._status_ticks) / max(1e-9, (now_ns - self._status_ns) * 1e-9)

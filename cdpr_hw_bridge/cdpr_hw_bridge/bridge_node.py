@@ -225,9 +225,12 @@ class HwBridgeNode(LifecycleNode):
             self._gate_timer.cancel()
 
     def _start_if_gate_open(self) -> bool:
-        """Start gate: every stream has its expected matched subscriptions and every node of
-        ``expected_ready`` said its own have theirs (or the wait is over); then publish the
-        first measurement and start the tick timer. True when it started."""
+        """Start the ticking if the start gate is open; return True when it started.
+
+        Start gate: every stream has its expected matched subscriptions and every node of
+        ``expected_ready`` said its own have theirs (or the wait is over); then publish the first
+        measurement and start the tick timer.
+        """
         missing = self._ready.missing(self._expected_ready)
         verdict = self._core.gate(self._writer_gate.open() and not missing)
         if verdict is Gate.WAIT:
@@ -283,7 +286,7 @@ class HwBridgeNode(LifecycleNode):
 
     # ------------------------------------------------------------------ commands
     def _on_command(self, raw: bytes) -> None:
-        """A serialised JointState (effort = Gamma [N m] per winch_1..8)."""
+        """Handle a serialised JointState (effort = Gamma [N m] per winch_1..8)."""
         core = self._core
         if core is None or core.finished:
             return
@@ -320,9 +323,11 @@ class HwBridgeNode(LifecycleNode):
 
     # ------------------------------------------------------------------ core outputs
     def publish_measurement(self, s, held: np.ndarray, cables: bool, clock: bool) -> None:
-        """The tick's streams (BridgeOutputs): /clock when ``clock``, cables/measured and the
-        ``held`` (8,) bool mask of its tensions on cables/held when ``cables``, ground truth
-        when configured."""
+        """Publish the tick's streams (BridgeOutputs).
+
+        /clock when ``clock``, cables/measured and the ``held`` (8,) bool mask of its tensions on
+        cables/held when ``cables``, ground truth when configured.
+        """
         if clock:
             convert.ns_to_stamp(s.stamp_ns, self._clock_msg.clock)
             self._pub_clock.publish(self._clock_msg)
@@ -342,8 +347,10 @@ class HwBridgeNode(LifecycleNode):
             self._pub_contact_point.publish(self._point_cdr.encode(s.stamp_ns, s.contact_point))
 
     def publish_tension_status(self) -> None:
-        """The held-tension status now (BridgeOutputs: a change), for people: the monitor
-        reads the held mask on cables/held."""
+        """Publish the held-tension status now (BridgeOutputs: a change), for people.
+
+        The monitor reads the held mask on cables/held.
+        """
         msg = DiagnosticArray(status=[self._tension_status()])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._pub_diag.publish(msg)
@@ -375,7 +382,7 @@ class HwBridgeNode(LifecycleNode):
         self._pub_diag.publish(msg)
 
     def _tension_status(self) -> DiagnosticStatus:
-        """The held-tension status (names.TENSION_SENSORS_STATUS)."""
+        """Return the held-tension status (names.TENSION_SENSORS_STATUS)."""
         return self._status(names.TENSION_SENSORS_STATUS, *self._core.tension_status())
 
     def _status(self, name: str, level: str, message: str, values: dict) -> DiagnosticStatus:
@@ -386,8 +393,10 @@ class HwBridgeNode(LifecycleNode):
 
 
 def _refuse_impossible_transitions(node: LifecycleNode) -> None:
-    """Answer a ~/change_state request the current state has no transition for (e.g.
-    configure while autostart already activated the node) with success=false, logged.
+    """Refuse impossible ~/change_state requests with success=false, logged.
+
+    Impossible: the current state has no transition for the request (e.g. configure while
+    autostart already activated the node).
 
     rclpy 7.1 raises RCLError out of its change_state handler for a transition requested by
     id that the state machine does not have (a label is looked up and refused): the executor

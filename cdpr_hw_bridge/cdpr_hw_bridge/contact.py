@@ -58,14 +58,16 @@ def level(contact, t: float) -> float:
 
 
 def active_contacts(contacts, t: float) -> list[int]:
-    """Indices of the contacts whose window holds time `t` [s] (several cables may be pushed
-    at once; one cable never twice)."""
+    """Return the indices of the contacts whose window holds time `t` [s].
+
+    Several cables may be pushed at once; one cable never twice.
+    """
     return [index for index, contact in enumerate(contacts)
             if contact.start < t < contact.start + contact.duration]
 
 
 def _components(vector) -> list:
-    """The three components of a 3-vector (array or sequence) as Python floats.
+    """Return the three components of a 3-vector (array or sequence) as Python floats.
 
     The contact geometry is scalar maths on 3-vectors: Python floats give the same IEEE
     results as NumPy's element-wise operations and its 3-element dot products (summed in
@@ -86,7 +88,10 @@ def distance(a, b) -> float:
 
 
 def push_normal(anchor, leave, direction) -> np.ndarray:
-    """Unit push direction: `direction` (3,) with its component along the cable B-L removed."""
+    """Return the unit push direction.
+
+    That is `direction` (3,) with its component along the cable B-L removed.
+    """
     (bx, by, bz), (lx, ly, lz) = _components(anchor), _components(leave)
     dx, dy, dz = _components(direction)
     ax, ay, az = lx - bx, ly - by, lz - bz
@@ -154,8 +159,9 @@ def hand_force_magnitude(free_length: float, position: float, depth: float, tens
 def depth_for_force(force: float, free_length: float, position: float, base_stretch: float,
                     stiffness: float, depth_guess: float, iterations: int,
                     max_depth: float, give: float = 0.0) -> float:
-    """Depth [m] at which the hand force equals `force - give * depth` [N] (Newton from
-    `depth_guess`).
+    """Return the depth [m] at which the hand force equals `force - give * depth` [N].
+
+    Solved by Newton's method from `depth_guess`.
 
     `give` [N/m] = 0: a constant push (`force` hand); > 0: a hand that yields as it goes deeper
     (the compliant hand's series springs, `CompliantHand`). Tension model:
@@ -192,8 +198,10 @@ def depth_for_force(force: float, free_length: float, position: float, base_stre
 
 
 class CompliantHand:
-    """A person's arm pushing a cable: posture spring `stiffness` [N/m] and damper `damping`
-    [N s/m] in parallel, in series with the body region's `body_stiffness` [N/m] (ISO/TS 15066).
+    """A person's arm pushing a cable: posture spring and damper in series with the body.
+
+    Posture spring `stiffness` [N/m] and damper `damping` [N s/m] in parallel, in series with the
+    body region's `body_stiffness` [N/m] (ISO/TS 15066).
 
     The posture (where the hand would be without the cable) moves to `posture` [m] along the
     push normal; the hand point `y` [m] between the posture spring and the body is massless:
@@ -210,8 +218,10 @@ class CompliantHand:
         self.hand = 0.0     # [m] hand point y
 
     def load(self, posture: float, posture_rate: float) -> tuple[float, float]:
-        """(force at depth 0 [N], give [N/m]) of this tick's push for the posture x [m] and
-        its rate [m/s]."""
+        """Return (force at depth 0 [N], give [N/m]) of this tick's push.
+
+        ``posture`` is the posture x [m], ``posture_rate`` its rate [m/s].
+        """
         a = self.stiffness + self.damping / self.dt
         b = self.stiffness * posture + self.damping * (posture_rate + self.hand / self.dt)
         give = 1.0 / (1.0 / a + 1.0 / self.body_stiffness)

@@ -49,17 +49,23 @@ class LoopStats:
 
     # ------------------------------------------------------------------ samples
     def timer_started(self, wall_ns: int) -> None:
-        """The periodic timer was created at ``wall_ns``: its first call is due a period later."""
+        """Record that the periodic timer was created at ``wall_ns``.
+
+        Its first call is due a period later.
+        """
         self._next_tick_ns = wall_ns + self.period_ns
 
     def measurement_published(self, stamp_ns: int, wall_ns: int) -> None:
-        """The measurement stamped ``stamp_ns`` went out at ``wall_ns``."""
+        """Record that the measurement stamped ``stamp_ns`` went out at ``wall_ns``."""
         slot = (stamp_ns // self.period_ns) % PUBLISHED_SLOTS
         self._published_stamp[slot] = stamp_ns
         self._published_wall[slot] = wall_ns
 
     def command_received(self, stamp_ns: int, wall_ns: int) -> None:
-        """A command answering ``stamp_ns`` arrived at ``wall_ns`` (only the first one counts)."""
+        """Record that a command answering ``stamp_ns`` arrived at ``wall_ns``.
+
+        Only the first one counts.
+        """
         slot = (stamp_ns // self.period_ns) % PUBLISHED_SLOTS
         if self._published_stamp[slot] != stamp_ns:
             return
@@ -70,9 +76,10 @@ class LoopStats:
         self._last_answer_ns = wall_ns
 
     def tick(self, wall_ns: int, held_stamp_ns: int | None, latest_stamp_ns: int | None) -> None:
-        """A real-time tick fired at ``wall_ns`` holding the command answering ``held_stamp_ns``.
+        """Record a real-time tick fired at ``wall_ns``.
 
-        ``latest_stamp_ns`` is the stamp of the newest published measurement.
+        It holds the command answering ``held_stamp_ns``; ``latest_stamp_ns`` is the stamp of the
+        newest published measurement.
         """
         self._fresh.append(held_stamp_ns is not None and held_stamp_ns == latest_stamp_ns)
         due = self._next_tick_ns
@@ -95,10 +102,12 @@ class LoopStats:
                         self._lateness_ns[start[2]:])
 
     def summary(self) -> dict[str, float | int]:
-        """Figures of every sample so far, plus ``skipped_ticks`` and
-        ``answered_wall_ms_per_tick``: wall ms from the first answered measurement's command
-        to the last one's, per answered measurement after the first (start-up excluded; -1
-        with fewer than two)."""
+        """Return the figures of every sample so far, with ``skipped_ticks`` and the answer rate.
+
+        ``answered_wall_ms_per_tick`` is the wall ms from the first answered measurement's
+        command to the last one's, per answered measurement after the first (start-up excluded;
+        -1 with fewer than two).
+        """
         figures = _figures(self._fresh, self._latency_ns, self._lateness_ns)
         figures['skipped_ticks'] = self.skipped_ticks
         answered = len(self._latency_ns)
@@ -113,7 +122,10 @@ class LoopStats:
 
 
 def _figures(fresh, latency_ns, lateness_ns) -> dict[str, float | int]:
-    """Counts, ratio and percentiles [ms]; a figure without samples is -1 (JSON has no NaN)."""
+    """Return counts, ratio and percentiles [ms].
+
+    A figure without samples is -1 (JSON has no NaN).
+    """
     figures: dict[str, float | int] = {
         'ticks': len(fresh), 'fresh_ticks': int(sum(fresh)),
         'fresh_command_ratio': sum(fresh) / len(fresh) if len(fresh) else -1.0,

@@ -49,7 +49,10 @@ class HardwareConfig:
         return dataclasses.replace(self, **changes)
 
     def ideal(self) -> 'HardwareConfig':
-        """The same hardware without model errors, payload or noise (true robot = nominal)."""
+        """Return the same hardware without model errors, payload or noise.
+
+        With it, the true robot is the nominal one.
+        """
         return self.replace(exit_point_std_m=0.0, anchor_std_m=0.0, pulley_radius_std_m=0.0,
                             es_relative_std=0.0, motor_inertia_relative=1.0,
                             viscous_relative=1.0, payload_linear_density_kg_per_m=0.0,
@@ -60,8 +63,10 @@ _SECTIONS = ('integration', 'model_error', 'payload', 'drive', 'sensors', 'hand'
 
 
 def load_hardware(path=None) -> HardwareConfig:
-    """Load and validate a mock-hardware YAML (default: the package's
-    config/mock_hardware.yaml); every section and key is required."""
+    """Load and validate a mock-hardware YAML; every section and key is required.
+
+    Default: the package's config/mock_hardware.yaml.
+    """
     if not path:
         path = config_file('cdpr_hw_bridge', 'mock_hardware.yaml')
     doc = load_yaml_mapping(Path(path))
@@ -116,7 +121,10 @@ def load_hardware(path=None) -> HardwareConfig:
 
 
 def true_robot(nominal, config: HardwareConfig):
-    """The simulator's "true" robot: the nominal one with the configured, seeded model errors."""
+    """Return the simulator's "true" robot.
+
+    That is the nominal one with the configured, seeded model errors.
+    """
     rng = np.random.default_rng(config.model_error_seed)
     n = nominal.num_cables
     return nominal.replace(

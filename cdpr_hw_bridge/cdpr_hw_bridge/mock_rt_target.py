@@ -121,7 +121,7 @@ class MockTarget:
 
     @property
     def connected(self) -> bool:
-        """True once a bridge has been heard from (real-time ticking starts then)."""
+        """Return True once a bridge has been heard from (real-time ticking starts then)."""
         return self._peer is not None
 
     def step_held(self) -> None:

@@ -251,9 +251,11 @@ class CraftSimulator:
         return self._measure()
 
     def _tick_geometry(self):
-        """Exact lengths (8,) and wrench (6, 8) at the tick start with the hands' pushes, and
-        the pushes: (cable 0-based, ContactGeometry, CompliantHand or None, (posture [m],
-        posture rate [m/s]))."""
+        """Return exact lengths (8,) and wrench (6, 8) at the tick start with the hands' pushes.
+
+        Also the pushes: (cable 0-based, ContactGeometry, CompliantHand or None, (posture [m],
+        posture rate [m/s])).
+        """
         active = active_contacts(self.contacts, self.t)
         for index in self._engaged:
             if index not in active:     # a contact over: its state starts afresh
@@ -349,7 +351,7 @@ class CraftSimulator:
 
     # --- sensors ----------------------------------------------------------------------------
     def _measure(self) -> SimMeasurement:
-        """The measurement of the current tick.
+        """Return the measurement of the current tick.
 
         State the next tick reads (pose, twist, tensions, encoder state) is copied; the applied
         torque and the contact arrays are fresh arrays of this tick, handed out as they are.

@@ -94,7 +94,10 @@ class DynamometerFaults:
         self._last = None
 
     def apply(self, tick: int, reading: np.ndarray) -> np.ndarray:
-        """The reported readings (8,) [N] at tick `tick` for the fault-free `reading` (8,)."""
+        """Return the reported readings (8,) [N] at tick `tick`.
+
+        `reading` (8,) is the fault-free reading.
+        """
         if not self.faults:
             return reading
         out = reading.copy()

@@ -56,7 +56,10 @@ class HoldingLaw:
         self.hold_angles = np.array(q, dtype=np.float64)
 
     def torque(self, q, q_dot, tension) -> np.ndarray:
-        """Motor torque (8,) [N m] from angles [rad], rates [rad/s], measured tensions [N]."""
+        """Return the holding law's motor torque [N m] (8,).
+
+        From angles [rad], rates [rad/s] and measured tensions [N].
+        """
         if self.hold_angles is None:
             self.capture(q)
         gamma = (self.drum_radius * tension + self.kp * (self.hold_angles - q)
@@ -91,7 +94,7 @@ class CommandSupervisor:
 
     @property
     def holding_position(self) -> bool:
-        """True while the holding law, not the controller, drives the winches."""
+        """Return True while the holding law, not the controller, drives the winches."""
         return self.state in HOLDING_STATES
 
     @property

@@ -1,5 +1,8 @@
-"""Bridge core without rclpy: tick scheduling per time mode and backend, watchdog, start gate,
-finish, held tensions, the sim backend's cable-reading loss; wall time is a scripted clock."""
+"""Bridge core without rclpy; wall time is a scripted clock.
+
+Tick scheduling per time mode and backend, watchdog, start gate, finish, held tensions, the
+sim backend's cable-reading loss.
+"""
 
 from collections import deque
 import subprocess

@@ -289,8 +289,11 @@ def test_lockstep_runs_to_duration_and_is_deterministic_under_load(graph):
 
 
 def test_the_held_mask_goes_out_with_every_cables_measured_stamp(graph, tmp_path):
-    """A NaN reading of cable 7 over [0.1, 0.15) s: held (the last finite value again) and
-    flagged on cables/held with the stamp of exactly those ticks; nothing else flagged."""
+    """The held mask goes out with the stamp of every cables/measured tick it flags.
+
+    A NaN reading of cable 7 over [0.1, 0.15) s: held (the last finite value again) and flagged
+    on cables/held with the stamp of exactly those ticks; nothing else flagged.
+    """
     scenario = tmp_path / 'nan.yaml'
     scenario.write_text('name: nan\nduration: 0.3\nseed: 7\ntrajectory: craft_8phase\n'
                         'collisions: []\nsensor_faults:\n'

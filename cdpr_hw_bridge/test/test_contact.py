@@ -69,8 +69,11 @@ def test_depth_for_force_solves_the_monotone_equation(force):
 
 @pytest.mark.parametrize('guess', [1e-4, 0.01, 0.9])
 def test_depth_for_force_balances_a_cable_that_hangs_slack_without_the_push(guess):
-    """Base stretch < 0 (the drive gave way under the push): below the taut depth the cable
-    pulls nothing back, the Newton step has no slope; the tick still ends balanced."""
+    """A cable that hangs slack without the push still ends the tick balanced.
+
+    Base stretch < 0 (the drive gave way under the push): below the taut depth the cable pulls
+    nothing back, the Newton step has no slope; the tick still ends balanced.
+    """
     stiffness, base = 4.0e4 / 3.0, -2.0e-3
     depth = depth_for_force(4.5, 3.0, 0.5, base, stiffness, guess, 6, 1.35)
     extra, _ = extra_length_and_slope(3.0, 0.5, depth)

@@ -162,8 +162,11 @@ def test_overlapping_contacts_push_both_cables_each_on_its_own_ramp(robot, hardw
 
 
 def _compliant_hold(robot, hardware, stiffness, payout_rad=0.0):
-    """Hand force [N] and cable push-aside of a compliant hand (posture 0.1 m) on cable 8 after
-    0.6 s with the drums held; `payout_rad` unwinds drum 8 by that much half-way."""
+    """Return hand force [N] and cable push-aside of a compliant hand on cable 8.
+
+    The hand's posture is 0.1 m; both are taken after 0.6 s with the drums held; `payout_rad`
+    unwinds drum 8 by that much half-way.
+    """
     contact = _Contact(cable=8, depth=0.1, rise=0.1, hand='compliant', stiffness=stiffness)
     sim = CraftSimulator(robot, hardware.ideal(), _Scenario([contact]))
     first = sim.reset()
