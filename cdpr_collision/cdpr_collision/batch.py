@@ -16,15 +16,18 @@ tick above T_h or until a recovering record is due to retire (stepped from `RETI
 before `t_ended + recovery_time_s` to as long after). The monitor keeps a history of dtau on
 every tick (its learned baseline before a detection): every tick within that history's span
 (`MonitorParams.history_span_s`, plus `WARM_UP_MARGIN_S`) before a tick above T_h is stepped
-too, so the history the monitor sees at a detection holds the same ticks. The monitor's
+too, so the history the monitor sees at a detection holds the same ticks. A tick where a cable
+reads slack (below `slack_guard_n` with dtau below minus it) is stepped: while records recover
+it holds off second detections (`CollisionMonitor`'s slack guard). The monitor's
 sensor-health check runs first in every step: a skipped tick must also be one it passes as quiet
 (`SensorHealth.quiet_ticks`: no spike, no low or repeated reading), the ticks it would check
 and those with a reading the source marks held are stepped, no tick is skipped while a sensor
 is faulty, and after skipped ticks the check takes their last reading
-(`SensorHealth.skip_quiet`). Pending and active collisions and
-faulty sensors are followed through the monitor's own events (`collision_detected`,
-`cable_identified`, `collision_ended`, `sensor_fault`, `sensor_recovered`); a monitor handed
-in with a collision on record is stepped every tick until it is idle after a step. The
+(`SensorHealth.skip_quiet`). Pending and active collisions and faulty sensors are followed
+through the monitor's own events (`collision_detected`, `cable_identified`, `collision_ended`,
+`sensor_fault`, `sensor_recovered`) and, for a detection while records recover (silent until
+identified), `CollisionMonitor.detection_pending`; a monitor handed in with a collision on
+record is stepped every tick until it is idle after a step. The
 equivalence tests in test_batch.py guard these assumptions.
 """
 
@@ -184,10 +187,12 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None,
     health = monitor.sensor_health
     warm_up_s = monitor.params.history_span_s + WARM_UP_MARGIN_S
     # the ticks a waiting monitor is stepped on: the hot ticks and the history span before
-    # each, the ticks the sensor-health check looks at (a held reading among them), and the
-    # last one; to carry on, the last history span (so the monitor ends as after stepping
-    # every tick)
-    needed = _with_history(t, hot, warm_up_s) | ~health.quiet_ticks(tau_m)
+    # each, the ticks the sensor-health check looks at (a held reading among them), the ticks
+    # a cable reads slack (the slack guard of recovering records), and the last one; to carry
+    # on, the last history span (so the monitor ends as after stepping every tick)
+    guard = monitor.params.slack_guard_n
+    slack = ((tau_m < guard) & (dtau < -guard)).any(axis=1)
+    needed = _with_history(t, hot, warm_up_s) | ~health.quiet_ticks(tau_m) | slack
     if held is not None:
         needed |= held.any(axis=1)
     needed[np.searchsorted(t, t[-1] - warm_up_s) if n and carry_on else n - 1:] = True
@@ -217,7 +222,7 @@ def run_offline(monitor, t, tau_m, tau_d, unit_d, progress=None,
         if not known and out.state.phase == 'idle':    # nothing on record any more
             known, life.pending = True, False
             life.active.clear()
-        skip = waiting_before and life.waiting and not hot[k]
+        skip = waiting_before and life.waiting and not hot[k] and not monitor.detection_pending
         k += 1
         if progress is not None and k >= next_report:
             progress(k, n)

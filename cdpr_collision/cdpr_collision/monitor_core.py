@@ -24,9 +24,9 @@ maximum of max(delta_tau, 0) over the first `secondary_holdoff_s` after its iden
 new detection in that time). While collisions are active the rule runs on delta_tau minus the
 largest active pattern, each scaled by max(1, delta_tau_c / pattern_c) of its own cable c (a
 deepening push scales its pattern). A second collision is detected once a cable's residual
-exceeds that by T_h. No second detection starts, while a collision is active, when an
-unmanaged cable hangs slack (`slack_guard_n`): the platform has then left the pose the
-patterns belong to.
+exceeds that by T_h. No second detection starts, while a collision is on record (active or
+recovering), when an unmanaged cable hangs slack (`slack_guard_n`): the platform has then left
+the pose the patterns belong to.
 
 Sensor faults (beyond the paper, `sensor_health.SensorHealth`, run first in every step): a
 cable whose dynamometer is flagged faulty carries no information, so its delta_tau is set to 0
@@ -228,6 +228,12 @@ class CollisionMonitor:
         """The current collision state."""
         return self._state
 
+    @property
+    def detection_pending(self) -> bool:
+        """A detection is waiting for its identification (while collisions are on record it
+        reports `collision_detected` only once identified)."""
+        return self._pending is not None
+
     def _mask(self, phases: tuple) -> np.ndarray:
         mask = np.zeros(NUM_CABLES, dtype=bool)
         for record in self._records:
@@ -335,7 +341,7 @@ class CollisionMonitor:
         if active and t < self._holdoff_until - TIME_EPS_S:
             np.maximum(active[-1].pattern, dtau, out=active[-1].pattern)
             return
-        if active and self._slack_elsewhere(t, tau_m, dtau, excluded):
+        if managed and self._slack_elsewhere(t, tau_m, dtau, excluded):
             self._detector.reset()
             return
         if self._pending is None:
@@ -379,7 +385,7 @@ class CollisionMonitor:
 
     def _slack_elsewhere(self, t, tau_m, dtau, excluded) -> bool:
         """Has a cable under no management gone slack (within the last SLACK_GUARD_HOLD_S)
-        while a collision is active (detected or managing)?
+        while a collision is on record (active or recovering)?
 
         A strong push that a managed cable's hand keeps up pulls the platform off its pose
         until cables of the other internal-force mode go slack (a hand pushing one cable of
@@ -388,7 +394,8 @@ class CollisionMonitor:
         second push. While a healthy, unmanaged cable reads below `slack_guard_n` [N] with
         a desired tension above it (dtau below -slack_guard_n), no new detection starts.
         The price: a second push that begins while a cable hangs slack stands in every
-        baseline after it, so it is detected only once the active records have ended.
+        baseline after it, so it is detected only once the records have retired. The batch
+        driver steps every tick that reads slack (`slack_ticks`), so it stays exact.
         """
         guard = self.params.slack_guard_n
         if guard <= 0.0:
