@@ -160,8 +160,6 @@ class BridgeCore:
         self._reset()
         self.backend.start()
         self.active = True
-        if self.backend.simulated and not self.lockstep:     # lateness of the real-time tick
-            self.loop_stats.timer_started(self._clock())
 
     def gate(self, opened: bool) -> Gate:
         """Return the start gate's state, given whether the node's gate is open.
@@ -174,8 +172,13 @@ class BridgeCore:
         return Gate.TIMED_OUT if self._clock() >= self._gate_deadline_ns else Gate.WAIT
 
     def start_ticking(self) -> None:
-        """Publish the first measurement (the node's tick timer runs from now)."""
+        """Publish the first measurement (the node's tick timer runs from now).
+
+        The real-time tick's lateness counts from here: the start gate's wait is no skipped tick.
+        """
         self._last_event_ns = self._clock()
+        if self.backend.simulated and not self.lockstep:
+            self.loop_stats.timer_started(self._last_event_ns)
         self._drain()
 
     def stop(self) -> bool:

@@ -209,6 +209,19 @@ def test_a_late_realtime_tick_advances_one_tick_and_counts_the_skipped_ones():
     assert core.loop_stats.summary()['tick_lateness_ms_max'] == pytest.approx(4.0)
 
 
+def test_the_start_gate_wait_counts_no_skipped_tick():
+    """The real-time tick's lateness runs from the first tick, not from activate."""
+    core, backend, outputs, clock = make(lockstep=False, start=False)
+    core.activate()
+    clock.advance_ms(250.0)                 # the start gate waits for the other nodes
+    core.start_ticking()
+    clock.advance_ms(1.0)
+    core.on_timer()
+    summary = core.loop_stats.summary()
+    assert summary['skipped_ticks'] == 0
+    assert summary['tick_lateness_ms_max'] == pytest.approx(0.0)
+
+
 def test_realtime_steps_at_once_on_an_answer_and_the_tick_only_publishes():
     core, backend, outputs, clock = make(lockstep=False)
     assert core.command(0, COMMAND) is None
