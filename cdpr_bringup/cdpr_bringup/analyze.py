@@ -231,6 +231,10 @@ def collisions(event_list: list) -> list[dict]:
                 't_detected': detected['t'] if detected else event['t'],
                 't_identified': event['t'], 't_classified': None, 't_ended': None})
             detected = None
+        elif kind == 'cable_renamed':
+            row = next((r for r in reversed(rows) if r['cable'] == event['renamed_from']), None)
+            if row is not None:
+                row['renamed_from'], row['cable'] = row['cable'], event['cable']
         elif kind in ('classified', 'collision_ended'):    # reclassified: a field of classified
             row = next((r for r in reversed(rows) if r['cable'] == event.get('cable')), None)
             if row is None:

@@ -21,7 +21,8 @@ measures the real one); force-driven hands push with 3-25 N. One case in ten add
 contact on another cable that starts during the first; one in ten a dynamometer fault on
 another cable during the contact.
 
-Each contact is scored (`score_case`): detected, named (cable and diagonal pair), relieved
+Each contact is scored (`score_case`): detected, named (cable and diagonal pair: the last
+`cable_identified` or `cable_renamed`), relieved
 (from `collision_detected` until the collided cable is within `RELIEF_BAND_N` above tau_ref
 for `RELIEF_HOLD_S`: depth-driven and compliant hands with at least `RELIEF_MIN_EXCESS_N` of
 unmanaged excess; a force-driven hand follows the cable, so its push sets the tension), its
@@ -307,6 +308,7 @@ def score_case(case: SafetyCase, managed: dict, off: dict, free: dict) -> list[d
         })
     detections, false_alarms = _attributed(events, contacts, 'collision_detected')
     identified, _ = _attributed(events, contacts, 'cable_identified')
+    renamed, _ = _attributed(events, contacts, 'cable_renamed')
     managements, _ = _attributed(events, contacts, 'management_started')
     touched = {contact.cable for contact in case.contacts}
     faulty = {fault.cable for fault in case.sensor_faults}
@@ -336,7 +338,7 @@ def score_case(case: SafetyCase, managed: dict, off: dict, free: dict) -> list[d
             MonitorParams().detection_threshold_n
         score['detected'] = bool(detections[i])
         score['t_detected'] = detections[i][0]['t'] if detections[i] else None
-        names = [e['cable'] for e in identified[i]]
+        names = [e['cable'] for e in sorted(identified[i] + renamed[i], key=lambda e: e['t'])]
         score['named'] = names[-1] if names else None
         score['cable_right'] = score['named'] == contact.cable
         score['pair_right'] = score['named'] in (contact.cable, partner(contact.cable))

@@ -213,3 +213,18 @@ def test_non_finite_ticks_are_dropped_with_a_warning_and_the_rest_analysed(push_
     assert len(analysis.ticks.t) == 8000 - 3
     assert np.isfinite(analysis.dtau).all() and np.isfinite(analysis.ticks.rotation_d).all()
     assert [row['cable'] for row in analysis.collisions] == [8]
+
+
+def test_a_renamed_collision_is_one_row_under_its_new_name():
+    events = [
+        {'t': 2.08, 'event': 'collision_detected', 'cable_max_dtau': 8, 'dtau_max': 5.3},
+        {'t': 2.12, 'event': 'cable_identified', 'cable': 4, 'cable_max_dtau': 8,
+         'confidence': 'low'},
+        {'t': 2.42, 'event': 'cable_renamed', 'cable': 8, 'renamed_from': 4},
+        {'t': 2.42, 'event': 'classified', 'cable': 8, 'severity': 'minor', 'f_eq': 7.0},
+        {'t': 7.27, 'event': 'collision_ended', 'cable': 8},
+    ]
+    [row] = analyze.collisions(events)
+    assert (row['cable'], row['renamed_from'], row['severity']) == (8, 4, 'minor')
+    assert row['t_identified'] == 2.12 and row['t_classified'] == 2.42
+    assert row['t_ended'] == 7.27

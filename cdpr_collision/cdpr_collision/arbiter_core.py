@@ -37,7 +37,11 @@ Beyond the paper: release feasibility (LP, the other cables kept `uncollided_mar
 tau_min) limits the ceiling to the least feasible tension + margin and is re-checked along the
 trajectory; in `auto`, escalation to Strategy 2 when Strategy 1 leaves the measured tension
 more than `escalation_excess_n` above the cable's desired tension for `escalation_hold_s`
-after its ramp; a severe (re)classification switches to Strategy 2.
+after its ramp, once the monitor has classified the collision; a severe (re)classification
+switches to Strategy 2. A collision the monitor renames to the diagonal partner before it is
+classified (a name it was not sure of) is the same management: it moves to the partner
+(`management_transferred`) and the first cable recovers. Until then Strategy 1 on either cable
+lowers the pair's internal force, which relieves both without paying out either.
 Modes: auto (minor -> 1, severe -> 2) | off | strategy1 | strategy2.
 """
 
@@ -45,6 +49,7 @@ from dataclasses import dataclass
 import math
 
 from cdpr_collision.feasibility import held_stiffness, least_feasible_tension
+from cdpr_collision.identification import pair_partner
 from cdpr_collision.ramps import Ramp, smoothstep_quintic
 from cdpr_control.dynamics import InverseDynamics
 from cdpr_control.kinematics import cable_geometry
@@ -276,15 +281,38 @@ class Arbiter:
         wants_s2 = (self.params.mode == 'strategy2'
                     or (self.params.mode == 'auto' and severity == 'severe'))
         if managed is None or managed.phase == 'recovering':
+            source = self._renamed_from(cable, position_d, rotation_d)
+            if source is not None:
+                self._recover(t, source)
             self._start(t, cable, 2 if wants_s2 else 1, tau_m, tau_d, l_u, position_d,
-                        rotation_d, events)
+                        rotation_d, events, None if source is None else source.cable)
         elif wants_s2 and managed.strategy == 1:
             self._to_strategy2(t, managed, events, reason='severe')
         if severity != 'none':
             self._managed[cable].severity = severity
 
-    def _start(self, t, cable, strategy, tau_m, tau_d, l_u, position_d, rotation_d, events):
-        """Manage `cable`: the ceiling from v_col (or lower, where a recovery has it) down."""
+    def _renamed_from(self, cable, position_d, rotation_d):
+        """The managed cable whose collision the monitor renamed to `cable` (0-based), or None.
+
+        The monitor checks a name of low confidence against its diagonal partner before
+        it classifies the collision (`MonitorParams.pair_check_s`), and no second detection
+        starts that soon after an identification: a verdict naming the partner of a cable
+        under Strategy 1 and not classified yet is that collision, renamed.
+        """
+        sources = [m for m in self._managed.values()
+                   if m.phase == 'managing' and m.strategy == 1 and m.severity == 'none']
+        if not sources:
+            return None
+        wrench = cable_geometry(self.robot, position_d, rotation_d).wrench
+        return next((m for m in sources if pair_partner(wrench, m.cable) == cable), None)
+
+    def _start(self, t, cable, strategy, tau_m, tau_d, l_u, position_d, rotation_d, events,
+               from_cable=None):
+        """Manage `cable`: the ceiling from v_col (or lower, where a recovery has it) down.
+
+        `from_cable` (0-based): the collision was renamed from that cable, whose management
+        moves here (`management_transferred`, not `management_started`).
+        """
         params = self.params
         current = self._managed.get(cable)
         v_col = float(tau_d[cable])
@@ -300,8 +328,14 @@ class Arbiter:
             delta_q=Ramp(delta_q, delta_q, t, 0.0), floor=self.tau_min[cable], v_col=v_col)
         self._managed[cable] = managed
         self._check_feasibility(t, managed, position_d, rotation_d, events)
-        events.append(make_event('management_started', t, cable=cable + 1, strategy=strategy,
-                                 tau_max_target=round(max(self.tau_min[cable], managed.floor), 4)))
+        target = round(max(self.tau_min[cable], managed.floor), 4)
+        if from_cable is None:
+            events.append(make_event('management_started', t, cable=cable + 1,
+                                     strategy=strategy, tau_max_target=target))
+        else:
+            events.append(make_event('management_transferred', t, cable=cable + 1,
+                                     from_cable=from_cable + 1, strategy=strategy,
+                                     tau_max_target=target))
         if strategy == 2:
             self._to_strategy2(t, managed, events, reason=None)
 
@@ -331,18 +365,21 @@ class Arbiter:
                                      delta_q_target=round(target, 6), **fields))
 
     def _on_end(self, t, events):
-        duration = self.params.recovery_time_s
         for managed in self._managed.values():
-            if managed.phase != 'managing':
-                continue
-            managed.phase = 'recovering'
-            managed.t_ended = t
-            managed.tracking = False
-            managed.ceiling = Ramp(max(managed.ceiling.value(t), managed.floor),
-                                   self.tau_max[managed.cable], t, duration)
-            managed.feedback = Ramp(managed.feedback.value(t), 1.0, t, duration)
-            managed.delta_q = Ramp(managed.delta_q.value(t), 0.0, t, duration)
-            managed.floor = self.tau_min[managed.cable]
+            if managed.phase == 'managing':
+                self._recover(t, managed)
+
+    def _recover(self, t, managed):
+        """Ramp the cable's values back to nominal over recovery_time_s (then `recovered`)."""
+        duration = self.params.recovery_time_s
+        managed.phase = 'recovering'
+        managed.t_ended = t
+        managed.tracking = False
+        managed.ceiling = Ramp(max(managed.ceiling.value(t), managed.floor),
+                               self.tau_max[managed.cable], t, duration)
+        managed.feedback = Ramp(managed.feedback.value(t), 1.0, t, duration)
+        managed.delta_q = Ramp(managed.delta_q.value(t), 0.0, t, duration)
+        managed.floor = self.tau_min[managed.cable]
 
     def _advance(self, t, managed, tau_m, tau_d, l_u, position_d, rotation_d, events):
         c = managed.cable
@@ -367,7 +404,8 @@ class Arbiter:
             self._track_payout(t, dt, managed, excess, allowance, float(l_u[c]), events)
         if t - managed.t_checked >= params.feasibility_period_s:
             self._check_feasibility(t, managed, position_d, rotation_d, events)
-        if managed.strategy == 1 and params.mode == 'auto' and managed.ceiling.done(t):
+        if (managed.strategy == 1 and params.mode == 'auto' and managed.ceiling.done(t)
+                and managed.severity != 'none'):      # classified: the name is settled
             if excess <= params.escalation_excess_n:
                 managed.excess_since = None
             elif managed.excess_since is None:

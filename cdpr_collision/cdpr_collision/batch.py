@@ -24,10 +24,10 @@ sensor-health check runs first in every step: a skipped tick must also be one it
 and those with a reading the source marks held are stepped, no tick is skipped while a sensor
 is faulty, and after skipped ticks the check takes their last reading
 (`SensorHealth.skip_quiet`). Pending and active collisions and faulty sensors are followed
-through the monitor's own events (`collision_detected`, `cable_identified`, `collision_ended`,
-`sensor_fault`, `sensor_recovered`) and, for a detection while records recover (silent until
-identified), `CollisionMonitor.detection_pending`; a monitor handed in with a collision on
-record is stepped every tick until it is idle after a step. The
+through the monitor's own events (`collision_detected`, `cable_identified`, `cable_renamed`,
+`collision_ended`, `sensor_fault`, `sensor_recovered`) and, for a detection while records
+recover (silent until identified), `CollisionMonitor.detection_pending`; a monitor handed in
+with a collision on record is stepped every tick until it is idle after a step. The
 equivalence tests in test_batch.py guard these assumptions.
 """
 
@@ -132,6 +132,9 @@ class _Lifecycle:
                 self.pending = True
             elif kind == 'cable_identified':
                 self.pending = False
+                self.active.add(event['cable'])
+            elif kind == 'cable_renamed':
+                self.active.discard(event['renamed_from'])
                 self.active.add(event['cable'])
             elif kind == 'collision_ended':
                 self.active.discard(event['cable'])

@@ -149,6 +149,20 @@ def identify_wrench(dtau: np.ndarray, wrench: np.ndarray, moment_arms: np.ndarra
     return Identification(int(np.argmin(residuals)), cable_max_dtau, confidence)
 
 
+def pair_partner(wrench: np.ndarray, cable: int) -> int:
+    """The diagonal partner (0-based) of `cable` (0-based) under the wrench matrix (6, N).
+
+    The cable whose internal-force column P e_j (P = I - W^+ W, the kernel projector) is
+    closest in direction to P e_cable: the tension distribution cannot lower one without the
+    other, and a push on one raises the other (on CRAFT 1-5, 2-6, 3-7, 4-8, about 0.88 x).
+    """
+    kernel = np.eye(wrench.shape[1]) - np.linalg.pinv(wrench) @ wrench
+    diagonal = np.sqrt(np.maximum(np.diag(kernel), 1e-12))
+    similarity = kernel[cable] / (diagonal[cable] * diagonal)
+    similarity[cable] = -np.inf
+    return int(np.argmax(similarity))
+
+
 def pose_from_unit_vectors(robot, unit_d: np.ndarray, iterations: int = 3):
     """Desired pose (p (3,) [m], R (3, 3)) and its CableGeometry recovered from U_d (3, 8).
 

@@ -41,8 +41,8 @@ import math
 from cdpr_collision.classification import equivalent_force
 from cdpr_collision.detection import Detector
 from cdpr_collision.identification import (
-    g_values, g_values_and_sum, identify, identify_wrench, pose_from_unit_vectors, RANKINGS,
-    wrench_residuals
+    g_values, g_values_and_sum, identify, identify_wrench, pair_partner, pose_from_unit_vectors,
+    RANKINGS, WRENCH_CONFIDENCE_RATIOS, wrench_residuals
 )
 from cdpr_collision.sensor_health import SensorHealth, SensorHealthParams
 from cdpr_msgs_py.events import make_event
@@ -53,6 +53,7 @@ TIME_EPS_S = 1e-9    # ticks are float seconds: windows end at the tick within t
 NOMINAL_TICK_S = 1e-3   # sizes the residual history (faster ticks shorten the baseline)
 END_FILTER_S = 0.02     # [s] low-pass time constant of the collided cable's dtau for its end
 SLACK_GUARD_HOLD_S = 0.2    # [s] no second detection this long after a cable was seen slack
+PAIR_CHECK_WINDOW_S = 0.1   # [s] the pair check fits the mean dtau of this last span
 IDENTIFICATION_METHODS = ('wrench', 'composite')
 # The paper's rule as printed: composite criterion on the detection tick, no baseline.
 PAPER_IDENTIFICATION = {'identification_method': 'composite', 'identification_window_s': 0.0,
@@ -82,13 +83,14 @@ class MonitorParams:
     secondary_fit_ratio: float = 1.5
     desired_fall_share: float = 0.5
     slack_guard_n: float = 2.0
+    pair_check_s: float = 0.3
 
     def __post_init__(self):
         for name in ('identification_window_s', 'identification_lead_s',
                      'classification_window_s', 'end_hold_s', 'end_cable_threshold_n',
                      'recovery_time_s', 'secondary_holdoff_s', 'severe_hold_s',
                      'baseline_window_s', 'baseline_gap_s', 'secondary_fit_ratio',
-                     'desired_fall_share', 'slack_guard_n'):
+                     'desired_fall_share', 'slack_guard_n', 'pair_check_s'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name}: expected >= 0, got {getattr(self, name)}')
         if self.identification_method not in IDENTIFICATION_METHODS:
@@ -277,7 +279,7 @@ class CollisionMonitor:
         self._detect_and_identify(t, tau_m, dtau, unit_d, events)
         f_eq = equivalent_force(unit_d, dtau, self._mask(('detected', 'managing')))
         f_eq_norm = math.sqrt(f_eq @ f_eq)
-        self._classify(t, f_eq_norm, events)
+        self._classify(t, f_eq_norm, unit_d, events)
         self._detect_end(t, dtau, total, events)
         if self._records:
             self._state = max(self._records, key=lambda r: r.t_changed).state()
@@ -488,20 +490,25 @@ class CollisionMonitor:
             record.t_above = t
         return t - record.t_above >= self.params.severe_hold_s - TIME_EPS_S
 
-    def _classify(self, t, f_eq_norm, events) -> None:
+    def _classify(self, t, f_eq_norm, unit_d, events) -> None:
         for record in self._records:
             if record.phase == 'detected':
                 record.f_eq_peak = max(record.f_eq_peak, f_eq_norm)
                 record.severe_seen |= self._held_above(record, t, f_eq_norm)
-                if (record.severe_seen or t - record.t_identified
-                        >= self.params.classification_window_s - TIME_EPS_S):
-                    record.severity = 'severe' if record.severe_seen else 'minor'
-                    record.phase = 'managing'
-                    record.t_changed = t
-                    record.t_above = None
-                    events.append(make_event('classified', t, cable=record.cable + 1,
-                                             severity=record.severity,
-                                             f_eq=round(record.f_eq_peak, 4)))
+                since = t - record.t_identified + TIME_EPS_S
+                if not (record.severe_seen or since >= self.params.classification_window_s):
+                    continue
+                if self._pair_unsure(record):
+                    if since < self.params.pair_check_s:
+                        continue
+                    self._check_pair(t, record, unit_d, events)
+                record.severity = 'severe' if record.severe_seen else 'minor'
+                record.phase = 'managing'
+                record.t_changed = t
+                record.t_above = None
+                events.append(make_event('classified', t, cable=record.cable + 1,
+                                         severity=record.severity,
+                                         f_eq=round(record.f_eq_peak, 4)))
             elif (record.phase == 'managing' and record.severity == 'minor'
                   and self._held_above(record, t, f_eq_norm)):
                 record.severity = 'severe'
@@ -509,6 +516,47 @@ class CollisionMonitor:
                 events.append(make_event('classified', t, cable=record.cable + 1,
                                          severity='severe', f_eq=round(f_eq_norm, 4),
                                          reclassified=True))
+
+    def _pair_unsure(self, record) -> bool:
+        """Is the record's name to be checked against its diagonal partner before it is
+        classified (wrench identification, confidence low; a restored record has none)?
+
+        Medium is not checked: on the whole-chain suite its names were right more often than
+        the check, and the check delays its classification (and a severe one's Strategy 2).
+        """
+        return (self.params.pair_check_s > 0.0 and record.confidence == 'low'
+                and self.params.identification_method == 'wrench' and self.robot is not None)
+
+    def _check_pair(self, t, record, unit_d, events) -> None:
+        """Name the record's cable or its diagonal partner, on the evidence of now.
+
+        A slow push identified on a small residual (a rise spread over seconds leaves little
+        above the baseline) may name the partner of the pushed cable: the two share the
+        internal-force mode, and only the moment rows of the wrench fit tell them apart. The
+        record's management lowers that mode at once (both cables of the pair), while the
+        hand keeps pushing its own cable: `pair_check_s` after the identification the mean
+        dtau of the last PAIR_CHECK_WINDOW_S, minus the pre-contact baseline, is fit for
+        both. The partner is named (`cable_renamed`) when it fits better by the medium
+        confidence ratio and its dtau is positive; it is the same collision, still to be
+        classified, so the arbiter moves the management to it.
+        """
+        c = record.cable
+        _, rotation, geometry = pose_from_unit_vectors(self.robot, unit_d)
+        partner = pair_partner(geometry.wrench, c)
+        excluded = self._mask(('detected', 'managing', 'ended', 'recovering'))
+        if excluded[partner] or (self._faulty is not None and self._faulty[partner]):
+            return
+        inside = self._history_t > t - PAIR_CHECK_WINDOW_S
+        mean = self._history_dtau[inside].mean(axis=0) - record.baseline
+        residuals = wrench_residuals(geometry.wrench, rotation @ self.robot.anchors.T, mean,
+                                     rows=self._healthy_rows())
+        if not (mean[partner] > 0.0
+                and residuals[partner] * WRENCH_CONFIDENCE_RATIOS[1] < residuals[c]):
+            return
+        record.cable = partner
+        record.dtau_f = record.quiet_since = None
+        events.append(make_event('cable_renamed', t, cable=partner + 1, renamed_from=c + 1,
+                                 dtau=np.round(mean, 4).tolist()))
 
     def _detect_end(self, t, dtau, total, events) -> None:
         """End of each active collision: for end_hold_s, abs(U_d dtau) (eq. (17) over every

@@ -86,6 +86,9 @@ PARAMS = (
     core_spec(_MONITOR, 'slack_guard_n', 'while a collision is on record, no second '
               'detection while an unmanaged cable reads below this (slack; 0 = off)', 'N',
               0.0, 100.0),
+    core_spec(_MONITOR, 'pair_check_s', 'a name of low confidence is checked against its '
+              'diagonal partner this long after identification, before classifying (0 = off)',
+              's', 0.0, 5.0),
     core_spec(_MONITOR, 'severe_hold_s', 'severe needs |f_eq| above severe_threshold_n this '
               'long', 's', 0.0, 5.0),
     core_spec(_MONITOR, 'severe_threshold_n', '|f_eq| above which a collision is severe', 'N',

@@ -268,6 +268,49 @@ def test_no_escalation_when_strategy1_relieved_the_cable(robot, pose):
     assert arbiter.managed == {8: ('managing', 1)}
 
 
+def test_no_escalation_before_the_collision_is_classified(robot, pose):
+    """While the monitor has not classified the collision (its name may still change to the
+    diagonal partner) Strategy 1 holds, however high the tension stays."""
+    arbiter = Arbiter(robot)
+    _, events = _run(arbiter, pose, lambda t: managing(8, 'none' if t < 0.6 else 'minor'),
+                     0.0, 1.0, tau_m_at=_pushed(30.0, 0.0), l_u_at=lambda t, last: L_U)
+    escalated = [e for e in events if e['event'] == 'escalated']
+    assert len(escalated) == 1 and escalated[0]['t'] == pytest.approx(0.7, abs=2 * DT)
+
+
+def test_a_renamed_collision_moves_its_management_to_the_partner(robot, pose):
+    """Named 4 (Strategy 1, not classified), then renamed 8, its diagonal partner: the same
+    management moves to 8 (`management_transferred`, its ceiling from its desired tension of
+    then), 4 recovers; no second management."""
+    arbiter = Arbiter(robot)
+    commands, events = _run(
+        arbiter, pose, lambda t: MonitorState('detected', 4, 8) if t < 0.3 else managing(8),
+        0.0, 3.0)
+    events = [e for e in events if e['event'] != 'release_limited']
+    kinds = [e['event'] for e in events]
+    assert kinds == ['management_started', 'management_transferred', 'recovered']
+    started, moved, recovered = events
+    assert started['cable'] == 4
+    assert (moved['cable'], moved['from_cable'], moved['strategy']) == (8, 4, 1)
+    assert moved['t'] == pytest.approx(0.3, abs=DT) and recovered['cable'] == 4
+    assert _at(commands, 0.3).tau_max[7] == pytest.approx(20.0, abs=1e-6)
+    end = _at(commands, 2.9)
+    assert end.tau_max[7] == pytest.approx(1.0) and end.tau_max[3] == 100.0
+    assert arbiter.managed == {8: ('managing', 1)}
+
+
+def test_a_classified_or_non_partner_collision_is_a_second_management(robot, pose):
+    """A verdict naming another cable is a new management when the first is classified, or
+    the new cable is not its diagonal partner."""
+    for first, second in (((4, 'minor'), 8), ((4, 'none'), 2)):
+        arbiter = Arbiter(robot)
+        _, events = _run(arbiter, pose, lambda t: MonitorState(
+            'managing', first[0], first[0], first[1]) if t < 0.3 else managing(second),
+            0.0, 0.5)
+        assert [(e['event'], e['cable']) for e in events if e['event'] != 'release_limited'] \
+            == [('management_started', first[0]), ('management_started', second)]
+
+
 def test_severe_reclassification_switches_to_strategy2(robot, pose):
     arbiter = Arbiter(robot)
     commands, events = _run(arbiter, pose,

@@ -1,7 +1,8 @@
 from cdpr_collision.identification import (
-    g_values, identify, identify_wrench, pose_from_unit_vectors, wrench_residuals
+    g_values, identify, identify_wrench, pair_partner, pose_from_unit_vectors, wrench_residuals
 )
 from cdpr_collision.synthetic import contact_residuals
+from cdpr_control.kinematics import cable_geometry, rotation_rpy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -108,7 +109,6 @@ def test_signed_ranking_prefers_the_most_negative_g():
 
 
 def test_pose_is_recovered_from_the_desired_unit_vectors(robot):
-    from cdpr_control.kinematics import cable_geometry, rotation_rpy
 
     position = robot.initial_position + np.array([0.2, -0.15, 0.1])
     rotation = rotation_rpy(robot.initial_rpy + np.array([0.03, -0.04, 0.08]))
@@ -139,3 +139,13 @@ def test_wrench_rule_refuses_all_excluded(geometry, pose, robot):
     with pytest.raises(ValueError, match='excluded'):
         identify_wrench(np.ones(8), geometry.wrench, pose[1] @ robot.anchors.T,
                         np.ones(8, dtype=bool))
+
+
+def test_pair_partners_are_the_diagonals_on_craft(robot, geometry):
+    """The kernel columns pair 1-5, 2-6, 3-7, 4-8 (0-based 0-4, 1-5, 2-6, 3-7), also off the
+    centre of the workspace."""
+    expected = [4, 5, 6, 7, 0, 1, 2, 3]
+    assert [pair_partner(geometry.wrench, c) for c in range(8)] == expected
+    moved = cable_geometry(robot, robot.initial_position + np.array([0.4, -0.3, 0.2]),
+                           rotation_rpy(robot.initial_rpy))
+    assert [pair_partner(moved.wrench, c) for c in range(8)] == expected

@@ -334,3 +334,48 @@ def test_restore_of_an_unclassified_cable_classifies_it_after_the_window(robot, 
     # this contact's f_eq is above 10 N: severe once held for severe_hold_s
     assert events[0]['severity'] == 'severe'
     assert events[0]['t'] == pytest.approx(1.1 + MonitorParams().severe_hold_s)
+
+
+def _pair_run(robot, pose, geometry, share_8, after, **params):
+    """Events of a push whose first 0.3 s mixes the patterns of 8 and its partner 4 (share_8
+    of 8's), then is the pattern of `after` (0-based) until 3 s."""
+    pushes = {c: _contact(robot, pose, geometry, c) for c in (3, 7)}
+    mix = share_8 * pushes[7] + (1.0 - share_8) * pushes[3]
+    monitor = CollisionMonitor(robot, MonitorParams(**params), STEPS)
+    events, _ = _run(monitor, geometry, lambda t: mix if 1.0 <= t < 1.3
+                     else pushes[after] if 1.3 <= t < 3.0 else np.zeros(8), 0.0, 4.0)
+    return [e for e in events if e['event'] != 'classified' or not e.get('reclassified')]
+
+
+@pytest.mark.parametrize('after, named', [(7, 8), (3, 4)])
+def test_an_unsure_name_is_checked_against_its_partner_before_it_is_classified(
+        robot, pose, geometry, after, named):
+    """Named 4 on a pattern halfway between 4 and 8 (confidence low): pair_check_s later the
+    evidence of then names the cable; renamed to 8 when it is 8's pattern, kept when 4's."""
+    events = _pair_run(robot, pose, geometry, 0.5, after)
+    identified = events[1]
+    assert identified['event'] == 'cable_identified' and identified['cable'] == 4
+    assert identified['confidence'] == 'low'
+    check = identified['t'] + MonitorParams().pair_check_s
+    renamed = [e for e in events if e['event'] == 'cable_renamed']
+    assert renamed == ([] if named == 4 else [renamed[0]])
+    if renamed:
+        assert (renamed[0]['cable'], renamed[0]['renamed_from']) == (8, 4)
+        assert renamed[0]['t'] == pytest.approx(check)
+    classified, ended = events[-2:]
+    assert classified['event'] == 'classified' and classified['cable'] == named
+    assert classified['t'] == pytest.approx(check)      # not after classification_window_s
+    assert ended['event'] == 'collision_ended' and ended['cable'] == named
+
+
+def test_a_sure_name_is_not_checked_and_the_check_can_be_off(robot, pose, geometry):
+    """Confidence high (a pattern mostly 4's): classified after classification_window_s, no
+    rename though the pattern turns 8's; the same for medium (a pattern 0.4 of 8's);
+    pair_check_s 0: the same for a low one."""
+    window = MonitorParams().classification_window_s
+    for share_8, params in ((0.3, {}), (0.4, {}), (0.5, {'pair_check_s': 0.0})):
+        events = _pair_run(robot, pose, geometry, share_8, 7, **params)
+        assert [e['event'] for e in events] == [
+            'collision_detected', 'cable_identified', 'classified', 'collision_ended']
+        assert {e['cable'] for e in events[1:]} == {4}
+        assert events[2]['t'] == pytest.approx(events[1]['t'] + window)

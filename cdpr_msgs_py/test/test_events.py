@@ -14,8 +14,10 @@ import pytest
 VALID = {
     'collision_detected': {'cable_max_dtau': 8, 'dtau_max': 5.3},
     'cable_identified': {'cable': 8, 'g': [0.0] * 8, 'dtau': [1.0] * 8, 'cable_max_dtau': 8},
+    'cable_renamed': {'cable': 8, 'renamed_from': 4},
     'classified': {'cable': 8, 'severity': 'minor', 'f_eq': 6.1},
     'management_started': {'cable': 8, 'strategy': 1},
+    'management_transferred': {'cable': 8, 'from_cable': 4},
     'release_limited': {'cable': 3, 'tau_floor': 4.3},
     'escalated': {'cable': 3, 'from_strategy': 1, 'to_strategy': 2},
     'payout_stopped': {'cable': 3, 'payout_m': 0.004, 'excess_n': 21.5},
