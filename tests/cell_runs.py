@@ -33,6 +33,7 @@ class CellRun:
     tau_d: np.ndarray        # (N, 8) N, on the same ticks
     pose_error_mm: np.ndarray  # (N,) |p - p_d| in mm, on the same ticks
     tau_max: np.ndarray      # (N, 8) N, management ceiling on the same ticks
+    delta_q: np.ndarray      # (N, 8) rad, management shift of q_d (< 0 pays out)
     log: str
 
     def of(self, kind: str) -> list[dict]:
@@ -115,4 +116,5 @@ def load_run(out: Path, log: str = '') -> CellRun:
         tau_d=_by_stamp(desired.stamps_ns, desired.effort, common),
         pose_error_mm=np.linalg.norm(error, axis=1) * 1e3,
         tau_max=_by_stamp(mgmt.stamps_ns, mgmt.effort, common),
+        delta_q=_by_stamp(mgmt.stamps_ns, mgmt.position, common),
         log=log)
