@@ -150,7 +150,7 @@ class _Managed:
 
 
 def _unchecked_command(stamp_ns: int, delta_q, feedback_factor, tau_max) -> ManagementCommand:
-    """A ManagementCommand without re-running its array validation (~10 us, the hot path).
+    """Build a ManagementCommand without re-running its array validation (~10 us, the hot path).
 
     Only for read-only arrays that are valid by construction: the validated nominal arrays,
     or ramp values between validated nominal and targets (factor in [0, 1], ceiling >=
@@ -232,12 +232,14 @@ class Arbiter:
 
     @property
     def managed(self) -> dict:
-        """Managed cables 1..8 -> (phase, strategy)."""
+        """Return the managed cables 1..8 -> (phase, strategy)."""
         return {c + 1: (m.phase, m.strategy) for c, m in self._managed.items()}
 
     def managed_cables(self) -> tuple:
-        """The managed cables as `ManagedCable` items (cable order): what a restarted monitor
-        rebuilds its records from."""
+        """Return the managed cables as `ManagedCable` items (cable order).
+
+        They are what a restarted monitor rebuilds its records from.
+        """
         return tuple(ManagedCable(c + 1, m.strategy, m.phase, m.severity, m.t_start, m.t_ended)
                      for c, m in sorted(self._managed.items()))
 
@@ -292,7 +294,9 @@ class Arbiter:
             self._managed[cable].severity = severity
 
     def _renamed_from(self, cable, position_d, rotation_d):
-        """The managed cable whose collision the monitor renamed to `cable` (0-based), or None.
+        """Return the managed cable whose collision the monitor renamed to `cable`, or None.
+
+        Both 0-based.
 
         The monitor checks a name of low confidence against its diagonal partner before
         it classifies the collision (`MonitorParams.pair_check_s`), and no second detection
@@ -416,9 +420,11 @@ class Arbiter:
                                                         - managed.tension_f, 4))
 
     def _track_payout(self, t, dt, managed, excess, allowance, l_u, events):
-        """Grow the Strategy 2 pay-out [m] while the filtered `excess` [N] over the cable's
-        desired tension stays above `allowance` [N]; stop when paying out no longer lowers it;
-        wind it back in when the excess falls by probe_drop_n (the hand let go?).
+        """Grow the Strategy 2 pay-out [m] while the filtered excess stays above the allowance.
+
+        The excess is the filtered `excess` [N] over the cable's desired tension, the allowance
+        `allowance` [N]; stop when paying out no longer lowers it; wind it back in when the excess
+        falls by probe_drop_n (the hand let go?).
 
         The effect of the pay-out is judged on the cable the drum really let out (the encoder
         length `l_u` [m]), over each payout_check_m of it once the ceiling ramp is over (while
@@ -474,9 +480,11 @@ class Arbiter:
         managed.check_length_m, managed.check_excess_n = l_u, excess
 
     def _check_feasibility(self, t, managed, position_d, rotation_d, events):
-        """LP at the desired pose; other managed cables bounded by their current ceilings, the
-        others kept uncollided_margin_n above tau_min; and the cable's stiffness held in series
-        with the platform (the pay-out's expected effect).
+        """Run the feasibility LP at the desired pose.
+
+        Other managed cables are bounded by their current ceilings, the others kept
+        uncollided_margin_n above tau_min; and the cable's stiffness is held in series with the
+        platform (the pay-out's expected effect).
 
         Quasi-static: w_ext is eq. (4) at the desired pose with v_d = v_dot_d = 0 (the arbiter
         does not see the desired twist); the LP is re-run every feasibility_period_s.

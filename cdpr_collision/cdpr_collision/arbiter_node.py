@@ -157,7 +157,7 @@ class ArbiterNode(Node):
         self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
 
     def _on_residuals(self, raw: bytes) -> None:
-        """Serialised residuals (layout: cdpr_msgs_py.residuals), validated on decode."""
+        """Take serialised residuals (layout: cdpr_msgs_py.residuals), validated on decode."""
         try:
             residuals = self._residuals_cdr.decode(raw)
         except MessageError as error:
@@ -166,7 +166,7 @@ class ArbiterNode(Node):
         self._add('residuals', residuals.stamp_ns, residuals)
 
     def _on_state(self, msg: DiagnosticArray) -> None:
-        """The monitor's latched collision state: kept to resume from on the first tick."""
+        """Take the monitor's latched collision state: kept to resume from on the first tick."""
         try:
             self._latched_state = CollisionState.from_msg(msg)
         except MessageError as error:
@@ -191,7 +191,7 @@ class ArbiterNode(Node):
                 f'factor {factor:.3f}, delta_q {delta_q:.5f} rad')
 
     def _on_measured(self, raw: bytes) -> None:
-        """A serialised JointState: encoder length [m], tau_m [N] per cable_1..8."""
+        """Take a serialised JointState: encoder length [m], tau_m [N] per cable_1..8."""
         try:
             stamp_ns, arrays = self._measured_cdr.decode(raw, ('position', 'effort'))
         except MessageError as error:
@@ -200,7 +200,7 @@ class ArbiterNode(Node):
         self._add('measured', stamp_ns, arrays)
 
     def _on_pose(self, raw: bytes) -> None:
-        """A serialised PoseStamped: p_d [m], R_d in world."""
+        """Take a serialised PoseStamped: p_d [m], R_d in world."""
         try:
             stamp_ns, pose = self._pose_cdr.decode(raw)
         except MessageError as error:
@@ -240,8 +240,10 @@ class ArbiterNode(Node):
             self._managed_stamp_ns = stamp_ns
 
     def _republish_managed(self) -> None:
-        """Repeat the latched state, also when nothing is managed: a restarted monitor waits
-        for it before its first tick."""
+        """Repeat the latched state, also when nothing is managed.
+
+        A restarted monitor waits for it before its first tick.
+        """
         self._managed_pub.publish(managed_cables.to_msg(self._managed_stamp_ns,
                                                         self._published_managed))
 

@@ -82,8 +82,11 @@ def g_values_batch(unit_d: np.ndarray, dtau: np.ndarray) -> np.ndarray:
 
 
 def _g_values(unit_d, dtau, total, out):
-    """g (N, 8) [N] into ``out`` from total = U_d dtau (N, 3): the squared norm of
-    total - u_x dtau_x summed component by component (in place, no (N, 3, 8) temporary)."""
+    """Write g (N, 8) [N] into ``out`` from total = U_d dtau (N, 3).
+
+    g is the squared norm of total - u_x dtau_x summed component by component (in place, no
+    (N, 3, 8) temporary).
+    """
     part = np.empty_like(dtau)
     for component in range(3):
         np.multiply(unit_d[:, component], dtau, out=part)
@@ -99,8 +102,11 @@ def _g_values(unit_d, dtau, total, out):
 
 
 def residuals(tau_m, tau_d, unit_d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """dtau (N, 8), g (N, 8), f_eq = U_d dtau (N, 3) [N] of tau_m, tau_d (N, 8) [N] and
-    unit_d (N, 3, 8); raises ValueError naming the field on a bad shape or NaN / inf."""
+    """Return dtau (N, 8), g (N, 8), f_eq = U_d dtau (N, 3) [N].
+
+    They are computed from tau_m, tau_d (N, 8) [N] and unit_d (N, 3, 8); raises ValueError naming
+    the field on a bad shape or NaN / inf.
+    """
     return _residuals(*_check(tau_m, tau_d, unit_d))
 
 
@@ -115,8 +121,10 @@ def _residuals(tau_m, tau_d, unit_d):
 
 
 class _Lifecycle:
-    """Pending / active collisions, retirement times [s] and faulty sensors (cables 1..8),
-    followed through the events."""
+    """Follow pending / active collisions, retirement times [s] and faulty sensors (cables 1..8).
+
+    They are followed through the events.
+    """
 
     def __init__(self, recovery_time_s: float, faulty) -> None:
         self.recovery_time_s = recovery_time_s

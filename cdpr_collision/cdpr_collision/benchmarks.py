@@ -26,9 +26,10 @@ def _robot_and_geometry(robot_file='craft'):
 
 
 def collision_step_us(ticks: int = 5000, seed: int = 0) -> dict:
-    """Cost [us] of one monitor step + one arbiter step: idle ticks (noise only) and managing
+    """Return the cost [us] of one monitor step + one arbiter step: idle and managing ticks.
 
-    ticks (a synthetic contact on cable 8, Strategy 1 with its LP every 0.1 s).
+    Idle ticks have noise only; managing ticks a synthetic contact on cable 8, Strategy 1 with its
+    LP every 0.1 s.
     """
     robot, position, rotation, geometry = _robot_and_geometry()
     rng = np.random.default_rng(seed)
@@ -82,8 +83,11 @@ def identification_accuracy_synthetic(trials: int = 400, noise_n: float = 0.0,
 
 
 def run() -> dict:
-    """Step cost (`collision_step_us`) and the synthetic identification check
-    (`identification_accuracy_synthetic`, noise-free and with 0.2 N noise)."""
+    """Run the step cost and the synthetic identification check.
+
+    The step cost is `collision_step_us`; the identification check
+    `identification_accuracy_synthetic`, noise-free and with 0.2 N noise.
+    """
     figures = collision_step_us()
     for noise in (0.0, 0.2):
         for key, value in identification_accuracy_synthetic(noise_n=noise).items():

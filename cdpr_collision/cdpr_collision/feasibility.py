@@ -1,5 +1,7 @@
-"""Release feasibility (beyond the paper): how low can one cable's tension go at a pose, and
-how stiffly does it answer a change of its own length?
+"""Release feasibility (beyond the paper) of one cable's tension at a pose.
+
+How low can one cable's tension go at a pose, and how stiffly does it answer a change of its own
+length?
 
 With W (6, n) of full row rank, every tension distribution is tau = tau_p + N lambda (tau_p =
 W^+ w_ext, N the kernel basis); with the 8 cables of CRAFT lambda has two components, and the
@@ -52,9 +54,11 @@ def least_feasible_tension(wrench: np.ndarray, w_ext: np.ndarray, cable: int,
 
 
 def held_stiffness(es, lengths, wrench, cable: int) -> float:
-    """Stiffness [N/m] of `cable`'s tension against its own length with every drum held: its
-    axial stiffness k_c = ES / l_c in series with the platform held by all the cables,
-    k_c (1 - k_c w_c^T (W K W^T)^-1 w_c) (es, lengths (8,); wrench (6, 8))."""
+    """Return the stiffness [N/m] of `cable`'s tension against its own length with every drum held.
+
+    It is its axial stiffness k_c = ES / l_c in series with the platform held by all the cables,
+    k_c (1 - k_c w_c^T (W K W^T)^-1 w_c) (es, lengths (8,); wrench (6, 8)).
+    """
     stiffness = np.asarray(es, dtype=float) / np.asarray(lengths, dtype=float)
     platform = (wrench * stiffness) @ wrench.T
     column = wrench[:, cable]
@@ -63,7 +67,7 @@ def held_stiffness(es, lengths, wrench, cable: int) -> float:
 
 
 def _least_by_highs(wrench, w_ext, cable, lower, upper) -> float | None:
-    """The same LP for any kernel dimension (HiGHS)."""
+    """Solve the same LP for any kernel dimension (HiGHS)."""
     cost = np.zeros(wrench.shape[1])
     cost[cable] = 1.0
     result = linprog(cost, A_eq=wrench, b_eq=w_ext, bounds=np.column_stack([lower, upper]),

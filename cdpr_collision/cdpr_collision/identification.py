@@ -1,5 +1,6 @@
-"""Collided-cable identification: paper eq. (16) and the composite criterion of section III-C,
-and the wrench-consistency rule (`identify_wrench`, the monitor's default; see below).
+"""Collided-cable identification: paper eq. (16) and the composite criterion of section III-C.
+
+And the wrench-consistency rule (`identify_wrench`, the monitor's default; see below).
 
 g(x) = |sum_{i != x} u_id delta_tau_i| - |delta_tau_x| [N], vectorised from S = U_d delta_tau:
 sum_{i != x} u_id delta_tau_i = S - u_xd delta_tau_x. Ideally g(c) = 0 for the collided cable c;
@@ -42,8 +43,10 @@ def g_values(unit_d: np.ndarray, dtau: np.ndarray) -> np.ndarray:
 
 
 def g_values_and_sum(unit_d: np.ndarray, dtau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (16) (8,) [N] and the sum S = U_d dtau (3,) [N] it starts from (the monitor's f_eq
-    on an idle tick: one matrix product per tick, not two)."""
+    """Return eq. (16) (8,) [N] and the sum S = U_d dtau (3,) [N] it starts from.
+
+    S is the monitor's f_eq on an idle tick: one matrix product per tick, not two.
+    """
     total = unit_d @ dtau
     others = total[:, None] - unit_d * dtau
     return np.sqrt(np.einsum('ij,ij->j', others, others)) - np.abs(dtau), total
@@ -150,7 +153,7 @@ def identify_wrench(dtau: np.ndarray, wrench: np.ndarray, moment_arms: np.ndarra
 
 
 def pair_partner(wrench: np.ndarray, cable: int) -> int:
-    """The diagonal partner (0-based) of `cable` (0-based) under the wrench matrix (6, N).
+    """Return the diagonal partner (0-based) of `cable` (0-based) under the wrench matrix (6, N).
 
     The cable whose internal-force column P e_j (P = I - W^+ W, the kernel projector) is
     closest in direction to P e_cable: the tension distribution cannot lower one without the

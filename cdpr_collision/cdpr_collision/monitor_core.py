@@ -103,8 +103,11 @@ class MonitorParams:
 
     @property
     def history_span_s(self) -> float:
-        """How far back [s] the residual history reaches from a detection at t: the baseline
-        window [t - gap - window, t - gap] and the identification lead [t - lead, t]."""
+        """Return how far back [s] the residual history reaches from a detection at t.
+
+        It covers the baseline window [t - gap - window, t - gap] and the identification lead
+        [t - lead, t].
+        """
         return max(self.baseline_gap_s + self.baseline_window_s, self.identification_lead_s)
 
 
@@ -227,13 +230,15 @@ class CollisionMonitor:
 
     @property
     def state(self) -> MonitorState:
-        """The current collision state."""
+        """Return the current collision state."""
         return self._state
 
     @property
     def detection_pending(self) -> bool:
-        """A detection is waiting for its identification (while collisions are on record it
-        reports `collision_detected` only once identified)."""
+        """Return whether a detection is waiting for its identification.
+
+        While collisions are on record it reports `collision_detected` only once identified.
+        """
         return self._pending is not None
 
     def _mask(self, phases: tuple) -> np.ndarray:
@@ -245,8 +250,11 @@ class CollisionMonitor:
 
     def step(self, t: float, tau_m: np.ndarray, tau_d: np.ndarray,
              unit_d: np.ndarray, held: np.ndarray | None = None) -> MonitorOutput:
-        """One tick: t [s], tau_m, tau_d (8,) [N], unit_d (3, 8) desired unit vectors (world),
-        held (8,) bool: readings the source marks as held in place of a non-finite one."""
+        """Step one tick.
+
+        t [s], tau_m, tau_d (8,) [N], unit_d (3, 8) desired unit vectors (world), held (8,) bool:
+        readings the source marks as held in place of a non-finite one.
+        """
         if np.shape(tau_m) != (NUM_CABLES,) or np.shape(tau_d) != (NUM_CABLES,):
             raise ValueError(f'tau_m/tau_d: expected 8 numbers each, got shapes '
                              f'{np.shape(tau_m)} and {np.shape(tau_d)}')
@@ -298,8 +306,10 @@ class CollisionMonitor:
                          or t < r.t_ended + self.params.recovery_time_s - TIME_EPS_S]
 
     def _baseline(self, t_detected: float, history=None) -> np.ndarray:
-        """Median (8,) [N] of `history` (default dtau) over the baseline window ending
-        baseline_gap_s before t [s]."""
+        """Return the median (8,) [N] of `history` (default dtau) over the baseline window.
+
+        The window ends baseline_gap_s before t [s].
+        """
         params = self.params
         if params.baseline_window_s <= 0.0:
             return np.zeros(NUM_CABLES)
@@ -312,9 +322,11 @@ class CollisionMonitor:
         return np.median(history[inside], axis=0)
 
     def _identification_mean(self, pending, history=None, baseline=None) -> np.ndarray:
-        """Mean (8,) [N] of `history` (default dtau) from identification_lead_s before the
-        detection to now, minus `baseline` (default the pending record's; the history holds
-        every tick of that span)."""
+        """Return the mean (8,) [N] of `history` (default dtau) since the identification lead.
+
+        The mean runs from identification_lead_s before the detection to now, minus `baseline`
+        (default the pending record's; the history holds every tick of that span).
+        """
         start = pending.t_detected - self.params.identification_lead_s - TIME_EPS_S
         inside = self._history_t > start
         history = self._history_dtau if history is None else history
@@ -386,8 +398,10 @@ class CollisionMonitor:
                                  dtau=np.round(mean_dtau, 4).tolist()))
 
     def _slack_elsewhere(self, t, tau_m, dtau, excluded) -> bool:
-        """Has a cable under no management gone slack (within the last SLACK_GUARD_HOLD_S)
-        while a collision is on record (active or recovering)?
+        """Return whether an unmanaged cable has gone slack while a collision is on record.
+
+        Slack within the last SLACK_GUARD_HOLD_S, on a cable under no management; the collision
+        active or recovering.
 
         A strong push that a managed cable's hand keeps up pulls the platform off its pose
         until cables of the other internal-force mode go slack (a hand pushing one cable of
@@ -415,8 +429,10 @@ class CollisionMonitor:
                           dtau_max=round(pending.dtau_max, 4))
 
     def _management_lag(self, pending, mean_dtau, dtau) -> bool:
-        """Is the detected cable's residual the lag of its measured tension behind the
-        desired one, not a contact (checked only while cables are managed)?
+        """Return whether the detected cable's residual is the lag of its tension, not a contact.
+
+        The lag of its measured tension behind the desired one (checked only while cables are
+        managed).
 
         Under management the tension distribution moves load between cables as ceilings
         ramp down and back up; a cable whose tau_d falls faster than its tension follows shows
@@ -440,8 +456,9 @@ class CollisionMonitor:
         return mean_dtau[cable] > 0.0 and fall >= share * mean_dtau[cable]
 
     def _released(self, mean_dtau, managed) -> bool:
-        """Is the change since the baseline a managed contact letting go (checked only while
-        cables are managed)?
+        """Return whether the change since the baseline is a managed contact letting go.
+
+        Checked only while cables are managed.
 
         While a hand holds a managed cable aside, the tension distribution's desired internal
         forces and the ones the hand imposes disagree, and the other cables' residuals carry
@@ -456,8 +473,9 @@ class CollisionMonitor:
         return any(mean_dtau[record.cable] < -threshold for record in managed)
 
     def _explained_by_active(self, mean_dtau, unit_d, active, dtau) -> bool:
-        """Wrench rule only: is the change since the baseline a managed cable evolving (its
-        collision, or its own tension while it is relieved or recovers)?
+        """Return whether the change since the baseline is a managed cable evolving.
+
+        Wrench rule only. Its collision, or its own tension while it is relieved or recovers.
 
         True when a managed cable's fit (either sign: under a Strategy 2 pay-out it eases)
         leaves less than `secondary_fit_ratio` times the residual of the best new candidate;
@@ -482,7 +500,10 @@ class CollisionMonitor:
         return True
 
     def _held_above(self, record, t, f_eq_norm) -> bool:
-        """True once abs(f_eq) [N] has stayed above the severe threshold for severe_hold_s."""
+        """Return True once abs(f_eq) [N] has stayed above the severe threshold for a while.
+
+        For severe_hold_s.
+        """
         if f_eq_norm <= self.params.severe_threshold_n:
             record.t_above = None
             return False
@@ -518,8 +539,10 @@ class CollisionMonitor:
                                          reclassified=True))
 
     def _pair_unsure(self, record) -> bool:
-        """Is the record's name to be checked against its diagonal partner before it is
-        classified (wrench identification, confidence low; a restored record has none)?
+        """Return whether the record's name is to be checked against its diagonal partner.
+
+        The check comes before it is classified (wrench identification, confidence low; a restored
+        record has none).
 
         Medium is not checked: on the whole-chain suite its names were right more often than
         the check, and the check delays its classification (and a severe one's Strategy 2).
@@ -559,12 +582,15 @@ class CollisionMonitor:
                                  dtau=np.round(mean, 4).tolist()))
 
     def _detect_end(self, t, dtau, total, events) -> None:
-        """End of each active collision: for end_hold_s, abs(U_d dtau) (eq. (17) over every
-        cable: the platform sees straight cables, whatever the collided one carries) below
-        end_threshold_n and the collided cable's dtau within end_cable_threshold_n of 0 (no
-        hand adds to it, no pay-out is left that loosens it), both low-passed over
-        END_FILTER_S (the sensor noise of eight cables alone lifts abs(U_d dtau) above 5 N on
-        single ticks). A faulty sensor's cable is judged on U_d dtau alone."""
+        """Detect the end of each active collision.
+
+        The end: for end_hold_s, abs(U_d dtau) (eq. (17) over every cable: the platform sees
+        straight cables, whatever the collided one carries) below end_threshold_n and the collided
+        cable's dtau within end_cable_threshold_n of 0 (no hand adds to it, no pay-out is left that
+        loosens it), both low-passed over END_FILTER_S (the sensor noise of eight cables alone
+        lifts abs(U_d dtau) above 5 N on single ticks). A faulty sensor's cable is judged on U_d
+        dtau alone.
+        """
         params = self.params
         gain = min(NOMINAL_TICK_S / END_FILTER_S, 1.0)
         for record in self._records:

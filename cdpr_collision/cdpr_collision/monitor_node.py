@@ -208,7 +208,7 @@ class MonitorNode(Node):
         self.get_logger().warning(f'{stream}: refused ({error})', throttle_duration_sec=1.0)
 
     def _on_tensions(self, stream: str, raw: bytes) -> None:
-        """A serialised JointState; effort = tension [N] per cable_1..8."""
+        """Take a serialised JointState; effort = tension [N] per cable_1..8."""
         try:
             stamp_ns, arrays = self._tensions_cdr.decode(raw, ('effort',))
             effort = arrays['effort']
@@ -218,7 +218,7 @@ class MonitorNode(Node):
         self._add(stream, stamp_ns, effort)
 
     def _on_pose(self, raw: bytes) -> None:
-        """A serialised PoseStamped: p_d [m], R_d in world."""
+        """Take a serialised PoseStamped: p_d [m], R_d in world."""
         try:
             stamp_ns, pose = self._pose_cdr.decode(raw)
         except MessageError as error:
@@ -227,8 +227,10 @@ class MonitorNode(Node):
         self._add('pose', stamp_ns, pose)
 
     def _on_held(self, raw: bytes) -> None:
-        """A serialised JointState; effort = held flag (1 / 0) per cable_1..8 of the
-        cables/measured message with the same stamp."""
+        """Take a serialised JointState; effort = held flag (1 / 0) per cable_1..8.
+
+        It is the mask of the cables/measured message with the same stamp.
+        """
         try:
             stamp_ns, arrays = self._held_cdr.decode(raw, held_readings.FIELDS)
             held = held_readings.from_flags(arrays['effort'])
@@ -238,7 +240,7 @@ class MonitorNode(Node):
         self._add('held', stamp_ns, held)
 
     def _on_management(self, raw: bytes) -> None:
-        """A serialised management JointState (layout: cdpr_msgs_py.management)."""
+        """Take a serialised management JointState (layout: cdpr_msgs_py.management)."""
         try:
             command = self._management_cdr.decode(raw)
         except MessageError as error:
@@ -261,8 +263,10 @@ class MonitorNode(Node):
                           if delta_q[c] != 0.0 or tau_max[c] < nominal[c] or factor[c] < 1.0}
 
     def _on_managed(self, msg: DiagnosticArray) -> None:
-        """The arbiter's latched managed cables: kept until the first tick restores them
-        (checked and refused when malformed also after that)."""
+        """Take the arbiter's latched managed cables: kept until the first tick restores them.
+
+        They are checked and refused when malformed also after that.
+        """
         try:
             managed = managed_cables.from_msg(msg)[1]
         except MessageError as error:
@@ -272,8 +276,10 @@ class MonitorNode(Node):
             self._managed_heard = managed
 
     def _restored(self, t: float) -> bool:
-        """Before the first tick: restore the arbiter's managed cables once heard; False while
-        still waiting for them (the tick is dropped)."""
+        """Before the first tick: restore the arbiter's managed cables once heard.
+
+        False while still waiting for them (the tick is dropped).
+        """
         if self._managed_heard is None and t >= RUN_START_S \
                 and self._steady.now().nanoseconds < self._restore_deadline_ns \
                 and self.count_publishers(self._managed_topic) > 0:
@@ -290,8 +296,10 @@ class MonitorNode(Node):
         return True
 
     def _in_time(self, stamp_ns: int, stream: str) -> bool:
-        """Guard an input stamp [ns] of ``stream``: reset on a backward jump; False for a
-        straggler."""
+        """Guard an input stamp [ns] of ``stream``: reset on a backward jump.
+
+        False for a straggler.
+        """
         verdict = self._time_guard.check(stamp_ns, stream)
         if verdict is StampVerdict.JUMP:
             self.get_logger().warning(self._time_guard.describe(stamp_ns))
@@ -334,8 +342,11 @@ class MonitorNode(Node):
             self._publish_state()
 
     def collision_state(self) -> CollisionState:
-        """The current state as the wire dataclass (times in seconds of trajectory), with the
-        last management command heard for its cable (what a restarted arbiter resumes from)."""
+        """Return the current state as the wire dataclass (times in seconds of trajectory).
+
+        With it goes the last management command heard for its cable (what a restarted arbiter
+        resumes from).
+        """
         state = self._core.state
         command, c = self._command, state.cable - 1
         management = {} if command is None or c < 0 else {

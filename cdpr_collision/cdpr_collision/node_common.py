@@ -1,6 +1,8 @@
-"""Shared pieces of the monitor and arbiter nodes: the specs of the core parameters (defaults
-from the core), core parameters from node parameters (and the core's refusal of them), and the
-events sink."""
+"""Shared pieces of the monitor and arbiter nodes.
+
+The specs of the core parameters (defaults from the core), core parameters from node parameters
+(and the core's refusal of them), and the events sink.
+"""
 
 import dataclasses
 
@@ -10,20 +12,28 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 
 def core_spec(defaults, name: str, *args, **kwargs) -> ParameterSpec:
-    """The spec of the core parameter ``name`` with its default from ``defaults`` (the core's
-    parameter dataclass built without arguments): the default is written there only."""
+    """Return the spec of the core parameter ``name`` with its default from ``defaults``.
+
+    ``defaults`` is the core's parameter dataclass built without arguments: the default is written
+    there only.
+    """
     return ParameterSpec(name, getattr(defaults, name), *args, **kwargs)
 
 
 def core_params(params_class, values: dict):
-    """The core's parameter dataclass built from the node's declared parameter ``values``
-    (every field of ``params_class`` is declared under the same name)."""
+    """Build the core's parameter dataclass from the node's declared parameter ``values``.
+
+    Every field of ``params_class`` is declared under the same name.
+    """
     return params_class(**{f.name: values[f.name] for f in dataclasses.fields(params_class)})
 
 
 def core_check(*params_classes):
-    """A ``declare_parameters`` check: the ValueError text of the first of ``params_classes``
-    that refuses the would-be values (a check across parameters), or None."""
+    """Check would-be values for ``declare_parameters`` (a check across parameters).
+
+    Return the ValueError text of the first of ``params_classes`` that refuses the would-be values,
+    or None.
+    """
     def check(values: dict) -> str | None:
         try:
             for params_class in params_classes:

@@ -31,7 +31,7 @@ class StampPairer:
         self._newest.clear()
 
     def _lost(self, stamp_ns: int, samples: dict) -> bool:
-        """True when every stream missing from `samples` has delivered a newer stamp."""
+        """Return True when every stream missing from `samples` has delivered a newer stamp."""
         newest = self._newest
         for stream in self.streams:     # a loop, not all(<generator>): twice per 1 kHz tick
             if stream not in samples and newest.get(stream, stamp_ns) <= stamp_ns:

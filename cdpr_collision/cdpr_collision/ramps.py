@@ -4,9 +4,10 @@ from dataclasses import dataclass
 
 
 def smoothstep_quintic(x: float) -> float:
-    """s = 10 x^3 - 15 x^4 + 6 x^5 for x in [0, 1] (clipped): zero velocity and acceleration
+    """Return s = 10 x^3 - 15 x^4 + 6 x^5 for x in [0, 1] (clipped).
 
-    at both ends, so the ceiling, the feedback factor and delta_q move without a jerk step.
+    Zero velocity and acceleration at both ends, so the ceiling, the feedback factor and delta_q
+    move without a jerk step.
     """
     if x <= 0.0:
         return 0.0
@@ -26,7 +27,7 @@ class Ramp:
 
     @classmethod
     def hold(cls, value: float) -> 'Ramp':
-        """A ramp that is already at `value`."""
+        """Return a ramp that is already at `value`."""
         return cls(value, value, 0.0, 0.0)
 
     def value(self, t: float) -> float:
@@ -37,5 +38,5 @@ class Ramp:
         return self.start + (self.target - self.start) * s
 
     def done(self, t: float) -> bool:
-        """True once t [s] is at or past the end of the ramp."""
+        """Return True once t [s] is at or past the end of the ramp."""
         return t >= self.t0 + self.duration_s

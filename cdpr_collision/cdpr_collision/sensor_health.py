@@ -1,5 +1,6 @@
-"""Tension-sensor health (no rclpy): flag a dynamometer that lies, so that the monitor leaves
-its cable out instead of taking the lie for a collision.
+"""Tension-sensor health (no rclpy): flag a dynamometer that lies.
+
+So the monitor leaves its cable out instead of taking the lie for a collision.
 
 Checks per tick and cable on tau_m (measured) and tau_d (desired) [N]:
 - ``nan``: the reading is not finite, or the bridge marks it held (it replaced a non-finite
@@ -97,8 +98,10 @@ class SensorHealth:
 
     def update(self, t: float, tau_m: np.ndarray, tau_d: np.ndarray, held=None,
                managed=None):
-        """One tick: t [s], tau_m, tau_d (8,) [N], held (8,) bool (the bridge's held
-        readings, or None), managed (8,) bool (cables under management, or None).
+        """Step one tick.
+
+        t [s], tau_m, tau_d (8,) [N], held (8,) bool (the bridge's held readings, or None), managed
+        (8,) bool (cables under management, or None).
 
         Returns (faulty (8,) bool or None when every cable is healthy, events).
         """
@@ -111,9 +114,11 @@ class SensorHealth:
         return self._update_slow(t, tau_m, tau_d, held, managed)
 
     def _quiet(self, tau_m: np.ndarray, step: np.ndarray) -> bool:
-        """True when no check can fire on this tick and nothing is left to track (the fast
-        path): finite readings, steps within half the spike bound (a larger one is followed for
-        its company), none low, none repeated."""
+        """Return True when no check can fire on this tick and nothing is left to track.
+
+        This is the fast path: finite readings, steps within half the spike bound (a larger one is
+        followed for its company), none low, none repeated.
+        """
         p = self.params
         if p.sensor_spike_step_n > 0.0:     # a NaN or inf step fails the bound
             np.abs(step, out=step)
@@ -126,7 +131,7 @@ class SensorHealth:
         return not self._stuck_check() or bool(step.all())
 
     def _pass_quiet(self, tau_m: np.ndarray) -> None:
-        """The state after a quiet tick: its reading is the last one, no hold is counting."""
+        """Take the state after a quiet tick: its reading is the last one, no hold is counting."""
         np.copyto(self._previous, tau_m)
         if self._tracking:
             self._low_since.fill(np.inf)
@@ -134,10 +139,12 @@ class SensorHealth:
             self._tracking = False
 
     def quiet_ticks(self, tau_m: np.ndarray) -> np.ndarray:
-        """(N,) bool: the ticks of tau_m (N, 8) [N] (finite readings) that `update`, fed them
-        in turn with no cable faulty and no reading held, passes as quiet (its fast path: no
-        event, no fault, nothing to track). Tick 0 follows the last reading fed (never quiet
-        before the first one)."""
+        """Return (N,) bool: the ticks of tau_m (N, 8) [N] that `update` passes as quiet.
+
+        tau_m holds finite readings; `update` is fed them in turn with no cable faulty and no
+        reading held; quiet is its fast path: no event, no fault, nothing to track. Tick 0 follows
+        the last reading fed (never quiet before the first one).
+        """
         p = self.params
         tau_m = np.asarray(tau_m, dtype=float)
         step = np.empty_like(tau_m)
@@ -158,8 +165,10 @@ class SensorHealth:
         return quiet
 
     def skip_quiet(self, tau_m: np.ndarray) -> None:
-        """Take the state `update` leaves after quiet ticks (see `quiet_ticks`) whose last
-        reading is tau_m (8,) [N], without feeding them one by one."""
+        """Take the state `update` leaves after quiet ticks (see `quiet_ticks`).
+
+        The last reading of them is tau_m (8,) [N]; they are not fed one by one.
+        """
         if not self._started or self._any_faulty:
             raise RuntimeError('skip_quiet: needs a first reading and no faulty cable')
         self._pass_quiet(np.asarray(tau_m, dtype=float))
@@ -225,10 +234,12 @@ class SensorHealth:
         return (self._faulty.copy() if self._any_faulty else None), events
 
     def _in_company(self, t, size, lying) -> np.ndarray:
-        """(8,) bool: cables another cable kept company with a step above half the spike
-        bound [N] (`size`: abs steps (8,)) within the last sensor_spike_company_s [s], this
-        tick included. A cable flagged now (`lying`) or faulty keeps no company: its step is
-        its sensor's."""
+        """Return (8,) bool: cables another cable kept company with a large step.
+
+        A step above half the spike bound [N] (`size`: abs steps (8,)) within the last
+        sensor_spike_company_s [s], this tick included. A cable flagged now (`lying`) or faulty
+        keeps no company: its step is its sensor's.
+        """
         p = self.params
         moved = (size > 0.5 * p.sensor_spike_step_n) & ~lying & ~self._faulty
         self._moved_at[moved] = t

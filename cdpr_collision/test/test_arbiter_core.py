@@ -19,8 +19,11 @@ ENDED = MonitorState('ended', 8, 8, 'minor')
 
 
 def _run(arbiter, pose, verdict_at, t0, t1, tau_m_at=None, tau_d_at=None, l_u_at=None):
-    """Step the arbiter from t0 to t1 [s]. By default the cables carry their desired tension,
-    which is the command's ceiling where that is lower (the cable follows its command)."""
+    """Step the arbiter from t0 to t1 [s].
+
+    By default the cables carry their desired tension, which is the command's ceiling where that is
+    lower (the cable follows its command).
+    """
     commands, events = [], []
     last = None
     for t in np.arange(t0, t1, DT):
@@ -123,7 +126,7 @@ def test_tracking_pays_out_only_down_to_the_relieved_excess(robot, pose):
 
 
 def _following_hand_l_u(robot):
-    """Encoder lengths: drum 8 lets out what the command pays out."""
+    """Return encoder lengths: drum 8 lets out what the command pays out."""
     def l_u(t, last):
         out = L_U.copy()
         if last is not None:
@@ -170,9 +173,12 @@ def test_a_falling_excess_winds_the_payout_in_and_a_hand_still_there_stops_it(ro
 
 
 def test_a_cable_left_below_its_desired_tension_is_wound_in_fast(robot, pose):
-    """After the hand let go the platform rocks: the paid-out cable reads a few N, above the
-    slack level but well below its desired tension; it is loose, so it is wound in at the
-    slack rate, and at the taut rate once its tension is back near the desired one."""
+    """A loose cable is wound in at the slack rate, at the taut rate near its desired tension.
+
+    After the hand let go the platform rocks: the paid-out cable reads a few N, above the slack
+    level but well below its desired tension; it is loose, so it is wound in at the slack rate, and
+    at the taut rate once its tension is back near the desired one.
+    """
     params = ArbiterParams()
     verdict = lambda t: managing(8, 'severe') if t >= 1.0 else IDLE     # noqa: E731
 
@@ -269,8 +275,10 @@ def test_no_escalation_when_strategy1_relieved_the_cable(robot, pose):
 
 
 def test_no_escalation_before_the_collision_is_classified(robot, pose):
-    """While the monitor has not classified the collision (its name may still change to the
-    diagonal partner) Strategy 1 holds, however high the tension stays."""
+    """Strategy 1 holds until the collision is classified, however high the tension stays.
+
+    The monitor's name may still change to the diagonal partner until then.
+    """
     arbiter = Arbiter(robot)
     _, events = _run(arbiter, pose, lambda t: managing(8, 'none' if t < 0.6 else 'minor'),
                      0.0, 1.0, tau_m_at=_pushed(30.0, 0.0), l_u_at=lambda t, last: L_U)
@@ -279,9 +287,12 @@ def test_no_escalation_before_the_collision_is_classified(robot, pose):
 
 
 def test_a_renamed_collision_moves_its_management_to_the_partner(robot, pose):
-    """Named 4 (Strategy 1, not classified), then renamed 8, its diagonal partner: the same
-    management moves to 8 (`management_transferred`, its ceiling from its desired tension of
-    then), 4 recovers; no second management."""
+    """A renamed collision moves its management to the partner: no second management.
+
+    Named 4 (Strategy 1, not classified), then renamed 8, its diagonal partner: the same management
+    moves to 8 (`management_transferred`, its ceiling from its desired tension of then), 4
+    recovers.
+    """
     arbiter = Arbiter(robot)
     commands, events = _run(
         arbiter, pose, lambda t: MonitorState('detected', 4, 8) if t < 0.3 else managing(8),
@@ -300,8 +311,10 @@ def test_a_renamed_collision_moves_its_management_to_the_partner(robot, pose):
 
 
 def test_a_classified_or_non_partner_collision_is_a_second_management(robot, pose):
-    """A verdict naming another cable is a new management when the first is classified, or
-    the new cable is not its diagonal partner."""
+    """A verdict naming another cable can be a new management.
+
+    It is when the first is classified, or the new cable is not its diagonal partner.
+    """
     for first, second in (((4, 'minor'), 8), ((4, 'none'), 2)):
         arbiter = Arbiter(robot)
         _, events = _run(arbiter, pose, lambda t: MonitorState(

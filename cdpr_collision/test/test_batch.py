@@ -33,7 +33,7 @@ def _ticks(robot, geometry, pose, duration_s=16.0, noise_n=0.3, seed=0):
 
 
 def states_per_tick(run, n):
-    """A skipped tick has the state of the last stepped tick before it."""
+    """Give a skipped tick the state of the last stepped tick before it."""
     last = np.searchsorted(run.stepped, np.arange(n), side='right') - 1
     return [run.states[i] for i in last]
 
@@ -56,8 +56,11 @@ def noisy_ticks(robot, geometry, pose):
 
 @pytest.fixture(scope='module')
 def sensor_fault_ticks(ticks):
-    """The ticks on a tension swing of +-12 N (quiet ticks seconds apart differ by more than
-    the spike bound) with sensor faults on quiet stretches: a spike down, a dropout."""
+    """Return ticks on a tension swing of +-12 N with sensor faults on quiet stretches.
+
+    Quiet ticks seconds apart differ by more than the spike bound; the faults are a spike down and
+    a dropout.
+    """
     t, tau_m, tau_d, unit_d = ticks
     swing = 12.0 * np.sin(0.5 * t)[:, None]
     tau_m, tau_d = tau_m + swing, tau_d + swing
@@ -103,9 +106,12 @@ def test_offline_run_equals_stepping_every_tick(request, robot, data, params):
 
 
 def test_a_held_reading_on_a_quiet_stretch_is_stepped_as_every_tick(robot, ticks):
-    """Cable 7 held (its last reading repeated, flagged) over 0.2 s of a quiet stretch: the
-    same nan fault and re-admission as stepping every tick, though the check alone would pass
-    the repeated readings as quiet."""
+    """A held reading on a quiet stretch gives what stepping every tick gives.
+
+    Cable 7 held (its last reading repeated, flagged) over 0.2 s of a quiet stretch: the same nan
+    fault and re-admission as stepping every tick, though the check alone would pass the repeated
+    readings as quiet.
+    """
     t, tau_m, tau_d, unit_d = ticks
     tau_m = tau_m.copy()
     held = np.zeros(tau_m.shape, dtype=bool)
@@ -130,9 +136,12 @@ def test_a_held_reading_on_a_quiet_stretch_is_stepped_as_every_tick(robot, ticks
 
 @pytest.mark.parametrize('split_s, phase', [(0.95, 'idle'), (6.7, 'detected')])
 def test_a_run_carries_on_with_the_same_monitor(robot, ticks, split_s, phase):
-    """Split just before the first contact (its baseline spans both parts) or in the middle
-    of two collisions (the static contact model drives cables far below 0 N: no slack guard,
-    so the second one is detected)."""
+    """A run split in two carries on with the same monitor.
+
+    Split just before the first contact (its baseline spans both parts) or in the middle of two
+    collisions (the static contact model drives cables far below 0 N: no slack guard, so the second
+    one is detected).
+    """
     t, tau_m, tau_d, unit_d = ticks
     params = MonitorParams(slack_guard_n=0.0)
     _, expected = _every_tick(CollisionMonitor(robot, params), t, tau_m, tau_d, unit_d)

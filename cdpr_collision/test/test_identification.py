@@ -142,8 +142,10 @@ def test_wrench_rule_refuses_all_excluded(geometry, pose, robot):
 
 
 def test_pair_partners_are_the_diagonals_on_craft(robot, geometry):
-    """The kernel columns pair 1-5, 2-6, 3-7, 4-8 (0-based 0-4, 1-5, 2-6, 3-7), also off the
-    centre of the workspace."""
+    """The kernel columns pair 1-5, 2-6, 3-7, 4-8 (0-based 0-4, 1-5, 2-6, 3-7).
+
+    Also off the centre of the workspace.
+    """
     expected = [4, 5, 6, 7, 0, 1, 2, 3]
     assert [pair_partner(geometry.wrench, c) for c in range(8)] == expected
     moved = cable_geometry(robot, robot.initial_position + np.array([0.4, -0.3, 0.2]),

@@ -228,9 +228,12 @@ def test_a_change_the_first_collision_fits_is_not_a_second_one(robot, pose, geom
 
 
 def test_a_managed_hand_letting_go_is_not_a_second_collision(robot, pose, geometry):
-    """While cable 8 is managed its hand lets go over 0.3 s: the residuals fall back, cable
-    8's by 8 N, but cable 2 overshoots past T_h (the distribution's disagreement with the
-    hand's geometry goes). That is no second collision; a push on cable 1 as fast is."""
+    """A managed hand letting go is no second collision; a push on cable 1 as fast is.
+
+    While cable 8 is managed its hand lets go over 0.3 s: the residuals fall back, cable 8's by 8
+    N, but cable 2 overshoots past T_h (the distribution's disagreement with the hand's geometry
+    goes).
+    """
     first = _contact(robot, pose, geometry, 7)
     released = 0.2 * first + 8.0 * np.eye(8)[1]
     pushed = first + _contact(robot, pose, geometry, 0)
@@ -244,10 +247,13 @@ def test_a_managed_hand_letting_go_is_not_a_second_collision(robot, pose, geomet
 
 
 def test_no_second_detection_while_an_unmanaged_cable_hangs_slack(robot, pose, geometry):
-    """While cable 8 is managed, cable 3 goes slack (to 0 N against 15 N desired, over 0.1 s
-    from 0.9 s) until 1.5 s and a push on cable 1 begins at 1.2 s: with the guard off it is
-    detected at once; with it, not while cable 8's record lives (the push is then part of
-    every baseline: the guard's price)."""
+    """No second detection while an unmanaged cable hangs slack.
+
+    While cable 8 is managed, cable 3 goes slack (to 0 N against 15 N desired, over 0.1 s from 0.9
+    s) until 1.5 s and a push on cable 1 begins at 1.2 s: with the guard off it is detected at
+    once; with it, not while cable 8's record lives (the push is then part of every baseline: the
+    guard's price).
+    """
     first = _contact(robot, pose, geometry, 7)
     second = _contact(robot, pose, geometry, 0)
 
@@ -268,8 +274,11 @@ def test_no_second_detection_while_an_unmanaged_cable_hangs_slack(robot, pose, g
 
 def test_a_tension_lagging_a_falling_desired_one_is_not_a_second_collision(robot, pose,
                                                                            geometry):
-    """While cable 8 is managed, tau_d of cable 2 falls by 20 N over 1 s (the distribution
-    moving load as ceilings ramp) and its measured tension stays: dtau_2 climbs past T_h."""
+    """A tension lagging a falling desired one is no second collision.
+
+    While cable 8 is managed, tau_d of cable 2 falls by 20 N over 1 s (the distribution moving load
+    as ceilings ramp) and its measured tension stays: dtau_2 climbs past T_h.
+    """
     first = _contact(robot, pose, geometry, 7)
     found = {}
     for share in (0.0, 0.5):
@@ -287,7 +296,7 @@ def test_a_tension_lagging_a_falling_desired_one_is_not_a_second_collision(robot
 
 
 def _restarted(robot, geometry, contact, managed, t_restart):
-    """A fresh monitor restored at ``t_restart`` [s] from ``managed``, run to 10 s."""
+    """Return a fresh monitor restored at ``t_restart`` [s] from ``managed``, run to 10 s."""
     monitor = CollisionMonitor(robot, MonitorParams(), STEPS)
     monitor.restore(t_restart, managed)
     return monitor, *_run(monitor, geometry,
@@ -337,8 +346,11 @@ def test_restore_of_an_unclassified_cable_classifies_it_after_the_window(robot, 
 
 
 def _pair_run(robot, pose, geometry, share_8, after, **params):
-    """Events of a push whose first 0.3 s mixes the patterns of 8 and its partner 4 (share_8
-    of 8's), then is the pattern of `after` (0-based) until 3 s."""
+    """Return the events of a push whose pattern mixes 8 and its partner 4 at first.
+
+    Its first 0.3 s mixes the patterns of 8 and 4 (share_8 of 8's), then it is the pattern of
+    `after` (0-based) until 3 s.
+    """
     pushes = {c: _contact(robot, pose, geometry, c) for c in (3, 7)}
     mix = share_8 * pushes[7] + (1.0 - share_8) * pushes[3]
     monitor = CollisionMonitor(robot, MonitorParams(**params), STEPS)
@@ -350,8 +362,11 @@ def _pair_run(robot, pose, geometry, share_8, after, **params):
 @pytest.mark.parametrize('after, named', [(7, 8), (3, 4)])
 def test_an_unsure_name_is_checked_against_its_partner_before_it_is_classified(
         robot, pose, geometry, after, named):
-    """Named 4 on a pattern halfway between 4 and 8 (confidence low): pair_check_s later the
-    evidence of then names the cable; renamed to 8 when it is 8's pattern, kept when 4's."""
+    """An unsure name is checked against its partner before it is classified.
+
+    Named 4 on a pattern halfway between 4 and 8 (confidence low): pair_check_s later the evidence
+    of then names the cable; renamed to 8 when it is 8's pattern, kept when 4's.
+    """
     events = _pair_run(robot, pose, geometry, 0.5, after)
     identified = events[1]
     assert identified['event'] == 'cable_identified' and identified['cable'] == 4
@@ -369,9 +384,12 @@ def test_an_unsure_name_is_checked_against_its_partner_before_it_is_classified(
 
 
 def test_a_sure_name_is_not_checked_and_the_check_can_be_off(robot, pose, geometry):
-    """Confidence high (a pattern mostly 4's): classified after classification_window_s, no
-    rename though the pattern turns 8's; the same for medium (a pattern 0.4 of 8's);
-    pair_check_s 0: the same for a low one."""
+    """A sure name is not checked, and the check can be off.
+
+    Confidence high (a pattern mostly 4's): classified after classification_window_s, no rename
+    though the pattern turns 8's; the same for medium (a pattern 0.4 of 8's); pair_check_s 0: the
+    same for a low one.
+    """
     window = MonitorParams().classification_window_s
     for share_8, params in ((0.3, {}), (0.4, {}), (0.5, {'pair_check_s': 0.0})):
         events = _pair_run(robot, pose, geometry, share_8, 7, **params)

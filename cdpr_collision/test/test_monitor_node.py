@@ -24,7 +24,10 @@ NOT_HELD = np.zeros(8, dtype=bool)
 
 
 def _input_publishers(node, held=True):
-    """The monitor's paired inputs, published by ``node``; cables/held unless not ``held``."""
+    """Return the monitor's paired inputs, published by ``node``.
+
+    cables/held too unless not ``held``.
+    """
     pubs = {'measured': node.create_publisher(JointState, names.CABLES_MEASURED, qos.STREAM),
             'desired': node.create_publisher(JointState, names.CABLES_DESIRED, qos.STREAM),
             'pose': node.create_publisher(PoseStamped, names.DESIRED_POSE, qos.STREAM)}
@@ -120,8 +123,11 @@ def test_bad_input_is_refused_and_counted(graph, robot, spin):
 
 
 def test_a_held_reading_is_flagged_on_its_own_tick_only(graph, robot, spin):
-    """Cable 7 held on ticks 10..29: a nan fault on tick 10, whatever order the mask and the
-    tensions of a tick arrive in; its delta tau is 0 from there, the other cables' are not."""
+    """A held reading is flagged on its own tick only.
+
+    Cable 7 held on ticks 10..29: a nan fault on tick 10, whatever order the mask and the tensions
+    of a tick arrive in; its delta tau is 0 from there, the other cables' are not.
+    """
     monitor, driver, executor, pubs, received, events_file = graph
     push = np.full(8, 1.0)
     held = np.zeros(8, dtype=bool)
@@ -140,8 +146,11 @@ def test_a_held_reading_is_flagged_on_its_own_tick_only(graph, robot, spin):
 
 
 def test_a_tick_waits_for_its_own_held_mask(graph, robot, spin):
-    """The tensions of tick 2 are in, its mask is not: tick 2 waits (tick 1's mask is no
-    stand-in), and is processed with its own mask once that comes."""
+    """A tick waits for its own held mask.
+
+    The tensions of tick 2 are in, its mask is not: tick 2 waits (tick 1's mask is no stand-in),
+    and is processed with its own mask once that comes.
+    """
     monitor, driver, executor, pubs, received, events_file = graph
     _publish_tick(pubs, robot, 1, np.zeros(8))
     assert spin(executor, lambda: len(received) == 1)
@@ -212,8 +221,11 @@ def test_strategy_shown_from_the_management_command(graph, robot, spin):
 
 
 def test_a_repeated_management_command_is_read_as_a_decoded_one(graph, robot):
-    """The callback's fast path (same bytes after the stamp): the same strategy, stamps still
-    guarded, a bad stamp refused, a changed command decoded."""
+    """A repeated management command is read as a decoded one.
+
+    The callback's fast path (same bytes after the stamp): the same strategy, stamps still guarded,
+    a bad stamp refused, a changed command decoded.
+    """
     monitor = graph[0]
     cdr = ManagementCommandCdr()
     delta_q = np.zeros(8)

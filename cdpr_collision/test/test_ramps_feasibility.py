@@ -28,8 +28,10 @@ def test_ramp_values():
 
 
 def _point_anchor_wrench():
-    """CRAFT at the initial pose with point anchors, from the numbers in craft.yaml, built here
-    independently of the model."""
+    """Return CRAFT at the initial pose with point anchors, from the numbers in craft.yaml.
+
+    It is built here independently of the model.
+    """
     data = yaml.safe_load(ROBOT_FILE.read_text())
     exits = np.array([data['cables'][i]['exit'] for i in range(1, 9)])
     anchors = np.array([data['cables'][i]['anchor'] for i in range(1, 9)])

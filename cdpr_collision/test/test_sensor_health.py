@@ -47,9 +47,11 @@ def test_spike_is_flagged_at_once_and_readmitted_after_the_hold():
 
 
 def test_a_jolt_that_moves_several_cables_is_no_spike():
-    """A platform snapping back steps several tensions within a few ticks: mechanics, not a
-    sensor. A spike-sized step within sensor_spike_company_s after another cable stepped by
-    half the bound is no fault; the same step alone is one."""
+    """A platform snapping back steps several tensions within a few ticks: mechanics, not a sensor.
+
+    A spike-sized step within sensor_spike_company_s after another cable stepped by half the bound
+    is no fault; the same step alone is one.
+    """
     readings = _noisy(400)
     readings[100:, 2] -= 7.0                    # cable 3 jolted by 7 N ...
     readings[130:, 5] += 25.0                   # ... and cable 6 by 25 N 30 ms later
