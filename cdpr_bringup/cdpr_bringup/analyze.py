@@ -1,5 +1,4 @@
-"""Offline analysis of a bag (docs/INTERFACES.md §9.3): rerun the collision monitor on
-recorded ticks.
+"""Offline analysis of a bag (docs/INTERFACES.md §9.3): rerun the collision monitor on its ticks.
 
 ``cdpr analyze BAG --robot FILE --out DIR`` reads ``cables/measured`` (tau_m [N]),
 ``cables/desired`` (tau_d [N]), ``platform/desired_pose`` (p_d [m], R_d, world) and
@@ -41,7 +40,7 @@ PHASE_CODES = {'idle': 0, 'detected': 1, 'managing': 2, 'ended': 3, 'recovering'
 
 
 def default_robot_file() -> Path:
-    """The package's nominal robot YAML (``config/craft.yaml``)."""
+    """Return the package's nominal robot YAML (``config/craft.yaml``)."""
     return config_file('cdpr_bringup', 'craft.yaml')
 
 
@@ -51,8 +50,11 @@ class AnalysisError(Exception):
 
 @dataclass
 class Ticks:
-    """Inputs paired by stamp: t (N,) [s], tau_m, tau_d (N, 8) [N], p_d (N, 3) [m],
-    R_d (N, 3, 3), held (N, 8) bool (the readings of tau_m the bridge held; None: none)."""
+    """Inputs paired by stamp.
+
+    t (N,) [s], tau_m, tau_d (N, 8) [N], p_d (N, 3) [m], R_d (N, 3, 3), held (N, 8) bool (the
+    readings of tau_m the bridge held; None: none).
+    """
 
     t: np.ndarray
     tau_m: np.ndarray
@@ -79,7 +81,8 @@ class Analysis:
 def rotations_from_quaternions(quat: np.ndarray) -> np.ndarray:
     """(N, 3, 3) rotation matrices of (N, 4) quaternions (x, y, z, w), normalised here.
 
-    A zero or non-finite quaternion gives a NaN matrix: `finite_mask` drops that tick."""
+    A zero or non-finite quaternion gives a NaN matrix: `finite_mask` drops that tick.
+    """
     norm = np.linalg.norm(quat, axis=1)
     bad = ~(norm > 0.0)        # zero or NaN (an inf norm divides to NaN below)
     if bad.any():
@@ -101,8 +104,10 @@ def rotations_from_quaternions(quat: np.ndarray) -> np.ndarray:
 
 
 def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """Sorted distinct stamps and the index of the first message of each (None: every
-    message, in order: the usual increasing stamps with no repeat)."""
+    """Return the sorted distinct stamps and the index of the first message of each.
+
+    None: every message, in order: the usual increasing stamps with no repeat.
+    """
     if (stamps[1:] > stamps[:-1]).all():
         return stamps, None
     unique, index = np.unique(stamps, return_index=True)
@@ -111,8 +116,10 @@ def _first_of_each(stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
 
 def pair_ticks(measured: bag_io.JointArrays, desired: bag_io.JointArrays,
                pose: bag_io.PoseArrays, held: bag_io.JointArrays | None = None) -> Ticks:
-    """Keep the stamps present on every stream (first message of a repeated stamp): the
-    three inputs and, when given, the held readings (effort flags of cables/held)."""
+    """Keep the stamps present on every stream (first message of a repeated stamp).
+
+    The streams: the three inputs and, when given, the held readings (effort flags of cables/held).
+    """
     streams = (measured, desired, pose) + (() if held is None else (held,))
     firsts = [_first_of_each(a.stamps_ns) for a in streams]
     first_stamps = firsts[0][0]
@@ -153,9 +160,10 @@ def pair_ticks(measured: bag_io.JointArrays, desired: bag_io.JointArrays,
 def held_from_diagnostics(reader: bag_io.BagReader, t: np.ndarray,
                           namespace: str = names.DEFAULT_NAMESPACE, warn=None
                           ) -> np.ndarray | None:
-    """(N, 8) bool held readings at the ticks t (N,) [s] from the bridge's ``tension_sensors``
-    statuses in the bag's /diagnostics (each from the tick of its ``stamp_ns`` on), or None
-    when the bag has none.
+    """Return (N, 8) bool held readings at the ticks t (N,) [s] from the bag's /diagnostics.
+
+    They come from the bridge's ``tension_sensors`` statuses in the bag's /diagnostics (each from
+    the tick of its ``stamp_ns`` on), or None when the bag has none.
 
     Only for bags recorded before ``cables/held``, whose held readings travelled there; the
     cell reads the mask from ``cables/held`` alone. A malformed status is skipped (warned).
@@ -257,7 +265,10 @@ class _NotIndexed(Exception):
 
 
 def _mcap_file(reader: bag_io.BagReader) -> Path | None:
-    """The bag's only MCAP storage file when the bag is intact (metadata present), else None."""
+    """Return the bag's only MCAP storage file when the bag is intact, else None.
+
+    Intact: metadata present.
+    """
     path = reader.path
     if reader.info.storage != 'mcap' or reader.info.notes:
         return None
@@ -269,8 +280,9 @@ def _mcap_file(reader: bag_io.BagReader) -> Path | None:
 
 def _indexed_mcap_spans(path: Path, topics: list[str]
                         ) -> tuple[mmap.mmap, dict[str, tuple[np.ndarray, np.ndarray]]]:
-    """The mapped MCAP file and, per topic, where its CDR messages lie: starts and stops (N,)
-    [byte], in bag order, from an intact, uncompressed MCAP file.
+    """Return the mapped MCAP file and, per topic, where its CDR messages lie.
+
+    Starts and stops (N,) [byte], in bag order, from an intact, uncompressed MCAP file.
 
     Uses each chunk's message index (MCAP spec: chunk 0x06, message index 0x07, channel 0x04,
     message 0x05) instead of visiting every record; raises :class:`_NotIndexed` on anything
@@ -334,16 +346,21 @@ def _indexed_mcap_spans(path: Path, topics: list[str]
 
 
 def _indexed_mcap_raw(path: Path, topics: list[str]) -> dict[str, list[bytes]]:
-    """Raw CDR messages of ``topics`` (lists of bytes) from an intact, uncompressed MCAP
-    file, in bag order (see :func:`_indexed_mcap_spans`)."""
+    """Return raw CDR messages of ``topics`` (lists of bytes) from an intact MCAP file.
+
+    The file uncompressed; in bag order (see :func:`_indexed_mcap_spans`).
+    """
     data, spans = _indexed_mcap_spans(path, topics)
     return {topic: [data[a:b] for a, b in zip(starts.tolist(), stops.tolist())]
             for topic, (starts, stops) in spans.items()}
 
 
 def _indexed_mcap_blocks(path: Path, topics: list[str]) -> dict[str, bag_io.RawMessages]:
-    """As :func:`_indexed_mcap_raw`, but a topic whose N messages are all L bytes long (the
-    usual case) comes as one (N, L) uint8 array, copied without a bytes object per message."""
+    """Return messages as :func:`_indexed_mcap_raw` does, equally long ones as one array.
+
+    A topic whose N messages are all L bytes long (the usual case) comes as one (N, L) uint8 array,
+    copied without a bytes object per message.
+    """
     data, spans = _indexed_mcap_spans(path, topics)
     out: dict[str, bag_io.RawMessages] = {}
     for topic, (starts, stops) in spans.items():
@@ -356,8 +373,9 @@ def _indexed_mcap_blocks(path: Path, topics: list[str]) -> dict[str, bag_io.RawM
 
 
 def _rows(data, starts: np.ndarray, size: int) -> np.ndarray:
-    """(N, size) uint8 copy of the ``size`` bytes at each of ``starts`` (N,) in ``data`` (any
-    buffer; a row out of it raises ValueError).
+    """Return an (N, size) uint8 copy of the ``size`` bytes at each of ``starts`` (N,) in ``data``.
+
+    ``data`` is any buffer; a row out of it raises ValueError.
 
     Copied run by run where the rows lie equally spaced (a chunk of a bag written tick by
     tick: one strided view per chunk), else row by row (a recorder that writes the topics in
@@ -394,9 +412,12 @@ def read_inputs_raw(reader: bag_io.BagReader, topics: list[str]
 
 def read_inputs(reader: bag_io.BagReader, topics: list[str]
                 ) -> tuple[dict[str, bag_io.RawMessages], bag_io.BagCorruptError | None]:
-    """As :func:`read_inputs_raw`, but from an intact uncompressed MCAP bag each topic's
-    equally long messages come as one (N, L) uint8 array (``bag_io.RawMessages``), what
-    ``bag_io.joint_arrays`` / ``pose_arrays`` decode fastest."""
+    """Read the inputs as :func:`read_inputs_raw` does, equally long messages as one array.
+
+    From an intact uncompressed MCAP bag each topic's equally long messages come as one (N, L)
+    uint8 array (``bag_io.RawMessages``), what ``bag_io.joint_arrays`` / ``pose_arrays`` decode
+    fastest.
+    """
     return _read_inputs(reader, topics, _indexed_mcap_blocks)
 
 

@@ -72,13 +72,15 @@ def make_qos(reliable: bool = True, transient_local: bool = False, depth: int = 
 
 
 def typestore():
-    """Return a fresh ROS 2 Jazzy type store (built-in standard message types)."""
+    """Build a fresh ROS 2 Jazzy type store, with the built-in standard message types."""
     return get_typestore(Stores.ROS2_JAZZY)
 
 
 class WriterContext:
-    """A bag writer as a context manager: ``open()`` on entry; ``close()`` on a clean exit,
-    ``abort()`` on an exception."""
+    """A bag writer as a context manager.
+
+    ``open()`` on entry; ``close()`` on a clean exit, ``abort()`` on an exception.
+    """
 
     def __enter__(self):
         return self.open()
@@ -278,7 +280,7 @@ class BagReader:
 
     @property
     def is_empty(self) -> bool:
-        """True when the index says the bag holds no message."""
+        """Return True when the index says the bag holds no message."""
         return self.info.message_count == 0
 
     # -- iteration
@@ -480,8 +482,10 @@ class JointArrays:
 
 @dataclass(frozen=True)
 class PoseArrays:
-    """A PoseStamped topic as arrays: header stamps (N,) [ns], position (N, 3) [m],
-    quaternion (N, 4) as (x, y, z, w)."""
+    """A PoseStamped topic as arrays.
+
+    Header stamps (N,) [ns], position (N, 3) [m], quaternion (N, 4) as (x, y, z, w).
+    """
 
     stamps_ns: np.ndarray
     position: np.ndarray
@@ -499,7 +503,7 @@ def _first_layout(raws: RawMessages, topic: str, read):
 
 
 def _rows(raws: RawMessages, layout: wire.Layout, topic: str, what: str) -> np.ndarray:
-    """The messages as (N, L) uint8 rows, each checked to have ``layout``."""
+    """Return the messages as (N, L) uint8 rows, each checked to have ``layout``."""
     if isinstance(raws, np.ndarray):                # already stacked
         rows = raws
     elif len(set(map(len, raws))) == 1:
@@ -532,9 +536,12 @@ def joint_arrays(raws: RawMessages, topic: str = 'JointState',
 
 
 def _stamped_pair(raws: RawMessages, topic: str, field: str, second: int):
-    """Stamps (N,) [ns] and the two float64 vectors (N, 3), (N, ``second``) that follow the
-    header of a raw stamped CDR message (``wire.stamped``; PoseStamped: position, quaternion;
-    WrenchStamped: force, torque), vectorised (see ``joint_arrays``)."""
+    """Return stamps (N,) [ns] and the two float64 vectors after the header, vectorised.
+
+    The vectors (N, 3), (N, ``second``) follow the header of a raw stamped CDR message
+    (``wire.stamped``; PoseStamped: position, quaternion; WrenchStamped: force, torque); vectorised
+    as ``joint_arrays``.
+    """
     layout = _first_layout(raws, topic, lambda raw: wire.read_stamped(raw, field, 3 + second))
     rows = _rows(raws, layout, topic, 'the frame id changes')
     offset = layout.doubles[field]
@@ -571,6 +578,6 @@ def serialize(msg: object, msgtype: str, store=None) -> bytes:
 
 
 def metadata(path: str | os.PathLike) -> dict:
-    """The ``rosbag2_bagfile_information`` map of a bag directory."""
+    """Return the ``rosbag2_bagfile_information`` map of a bag directory."""
     return yaml.load((Path(path) / 'metadata.yaml').read_text(), Loader=_YAML_LOADER)[
         'rosbag2_bagfile_information']

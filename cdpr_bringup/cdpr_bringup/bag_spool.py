@@ -192,8 +192,10 @@ class SpooledBagWriter(bag_io.WriterContext):
 
 
 def _enlarge_pipe(stream) -> None:
-    """Ask for a PIPE_BYTES pipe buffer (capped by /proc/sys/fs/pipe-max-size); keep the
-    default where the system has no such call or refuses."""
+    """Ask for a PIPE_BYTES pipe buffer (capped by /proc/sys/fs/pipe-max-size).
+
+    Keep the default where the system has no such call or refuses.
+    """
     set_size = getattr(fcntl, 'F_SETPIPE_SZ', None)
     if set_size is not None:
         try:
@@ -226,7 +228,7 @@ def _write_batch(writer: bag_io.BagWriter, topics: list[str], payload: bytes) ->
 
 
 def main() -> int:
-    """The child: serve one bag over stdin / stdout until CLOSE, ABORT or the pipe's end."""
+    """Run the child: serve one bag over stdin / stdout until CLOSE, ABORT or the pipe's end."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_IGN)
     requests, answers = sys.stdin.buffer, sys.stdout.buffer

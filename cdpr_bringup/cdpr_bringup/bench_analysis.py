@@ -50,8 +50,11 @@ class Push:
 
 @dataclass(frozen=True)
 class Hold:
-    """A synthetic held reading: the dynamometer of cable 1..8 hands NaN over [start_s,
-    start_s + duration_s) [s], so the bridge repeats its last finite reading, flagged held."""
+    """A synthetic held reading.
+
+    The dynamometer of cable 1..8 hands NaN over [start_s, start_s + duration_s) [s], so the bridge
+    repeats its last finite reading, flagged held.
+    """
 
     cable: int = 7
     start_s: float = 1.0
@@ -174,8 +177,10 @@ def synthesize_bag(path, duration_s: float = 8.0, push: Push | Sequence[Push] | 
 
 
 class _TensionStatus:
-    """The bridge's ``tension_sensors`` /diagnostics status of ``synthesize_bag``'s held
-    readings (a bag recorded before cables/held): on every change and every second."""
+    """The bridge's ``tension_sensors`` /diagnostics status of ``synthesize_bag``'s held readings.
+
+    For a bag recorded before cables/held: on every change and every second.
+    """
 
     def __init__(self, bag, store, held: np.ndarray, namespace: str) -> None:
         self.bag, self.store, self.types = bag, store, store.types
@@ -243,7 +248,7 @@ class _Extras:
 
 
 def _timed(function, *args):
-    """(result, wall [s], CPU [s]) of one call."""
+    """Return (result, wall [s], CPU [s]) of one call."""
     wall, cpu = time.perf_counter(), time.process_time()
     result = function(*args)
     return result, time.perf_counter() - wall, time.process_time() - cpu

@@ -1,5 +1,6 @@
-"""``cdpr bench --only codecs``: each hand-written CDR codec against the library path it
-replaces (figures returned, never asserted on time).
+"""``cdpr bench --only codecs``: each hand-written CDR codec against the library path it replaces.
+
+Figures returned, never asserted on time.
 
 Per message [us], best of ``repeats`` means over ``iterations``: ``<case>_codec_us`` the
 codec the nodes run (``cdpr_msgs_py.convert`` / ``residuals`` / ``management``, layouts from
@@ -28,7 +29,7 @@ def _us(function, iterations: int, repeats: int) -> float:
 
 
 def _alternating(first, second):
-    """A function returning ``first``, ``second``, ``first``, ... (cache misses)."""
+    """Return a function returning ``first``, ``second``, ``first``, ... (cache misses)."""
     items = [first, second]
     state = [0]
 
@@ -39,7 +40,7 @@ def _alternating(first, second):
 
 
 def _live_cases() -> dict:
-    """case -> (codec function, rclpy function)."""
+    """Case -> (codec function, rclpy function)."""
     from cdpr_msgs_py import convert as cv
     from cdpr_msgs_py.management import ManagementCommand, ManagementCommandCdr
     from cdpr_msgs_py.names import CABLE_NAMES

@@ -43,14 +43,16 @@ SEVERE_DEPTH_M = (0.10, 0.18)
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:
-    """Worker processes started by a fork server (forking a multi-threaded caller, e.g. one
-    with rclpy loaded, may deadlock)."""
+    """Start worker processes by a fork server.
+
+    Forking a multi-threaded caller, e.g. one with rclpy loaded, may deadlock.
+    """
     return ProcessPoolExecutor(max_workers=workers,
                                mp_context=multiprocessing.get_context('forkserver'))
 
 
 def trajectory_from(robot, t0: float, trajectory_file=TRAJECTORY_FILE):
-    """The 8-phase trajectory restarted at rest at its pose of time `t0` [s].
+    """Return the 8-phase trajectory restarted at rest at its pose of time `t0` [s].
 
     Runs from that pose to the end of its phase (at least 1 s, else from the next waypoint)
     and on through the next phase, so a short run sees the platform moving anywhere along the
@@ -88,8 +90,9 @@ def _contact_case(index: int, seed: int):
 
 
 def _simulated_contact(index: int, seed: int) -> dict:
-    """One seeded single-cable contact on the physics (management off), paired with the same
-    run without contact.
+    """Simulate one seeded single-cable contact on the physics (management off).
+
+    It is paired with the same run without contact.
 
     Returns the true cable, the contact start as trajectory time `t` and run time `start`
     [s], severe flag, the
@@ -203,9 +206,11 @@ def _nominal_alarms(seed: int, duration_s: float) -> tuple[int, int]:
 
 def nominal_alarms(runs: int = 10, duration_s: float = 60.0, seed: int = 0,
                    workers: int = 2) -> dict:
-    """Collision detections (`false_alarms_nominal`) and sensor faults
-    (`sensor_faults_nominal`) of the cell's monitor over `runs` seeded contact-free runs of the
-    trajectory."""
+    """Count collision detections and sensor faults of the cell's monitor over contact-free runs.
+
+    Collision detections (`false_alarms_nominal`) and sensor faults (`sensor_faults_nominal`) over
+    `runs` seeded contact-free runs of the trajectory.
+    """
     with _pool(workers) as pool:
         counts = list(pool.map(_nominal_alarms, range(seed, seed + runs), [duration_s] * runs))
     return {'false_alarms_nominal': sum(c[0] for c in counts),
@@ -214,16 +219,21 @@ def nominal_alarms(runs: int = 10, duration_s: float = 60.0, seed: int = 0,
 
 def false_alarms_nominal(runs: int = 10, duration_s: float = 60.0, seed: int = 0,
                          workers: int = 2) -> int:
-    """Detections of the default monitor over `runs` seeded contact-free runs of the trajectory."""
+    """Count detections of the default monitor over contact-free runs.
+
+    Over `runs` seeded contact-free runs of the trajectory.
+    """
     return nominal_alarms(runs, duration_s, seed, workers)['false_alarms_nominal']
 
 
 def run() -> dict:
-    """Every figure of ``cdpr bench --only collision``: `cdpr_collision.benchmarks.run()` (step
-    cost, the synthetic identification check) and the physics suite (200 contacts, 10 nominal
-    60 s runs; about 11 minutes on 2 cores). ``identification_accuracy_composite`` is the
-    monitor's default identification (the wrench fit); ``identification_accuracy_paper_rule``
-    the paper's rule."""
+    """Return every figure of ``cdpr bench --only collision``.
+
+    `cdpr_collision.benchmarks.run()` (step cost, the synthetic identification check) and the
+    physics suite (200 contacts, 10 nominal 60 s runs; about 11 minutes on 2 cores).
+    ``identification_accuracy_composite`` is the monitor's default identification (the wrench fit);
+    ``identification_accuracy_paper_rule`` the paper's rule.
+    """
     figures = benchmarks.run()
     suite = identification_suite(200)
     figures.update({

@@ -103,19 +103,21 @@ class StampedPayload:
         self._packer = packer
 
     def at(self, stamp_ns: int) -> bytes:
-        """The message stamped ``stamp_ns`` [ns]."""
+        """Return the message stamped ``stamp_ns`` [ns]."""
         self._packer.pack_into(self._buffer, self._offset, *divmod(stamp_ns, 1_000_000_000))
         return bytes(self._buffer)
 
     def stamp_ns(self, raw: bytes) -> int:
-        """The stamp [ns] of a message of this layout."""
+        """Return the stamp [ns] of a message of this layout."""
         sec, nanosec = self._packer.unpack_from(raw, self._offset)
         return int(sec) * 1_000_000_000 + int(nanosec)
 
 
 def payloads() -> dict[str, StampedPayload]:
-    """Per-tick topic -> payload, encoded with the encoders (layouts, frames, fields) the nodes
-    use, constant arrays."""
+    """Return per-tick topic -> payload, constant arrays.
+
+    Encoded with the encoders (layouts, frames, fields) the nodes use.
+    """
     from cdpr_msgs_py import convert, held_readings
     from cdpr_msgs_py.residuals import ResidualsCdr
 
@@ -163,7 +165,7 @@ class _ResidualsPayload(StampedPayload):
 # ------------------------------------------------------------------ the role nodes (rclpy)
 
 def _make_role_node(role: str, settings: argparse.Namespace, payload: dict):
-    """The node of one role; see the module docstring for what it does."""
+    """Make the node of one role; see the module docstring for what it does."""
     from cdpr_bringup.cell_graph import STREAM_ENDPOINTS
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -190,7 +192,7 @@ def _message_class(topic: str):
 
 
 def _ignore(raw: bytes) -> None:
-    """A subscription whose messages the floor only takes."""
+    """Return a subscription whose messages the floor only takes."""
 
 
 class _Ticker:
@@ -221,8 +223,11 @@ class _Ticker:
         node.create_service(Trigger, '~/start', self.on_start)
 
     def on_start(self, request, response):
-        """Start ticking once every stream has its expected matched subscriptions and every
-        expected node said its own have theirs (the bridge's start gate)."""
+        """Start ticking once every stream and every expected node is matched.
+
+        Every stream has its expected matched subscriptions and every expected node said its own
+        have theirs (the bridge's start gate).
+        """
         if self.gate_timer is None and self.tick < 0:
             self.gate_timer = self.node.create_timer(GATE_POLL_S, self.on_gate)
         response.success = True
@@ -348,15 +353,19 @@ _BEHAVIOURS = {'hw_bridge': _Ticker, 'controller': _Controller, 'monitor': _moni
 
 
 def ready_file(recorded: str | Path) -> Path:
-    """The file the counting recorder writing ``recorded`` creates once its readers of every
-    per-tick topic and ``/clock`` have matched their writer."""
+    """Return the file the counting recorder writing ``recorded`` creates once matched.
+
+    It is created once its readers of every per-tick topic and ``/clock`` have matched their
+    writer.
+    """
     return Path(recorded).with_suffix('.ready')
 
 
 def _counting_recorder(recorded: str):
-    """A node with the real recorder's subscriptions, QoS and polling (``BATCH_S``), counting
-    instead of writing; destroyed, it takes what is still queued and writes the counts per
-    topic to the JSON file ``recorded``.
+    """Return a node with the real recorder's subscriptions, QoS and polling, counting.
+
+    Polling every ``BATCH_S``, counting instead of writing; destroyed, it takes what is still
+    queued and writes the counts per topic to the JSON file ``recorded``.
 
     The start gate counts matched subscriptions at the writers, but a VOLATILE reader drops
     what a writer sent before the reader itself matched that writer, so the recorder says when
@@ -413,9 +422,11 @@ def _counting_recorder(recorded: str):
 
 
 def _run_counting_recorder(recorded: str, ticks: int) -> int:
-    """Spin like ``recorder_node.record`` until SIGINT / SIGTERM; then, while the writers
-    live, up to :data:`REPAIR_WAIT_S` more for every tick of each per-tick topic (the
-    reliable writers resend what the reader missed); write the counts."""
+    """Spin like ``recorder_node.record`` until SIGINT / SIGTERM; then write the counts.
+
+    After the signal, while the writers live, wait up to :data:`REPAIR_WAIT_S` more for every tick
+    of each per-tick topic (the reliable writers resend what the reader missed).
+    """
     from cdpr_bringup.recorder_node import drain
     from cdpr_msgs_py.node_runtime import make_executor
     import rclpy
@@ -444,8 +455,10 @@ def _run_counting_recorder(recorded: str, ticks: int) -> int:
 
 
 def _recorder_node(settings: argparse.Namespace):
-    """The recorder composed with the loop roles: the real one writing ``--record``, else the
-    counting one."""
+    """Return the recorder composed with the loop roles.
+
+    The real one writing ``--record``, else the counting one.
+    """
     if not settings.record:
         return _counting_recorder(settings.recorded)
     from cdpr_bringup.recorder_node import RecorderNode
@@ -522,8 +535,11 @@ def run(ticks: int = DEFAULT_TICKS, composed: bool = True, recorders=RECORDERS,
 
 
 def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
-    """One floor run; returns the ticker's result (``ticks``, ``answered``, ``out_of_order``,
-    ``wall_ms_per_tick``) plus ``recorded`` (per topic, the counting recorder only)."""
+    """Run one floor run; return the ticker's result plus ``recorded``.
+
+    The result: ``ticks``, ``answered``, ``out_of_order``, ``wall_ms_per_tick``; ``recorded``: per
+    topic, the counting recorder only.
+    """
     from cdpr_bringup.graph_watch import GraphTimeout, GraphWatcher
     from cdpr_bringup.processes import NodeDiedError, ProcessGroup, resolve_executable
     from cdpr_hw_bridge.bridge_node import FINISHED_QOS
@@ -607,8 +623,10 @@ def run_floor(ticks: int, composed: bool, recorder: str, out: Path) -> dict:
 
 
 def _cell_specs(out: Path):
-    """The cell's NodeSpecs (names, sim time, recorder) of a lockstep run on the nominal
-    scenario with the shipped robot and mock hardware."""
+    """Return the cell's NodeSpecs (names, sim time, recorder) of a lockstep run.
+
+    On the nominal scenario with the shipped robot and mock hardware.
+    """
     from cdpr_bringup.cell_graph import cell_nodes
     from cdpr_msgs_py.paths import resolve_named, share_dir
 
@@ -636,8 +654,11 @@ def _role_arguments(ticks: int, specs, out: Path) -> list[str]:
 
 
 def cell_ms_per_tick(ticks: int, composed: bool, tmp: Path) -> float:
-    """Wall ms per tick of the real cell (``cdpr sim``, nominal scenario cut to ``ticks``,
-    lockstep) from the bridge's answer to tick 0 to its answer to the last tick."""
+    """Return the wall ms per tick of the real cell.
+
+    ``cdpr sim``, nominal scenario cut to ``ticks``, lockstep; from the bridge's answer to tick 0
+    to its answer to the last tick.
+    """
     from cdpr_bringup.bench_graph import nominal_scenario, run_cell
 
     scenario = nominal_scenario(ticks * TICK_NS * 1e-9, tmp)

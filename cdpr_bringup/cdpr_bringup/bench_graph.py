@@ -80,9 +80,11 @@ def run(duration_s: float = DEFAULT_DURATION_S, composed: bool = True,
 
 
 def timer_probe(seconds: float) -> dict[str, float]:
-    """Lateness of a bare 1 kHz steady timer spun by a LeanExecutor for ``seconds`` of wall time
-    (own Context, own ROS domain): ``probe_tick_lateness_ms_p50`` / ``_p99`` and
-    ``probe_skipped_ratio`` (skipped timer slots / slots)."""
+    """Measure the lateness of a bare 1 kHz steady timer spun by a LeanExecutor.
+
+    For ``seconds`` of wall time (own Context, own ROS domain): ``probe_tick_lateness_ms_p50`` /
+    ``_p99`` and ``probe_skipped_ratio`` (skipped timer slots / slots).
+    """
     from cdpr_hw_bridge.loop_stats import LoopStats
     from cdpr_msgs_py.node_runtime import make_executor
     import rclpy
@@ -124,8 +126,10 @@ def timer_probe(seconds: float) -> dict[str, float]:
 
 
 def nominal_scenario(duration_s: float, directory: Path) -> Path:
-    """Write the nominal scenario with ``duration`` [s] ``duration_s`` into ``directory``;
-    return its path."""
+    """Write the nominal scenario with ``duration`` [s] ``duration_s`` into ``directory``.
+
+    Return its path.
+    """
     content = yaml.safe_load(Path(resolve_named('scenario', 'nominal')).read_text())
     content['duration'] = duration_s
     path = directory / 'bench_nominal.yaml'

@@ -25,8 +25,10 @@ LOSS_RATES = (0.0, 0.01, 0.05, 0.10, 0.20, 0.50)
 
 
 def recorded_contact(index: int, seed: int = 0) -> dict:
-    """Ticks of seeded contact ``index`` on the physics: cable, start [s], t (N,), tau_m,
-    tau_d (N, 8) [N], unit_d (N, 3, 8)."""
+    """Return the ticks of seeded contact ``index`` on the physics.
+
+    Cable, start [s], t (N,), tau_m, tau_d (N, 8) [N], unit_d (N, 3, 8).
+    """
     robot = load_robot(ROBOT_FILE)
     t0, contact, _ = _contact_case(index, seed)
     run_seed = seed * 100_003 + index
@@ -46,7 +48,10 @@ def recorded_contact(index: int, seed: int = 0) -> dict:
 
 
 def outcome(run: dict, loss: float, seed: int = 0, robot=None) -> tuple[bool, bool]:
-    """(detected, identified right) for ``run`` with measured/desired lost at rate ``loss``."""
+    """Return (detected, identified right) for ``run`` with lost messages.
+
+    Measured/desired lost at rate ``loss``.
+    """
     rng = np.random.default_rng([seed, int(round(loss * 1e6)), run['cable']])
     n = len(run['t'])
     kept = (rng.random(n) >= loss) & (rng.random(n) >= loss)
@@ -64,7 +69,10 @@ def outcome(run: dict, loss: float, seed: int = 0, robot=None) -> tuple[bool, bo
 
 
 def study(contacts: int = 24, rates=LOSS_RATES, seed: int = 0, workers: int = 2) -> dict:
-    """Detection and identification rates per loss rate over ``contacts`` seeded contacts."""
+    """Return detection and identification rates per loss rate.
+
+    Over ``contacts`` seeded contacts.
+    """
     with _pool(workers) as pool:
         runs = list(pool.map(recorded_contact, range(contacts), [seed] * contacts))
     robot = load_robot(ROBOT_FILE)
@@ -78,12 +86,12 @@ def study(contacts: int = 24, rates=LOSS_RATES, seed: int = 0, workers: int = 2)
 
 
 def run() -> dict:
-    """The ``loss`` group of ``cdpr bench``."""
+    """Run the ``loss`` group of ``cdpr bench``."""
     return study()
 
 
 def print_table(figures: dict, rates=LOSS_RATES) -> None:
-    """The study as a table: loss rate, detection rate, identification rate."""
+    """Print the study as a table: loss rate, detection rate, identification rate."""
     print(f"{'lost measured/desired':>22} | detected | identified  ({figures['loss_contacts']} "
           'contacts)')
     for rate in rates:

@@ -81,7 +81,7 @@ DT = 1e-3
 
 
 def partner(cable: int) -> int:
-    """Diagonal partner (1..8) of `cable` (1..8): 1-5, 2-6, 3-7, 4-8."""
+    """Return the diagonal partner, 1..8, of a cable 1..8: 1-5, 2-6, 3-7, 4-8."""
     return (cable + 3) % 8 + 1
 
 
@@ -107,9 +107,12 @@ def _models():
 
 def push_for_excess(robot, position, rotation, cable: int, fraction: float, direction,
                     excess_n: float) -> float:
-    """Depth [m] at which a rigid push on `cable` (1..8) at `fraction` of its length raises
-    its tension by `excess_n` [N], static model: the cable's axial stiffness ES / l in series
-    with the platform held by every cable (`feasibility.held_stiffness`)."""
+    """Return the depth [m] at which a rigid push raises a cable's tension by `excess_n` [N].
+
+    The push is on `cable` (1..8) at `fraction` of its length; static model: the cable's axial
+    stiffness ES / l in series with the platform held by every cable
+    (`feasibility.held_stiffness`).
+    """
     geometry = cable_geometry(robot, position, rotation)
     c = cable - 1
     effective = held_stiffness(robot.es, geometry.lengths, geometry.wrench, c)
@@ -131,8 +134,10 @@ def _tension_at(robot, position, rotation, cable: int) -> float:
 
 
 def _draw_contact(rng, robot, trajectory, cable: int, hand: str, start: float):
-    """One contact on `cable` of `hand` model starting at `start` [s] of the run, and its
-    drawn unmanaged excess [N] (None for a force-driven hand)."""
+    """Draw one contact on `cable` of `hand` model starting at `start` [s] of the run.
+
+    Also its drawn unmanaged excess [N] (None for a force-driven hand).
+    """
     position = float(rng.uniform(*POSITION))
     direction = rng.normal(size=3)
     rise = _log_uniform(rng, *RISE_S)
@@ -220,8 +225,10 @@ def _run(case: SafetyCase, seed: int, duration: float, contacts: tuple, mode: st
 
 
 def run_group(group: int, seed: int, cases: int) -> list[dict]:
-    """The runs of the cases of `group` (indices 8 group .. below `cases`) and the scores of
-    their contacts (`score_case`)."""
+    """Run the cases of `group` and score their contacts (`score_case`).
+
+    The cases: indices 8 group .. below `cases`.
+    """
     indices = range(8 * group, min(8 * group + 8, cases))
     run_seed = seed * 100_003 + group
     runs = []
@@ -246,8 +253,10 @@ def _letgo(hand_force: np.ndarray, t: np.ndarray) -> tuple:
 
 
 def relief_time(excess: np.ndarray, t: np.ndarray, t_from: float, t_until: float):
-    """First time [s] from `t_from` at which `excess` (n,) [N] stays within RELIEF_BAND_N for
-    RELIEF_HOLD_S, before `t_until`; None when never."""
+    """Return the first time [s] from `t_from` at which `excess` (n,) [N] stays relieved.
+
+    Relieved: within RELIEF_BAND_N for RELIEF_HOLD_S, before `t_until`; None when never.
+    """
     hold = int(round(RELIEF_HOLD_S / DT))
     inside = excess <= RELIEF_BAND_N
     start = int(np.searchsorted(t, t_from))
@@ -261,9 +270,11 @@ def relief_time(excess: np.ndarray, t: np.ndarray, t_from: float, t_until: float
 
 
 def _attributed(events: list, contacts: list, kind: str) -> tuple[list, list]:
-    """Events of `kind` split into (per contact lists, unattributed): an event belongs to the
-    contact whose hand is on (or let go less than a second before), the one whose diagonal
-    pair holds the event's cable when several are."""
+    """Split events of `kind` into (per contact lists, unattributed).
+
+    An event belongs to the contact whose hand is on (or let go less than a second before), the one
+    whose diagonal pair holds the event's cable when several are.
+    """
     per_contact = [[] for _ in contacts]
     unattributed = []
     for event in events:
@@ -377,7 +388,7 @@ def score_case(case: SafetyCase, managed: dict, off: dict, free: dict) -> list[d
 
 
 def _nominal_chain(seed: int) -> int:
-    """Detections of the chain (management auto) over one contact-free 60 s run."""
+    """Count detections of the chain (management auto) over one contact-free 60 s run."""
     robot, hardware = _models()
     scenario = Scenario(duration=NOMINAL_DURATION_S, seed=seed, trajectory='craft_8phase')
     monitor, arbiter = _chain(robot, 'auto', hardware)
@@ -387,13 +398,16 @@ def _nominal_chain(seed: int) -> int:
 
 
 def _percentile(values, q) -> float:
-    """The q-th percentile, the sample at or above it (a None counts as never: inf)."""
+    """Return the q-th percentile, the sample at or above it (a None counts as never: inf)."""
     values = [math.inf if v is None else v for v in values]
     return float(np.percentile(values, q, method='higher')) if values else float('nan')
 
 
 def summarise(scores: list[dict], nominal_alarms: int) -> dict:
-    """The suite's figures (JSON keys of ``cdpr bench --only safety``) from contact scores."""
+    """Return the suite's figures from contact scores.
+
+    The JSON keys of ``cdpr bench --only safety``.
+    """
     owed = [s for s in scores if s['owed']]
     relief = [s for s in owed if s['relief_scored']]
     by_case = {s['index']: s for s in scores}.values()
@@ -430,8 +444,10 @@ def summarise(scores: list[dict], nominal_alarms: int) -> dict:
 
 
 def suite(cases: int = 400, seed: int = 0, workers: int = 2, nominal_runs: int = NOMINAL_RUNS):
-    """(figures, per-contact scores) of `cases` seeded cases and `nominal_runs` contact-free
-    runs of the chain."""
+    """Return (figures, per-contact scores) of the safety suite.
+
+    Over `cases` seeded cases and `nominal_runs` contact-free runs of the chain.
+    """
     groups = range(math.ceil(cases / 8))
     with _pool(workers) as pool:
         scores = [s for group in pool.map(run_group, groups, [seed] * len(groups),

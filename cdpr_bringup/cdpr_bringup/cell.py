@@ -107,8 +107,10 @@ def _validate_inputs(scenario, robot_path: Path, hardware_path: Path) -> None:
 
 
 def _prepare_out_dir(out: Path, scenario) -> None:
-    """Empty the outputs of an earlier run in ``out``; write the scenario the nodes will read
-    (with its trajectory path resolved, so the copy does not depend on where it lies)."""
+    """Empty the outputs of an earlier run in ``out``; write the scenario the nodes will read.
+
+    Its trajectory path is resolved, so the copy does not depend on where it lies.
+    """
     out.mkdir(parents=True, exist_ok=True)
     for name in RUN_OUTPUTS:
         target = out / name
@@ -121,7 +123,7 @@ def _prepare_out_dir(out: Path, scenario) -> None:
 
 
 def _groups(composed: bool):
-    """The processes the cell nodes are composed into (None: one per node)."""
+    """Return the processes the cell nodes are composed into (None: one per node)."""
     if not composed:
         return None
     from cdpr_bringup.composed_cell import GROUPS
@@ -129,9 +131,11 @@ def _groups(composed: bool):
 
 
 def _processes(nodes, params: Path, composed: bool) -> list[tuple[str, list[str]]]:
-    """(process name, argv) of each process to start: one per node, or, ``composed``, one per
-    group of ``composed_cell.GROUPS`` (the nodes of it this run has; the recorder's bag
-    directory passed as ``--record``) and one per other node."""
+    """Return (process name, argv) of each process to start.
+
+    One per node, or, ``composed``, one per group of ``composed_cell.GROUPS`` (the nodes of it this
+    run has; the recorder's bag directory passed as ``--record``) and one per other node.
+    """
     from cdpr_bringup.composed_cell import GROUPS, NODES
 
     ros_args = ['--ros-args', '-r', f'__ns:=/{NAMESPACE}', '--params-file', str(params)]
@@ -156,7 +160,7 @@ def _processes(nodes, params: Path, composed: bool) -> list[tuple[str, list[str]
 
 
 def _option(arguments: tuple[str, ...], flag: str) -> str:
-    """The value following ``flag`` in a command line."""
+    """Return the value following ``flag`` in a command line."""
     return arguments[arguments.index(flag) + 1]
 
 
@@ -217,10 +221,12 @@ def _run_graph(nodes, params: Path, env: dict[str, str], out: Path, duration: fl
 
 def _follow_progress(watcher, group: ProcessGroup, latest: dict, finished: list,
                      duration: float) -> None:
-    """Spin until the bridge's latched ``finished``, which it publishes with the answer to its
-    last tick (so the controller had the management command of two ticks before: the monitor
-    and the arbiter have answered the run up to there); raise when a node dies or simulated
-    time (``latest['t']``, from the bridge's 1 Hz diagnostics) stalls."""
+    """Spin until the bridge's latched ``finished``; raise when a node dies or sim time stalls.
+
+    The bridge publishes ``finished`` with the answer to its last tick (so the controller had the
+    management command of two ticks before: the monitor and the arbiter have answered the run up to
+    there); simulated time is ``latest['t']``, from the bridge's 1 Hz diagnostics.
+    """
     last_t, last_change = -1.0, time.monotonic()
     interactive = sys.stderr.isatty()
     next_print = 0.0
@@ -241,7 +247,10 @@ def _follow_progress(watcher, group: ProcessGroup, latest: dict, finished: list,
 
 
 def _bridge_time(latest: dict, status_name: str):
-    """A /diagnostics callback keeping the bridge's simulated time [s] in ``latest['t']``."""
+    """Return a /diagnostics callback keeping the bridge's simulated time [s].
+
+    It keeps it in ``latest['t']``.
+    """
     def on_diagnostics(message) -> None:
         for status in message.status:
             if status.name == status_name:

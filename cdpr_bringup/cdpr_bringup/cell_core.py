@@ -53,7 +53,7 @@ class ScriptedStrategy:
         self._shifts = [0.0] * MANAGEMENT_DELAY_TICKS   # delta_q_c of the last ticks
 
     def __call__(self, t, measurement, output) -> ManagementCommand:
-        """The management command answering the tick at `t` [s]."""
+        """Return the management command answering the tick at `t` [s]."""
         robot, c = self.robot, self.index
         if self.t_start is None and (measurement.tension_measured[c] - output.tau_d[c]
                                      > self.trigger_n):
@@ -92,8 +92,10 @@ class ScriptedStrategy:
 
 
 def _pose_errors(p, R, p_d, R_d):
-    """Position error norms [m] and rotation error angles [rad] (n,) between true and desired
-    poses: positions (n, 3), rotations (n, 3, 3)."""
+    """Return position error norms [m] and rotation error angles [rad] (n,) of poses.
+
+    Between true and desired poses: positions (n, 3), rotations (n, 3, 3).
+    """
     cos_angle = 0.5 * (np.einsum('nij,nij->n', R_d, R) - 1.0)     # trace(R_d^T R)
     return np.linalg.norm(p - p_d, axis=1), np.arccos(np.clip(cos_angle, -1.0, 1.0))
 

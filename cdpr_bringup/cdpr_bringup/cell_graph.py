@@ -45,9 +45,12 @@ BRIDGE_STATS_FILE = 'bridge_stats.json'
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One node of the cell: where it comes from, its arguments (before ``--ros-args``), its
-    run-specific parameters, and the streams it takes from publishers in its own process
-    instead of subscribing over DDS (``tapped``, composed nodes: :func:`local_taps`)."""
+    """One node of the cell.
+
+    Where it comes from, its arguments (before ``--ros-args``), its run-specific parameters, and
+    the streams it takes from publishers in its own process instead of subscribing over DDS
+    (``tapped``, composed nodes: :func:`local_taps`).
+    """
 
     package: str
     executable: str
@@ -58,13 +61,18 @@ class NodeSpec:
 
     @property
     def publishes(self) -> tuple[str, ...]:
-        """Relative names of the data streams this node publishes (STREAM_ENDPOINTS)."""
+        """Return the relative names of the data streams this node publishes.
+
+        From STREAM_ENDPOINTS.
+        """
         return STREAM_ENDPOINTS.get(self.executable, ((), ()))[0]
 
     @property
     def subscribes(self) -> tuple[str, ...]:
-        """Relative names of the data streams this node subscribes (STREAM_ENDPOINTS, less
-        the tapped ones)."""
+        """Return the relative names of the data streams this node subscribes.
+
+        From STREAM_ENDPOINTS, less the tapped ones.
+        """
         return tuple(topic for topic in STREAM_ENDPOINTS.get(self.executable, ((), ()))[1]
                      if topic not in self.tapped)
 
@@ -74,11 +82,13 @@ _LATCHED = {spec.name for spec in names.TOPICS if spec.qos == names.QOS_STATE}
 
 
 def local_taps(member: str, group: Iterable[str]) -> tuple[str, ...]:
-    """The streams the node ``member`` composed in one process with the nodes ``group``
-    (executables) takes straight from a process-mate's publisher instead of subscribing over
-    DDS (cdpr_bringup.composed_cell): what it subscribes of what another member publishes.
-    Latched topics stay on DDS (a late subscriber gets them from the writer's history), except
-    for the recorder, which records what it is handed."""
+    """Return the streams a composed node takes straight from a process-mate's publisher.
+
+    The streams the node ``member`` composed in one process with the nodes ``group`` (executables)
+    takes from a process-mate instead of subscribing over DDS (cdpr_bringup.composed_cell): what it
+    subscribes of what another member publishes. Latched topics stay on DDS (a late subscriber gets
+    them from the writer's history), except for the recorder, which records what it is handed.
+    """
     published = {topic for other in group if other != member
                  for topic in STREAM_ENDPOINTS.get(other, ((), ()))[0]}
     return tuple(topic for topic in STREAM_ENDPOINTS.get(member, ((), ()))[1]
@@ -87,9 +97,12 @@ def local_taps(member: str, group: Iterable[str]) -> tuple[str, ...]:
 
 def missing_endpoints(specs: list[NodeSpec], publishers, subscribers,
                       namespace: str = DEFAULT_NAMESPACE) -> list[str]:
-    """What the graph still lacks of the cell's data streams: 'node publishes|subscribes topic'
-    for every endpoint of STREAM_ENDPOINTS not yet seen. ``publishers(topic)`` and
-    ``subscribers(topic)`` give the fully qualified node names on an absolute topic."""
+    """Return what the graph still lacks of the cell's data streams.
+
+    'node publishes|subscribes topic' for every endpoint of STREAM_ENDPOINTS not yet seen.
+    ``publishers(topic)`` and ``subscribers(topic)`` give the fully qualified node names on an
+    absolute topic.
+    """
     missing = []
     for spec in specs:
         node = f'/{namespace}/{spec.name}'
@@ -101,7 +114,7 @@ def missing_endpoints(specs: list[NodeSpec], publishers, subscribers,
 
 
 def default_params_file() -> Path:
-    """The shipped parameter file (``cdpr_bringup/config/params.yaml``)."""
+    """Return the shipped parameter file (``cdpr_bringup/config/params.yaml``)."""
     return share_dir('cdpr_bringup') / 'config' / 'params.yaml'
 
 
@@ -109,10 +122,11 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
                time_mode: str = 'lockstep', management: str = 'auto',
                record: bool = True,
                groups: Mapping[str, tuple[str, ...]] | None = None) -> list[NodeSpec]:
-    """Nodes of one cell run; ``out_dir`` receives events.jsonl, bag/ and the bridge's loop
-    figures (None: nothing saved). ``groups`` (process name -> node names, e.g.
-    ``composed_cell.GROUPS``): the processes the nodes are composed into, None for one process
-    per node; each spec then has its :func:`local_taps`.
+    """Return the nodes of one cell run.
+
+    ``out_dir`` receives events.jsonl, bag/ and the bridge's loop figures (None: nothing saved).
+    ``groups`` (process name -> node names, e.g. ``composed_cell.GROUPS``): the processes the nodes
+    are composed into, None for one process per node; each spec then has its :func:`local_taps`.
 
     The monitor is told the mock dynamometers' noise (``sensor_noise_std_n``): with noisy
     readings a bit-identical repeat means a stuck sensor.
@@ -152,9 +166,11 @@ def cell_nodes(scenario_file: Path, robot_file: Path, hardware_file: Path, out_d
 
 
 def start_gate_parameters(spec: NodeSpec, nodes: list[NodeSpec]) -> dict[str, str]:
-    """The start-gate parameters (cdpr_msgs_py.start_gate) of ``spec`` among ``nodes``:
-    ``expected_subscribers`` of every node, and for the bridge ``expected_ready``, the other
-    nodes whose writers it waits for."""
+    """Return the start-gate parameters (cdpr_msgs_py.start_gate) of ``spec`` among ``nodes``.
+
+    ``expected_subscribers`` of every node, and for the bridge ``expected_ready``, the other nodes
+    whose writers it waits for.
+    """
     gate = {'expected_subscribers': expected_subscribers(spec, nodes)}
     if spec.executable == 'hw_bridge':
         gate['expected_ready'] = ' '.join(
@@ -164,9 +180,12 @@ def start_gate_parameters(spec: NodeSpec, nodes: list[NodeSpec]) -> dict[str, st
 
 
 def expected_subscribers(publisher: NodeSpec, nodes: list[NodeSpec]) -> str:
-    """'topic=count ...' for each stream ``publisher`` publishes: how many of ``nodes``
-    subscribe it (the start gate, parameter ``expected_subscribers``, cdpr_msgs_py.start_gate:
-    the bridge's first tick waits for these matches of every node's writers)."""
+    """Return 'topic=count ...' for each stream ``publisher`` publishes.
+
+    The count: how many of ``nodes`` subscribe it (the start gate, parameter
+    ``expected_subscribers``, cdpr_msgs_py.start_gate: the bridge's first tick waits for these
+    matches of every node's writers).
+    """
     counts = {topic: sum(topic in spec.subscribes for spec in nodes)
               for topic in publisher.publishes}
     return ' '.join(f'{topic}={count}' for topic, count in counts.items() if count)

@@ -1,4 +1,4 @@
-"""The composed cell: the cell's nodes in one process, spun by one executor.
+r"""The composed cell: the cell's nodes in one process, spun by one executor.
 
 ``cdpr sim --composed`` starts this module once instead of one process per node (see
 :data:`GROUPS`): hw_bridge, controller, monitor, arbiter and the recorder. The nodes are the
@@ -19,7 +19,7 @@ that crosses between two processes costs its publisher tens of microseconds on a
 subscriptions out (``cell_graph.cell_nodes(groups=GROUPS)``); ``--nodes`` composes any subset.
 Usage::
 
-    python -m cdpr_bringup.composed_cell --nodes hw_bridge,controller,monitor,arbiter,recorder \\
+    python -m cdpr_bringup.composed_cell --nodes hw_bridge,controller,monitor,arbiter,recorder \
         --record BAG_DIR --ros-args -r __ns:=/cdpr --params-file params.yaml
 """
 
@@ -47,9 +47,11 @@ GROUPS = {'cell': ('hw_bridge', 'controller', 'monitor', 'arbiter', 'recorder')}
 
 
 def make_nodes(nodes: tuple[str, ...], record_to: str | None = None) -> list:
-    """Build the named nodes of :data:`NODES` (after ``rclpy.init``) in the order given, each
-    taking its :func:`~cdpr_bringup.cell_graph.local_taps` straight from the publishers of its
-    process-mates; the recorder writes the bag directory ``record_to``."""
+    """Build the named nodes of :data:`NODES` (after ``rclpy.init``) in the order given.
+
+    Each takes its :func:`~cdpr_bringup.cell_graph.local_taps` straight from the publishers of its
+    process-mates; the recorder writes the bag directory ``record_to``.
+    """
     problem = _problem(nodes, record_to)
     if problem:
         raise ValueError(problem)
@@ -88,8 +90,9 @@ def make_nodes(nodes: tuple[str, ...], record_to: str | None = None) -> list:
 
 
 def _local_subscription(node, topic: str) -> Callable[[object], None]:
-    """Replace ``node``'s DDS subscription of ``topic`` (absolute) by a local queue, and return
-    the function a publisher in this process hands its messages to.
+    """Replace ``node``'s DDS subscription of ``topic`` (absolute) by a local queue.
+
+    Return the function a publisher in this process hands its messages to.
 
     The queue keeps what the subscription's history would (KEEP_LAST depth: the newest ones).
     Its drain hands every queued message to the subscription's callback in order, serialised
@@ -133,8 +136,10 @@ def _local_subscription(node, topic: str) -> Callable[[object], None]:
 
 
 def tap_publisher(publisher, deliver: Callable[[object], None]) -> None:
-    """Wrap ``publisher.publish`` so ``deliver(msg)`` follows every message it published
-    (a lifecycle publisher: only while it is active, as it publishes)."""
+    """Wrap ``publisher.publish`` so ``deliver(msg)`` follows every message it published.
+
+    A lifecycle publisher: only while it is active, as it publishes.
+    """
     publish = publisher.publish
     lifecycle = hasattr(publisher, 'is_activated')
 
@@ -162,7 +167,7 @@ def main(args: list[str] | None = None) -> int:
 
 
 def _problem(nodes: tuple[str, ...], record_to: str | None) -> str:
-    """What is wrong with a composition ('' when nothing)."""
+    """Return what is wrong with a composition ('' when nothing)."""
     unknown = [name for name in nodes if name not in NODES]
     if unknown or not nodes:
         return f'--nodes: unknown {unknown or "none given"}, expected some of {sorted(NODES)}'

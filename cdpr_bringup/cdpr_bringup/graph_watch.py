@@ -53,8 +53,10 @@ class GraphWatcher:
     def wait_until(self, predicate: Callable[[], bool], timeout: float,
                    what: str | Callable[[], str],
                    check: Callable[[], None] | None = None) -> None:
-        """Spin until ``predicate()`` holds; raise GraphTimeout naming ``what`` (a text, or a
-        function giving it at the time of the timeout) after ``timeout`` [s]."""
+        """Spin until ``predicate()`` holds; raise GraphTimeout after ``timeout`` [s].
+
+        GraphTimeout names ``what`` (a text, or a function giving it at the time of the timeout).
+        """
         deadline = time.monotonic() + timeout
         while not predicate():
             if check is not None:
@@ -87,8 +89,10 @@ class GraphWatcher:
 
     def wait_for_streams(self, specs, timeout: float = 30.0,
                          check: Callable[[], None] | None = None) -> None:
-        """Wait until every data stream endpoint of the cell nodes ``specs`` (NodeSpec list,
-        see cell_graph.STREAM_ENDPOINTS) is in the graph."""
+        """Wait until every data stream endpoint of the cell nodes ``specs`` is in the graph.
+
+        ``specs``: NodeSpec list, see cell_graph.STREAM_ENDPOINTS.
+        """
         from cdpr_bringup.cell_graph import missing_endpoints
 
         def missing():
@@ -112,8 +116,10 @@ class GraphWatcher:
 
     def wait_for_publishers(self, topics, timeout: float = 30.0,
                             check: Callable[[], None] | None = None) -> None:
-        """Wait until the subscription of each collected topic in ``topics`` has matched a
-        publisher, so that it sees the stream from its first message on."""
+        """Wait until the subscription of each collected topic has matched a publisher.
+
+        Each topic in ``topics``, so that it sees the stream from its first message on.
+        """
         subscriptions = [self._subscriptions[topic] for topic in topics]
         self.wait_until(lambda: all(s.get_publisher_count() > 0 for s in subscriptions),
                         timeout, f'publishers matched on {", ".join(topics)}', check)

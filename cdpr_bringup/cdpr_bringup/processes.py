@@ -107,8 +107,10 @@ class ProcessGroup:
 
 
 def _stop_children(children, grace: float) -> None:
-    """SIGINT, then SIGTERM, then SIGKILL to the process groups of ``children`` until each has
-    exited (``grace`` [s] after SIGINT, 3 s after each of the others)."""
+    """Send SIGINT, then SIGTERM, then SIGKILL to the process groups of ``children``.
+
+    Until each has exited (``grace`` [s] after SIGINT, 3 s after each of the others).
+    """
     for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
         running = [c for c in children if c.popen.poll() is None]
         if not running:

@@ -69,7 +69,7 @@ def default_output() -> str:
 
 
 def bag_qos(profile: QoSProfile) -> bag_io.Qos:
-    """The offered QoS of a cell stream, as written in the bag metadata."""
+    """Return the offered QoS of a cell stream, as written in the bag metadata."""
     return bag_io.make_qos(
         reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
         transient_local=profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
@@ -90,8 +90,11 @@ class RecorderNode(Node):
 
     def __init__(self, output: str, storage: str = 'mcap', tapped: Iterable[str] = (),
                  **kwargs) -> None:
-        """Record into the new bag directory ``output``; ``tapped``: relative names of topics
-        published in this process that :meth:`tap` feeds instead of a subscription."""
+        """Record into the new bag directory ``output``.
+
+        ``tapped``: relative names of topics published in this process that :meth:`tap` feeds
+        instead of a subscription.
+        """
         super().__init__('recorder', **kwargs)
         self.tapped = tuple(tapped)
         unknown = set(self.tapped) - {spec.name for spec in names.TOPICS}
@@ -126,9 +129,11 @@ class RecorderNode(Node):
                                f'({storage})')
 
     def tap(self, topic: str) -> Callable[[object], None]:
-        """The function that records what a publisher in this process publishes on ``topic``
-        (relative, one of ``tapped``): raw CDR bytes as they are, a message serialised. It
-        stamps like a subscription's receive time."""
+        """Return the function that records what a publisher in this process publishes.
+
+        On ``topic`` (relative, one of ``tapped``): raw CDR bytes as they are, a message
+        serialised. It stamps like a subscription's receive time.
+        """
         if topic not in self.tapped:
             raise ValueError(f'{topic}: not a tapped topic of the recorder {self.tapped}')
         on_message = self._make_callback(self.resolve_topic_name(topic))
@@ -155,10 +160,12 @@ class RecorderNode(Node):
         self.get_logger().error(f'bag writer failed, recording stops: {error}')
 
     def _receive_time_ns(self) -> int:
-        """The node clock [ns], read at most STAMP_REFRESH_NS of wall time ago: the messages
-        taken in one drain share a reading (rclpy's ``Clock.now`` costs microseconds, and the
-        recorder takes about a dozen messages per 1 ms tick; in sim time the node clock only
-        moves with /clock anyway)."""
+        """Return the node clock [ns], read at most STAMP_REFRESH_NS of wall time ago.
+
+        The messages taken in one drain share a reading (rclpy's ``Clock.now`` costs microseconds,
+        and the recorder takes about a dozen messages per 1 ms tick; in sim time the node clock
+        only moves with /clock anyway).
+        """
         wall = time.monotonic_ns()
         if wall - self._clock_read_at_ns >= STAMP_REFRESH_NS:
             self._clock_read_at_ns = wall
@@ -179,10 +186,12 @@ class RecorderNode(Node):
         take_queued(self._raw_subscriptions)
 
     def destroy_node(self) -> None:
-        """Take what is still queued, destroy the node, then close the bag (if :meth:`finish`
-        has not). The summary is logged once the node's /rosout publisher is gone: composed,
-        a signal has shut the context down by now, and rcl would complain of every line it
-        could not publish there."""
+        """Take what is still queued, destroy the node, then close the bag.
+
+        The bag is closed if :meth:`finish` has not. The summary is logged once the node's /rosout
+        publisher is gone: composed, a signal has shut the context down by now, and rcl would
+        complain of every line it could not publish there.
+        """
         if self._summary is not None:
             super().destroy_node()
             return
@@ -193,8 +202,10 @@ class RecorderNode(Node):
             self.finish()
 
     def finish(self) -> dict:
-        """Close the bag, write and log the summary; returns it (once: later calls return the
-        same summary)."""
+        """Close the bag, write and log the summary; return it.
+
+        Once: later calls return the same summary.
+        """
         if self._summary is not None:
             return self._summary
         try:
@@ -221,9 +232,11 @@ class RecorderNode(Node):
 
 
 def take_queued(subscriptions) -> None:
-    """Run the callback of every message the (raw) ``subscriptions`` still hold, without an
-    executor; this works after the context was shut down too, so a recorder composed with the
-    cell loses nothing when it is destroyed."""
+    """Run the callback of every message the (raw) ``subscriptions`` still hold.
+
+    Without an executor; this works after the context was shut down too, so a recorder composed
+    with the cell loses nothing when it is destroyed.
+    """
     for subscription in subscriptions:
         while (taken := subscription.handle.take_message(subscription.msg_type,
                                                          subscription.raw)) is not None:
@@ -278,7 +291,7 @@ def register(subparsers) -> None:
 
 
 def _positive_seconds(text: str) -> float:
-    """argparse type: a finite number of seconds > 0."""
+    """Parse a finite number of seconds > 0 (an argparse type)."""
     try:
         value = float(text)
     except ValueError:

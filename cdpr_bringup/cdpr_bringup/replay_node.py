@@ -77,7 +77,7 @@ class ReplayPlan:
 
 
 def message_type(type_string: str):
-    """The rclpy message class of ``type_string``, or None when it cannot be imported."""
+    """Return the rclpy message class of ``type_string``, or None when it cannot be imported."""
     try:
         return names.message_class(type_string)
     except (ValueError, ImportError, AttributeError):
@@ -179,8 +179,10 @@ def wait_for_subscribers(node, publishers, timeout_s: float, stop) -> bool:
 
 
 def all_acknowledged(publishers, timeout_s: float) -> bool:
-    """Wait until every matched reliable subscriber acknowledged what was published (so the
-    last messages are not lost when the process exits); True when all did within timeout_s."""
+    """Wait until every matched reliable subscriber acknowledged what was published.
+
+    So the last messages are not lost when the process exits; True when all did within timeout_s.
+    """
     from rclpy.duration import Duration
     deadline = time.monotonic() + timeout_s
     return all(p.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))

@@ -86,13 +86,16 @@ class LiveView:
                 self._scalar(path, self._tau[kind][shown])
 
     def tensions(self, kind: str, effort) -> None:
-        """Latest tensions (8,) [N]; ``kind`` 'measured' or 'desired'."""
+        """Log the latest tensions [N], (8,); ``kind`` 'measured' or 'desired'."""
         if kind not in self._tau:
             raise ValueError(f"kind: expected 'measured' or 'desired', got {kind!r}")
         self._tau[kind] = np.asarray(effort, dtype=float)
 
     def management(self, stamp_ns: int, delta_q, factor, tau_max) -> None:
-        """Management command of a tick (8,) each: delta_q [rad], factor [0..1], tau_max [N]."""
+        """Log the management command of a tick.
+
+        (8,) each: delta_q [rad], factor [0..1], tau_max [N].
+        """
         if self._ticks % self.plot_every or self.collided < 0:
             return
         self._at(stamp_ns)
@@ -102,7 +105,7 @@ class LiveView:
         self._scalar('plots/management/delta_q', delta_q[c])
 
     def contact(self, force, point=None) -> None:
-        """Simulated hand force (3,) [N] and, when known, its contact point (3,) [m]."""
+        """Log the simulated hand force (3,) [N] and, when known, its contact point (3,) [m]."""
         self._hand_force = np.asarray(force, dtype=float)
         if point is not None:
             self._contact_point = np.asarray(point, dtype=float)
@@ -122,7 +125,7 @@ class LiveView:
                 [self._contact_point], radii=0.03, colors=[(20, 150, 60)]))
 
     def event(self, stamp_ns: int, text: str) -> None:
-        """A line in the events log."""
+        """Log a line in the events log."""
         self._at(stamp_ns)
         self.recording.log('events', rr.TextLog(text))
 

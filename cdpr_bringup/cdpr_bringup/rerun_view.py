@@ -31,7 +31,7 @@ HANDLED_PHASES = (analyze.PHASE_CODES['detected'], analyze.PHASE_CODES['managing
 
 
 def blueprint() -> rrb.Blueprint:
-    """The layout described in the module docstring."""
+    """Return the layout described in the module docstring."""
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin='/world', name='CDPR'),
@@ -53,7 +53,7 @@ def blueprint() -> rrb.Blueprint:
 
 
 def open_recording(save: str | None) -> rr.RecordingStream:
-    """A recording saved to ``save`` (headless) or streamed to a spawned viewer."""
+    """Return a recording saved to ``save`` (headless) or streamed to a spawned viewer."""
     recording = rr.RecordingStream(APPLICATION_ID)
     if save:
         recording.save(save, default_blueprint=blueprint())
@@ -153,7 +153,7 @@ def log_scene_frame(recording, robot, position, rotation, quaternion, collided: 
 
 def log_scene(recording, robot, data: analyze.RunData, cable: int,
               rate_hz: float = SCENE_RATE_HZ) -> int:
-    """The 3D scene every 1/rate_hz [s] of sim time; returns the number of frames."""
+    """Log the 3D scene every 1/rate_hz [s] of sim time; return the number of frames."""
     ticks, phase = data.analysis.ticks, data.analysis.phase
     keep = np.unique(np.floor(ticks.t * rate_hz), return_index=True)[1]
     contact_t = data.contact['t'] if data.contact else None

@@ -1,4 +1,4 @@
-"""ros2 launch cdpr_bringup cell.launch.py scenario:=demo [out:=DIR] [time_mode:=realtime]
+"""ros2 launch cdpr_bringup cell.launch.py scenario:=demo [out:=DIR] [time_mode:=realtime].
 
 The same nodes and parameters as ``cdpr sim`` (both come from ``cdpr_bringup.cell_graph``), in
 the namespace ``cdpr`` with ``use_sim_time``. The hardware bridge configures and activates

@@ -94,8 +94,11 @@ def test_pairing_takes_the_held_readings_of_each_tick_by_stamp(robot):
 @pytest.mark.parametrize('held_record', bench_analysis.HELD_RECORDS)
 def test_a_held_reading_is_a_nan_fault_from_the_bag_or_its_diagnostics(tmp_path, robot,
                                                                        held_record):
-    """cables/held, or for a bag recorded before it the bridge's tension_sensors status:
-    the same held ticks, the same nan fault on the first of them, the same events."""
+    """A held reading is a nan fault, from cables/held or from the bag's diagnostics.
+
+    cables/held, or for a bag recorded before it the bridge's tension_sensors status: the same held
+    ticks, the same nan fault on the first of them, the same events.
+    """
     bag = tmp_path / held_record
     hold = bench_analysis.Hold(cable=7, start_s=1.0, duration_s=0.5)
     bench_analysis.synthesize_bag(bag, 3.0, None, robot, hold=hold, held_record=held_record)
@@ -173,8 +176,11 @@ def test_bench_returns_figures():
 
 
 def _copy_with_bad_values(source, target, bad_ticks):
-    """Copy the three input topics of bag `source` to `target` with NaN tensions on the
-    measured tick `bad_ticks[0]` and a zero orientation on the desired pose of the others."""
+    """Copy the three input topics of bag `source` to `target` with bad values.
+
+    NaN tensions on the measured tick `bad_ticks[0]` and a zero orientation on the desired pose of
+    the others.
+    """
     from cdpr_bringup import bag_io
     from cdpr_msgs_py import names
 

@@ -23,7 +23,7 @@ PUSHES = (Push(cable=8, start_s=1.0, duration_s=2.0), Push(cable=3, start_s=5.0,
 
 
 def _every_tick(ticks: analyze.Ticks):
-    """The reference: cable_geometry and CollisionMonitor.step on every tick."""
+    """Run the reference: cable_geometry and CollisionMonitor.step on every tick."""
     monitor = CollisionMonitor(ROBOT)
     outputs = [monitor.step(float(ticks.t[k]), ticks.tau_m[k], ticks.tau_d[k],
                             cable_geometry(ROBOT, ticks.p_d[k], ticks.rotation_d[k]).unit)

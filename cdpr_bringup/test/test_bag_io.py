@@ -152,8 +152,11 @@ def test_stacked_messages_of_mixed_layouts_are_refused():
 
 @pytest.mark.parametrize('frame', ['', 'w', 'abc', 'world', 'platform'])
 def test_arrays_of_any_frame_id_ignore_the_padding_bytes(frame):
-    """Odd-length frame ids (every alignment case), padding bytes that differ from message to
-    message (a serialiser leaves them undefined): the arrays are the type store's values."""
+    """The arrays of any frame id are the type store's values, whatever the padding bytes.
+
+    Odd-length frame ids (every alignment case), padding bytes that differ from message to message
+    (a serialiser leaves them undefined).
+    """
     from cdpr_msgs_py import wire
     store = bag_io.typestore()
     joints = [bytearray(bag_io.serialize(joint_state(store, k, frame), JOINT_STATE, store))

@@ -24,8 +24,11 @@ def _read_all(path):
 
 
 def test_writes_the_same_bag_as_bag_writer(tmp_path):
-    """Batches of every size (a flush every 7 messages, and the rest at close) arrive in order,
-    with their stamps, on their topics; counts and metadata as BagWriter's."""
+    """The spool writes the same bag as BagWriter.
+
+    Batches of every size (a flush every 7 messages, and the rest at close) arrive in order, with
+    their stamps, on their topics; counts and metadata as BagWriter's.
+    """
     messages = [('/a' if k % 3 else '/b', 1000 * k, _joint_state_bytes(float(k)))
                 for k in range(100)]
     results = {}
@@ -86,8 +89,11 @@ def test_the_writer_process_ignores_sigint_and_finishes_the_bag(tmp_path):
 
 
 def test_the_bag_is_finished_when_the_parent_dies(tmp_path):
-    """A parent killed without closing: the child sees its pipe end and closes the bag with
-    every batch it was sent."""
+    """The bag is finished when the parent dies.
+
+    A parent killed without closing: the child sees its pipe end and closes the bag with every
+    batch it was sent.
+    """
     script = textwrap.dedent(f"""
         import os
         from cdpr_bringup.bag_spool import SpooledBagWriter

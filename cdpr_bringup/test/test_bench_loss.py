@@ -1,5 +1,7 @@
-"""Detection with lost measured/desired messages holds at the rate the README claims (5 %;
-cdpr_collision/README.md, "Lost sensor messages")."""
+"""Detection with lost measured/desired messages holds at the rate the README claims (5 %).
+
+cdpr_collision/README.md, "Lost sensor messages".
+"""
 
 from cdpr_bringup import bench_loss
 import pytest

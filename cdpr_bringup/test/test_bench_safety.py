@@ -57,8 +57,11 @@ def _events(t_end):
 
 
 def _three_runs(relieved_at):
-    """6 s: the free run at 20 N, the off run 25 N above it while the hand is on (1-3 s), the
-    managed run as high until `relieved_at` [s], then back at the reference."""
+    """Return three 6 s runs: the free one, the off one and the managed one.
+
+    The free run at 20 N, the off run 25 N above it while the hand is on (1-3 s), the managed run
+    as high until `relieved_at` [s], then back at the reference.
+    """
     n = 6000
     t = np.arange(n) * DT
     free = np.full((n, 8), 20.0)

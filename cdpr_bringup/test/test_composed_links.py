@@ -1,5 +1,8 @@
-"""Local links of the composed cell (composed_cell.make_nodes): a node takes the streams of its
-process-mates from their publishers, through a queue its executor drains, not over DDS."""
+"""Local links of the composed cell (composed_cell.make_nodes).
+
+A node takes the streams of its process-mates from their publishers, through a queue its executor
+drains, not over DDS.
+"""
 
 from cdpr_bringup import composed_cell
 from cdpr_msgs_py.node_runtime import make_executor
@@ -13,9 +16,11 @@ TOPIC = '/cdpr/winch/torque_command'
 
 
 def _linked(context, depth=1000, raw=True):
-    """A lifecycle publisher node and a subscriber node linked locally on TOPIC; returns
-    (publisher node, its publisher, subscriber node, what the subscriber's callback got, the
-    executor spinning both)."""
+    """Link a lifecycle publisher node and a subscriber node locally on TOPIC.
+
+    Return (publisher node, its publisher, subscriber node, what the subscriber's callback got, the
+    executor spinning both).
+    """
     source = LifecycleNode('source', context=context)
     publisher = source.create_lifecycle_publisher(JointState, TOPIC, QoSProfile(depth=1000))
     sink = rclpy.create_node('sink', context=context)
@@ -67,9 +72,12 @@ def test_the_queue_keeps_what_a_keep_last_history_would(ros_context, spin):
 
 
 def test_a_message_published_in_a_callback_arrives_in_the_same_spin(ros_context):
-    """Published inside a callback of the executor, the message is handed over as soon as that
-    callback has returned (LeanExecutor.call_soon), without another wait: one spin carries a
-    whole chain of local hops."""
+    """A message published in a callback arrives in the same spin.
+
+    Published inside a callback of the executor, the message is handed over as soon as that
+    callback has returned (LeanExecutor.call_soon), without another wait: one spin carries a whole
+    chain of local hops.
+    """
     source, publisher, sink, got, executor = _linked(ros_context)
     raw = serialize_message(JointState(effort=[3.0] * 8))
     published = []

@@ -130,8 +130,11 @@ def test_existing_output_is_refused(tmp_path, capsys):
 
 
 def test_a_composed_recorder_writes_what_is_still_queued_when_destroyed(tmp_path):
-    """Composed with the cell (``composed_cell --record``) the recorder is destroyed after the
-    context was shut down: what its subscriptions still hold goes into the bag all the same."""
+    """A composed recorder writes what is still queued when it is destroyed.
+
+    Composed with the cell (``composed_cell --record``) the recorder is destroyed after the context
+    was shut down: what its subscriptions still hold goes into the bag all the same.
+    """
     from cdpr_msgs_py import names
     from cdpr_msgs_py.qos import qos_for
     import rclpy
@@ -165,8 +168,10 @@ def test_a_composed_recorder_writes_what_is_still_queued_when_destroyed(tmp_path
 
 
 def test_receive_stamps_share_one_clock_reading_per_millisecond(tmp_path, monkeypatch):
-    """The node clock is read at most once per STAMP_REFRESH_NS of wall time: the messages of
-    one drain share that reading; a later drain reads the clock again."""
+    """The node clock is read at most once per STAMP_REFRESH_NS of wall time.
+
+    The messages of one drain share that reading; a later drain reads the clock again.
+    """
     import rclpy
     from rclpy.context import Context
 
@@ -196,8 +201,11 @@ def test_receive_stamps_share_one_clock_reading_per_millisecond(tmp_path, monkey
 
 
 def test_a_dead_writer_process_is_reported_in_the_summary(tmp_path):
-    """The recorder's bag writer process killed: the node logs it, raises nothing, keeps
-    counting, and its summary names the error and the messages lost."""
+    """A dead writer process is reported in the summary.
+
+    The recorder's bag writer process killed: the node logs it, raises nothing, keeps counting, and
+    its summary names the error and the messages lost.
+    """
     from cdpr_msgs_py import names
     from cdpr_msgs_py.qos import qos_for
     import rclpy
@@ -237,9 +245,12 @@ def _queued_taken(recorder) -> int:
 
 
 def test_tapped_topics_are_recorded_from_their_publishers(tmp_path):
-    """A recorder composed with its publishers (composed_cell.tap_publisher) has no
-    subscription on a tapped topic, records bytes and messages as published, and nothing a
-    lifecycle publisher refused while inactive."""
+    """Tapped topics are recorded from their publishers.
+
+    A recorder composed with its publishers (composed_cell.tap_publisher) has no subscription on a
+    tapped topic, records bytes and messages as published, and nothing a lifecycle publisher
+    refused while inactive.
+    """
     from cdpr_bringup.composed_cell import tap_publisher
     from cdpr_msgs_py import names
     from cdpr_msgs_py.qos import qos_for

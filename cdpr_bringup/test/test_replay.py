@@ -1,5 +1,7 @@
-"""Replay: the pacing plan, the real rosbag2 fixtures, bags it must refuse, and a synthetic bag
-heard by a live subscriber."""
+"""Replay: the pacing plan, the real rosbag2 fixtures, bags it must refuse, a synthetic bag.
+
+The synthetic bag is heard by a live subscriber.
+"""
 
 import argparse
 import os
