@@ -1,5 +1,8 @@
-"""Session-wide test isolation (every test run gets its own ROS domain, discovery on localhost),
-the node-test fixtures every package uses, and the bags the bag-reading tests open."""
+"""Session-wide test isolation, the node-test fixtures every package uses, and test bags.
+
+Every test run gets its own ROS domain, discovery on localhost; the bags are the ones the
+bag-reading tests open.
+"""
 
 import os
 from pathlib import Path
@@ -27,7 +30,7 @@ def spin_until(executor, condition, timeout_s: float = 10.0) -> bool:
 
 @pytest.fixture
 def ros_context():
-    """A fresh rclpy Context on its own localhost-only domain; shut down afterwards."""
+    """Yield a fresh rclpy Context on its own localhost-only domain; shut down afterwards."""
     from cdpr_msgs_py.isolation import isolate_ros_environment
     import rclpy
     from rclpy.context import Context
@@ -40,13 +43,16 @@ def ros_context():
 
 @pytest.fixture
 def spin():
-    """The `spin_until(executor, condition, timeout_s)` helper."""
+    """Return the `spin_until(executor, condition, timeout_s)` helper."""
     return spin_until
 
 
 @pytest.fixture(scope='session')
 def rosbag2_fixtures():
-    """The rosbag2 fixtures folder beside the repo, if present (bags rosbag2 itself recorded)."""
+    """Return the rosbag2 fixtures folder beside the repo, if present.
+
+    Bags rosbag2 itself recorded.
+    """
     if not ROSBAG2_FIXTURES.is_dir():
         pytest.skip(f'rosbag2 fixtures folder beside the repo absent ({ROSBAG2_FIXTURES})')
     return ROSBAG2_FIXTURES
@@ -54,7 +60,7 @@ def rosbag2_fixtures():
 
 @pytest.fixture(scope='session')
 def chatter_bag(tmp_path_factory):
-    """A sqlite3 bag of ten std_msgs/String on /chatter and no CDPR topic."""
+    """Return a sqlite3 bag of ten std_msgs/String on /chatter and no CDPR topic."""
     from cdpr_bringup import bag_io
     path = tmp_path_factory.mktemp('bags') / 'chatter'
     store = bag_io.typestore()
@@ -68,7 +74,7 @@ def chatter_bag(tmp_path_factory):
 
 @pytest.fixture(scope='session')
 def empty_bag(tmp_path_factory):
-    """A sqlite3 bag with one topic and no message."""
+    """Return a sqlite3 bag with one topic and no message."""
     from cdpr_bringup import bag_io
     path = tmp_path_factory.mktemp('bags') / 'empty'
     with bag_io.BagWriter(path, storage='sqlite3') as bag:
@@ -78,7 +84,7 @@ def empty_bag(tmp_path_factory):
 
 @pytest.fixture(scope='session')
 def wrong_format_bag(tmp_path_factory):
-    """A sqlite3 bag whose one message is serialised as 'wrong_format', not CDR."""
+    """Return a sqlite3 bag whose one message is serialised as 'wrong_format', not CDR."""
     from cdpr_bringup import bag_io
     from rosbags.rosbag2 import Writer
     path = tmp_path_factory.mktemp('bags') / 'wrong_format'

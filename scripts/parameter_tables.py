@@ -35,14 +35,17 @@ _NAME = re.compile(r'^`([^`]+)`$')
 
 
 def specs(node: str) -> tuple:
-    """The ParameterSpec tuple of ``node``."""
+    """Return the ParameterSpec tuple of ``node``."""
     module, attribute, _ = NODES[node]
     return getattr(importlib.import_module(module), attribute)
 
 
 def value_text(value) -> str:
-    """A default as the tables show it: `text` ('' when empty), true / false, numbers as
-    Python writes them (5.0 is a double, 5 an integer)."""
+    """Return a default as the tables show it.
+
+    `text` ('' when empty), true / false, numbers as Python writes them (5.0 is a double, 5 an
+    integer).
+    """
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, str):
@@ -65,7 +68,7 @@ def range_text(spec) -> str:
 
 
 def _number(bound) -> str:
-    """An integer as it is, a float shortest (1e8, 0.0001)."""
+    """Return an integer as it is, a float shortest (1e8, 0.0001)."""
     if isinstance(bound, int):
         return str(bound)
     return re.sub(r'e\+?(-?)0*(\d)', r'e\1\2', f'{bound:g}')
@@ -76,7 +79,7 @@ def _escape(text: str) -> str:
 
 
 def row(spec, meaning: str | None = None) -> str:
-    """The table row of ``spec``; ``meaning`` defaults to the spec's description."""
+    """Return the table row of ``spec``; ``meaning`` defaults to the spec's description."""
     cells = (f'`{spec.name}`', value_text(spec.default), spec.unit, range_text(spec),
              'yes' if spec.read_only else '', meaning or _escape(spec.description))
     return '| ' + ' | '.join(cells) + ' |'
@@ -104,7 +107,7 @@ def table_rows(table: str) -> dict:
 
 
 def render(node: str, table: str = '') -> str:
-    """The table of ``node``, keeping the meanings of ``table`` (its present table)."""
+    """Return the table of ``node``, keeping the meanings of ``table`` (its present table)."""
     present = table_rows(table) if table else {}
     return HEADER + ''.join(
         row(spec, present[spec.name][-1] if len(present.get(spec.name, ())) == 6 else None)
@@ -112,7 +115,7 @@ def render(node: str, table: str = '') -> str:
 
 
 def problems(root: Path = REPO) -> list[str]:
-    """What differs between the READMEs under ``root`` and the specs, one line each."""
+    """Return what differs between the READMEs under ``root`` and the specs, one line each."""
     found = []
     for node, (_, _, readme) in NODES.items():
         text = (root / readme).read_text()

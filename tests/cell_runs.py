@@ -1,5 +1,7 @@
-"""Run shipped scenarios through the real cell (``cdpr sim``: separate processes over DDS,
-lockstep) once per test session, and read what they wrote back as arrays."""
+"""Run shipped scenarios through the real cell once per test session; read back what they wrote.
+
+``cdpr sim``: separate processes over DDS, lockstep. What they wrote is read back as arrays.
+"""
 
 from __future__ import annotations
 
@@ -50,7 +52,8 @@ def run_cell(scenario: str, out: Path, *extra: str, timeout: float = 600) -> Cel
 
     Interrupted (Ctrl-C reaches the runner too: same process group) or past ``timeout`` [s],
     the runner is given the time to stop its nodes (they run in sessions of their own, so
-    killing the runner would leave them behind)."""
+    killing the runner would leave them behind).
+    """
     with subprocess.Popen([CDPR, 'sim', '--scenario', scenario, '--out', str(out), *extra],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as runner:
         try:
@@ -69,8 +72,10 @@ def run_cell(scenario: str, out: Path, *extra: str, timeout: float = 600) -> Cel
 
 
 def _stop_runner(runner: subprocess.Popen, signalled: bool) -> tuple[str, str]:
-    """Let ``runner`` stop its nodes (SIGINT unless ``signalled``); kill it only when it is
-    still there after RUNNER_STOP_S twice. Returns its (stdout, stderr)."""
+    """Let ``runner`` stop its nodes (SIGINT unless ``signalled``).
+
+    Kill it only when it is still there after RUNNER_STOP_S twice. Returns its (stdout, stderr).
+    """
     if not signalled:
         runner.send_signal(signal.SIGINT)
     for last in (False, True):

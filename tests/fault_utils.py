@@ -1,6 +1,8 @@
-"""Helpers of the fault-injection and two-host tests: start the cell's nodes as separate
-processes (so a test can kill and restart one), watch the graph, read diagnostics, and find
-non-finite values in what was published."""
+"""Helpers of the fault-injection and two-host tests.
+
+Start the cell's nodes as separate processes (so a test can kill and restart one), watch the graph,
+read diagnostics, and find non-finite values in what was published.
+"""
 
 from __future__ import annotations
 
@@ -34,9 +36,11 @@ def node_argv(spec: NodeSpec, params: Path, namespace: str = NAMESPACE) -> list[
 
 def cell_specs(scenario: str, out: Path, overrides: dict[str, dict] | None = None,
                record: bool = False, groups=None) -> list[NodeSpec]:
-    """The cell's nodes for ``scenario`` (a file in tests/scenarios or a shipped name), with
-    per-node parameter ``overrides`` ({node name: {parameter: value}}), composed into
-    ``groups`` (cell_graph.cell_nodes) or one process per node."""
+    """Return the cell's nodes for ``scenario`` (a file in tests/scenarios or a shipped name).
+
+    With per-node parameter ``overrides`` ({node name: {parameter: value}}), composed into
+    ``groups`` (cell_graph.cell_nodes) or one process per node.
+    """
     local = SCENARIOS / f'{scenario}.yaml'
     scenario_file = local if local.is_file() else resolve_named('scenario', scenario)
     specs = cell_nodes(scenario_file, config_file('cdpr_bringup', 'craft.yaml'),
@@ -49,8 +53,11 @@ def cell_specs(scenario: str, out: Path, overrides: dict[str, dict] | None = Non
 
 def activate_bridge(watcher: GraphWatcher, specs: list[NodeSpec], check=None,
                     namespace: str = NAMESPACE, timeout: float = 30.0) -> None:
-    """Wait until the data streams of ``specs`` are in the graph (as the cell runner does),
-    then configure and activate the hw_bridge lifecycle node; raise when it refuses."""
+    """Wait until the data streams of ``specs`` are in the graph, then activate the hw_bridge.
+
+    As the cell runner does: wait for the streams, then configure and activate the hw_bridge
+    lifecycle node; raise when it refuses.
+    """
     watcher.wait_for_streams(specs, timeout, check)
     for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
         request = ChangeState.Request()
@@ -79,8 +86,10 @@ class CellUnderTest:
             self.group.start(name, node_argv(self.specs[name], self.params))
 
     def start_and_activate(self, topics: dict[str, type], timeout: float = 60.0) -> GraphWatcher:
-        """Start every node, watch ``topics`` (see watch), wait for the nodes and activate the
-        bridge as the cell runner does; returns the watcher."""
+        """Start every node, watch ``topics``, wait for the nodes and activate the bridge.
+
+        ``topics``: see watch. As the cell runner does; returns the watcher.
+        """
         self.start()
         watcher = self.watch(topics)
         watcher.wait_for_nodes([f'/{NAMESPACE}/{name}' for name in self.specs], timeout,
@@ -90,8 +99,10 @@ class CellUnderTest:
         return watcher
 
     def wait_for_watched_streams(self, topics, timeout: float = 60.0) -> None:
-        """Wait until the watcher's subscription of each of ``topics`` has a matched publisher
-        (before the bridge starts, so none of their first ticks is missed)."""
+        """Wait until the watcher's subscription of each of ``topics`` has a matched publisher.
+
+        Before the bridge starts, so none of their first ticks is missed.
+        """
         self.watcher.wait_for_publishers([f'/{NAMESPACE}/{topic}' for topic in topics],
                                          timeout, self.group.check_alive)
 
@@ -171,8 +182,10 @@ def non_finite_in(messages: list) -> list[str]:
 def drive(namespace: str = NAMESPACE, nodes: tuple[str, ...] = ('hw_bridge', 'controller',
                                                                 'monitor', 'arbiter'),
           timeout: float = 120.0) -> None:
-    """Wait for the cell's nodes, activate the bridge and return once it reports finished
-    (run as a process of its own, e.g. inside a network namespace)."""
+    """Wait for the cell's nodes, activate the bridge and return once it reports finished.
+
+    Run as a process of its own, e.g. inside a network namespace.
+    """
     from cdpr_hw_bridge.bridge_node import FINISHED_QOS
     from std_msgs.msg import Bool
 

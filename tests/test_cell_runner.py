@@ -47,7 +47,7 @@ def test_bad_file_is_named_before_anything_starts(tmp_path, extra, named):
 
 
 def _children_of_run(out: Path) -> list[psutil.Process]:
-    """Processes whose command line mentions the run directory (the cell's nodes)."""
+    """Return the processes whose command line mentions the run directory (the cell's nodes)."""
     found = []
     for proc in psutil.process_iter(['cmdline']):
         cmdline = proc.info['cmdline'] or []

@@ -1,5 +1,6 @@
-"""Fault injection on the whole cell (real processes over DDS, lockstep): a node is killed
-with SIGKILL mid-run and the rest of the cell must react as documented.
+"""Fault injection on the whole cell (real processes over DDS, lockstep).
+
+A node is killed with SIGKILL mid-run and the rest of the cell must react as documented.
 
 - controller killed -> hw_bridge trips its watchdog and reports safe hold (ERROR,
   state `tripped`) and nothing non-finite was ever published;
@@ -45,8 +46,11 @@ STREAMS = {names.TORQUE_COMMAND: JointState, names.WINCH_JOINT_STATES: JointStat
 
 
 def _fault_cell(scenario: str, tmp_path, overrides: dict | None = None) -> CellUnderTest:
-    """The cell of ``scenario`` with the fault tests' timing (LOCKSTEP_TIMEOUT_MS, WATCHDOG_MS,
-    MANAGEMENT_TIMEOUT_MS, INPUT_TIMEOUT_MS, SAFE_HOLD_AFTER_MS) and per-node ``overrides``."""
+    """Return the cell of ``scenario`` with the fault tests' timing and per-node ``overrides``.
+
+    The timing: LOCKSTEP_TIMEOUT_MS, WATCHDOG_MS, MANAGEMENT_TIMEOUT_MS, INPUT_TIMEOUT_MS,
+    SAFE_HOLD_AFTER_MS.
+    """
     timing = {'hw_bridge': {'lockstep_timeout_ms': LOCKSTEP_TIMEOUT_MS,
                             'watchdog_ms': WATCHDOG_MS},
               'controller': {'management_timeout_ms': MANAGEMENT_TIMEOUT_MS,
@@ -72,8 +76,11 @@ def cell(tmp_path):
 
 
 def _only(*topics: str) -> dict[str, type]:
-    """The STREAMS entries of ``topics``: a test that checks no stream for non-finite values
-    watches only what it reads, so the watcher takes no CPU from the cell it waits on."""
+    """Return the STREAMS entries of ``topics``.
+
+    A test that checks no stream for non-finite values watches only what it reads, so the watcher
+    takes no CPU from the cell it waits on.
+    """
     return {topic: STREAMS[topic] for topic in topics}
 
 

@@ -1,5 +1,6 @@
-"""Property-based fuzzing of the subscription callbacks of controller, monitor, arbiter and
-hw_bridge with malformed messages.
+"""Property-based fuzzing of the subscription callbacks with malformed messages.
+
+The callbacks of controller, monitor, arbiter and hw_bridge.
 
 Each node is built in its own rclpy Context; its publishers are wrapped so every message it
 publishes is captured, and each message is handed to the callback of the node's own
@@ -73,8 +74,10 @@ class Harness:
         return capture
 
     def deliver(self, topic: str, msg) -> None:
-        """Hand ``msg`` (a message, or bytes for a raw subscription) to the node's callback of
-        ``topic`` (relative name)."""
+        """Hand ``msg`` to the node's callback of ``topic`` (relative name).
+
+        ``msg``: a message, or bytes for a raw subscription.
+        """
         sub = self.subscriptions[topic]
         if sub.raw and not isinstance(msg, bytes):
             msg = serialize_message(msg)
@@ -96,7 +99,7 @@ class Harness:
 
 def joint_state(stamp_ns, joint_names, mutation, index, fields=('position', 'velocity',
                                                                 'effort')):
-    """A JointState of the 8 ``joint_names`` with finite values, then ``mutation`` applied."""
+    """Return a JointState of the 8 ``joint_names``, finite values, then ``mutation`` applied."""
     values = {f: np.linspace(1.0, 2.0, 8) + i for i, f in enumerate(fields)}
     return mutate(arrays_to_joint_state(stamp_ns, joint_names, **values), mutation, index,
                   fields)
@@ -136,7 +139,7 @@ def mutate(msg, mutation, index, fields=('position', 'velocity', 'effort')):
 
 
 def pose(stamp_ns, mutation):
-    """The robot's initial pose as a PoseStamped, then ``mutation`` applied."""
+    """Return the robot's initial pose as a PoseStamped, then ``mutation`` applied."""
     msg = arrays_to_pose(stamp_ns, ROBOT.initial_position, rotation_rpy(ROBOT.initial_rpy))
     if mutation == 'nan_position':
         msg.pose.position.y = math.nan
@@ -149,7 +152,7 @@ def pose(stamp_ns, mutation):
 
 
 def residuals(stamp_ns, mutation, index):
-    """A valid Residuals message of an idle tick, then ``mutation`` applied."""
+    """Return a valid Residuals message of an idle tick, then ``mutation`` applied."""
     msg = Residuals(stamp_ns, np.zeros(8), np.zeros(8), np.zeros(3), 0, 0, 0, 0).to_msg()
     data = list(msg.data)
     if mutation == 'nan':
@@ -280,8 +283,10 @@ def test_arbiter_callbacks(arbiter, mutation, joint_mutation, index, stream):
 
 
 def collision_state(stamp_ns, mutation, index):
-    """A valid managing CollisionState message (with its cable's management), then
-    ``mutation`` applied."""
+    """Return a valid managing CollisionState message, then ``mutation`` applied.
+
+    With its cable's management.
+    """
     msg = CollisionState(stamp_ns, 'managing', 8, 8, 'minor', 1, 6.0, 1.0, None, 2.0,
                          tau_max=40.0, feedback_factor=0.5, delta_q=0.0).to_msg()
     values = msg.status[0].values
@@ -308,7 +313,7 @@ def test_arbiter_collision_state_callback(arbiter, mutation, index):
 
 
 def managed_msg(stamp_ns, mutation, index):
-    """A valid management/managed message (cable 8 under Strategy 1), then ``mutation``."""
+    """Return a valid management/managed message (cable 8 under Strategy 1), then ``mutation``."""
     cable = managed_cables.ManagedCable(8, 1, Phase.parse('managing'),
                                         Severity.parse('minor'), 1.0)
     msg = managed_cables.to_msg(stamp_ns, [cable])
@@ -332,8 +337,10 @@ def test_monitor_managed_cables_callback(monitor, mutation, index):
 
 
 def held_mask(stamp_ns, mutation, index):
-    """The bridge's cables/held mask (cable ``index`` + 1 held), then ``mutation`` (one of
-    JOINT_MUTATIONS, or 'bad_flag': a value neither 1 nor 0)."""
+    """Return the bridge's cables/held mask (cable ``index`` + 1 held), then ``mutation``.
+
+    ``mutation``: one of JOINT_MUTATIONS, or 'bad_flag': a value neither 1 nor 0.
+    """
     held = np.arange(8) == index % 8
     msg = arrays_to_joint_state(stamp_ns, names.CABLE_NAMES,
                                 effort=held_readings.to_flags(held))

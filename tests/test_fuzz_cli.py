@@ -1,5 +1,7 @@
-"""Every command line with bad arguments: non-zero exit, one clear error line (no traceback),
-and no half-written output (an --out directory is left absent or empty)."""
+"""Every command line with bad arguments: non-zero exit, one clear error line, no half output.
+
+No traceback; no half-written output: an --out directory is left absent or empty.
+"""
 
 from concurrent.futures import ThreadPoolExecutor
 import os
@@ -86,8 +88,10 @@ def results(tmp_path_factory, empty_bag, wrong_format_bag):
 
 
 def _error_lines(stderr: str) -> list[str]:
-    """Lines of ``stderr`` that report an error (argparse usage lines and ROS log lines are
-    not errors of the command line)."""
+    """Return the lines of ``stderr`` that report an error.
+
+    Argparse usage lines and ROS log lines are not errors of the command line.
+    """
     return [line for line in stderr.splitlines()
             if line.strip() and not line.startswith((' ', 'usage:', '['))]
 

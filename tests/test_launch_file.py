@@ -56,7 +56,10 @@ def launch_module(monkeypatch):
 
 
 def _evaluate(module, **overrides):
-    """(declared defaults, node actions) of the description with `overrides` as arguments."""
+    """Return (declared defaults, node actions) of the description with `overrides`.
+
+    `overrides` as its arguments.
+    """
     description = module.generate_launch_description()
     entities = description.args[0]
     declared = {e.args[0]: e.kwargs['default_value'] for e in entities

@@ -1,5 +1,7 @@
-"""Every package.xml declares what its package imports (rosdep keys), and our packages depend
-on each other without a cycle: what `colcon build` and `rosdep install` on a ROS machine rely on.
+"""Every package.xml declares what its package imports; our packages depend on no cycle.
+
+Imports as rosdep keys; the packages depend on each other without a cycle: what `colcon build` and
+`rosdep install` on a ROS machine rely on.
 """
 
 import ast
@@ -30,8 +32,11 @@ TEST_TAGS = EXEC_TAGS + ('test_depend',)
 
 
 def imported_modules(folder: Path) -> dict[str, str]:
-    """Top-level modules imported (anywhere, function bodies too) by the .py files under
-    ``folder``, not the standard library's: module -> one file that imports it."""
+    """Return the top-level modules imported by the .py files under ``folder``.
+
+    Imported anywhere, function bodies too; not the standard library's: module -> one file that
+    imports it.
+    """
     modules = {}
     for path in sorted(folder.rglob('*.py')):
         for node in ast.walk(ast.parse(path.read_text(), str(path))):

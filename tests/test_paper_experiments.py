@@ -96,8 +96,10 @@ def test_fig11_severe_strategy2_relieves_the_tension(runs):
 
 
 def test_fig12_end_of_the_severe_contact_detected_within_1_2_s(runs):
-    """The end comes after the hand has let go (contact.end: its release ramp is over) and
-    within 1.2 s of it."""
+    """The end comes after the hand has let go and within 1.2 s of it.
+
+    Let go: contact.end, its release ramp is over.
+    """
     run = runs('fig12_end_s2', '--no-rrd', '--no-figures')
     contact = _contacts('fig12_end_s2')[0]
     ended = [e for e in run.of('collision_ended') if e['cable'] == 8]

@@ -1,6 +1,8 @@
-"""One source per parameter: the README tables equal the nodes' ParameterSpec lists
-(``scripts/parameter_tables.py``), the specs take their defaults from the core dataclasses they
-configure, and what a spec admits the core accepts. No node is started."""
+"""One source per parameter: the README tables equal the nodes' ParameterSpec lists.
+
+The tables come from ``scripts/parameter_tables.py``; the specs take their defaults from the core
+dataclasses they configure, and what a spec admits the core accepts. No node is started.
+"""
 
 import dataclasses
 import importlib.util
@@ -67,8 +69,11 @@ def test_every_core_field_has_a_spec_with_its_default(node, params_class, prefix
                          ids=lambda value: getattr(value, 'name', str(value)))
 def test_the_bounds_and_choices_of_a_spec_pass_the_core_checks(node, params_class, prefix,
                                                                field):
-    """Each alone, on the defaults. A value refused only together with another parameter's
-    (the message names that one) is refused by the node (``node_common.core_check``)."""
+    """Each alone, on the defaults.
+
+    A value refused only together with another parameter's (the message names that one) is refused
+    by the node (``node_common.core_check``).
+    """
     spec = _by_name(node)[prefix + field.name]
     values = [type(spec.default)(bound) for bound in (spec.min, spec.max) if bound is not None]
     for value in values + list(spec.choices or ()):

@@ -1,6 +1,8 @@
-"""A bag replayed in loop into live monitor and arbiter processes: at each loop the
-stamps and /clock jump back; the nodes reset and the second loop gives the same events at the
-same bag times as the first, with no detection in the nominal stretch after the jump."""
+"""A bag replayed in loop into live monitor and arbiter processes.
+
+At each loop the stamps and /clock jump back; the nodes reset and the second loop gives the same
+events at the same bag times as the first, with no detection in the nominal stretch after the jump.
+"""
 
 import json
 import subprocess

@@ -1,5 +1,7 @@
-"""The ROS-workspace route: colcon builds the five packages; every executable resolves the way
-``ros2 run`` resolves it (ament index -> ``<prefix>/lib/<pkg>/<exe>``), starts and stops cleanly.
+"""The ROS-workspace route: colcon builds the five packages; every executable resolves and runs.
+
+Every executable resolves the way ``ros2 run`` resolves it (ament index ->
+``<prefix>/lib/<pkg>/<exe>``), starts and stops cleanly.
 """
 
 import os
@@ -47,7 +49,10 @@ def colcon_install(tmp_path_factory):
 
 
 def _ros_env(install: Path) -> dict[str, str]:
-    """The environment `source install/setup.bash` gives, for our isolated install layout."""
+    """Return the environment `source install/setup.bash` gives.
+
+    For our isolated install layout.
+    """
     env = dict(os.environ)
     prefixes = [str(install / pkg) for pkg in PACKAGES]
     site = [str(install / pkg / 'lib' / f'python{sys.version_info[0]}.{sys.version_info[1]}'

@@ -1,5 +1,6 @@
-"""The whole safety chain on the whole graph (``cdpr sim``: every node its own process over
-DDS, lockstep, management auto): detect, identify, manage, end, recover.
+"""The whole safety chain on the whole graph: detect, identify, manage, end, recover.
+
+``cdpr sim``: every node its own process over DDS, lockstep, management auto.
 
 Each scenario runs once; the tests read its events and bag. A contact's hand has let go at
 its `end` (its release ramp is over then).
@@ -32,16 +33,20 @@ def runs(tmp_path_factory):
 
 
 def _relieved_at(run, cable, t_from, t_until):
-    """The whole-chain benchmark's relief time [s] (`bench_safety.relief_time`) of the cable's
-    measured tension, with its mean over the 0.5 s before t_from for tau_ref; None when
-    never."""
+    """Return the whole-chain benchmark's relief time [s] of the cable's measured tension.
+
+    `bench_safety.relief_time`, with its mean over the 0.5 s before t_from for tau_ref; None when
+    never.
+    """
     before = run.tau_m[run.window(t_from - 0.5, t_from), cable - 1].mean()
     return relief_time(run.tau_m[:, cable - 1] - before, run.t, t_from, t_until)
 
 
 def _chain(run, contact):
-    """(detection, identification, management, end) events of one contact: its cable's,
-    from its start on."""
+    """Return the (detection, identification, management, end) events of one contact.
+
+    Its cable's, from its start on.
+    """
     def first(kind):
         matches = [e for e in run.of(kind) if e['t'] >= contact.start
                    and e.get('cable', contact.cable) == contact.cable]
@@ -71,9 +76,12 @@ def test_a_severe_rigid_push_is_relieved_within_1_s_ended_after_release_and_reco
 
 
 def test_a_strong_force_driven_push_is_managed_once_and_ends_without_false_faults(runs):
-    """A 20 N push that follows the cable: the platform leaves its pose by ~5 cm and cables
-    of the other internal-force mode go slack, the release jolts every cable. Still one
-    contact: no second detection, no sensor fault, the end after the hand let go."""
+    """A strong force-driven push is managed once and ends without false faults.
+
+    A 20 N push that follows the cable: the platform leaves its pose by ~5 cm and cables of the
+    other internal-force mode go slack, the release jolts every cable. Still one contact: no second
+    detection, no sensor fault, the end after the hand let go.
+    """
     run, (contact,) = runs('safety_force_push')
     detected, identified, started, ended = _chain(run, contact)
     assert detected and identified['cable'] == contact.cable, run.events
@@ -107,13 +115,16 @@ def test_a_contact_beside_a_faulty_sensor_is_managed_and_the_fault_reported(runs
 
 
 def test_the_demos_pushes_are_named_and_paid_out_on_their_own_cables(runs):
-    """The demo: minor pushes on 8, 4, 7, then a slow severe push on 8 (its residual rises
-    over 5 s, so little stands above the baseline at the identification, which names 4 with
-    low confidence). Each push ends up named its own cable (the slow one by the pair check:
-    `cable_renamed` 4 -> 8, its management moved to 8 by `management_transferred`), only
-    cables a hand touched are paid out, no sensor fault. (The slow push's pay-out lifts the
-    cable off the rigid obstacle: that end comes while the hand is still there, and the
-    recovery's re-tensioning meets it again: a known limit, not asserted here.)"""
+    """The demo's pushes are named and paid out on their own cables.
+
+    The demo: minor pushes on 8, 4, 7, then a slow severe push on 8 (its residual rises over 5 s,
+    so little stands above the baseline at the identification, which names 4 with low confidence).
+    Each push ends up named its own cable (the slow one by the pair check: `cable_renamed` 4 -> 8,
+    its management moved to 8 by `management_transferred`), only cables a hand touched are paid
+    out, no sensor fault. (The slow push's pay-out lifts the cable off the rigid obstacle: that end
+    comes while the hand is still there, and the recovery's re-tensioning meets it again: a known
+    limit, not asserted here.)
+    """
     run, contacts = runs('demo')
     names = []
     for contact in contacts:

@@ -1,10 +1,11 @@
-"""Tension-sensor faults on the whole cell (real processes over DDS, lockstep): the scenario
-`tests/scenarios/sensor_faults.yaml` holds the start pose without contact while the mock
-dynamometers of cables 1, 3, 5 and 7 drop out, stick, spike and hand NaN. Each faulted cable is
-reported as `sensor_fault` with its kind and re-admitted (`sensor_recovered`); nothing is taken
+"""Tension-sensor faults on the whole cell (real processes over DDS, lockstep).
+
+The scenario `tests/scenarios/sensor_faults.yaml` holds the start pose without contact while the
+mock dynamometers of cables 1, 3, 5 and 7 drop out, stick, spike and hand NaN. Each faulted cable
+is reported as `sensor_fault` with its kind and re-admitted (`sensor_recovered`); nothing is taken
 for a collision, no management starts, and nothing non-finite is published. The NaN readings are
-held by the bridge and flagged on `cables/held`, the only way the monitor learns of them (it
-does not read /diagnostics).
+held by the bridge and flagged on `cables/held`, the only way the monitor learns of them (it does
+not read /diagnostics).
 """
 
 from pathlib import Path

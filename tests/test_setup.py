@@ -16,8 +16,11 @@ def test_second_setup_run_installs_nothing():
 
 
 def _stub_path(tmp_path, python312=None) -> dict:
-    """An environment whose PATH holds only the tools the script uses (no python3.12 unless
-    ``python312`` gives a script for it, no pyenv): /bin and /usr/bin may hold a python3.12."""
+    """Return an environment whose PATH holds only the tools the script uses.
+
+    No python3.12 unless ``python312`` gives a script for it, no pyenv: /bin and /usr/bin may hold
+    a python3.12.
+    """
     tools = tmp_path / 'bin'
     tools.mkdir()
     for tool in ('dirname', 'cat', 'sha256sum', 'cut', 'grep', 'sort', 'tail'):

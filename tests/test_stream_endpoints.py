@@ -1,6 +1,8 @@
-"""The cell runner's table of data streams (cell_graph.STREAM_ENDPOINTS) against the live
-graph: the runner waits for exactly these endpoints before the bridge ticks, so a stream a node
-uses but the table lacks could lose its first ticks again."""
+"""The cell runner's table of data streams (cell_graph.STREAM_ENDPOINTS) against the live graph.
+
+The runner waits for exactly these endpoints before the bridge ticks, so a stream a node uses but
+the table lacks could lose its first ticks again.
+"""
 
 import os
 
@@ -32,8 +34,11 @@ def test_missing_endpoints_names_node_verb_and_topic():
 
 
 def test_every_stream_writer_is_gated_before_the_first_tick(tmp_path):
-    """cell_nodes: each node's expected_subscribers counts the table's subscribers of its
-    streams; the bridge waits for every other node that has some (cdpr_msgs_py.start_gate)."""
+    """Every stream writer is gated before the first tick.
+
+    cell_nodes: each node's expected_subscribers counts the table's subscribers of its streams; the
+    bridge waits for every other node that has some (cdpr_msgs_py.start_gate).
+    """
     specs = cell_specs('fault_hold', tmp_path, record=True)
     ready = []
     for spec in specs:
@@ -53,10 +58,13 @@ def _expected_subscribers(spec) -> dict[str, str]:
 
 
 def test_the_composed_cell_keeps_only_the_latched_managed_cables_on_dds(tmp_path):
-    """``cdpr sim --composed`` (composed_cell.GROUPS: one process): every node takes the
-    streams of the others straight from their publishers; only the monitor still subscribes
-    the arbiter's latched management/managed over DDS (a late subscriber gets the latch), so it
-    is the one stream the start gate waits for."""
+    """The composed cell keeps only the latched managed cables on DDS.
+
+    ``cdpr sim --composed`` (composed_cell.GROUPS: one process): every node takes the streams of
+    the others straight from their publishers; only the monitor still subscribes the arbiter's
+    latched management/managed over DDS (a late subscriber gets the latch), so it is the one stream
+    the start gate waits for.
+    """
     from cdpr_bringup.composed_cell import GROUPS
 
     assert list(GROUPS.values()) == [('hw_bridge', 'controller', 'monitor', 'arbiter',
@@ -75,9 +83,12 @@ def test_the_composed_cell_keeps_only_the_latched_managed_cables_on_dds(tmp_path
 
 
 def test_composed_nodes_are_gated_without_the_streams_of_their_process_mates(tmp_path):
-    """Composed in two processes, each node takes the streams a process-mate publishes
-    straight from its publisher: it is not counted as their subscriber, and still as the
-    subscriber of the other process's streams. Latched topics stay on DDS."""
+    """Composed nodes are gated without the streams of their process-mates.
+
+    Composed in two processes, each node takes the streams a process-mate publishes straight from
+    its publisher: it is not counted as their subscriber, and still as the subscriber of the other
+    process's streams. Latched topics stay on DDS.
+    """
     groups = {'cell': ('hw_bridge', 'controller', 'recorder'),
               'collision': ('monitor', 'arbiter')}
     specs = {spec.name: spec for spec in cell_specs('fault_hold', tmp_path, record=True,

@@ -1,7 +1,8 @@
-"""Two hosts: the hardware bridge in one network namespace, the rest of the cell in another,
-joined by a veth pair (10.200.7.0/30, addresses only inside the namespaces). DDS runs over
-UDP only (no shared memory, which would bypass the network), discovery on the subnet plus the
-peer as a static unicast peer. The cell must detect, identify and manage a collision.
+"""Two hosts: the hardware bridge in one network namespace, the rest of the cell in another.
+
+The namespaces are joined by a veth pair (10.200.7.0/30, addresses only inside the namespaces). DDS
+runs over UDP only (no shared memory, which would bypass the network), discovery on the subnet plus
+the peer as a static unicast peer. The cell must detect, identify and manage a collision.
 
 Skipped when namespaces cannot be created (not root, no `ip`). The namespaces and the veth
 pair are removed in a finally block; nothing is routed out of them.
