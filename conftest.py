@@ -15,9 +15,17 @@ CHATTER = ('/chatter', 'std_msgs/msg/String')
 
 
 def pytest_configure(config):
-    """Pick a ROS_DOMAIN_ID for this run so two runs on one machine never hear each other."""
+    """Isolate the run's ROS domain; property tests get no per-example deadline.
+
+    A ROS_DOMAIN_ID of its own, so two runs on one machine never hear each other. Speed is
+    measured by the benchmarks, never asserted: on a loaded 2-core machine a single
+    hypothesis example (its first, importing) can stall for hundreds of ms.
+    """
     from cdpr_msgs_py.isolation import isolate_ros_environment
+    from hypothesis import settings
     isolate_ros_environment(os.environ)
+    settings.register_profile('no_deadline', deadline=None)
+    settings.load_profile('no_deadline')
 
 
 def spin_until(executor, condition, timeout_s: float = 10.0) -> bool:

@@ -17,6 +17,7 @@
   <exec_depend>python3-osqp-pip</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
   <export>
