@@ -15,7 +15,6 @@ import pytest
 
 pytestmark = pytest.mark.graph
 SCENARIOS = Path(__file__).parent / 'scenarios'
-DEMO = Path(__file__).resolve().parents[1] / 'cdpr_bringup' / 'scenarios' / 'demo.yaml'
 PAYOUT_RAD = 1e-4       # [rad] a shift of q_d below minus this pays cable out
 
 
@@ -25,7 +24,7 @@ def runs(tmp_path_factory):
 
     def get(name):
         if name not in cache:
-            path = DEMO if name == 'demo' else SCENARIOS / f'{name}.yaml'
+            path = SCENARIOS / f'{name}.yaml'
             cache[name] = (run_cell(str(path), tmp_path_factory.mktemp(name), '--no-rrd',
                                     '--no-figures'), load_scenario(path).collisions)
         return cache[name]
@@ -114,28 +113,18 @@ def test_a_contact_beside_a_faulty_sensor_is_managed_and_the_fault_reported(runs
     _assert_ended_and_recovered(run, contact, ended, 1.2)
 
 
-def test_the_demos_pushes_are_named_and_paid_out_on_their_own_cables(runs):
-    """The demo's pushes are named and paid out on their own cables.
-
-    The demo: minor pushes on 8, 4, 7, then a slow severe push on 8 (its residual rises over 5 s,
-    so little stands above the baseline at the identification, which names 4 with low confidence).
-    Each push ends up named its own cable (the slow one by the pair check: `cable_renamed` 4 -> 8,
-    its management moved to 8 by `management_transferred`), only cables a hand touched are paid
-    out, no sensor fault. (The slow push's pay-out lifts the cable off the rigid obstacle: that end
-    comes while the hand is still there, and the recovery's re-tensioning meets it again: a known
-    limit, not asserted here.)
-    """
-    run, contacts = runs('demo')
-    names = []
-    for contact in contacts:
-        inside = [e for e in run.events if e['event'] in ('cable_identified', 'cable_renamed')
-                  and contact.start <= e['t'] < contact.end]
-        names.append(inside[-1]['cable'] if inside else None)
-    assert names == [c.cable for c in contacts], run.events
+def test_the_demos_slow_severe_push_is_renamed_and_paid_out_on_its_own_cable(runs):
+    """The demo's slow severe push on 8 (alone, at the same trajectory time): its residual
+    rises over 5 s, so little stands above the baseline at the identification, which names 4
+    with low confidence. The pair check renames it 8 (`cable_renamed`), its management moves
+    to 8 (`management_transferred`, not a second `management_started`), only 8 is paid out,
+    no sensor fault."""
+    run, (contact,) = runs('safety_slow_push')
+    assert [e['cable'] for e in run.of('cable_identified')] == [4], run.events
     renamed = [(e['renamed_from'], e['cable']) for e in run.of('cable_renamed')]
     moved = [(e['from_cable'], e['cable']) for e in run.of('management_transferred')]
-    assert renamed == moved == [(4, 8)], run.events
-    touched = {c.cable for c in contacts}
+    assert renamed == moved == [(4, contact.cable)], run.events
+    assert [e['cable'] for e in run.of('management_started')] == [4], run.events
     paid_out = {c + 1 for c in range(8) if run.delta_q[:, c].min() < -PAYOUT_RAD}
-    assert paid_out <= touched and 8 in paid_out, paid_out
+    assert paid_out == {contact.cable}, paid_out
     assert not run.of('sensor_fault'), run.events
