@@ -114,11 +114,13 @@ def test_a_contact_beside_a_faulty_sensor_is_managed_and_the_fault_reported(runs
 
 
 def test_the_demos_slow_severe_push_is_renamed_and_paid_out_on_its_own_cable(runs):
-    """The demo's slow severe push on 8 (alone, at the same trajectory time): its residual
-    rises over 5 s, so little stands above the baseline at the identification, which names 4
-    with low confidence. The pair check renames it 8 (`cable_renamed`), its management moves
-    to 8 (`management_transferred`, not a second `management_started`), only 8 is paid out,
-    no sensor fault."""
+    """Rename the demo's slow severe push on 8 from 4 and pay out 8 only.
+
+    The push alone, at the demo's trajectory time: its residual rises over 5 s, so little
+    stands above the baseline at the identification, which names 4 with low confidence. The
+    pair check renames it 8 (`cable_renamed`), its management moves to 8
+    (`management_transferred`, not a second `management_started`), no sensor fault.
+    """
     run, (contact,) = runs('safety_slow_push')
     assert [e['cable'] for e in run.of('cable_identified')] == [4], run.events
     renamed = [(e['renamed_from'], e['cable']) for e in run.of('cable_renamed')]
